@@ -1,0 +1,9 @@
+"""Errors of this package: each names the file, key or frame that was wrong."""
+
+
+class ModelError(ValueError):
+    """The robot model could not be loaded or a name in it does not exist."""
+
+
+class ConfigError(ValueError):
+    """A configuration or scenario file is missing, malformed or inconsistent."""

@@ -1,0 +1,90 @@
+"""Test-session set-up shared by every test.
+
+- ROS isolation: each test session gets its own ROS_DOMAIN_ID (unless one is set) and
+  ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, set before anything imports rclpy, inherited by every
+  process a test starts; so concurrent test runs do not cross-talk.
+- Processes: ``spawn`` starts a process in its own process group and the fixture stops it (SIGINT,
+  then SIGKILL) at teardown; at the end of the session no process started by a test is left.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+SHARED = REPO.parent / "shared"
+
+if "ROS_DOMAIN_ID" not in os.environ:
+    os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "1")
+
+_STARTED: list[subprocess.Popen] = []
+
+
+def stop_process(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 10.0) -> int:
+    """Send ``sig`` to the process group, wait, escalate to SIGKILL; return the exit code."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(5)
+    return proc.returncode
+
+
+@pytest.fixture
+def spawn():
+    """spawn(cmd, **popen_kwargs) -> Popen in its own process group; stopped at teardown."""
+    mine: list[subprocess.Popen] = []
+
+    def _spawn(cmd, **kwargs):
+        kwargs.setdefault("stdout", subprocess.PIPE)
+        kwargs.setdefault("stderr", subprocess.STDOUT)
+        kwargs.setdefault("text", True)
+        proc = subprocess.Popen(cmd, start_new_session=True, **kwargs)
+        mine.append(proc)
+        _STARTED.append(proc)
+        return proc
+
+    yield _spawn
+    for proc in mine:
+        stop_process(proc)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    left = [p for p in _STARTED if p.poll() is None]
+    for p in left:
+        stop_process(p, signal.SIGKILL)
+    if left:
+        session.config.stash.setdefault("scc_leftovers", []).extend(p.args for p in left)
+        print(f"\nERROR: {len(left)} process(es) started by tests were still running: "
+              f"{[p.args for p in left]}")
+        session.exitstatus = 1
+
+
+@pytest.fixture(scope="session")
+def lwr():
+    from smooth_constraint_control.robot_model import load_robot_model
+    return load_robot_model(required_frames=["tool_tip"])
+
+
+def wait_for(predicate, timeout: float, period: float = 0.05):
+    """Poll ``predicate`` until it returns a truthy value or ``timeout`` s pass; return the value."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value or time.monotonic() > deadline:
+            return value
+        time.sleep(period)
