@@ -1,0 +1,93 @@
+"""Contract messages <-> core values: round trips, evaluation between samples, clear errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smooth_constraint_control import bound_msgs as bm
+from smooth_constraint_control.bounds import (ForceLimitPreview, ObstaclePreview,
+                                              SmoothedForceLimits, SmoothedObstacles)
+
+
+def test_force_preview_round_trip_and_zero_order_hold():
+    p = ForceLimitPreview(4.99, ["f1", "f2"], [0.0, 0.013, 1.0], [[50, 5], [12, 6], [16, 7]])
+    q = bm.force_preview_from_msg(bm.force_preview_to_msg(p))
+    assert q.ids == p.ids and np.array_equal(q.values, p.values)
+    assert q.times == pytest.approx(p.times, abs=1e-9) and q.stamp == pytest.approx(4.99, abs=1e-9)
+    assert list(q.at(4.99 + 0.012)) == [50, 5] and list(q.at(4.99 + 0.0131)) == [12, 6]
+    assert list(q.at(100.0)) == [16, 7]  # the last point holds to the end
+
+
+def test_obstacle_preview_round_trip():
+    pos = np.arange(12.0).reshape(2, 2, 3)
+    p = ObstaclePreview(1.0, ["a", "b"], [0.0, 0.5], pos)
+    q = bm.obstacle_preview_from_msg(bm.obstacle_preview_to_msg(p))
+    assert np.array_equal(q.positions, pos) and q.ids == ("a", "b")
+
+
+def test_smoothed_obstacle_evaluates_the_triple_integrator_between_samples():
+    T, jerk = 0.01, np.array([3.0, -2.0, 1.0])
+    p0, v0, a0 = np.array([0.5, 0.1, 0.9]), np.array([0.2, 0.0, -0.1]), np.array([1.0, 2.0, 0.0])
+    a1 = a0 + jerk * T
+    v1 = v0 + a0 * T + jerk * T**2 / 2
+    x1 = p0 + v0 * T + a0 * T**2 / 2 + jerk * T**3 / 6
+    s = SmoothedObstacles(2.0, ["o"], [0.0, T], [[p0], [x1]], [[v0], [v1]], [[a0], [a1]],
+                          radii=[[0.1], [0.1]], radius_rates=[[0.0], [0.0]])
+    s = bm.smoothed_obstacles_from_msg(bm.smoothed_obstacles_to_msg(s), bm.smoothed_radii_to_msg(s))
+    for tau in np.linspace(0, T, 11):
+        pos, vel, acc = s.at(2.0 + tau)
+        assert pos[0] == pytest.approx(p0 + v0 * tau + a0 * tau**2 / 2 + jerk * tau**3 / 6, abs=1e-12)
+        assert vel[0] == pytest.approx(v0 + a0 * tau + jerk * tau**2 / 2, abs=1e-12)
+        assert acc[0] == pytest.approx(a0 + jerk * tau, abs=1e-9)
+    assert s.at(2.0 + T)[0][0] == pytest.approx(x1, abs=1e-12)
+
+
+def test_smoothed_force_first_order_model():
+    s = SmoothedForceLimits(5.0, ["f"], [0.0, 0.01], [[20.0], [19.0]], [[-100.0], [-50.0]])
+    s = bm.smoothed_force_from_msg(bm.smoothed_force_to_msg(s))
+    assert s.at(5.004)[0][0] == pytest.approx(20.0 - 0.4)
+    assert s.at(5.013)[0][0] == pytest.approx(19.0 - 0.15)
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda m: m.points.clear(), "no points"),
+    (lambda m: m.joint_names.clear(), "has 2 positions for 0 joint_names"),
+    (lambda m: m.joint_names.append("f3"), "has 2 positions for 3 joint_names"),
+    (lambda m: m.points[1].positions.__setitem__(0, float("nan")), "NaN"),
+    (lambda m: setattr(m.points[1], "time_from_start", bm.duration_to_msg(0.0)), "strictly increasing"),
+    (lambda m: m.joint_names.__setitem__(1, "f1"), "duplicate"),
+])
+def test_bad_force_preview_is_a_clear_error(mutate, message):
+    msg = bm.force_preview_to_msg(ForceLimitPreview(0.0, ["f1", "f2"], [0, 1], [[1, 2], [3, 4]]))
+    mutate(msg)
+    with pytest.raises(bm.MessageError, match=message):
+        bm.force_preview_from_msg(msg)
+
+
+def test_no_ids_is_valid_nothing_to_constrain():
+    p = bm.obstacle_preview_from_msg(bm.obstacle_preview_to_msg(
+        ObstaclePreview(1.0, [], [0.0], np.zeros((1, 0, 3)))))
+    assert p.ids == () and p.at(1.5).shape == (0, 3)
+
+
+def test_time_conversion_is_exact_on_the_millisecond_grid():
+    for k in (0, 1, 999, 1000, 3800, 123456):
+        t = k * 1e-3
+        assert bm.time_to_msg(t) == bm.time_to_msg(bm.time_from_msg(bm.time_to_msg(t)))
+        assert bm.time_to_msg(t).nanosec == (k % 1000) * 1_000_000
+
+
+def test_command_carries_the_state_stamp():
+    from smooth_constraint_control.command_msgs import command_from_msg, command_to_msg
+    tau = np.array([1.0, -2.0, 3.5])
+    back, stamp = command_from_msg(command_to_msg(tau, 3.801), 3)
+    assert np.array_equal(back, tau) and bm.time_to_msg(stamp) == bm.time_to_msg(3.801)
+    plain = command_to_msg(tau, None)
+    assert command_from_msg(plain, 3)[1] is None
+    with pytest.raises(bm.MessageError, match="2 values for 3 joints"):
+        command_from_msg(command_to_msg(tau[:2], 1.0), 3)
+    bad = command_to_msg(tau, 1.0)
+    bad.data[1] = float("inf")
+    with pytest.raises(bm.MessageError, match="NaN or inf"):
+        command_from_msg(bad, 3)
