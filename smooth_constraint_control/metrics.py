@@ -1,0 +1,104 @@
+"""Run metrics of DESIGN.md, from time series (ROS-free; the bag readers and the in-process loop
+both feed it, so the table is the same however a run was made).
+
+All metrics are taken over the metrics window t ≥ ``t_start`` (1 s by default, DESIGN.md):
+
+- max |τ| [N m] over all joints, and per joint;
+- max |τ̇| [N m/s]: τ̇ is the first difference of the *commanded* torque divided by dt
+  (τ̇_k = (τ_k − τ_{k−1}) / dt), overall and per joint; a difference counts when its later sample
+  is in the window;
+- min signed distance robot – real obstacle [m] (must stay ≥ 0);
+- max measured contact force above the original (raw) f_max [N] (≤ 0 means never above);
+- RMS task tracking error [m];
+- count of QP infeasibilities / slack use;
+- solve-time statistics (median, p99) [s].
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TimingStats:
+    median: float
+    p99: float
+    max: float
+    count: int
+
+    @staticmethod
+    def of(samples) -> "TimingStats":
+        s = np.asarray(samples, dtype=float)
+        s = s[np.isfinite(s)]
+        if s.size == 0:
+            return TimingStats(float("nan"), float("nan"), float("nan"), 0)
+        return TimingStats(float(np.median(s)), float(np.percentile(s, 99)), float(s.max()), int(s.size))
+
+
+def _window(t: np.ndarray, t_start: float) -> np.ndarray:
+    return np.asarray(t, dtype=float) >= t_start - 1e-12
+
+
+def torque_metrics(t, tau, dt: float, t_start: float = 1.0) -> dict:
+    """max |τ| and max |τ̇| (first difference of the commanded torque / dt), overall and per joint."""
+    t = np.asarray(t, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if tau.ndim != 2 or tau.shape[0] != t.shape[0]:
+        raise ValueError(f"tau must be (K, n) with K = len(t); got {tau.shape} for {t.shape}")
+    w = _window(t, t_start)
+    if not w.any():
+        raise ValueError(f"no sample at or after t_start = {t_start} s")
+    tau_w = tau[w]
+    rate = np.diff(tau, axis=0) / dt
+    rate_w = rate[w[1:]]
+    per_joint_tau = np.abs(tau_w).max(axis=0)
+    per_joint_rate = np.abs(rate_w).max(axis=0) if rate_w.size else np.zeros(tau.shape[1])
+    return {
+        "max_abs_tau": float(per_joint_tau.max()),
+        "max_abs_tau_per_joint": per_joint_tau.tolist(),
+        "max_abs_tau_dot": float(per_joint_rate.max()),
+        "max_abs_tau_dot_per_joint": per_joint_rate.tolist(),
+    }
+
+
+def min_over_window(t, values, t_start: float = 1.0) -> float:
+    """Minimum of a series over the window (e.g. the signed distance to the real obstacle)."""
+    v = np.asarray(values, dtype=float)[_window(t, t_start)]
+    return float(v.min()) if v.size else float("nan")
+
+
+def max_excess(t, measured, limit, t_start: float = 1.0) -> float:
+    """max(measured − limit) over the window (the contact force above the original f_max)."""
+    w = _window(t, t_start)
+    d = np.asarray(measured, dtype=float)[w] - np.asarray(limit, dtype=float)[w]
+    return float(d.max()) if d.size else float("nan")
+
+
+def rms(t, errors, t_start: float = 1.0) -> float:
+    """RMS of the error norm over the window; ``errors`` is (K,) or (K, m)."""
+    e = np.asarray(errors, dtype=float)[_window(t, t_start)]
+    if e.ndim == 2:
+        e = np.linalg.norm(e, axis=1)
+    return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """The per-run row of the results table."""
+
+    max_abs_tau: float
+    max_abs_tau_dot: float
+    max_abs_tau_per_joint: list
+    max_abs_tau_dot_per_joint: list
+    min_obstacle_distance: float | None
+    max_force_above_fmax: float | None
+    rms_tracking_error: float | None
+    qp_failures: int
+    slack_uses: int
+    controller_solve: TimingStats | None
+    smoother_solve: TimingStats | None
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,43 @@
+"""Metrics against hand-computed values on synthetic series."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smooth_constraint_control import metrics
+
+
+def test_torque_rate_is_first_difference_over_dt_in_window():
+    dt = 1e-3
+    t = np.arange(0, 2.0 + dt / 2, dt)
+    tau = np.zeros((t.size, 2))
+    tau[t >= 0.5, 0] = 100.0          # step before the window: not counted
+    tau[t >= 1.5, 1] = -3.0           # step of 3 N m in one tick inside the window: 3000 N m/s
+    tau[:, 0] += 2.0 * np.sin(t)      # smooth part: |rate| <= 2
+    m = metrics.torque_metrics(t, tau, dt, t_start=1.0)
+    assert m["max_abs_tau_dot_per_joint"][1] == pytest.approx(3000.0)
+    assert m["max_abs_tau_dot_per_joint"][0] == pytest.approx(2.0 * np.cos(1.0), rel=1e-3)
+    assert m["max_abs_tau_dot"] == pytest.approx(3000.0)
+    assert m["max_abs_tau"] == pytest.approx(102.0, rel=1e-6)  # 100 + 2 sin(t), peak at pi/2
+
+
+def test_window_and_series_metrics():
+    t = np.linspace(0, 3, 301)
+    d = np.where(t < 0.5, -1.0, 0.2 - 0.01 * t)
+    assert metrics.min_over_window(t, d) == pytest.approx(0.2 - 0.03)
+    f = np.full_like(t, 20.0)
+    fmax = np.where(t < 2.0, 50.0, 12.0)
+    assert metrics.max_excess(t, f, fmax) == pytest.approx(8.0)
+    e = np.tile([3.0, 4.0], (t.size, 1))
+    assert metrics.rms(t, e) == pytest.approx(5.0)
+
+
+def test_timing_stats_and_errors():
+    s = metrics.TimingStats.of(np.arange(1, 101, dtype=float))
+    assert s.median == pytest.approx(50.5) and s.max == 100 and s.count == 100
+    assert s.p99 == pytest.approx(np.percentile(np.arange(1, 101), 99))
+    with pytest.raises(ValueError, match="no sample"):
+        metrics.torque_metrics([0.0, 0.1], np.zeros((2, 1)), 0.1, t_start=1.0)
+    with pytest.raises(ValueError, match=r"\(K, n\)"):
+        metrics.torque_metrics([0.0, 0.1], np.zeros(2), 0.1)
