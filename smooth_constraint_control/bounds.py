@@ -33,9 +33,15 @@ def _ro(a, dtype=float) -> np.ndarray:
     return a
 
 
+# Times live on a nanosecond grid (stamps and offsets are integer ns in the messages); float
+# rounding of t - stamp may land just below a breakpoint, so breakpoints are matched within half a
+# nanosecond: at the exact instant of a jump the new value is in force.
+_HALF_NS = 0.5e-9
+
+
 def _segment(times: np.ndarray, tau: float) -> int:
     """Index of the last breakpoint whose time is <= tau (0 if tau is before the first)."""
-    return max(int(np.searchsorted(times, tau, side="right")) - 1, 0)
+    return max(int(np.searchsorted(times, tau + _HALF_NS, side="right")) - 1, 0)
 
 
 @dataclass(frozen=True)

@@ -91,3 +91,10 @@ def test_command_carries_the_state_stamp():
     bad.data[1] = float("inf")
     with pytest.raises(bm.MessageError, match="NaN or inf"):
         command_from_msg(bad, 3)
+
+
+def test_a_jump_is_in_force_at_its_exact_instant_despite_rounding():
+    stamp = 3.79
+    p = ForceLimitPreview(stamp, ["f"], [0.0, 3.8 - stamp], [[50.0], [12.0]])
+    assert p.at(3.8)[0] == 12.0
+    assert p.at(3.8 - 1e-6)[0] == 50.0
