@@ -1,27 +1,391 @@
-"""The `sim_bridge` node (minimal: declares its parameters and spins; the sim_bridge issue fills it)."""
+"""The `sim_bridge` node: the scenario's MuJoCo world (sim_bridge/world.py) on ROS topics, sim time.
+
+Publishes (reliable, depth 100; stamps = sim time):
+``/clock`` (rosgraph_msgs/Clock), ``/joint_states`` (URDF joint names and order; position, velocity,
+effort applied during the last step), ``/contact_wrench`` (geometry_msgs/WrenchStamped, force on the
+robot, frame ``world``, torque about tool_tip), ``/constraints/force_limit_preview`` and
+``/constraints/obstacle_preview`` every MPC step T (the scenario's previews over [t_k, t_k + N_T]),
+``/sim_bridge/diagnostics`` (diagnostic_msgs/DiagnosticArray: watchdog, rejected/stale commands, overruns).
+Subscribes ``/effort_controller/commands`` (std_msgs/Float64MultiArray, parsed with
+``command_msgs.command_from_msg``).
+
+Modes (parameter ``mode``):
+
+- ``lockstep`` (tests, experiments; docs/lockstep_protocol.md): before step 0 it waits (up to
+  ``startup_timeout``) until the command topic has a publisher and ``/joint_states`` (and each
+  preview with ids) a subscriber. Each step k publishes /clock, the previews on MPC steps,
+  /contact_wrench and /joint_states stamped t_k, then waits for the command labelled t_k (or an
+  unlabelled one; stale labels are dropped and counted) before ``mj_step``. The result depends on
+  the command sequence only, not on CPU speed. No command within ``command_timeout`` (the first
+  one: ``startup_timeout``) → watchdog: safe hold for the step; while engaged the sim runs paced at
+  ``real_time_factor`` on the hold, and any valid command releases it.
+- ``realtime`` (live demo): after the same wait for the peers, free-running at
+  dt / ``real_time_factor`` of wall clock; each step
+  applies the latest valid command, or the safe hold when none came within ``command_timeout``;
+  a step that ends after its deadline is an overrun (counted, in diagnostics, and the schedule
+  restarts from now rather than catching up).
+
+A command of the wrong length or with NaN/inf is rejected (throttled error, counted) and the safe
+hold is used for that step. The node stops by itself at the scenario's end (exit 0, after
+publishing the final state at t = duration) and on SIGINT.
+"""
 
 from __future__ import annotations
 
+import math
+import queue
 import sys
+import threading
+import time
+from dataclasses import dataclass, replace
 
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from smooth_constraint_control.node_support import Param, declare_parameters, run_node
+from smooth_constraint_control import topics
+from smooth_constraint_control.bound_msgs import (MessageError, force_preview_to_msg,
+                                                  obstacle_preview_to_msg)
+from smooth_constraint_control.command_msgs import command_from_msg
+from smooth_constraint_control.errors import ConfigError, ModelError
+from smooth_constraint_control.node_support import Param, declare_parameters
+from smooth_constraint_control.robot_model import load_robot_model
+from smooth_constraint_control.scenario import load_scenario
+
+from .messages import OK, WARN, clock_msg, diagnostics_msg, joint_state_msg, wrench_msg
+from .watchdog import Match, Watchdog, classify_stamp
+from .world import TOOL_FRAME, SimWorld, WorldSettings
+
+MODES = ("lockstep", "realtime")
 
 PARAMS = [
-    Param("robot_description_file", "", "URDF path; empty = the package's KUKA LWR 4+"),
+    Param("robot_description_file", "", "URDF path; empty = the package's KUKA LWR 4+",
+          read_only=True),
+    Param("scenario_file", "e2_obstacle.yaml",
+          "scenario YAML: a name in the package's config/ or a path", read_only=True),
+    Param("mode", "lockstep", "lockstep (wait for each step's command) or realtime (1/dt Hz wall clock)",
+          read_only=True),
+    Param("command_timeout", 0.5,
+          "wall seconds without a valid command before the watchdog's safe hold engages", 1e-3, 60.0),
+    Param("startup_timeout", 30.0,
+          "wall seconds to wait for the peers before step 0 (and, lockstep, for the first command)",
+          0.0, 3600.0),
+    Param("real_time_factor", 1.0,
+          "realtime mode (and lockstep on the safe hold): sim seconds per wall second", 0.01, 100.0),
+    Param("joint_damping", 0.0, "viscous damping of every joint in MuJoCo [N m s/rad]", 0.0, 100.0,
+          read_only=True),
+    Param("joint_friction", 0.0, "Coulomb friction (frictionloss) of every joint in MuJoCo [N m]",
+          0.0, 100.0, read_only=True),
+    Param("hold_damping", 20.0,
+          "safe hold damping rate D_h [1/s]: tau = g(q) - D_h M(q) qd; needs D_h dt < 1", 0.0),
+    Param("diagnostics_period", 0.1, "sim seconds between diagnostics messages", 0.001, 10.0),
 ]
+
+COMMAND_TOPIC = topics.EFFORT_COMMANDS
+
+
+def _qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def check_parameter(name: str, value, dt: float = 1e-3) -> str | None:
+    """Reason a parameter value is bad, or None (used at start and on run-time changes)."""
+    spec = {p.name: p for p in PARAMS}.get(name)
+    if spec is None:
+        return None
+    if isinstance(spec.default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return f"{name} must be a finite number, got {value!r}"
+        if (spec.min is not None and value < spec.min) or (spec.max is not None and value > spec.max):
+            return f"{name} = {value} is outside [{spec.min}, {spec.max}]"
+    if name == "mode" and value not in MODES:
+        return f"mode must be one of {MODES}, got {value!r}"
+    if name == "hold_damping" and value * dt >= 1.0:
+        return f"hold_damping = {value} 1/s is unstable at dt = {dt} s (needs D_h dt < 1)"
+    return None
+
+
+@dataclass
+class _Command:
+    tau: np.ndarray      # as received (invalid ones too: the world rejects and counts them)
+    stamp: float | None
+    valid: bool
+    error: str = ""
 
 
 class SimBridgeNode(Node):
-    def __init__(self) -> None:
-        super().__init__("sim_bridge")
+    """The simulation node; its loop runs in a thread, ROS callbacks in the caller's executor."""
+
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("sim_bridge", **node_kwargs)
         self.params = declare_parameters(self, PARAMS)
-        self.get_logger().info("sim_bridge started")
+        for name, value in self.params.items():
+            why = check_parameter(name, value)
+            if why:
+                raise ConfigError(f"sim_bridge parameter {why}")
+        robot = load_robot_model(self.params["robot_description_file"] or None,
+                                 required_frames=[TOOL_FRAME])
+        scenario = load_scenario(self.params["scenario_file"], robot)
+        why = check_parameter("hold_damping", self.params["hold_damping"], scenario.dt)
+        if why:
+            raise ConfigError(f"sim_bridge parameter {why}")
+        self.world = SimWorld(scenario, robot, WorldSettings(
+            joint_damping=self.params["joint_damping"], joint_friction=self.params["joint_friction"],
+            hold_damping=self.params["hold_damping"]))
+        self.scenario = scenario
+        self.player = self.world.player
+        self.joint_names = list(robot.joint_names)
+
+        qos = _qos()
+        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, qos)
+        self._js_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos)
+        self._wrench_pub = self.create_publisher(WrenchStamped, topics.CONTACT_WRENCH, qos)
+        self._force_pub = self.create_publisher(JointTrajectory, topics.FORCE_LIMIT_PREVIEW, qos)
+        self._obst_pub = self.create_publisher(MultiDOFJointTrajectory, topics.OBSTACLE_PREVIEW,
+                                               qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.SIM_DIAGNOSTICS, qos)
+        self._cmd_sub = self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, qos)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.stale_commands = 0
+        self.unexpected_commands = 0
+        self.overruns = 0
+        self.exit_code = 0
+        self.watchdog = Watchdog(self.params["command_timeout"], time.monotonic())
+        self._inbox: queue.Queue[_Command] = queue.Queue()
+        self._diag_every = max(1, round(self.params["diagnostics_period"] / scenario.dt))
+        self.finished = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="sim_bridge_loop", daemon=True)
+        self.get_logger().info(
+            f"scenario '{scenario.name}' ({scenario.path}): {scenario.n_steps} steps of "
+            f"{scenario.dt} s, mode {self.params['mode']}, obstacles {list(scenario.obstacle_ids)}, "
+            f"force bounds {list(scenario.force_bound_ids)}")
+        self._thread.start()
+
+    # -- ROS callbacks (short) -----------------------------------------------------------------------
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            tau, stamp = command_from_msg(msg, len(self.joint_names))
+            self._inbox.put(_Command(tau, stamp, True))
+        except MessageError as exc:
+            self._inbox.put(_Command(np.array(msg.data, dtype=float), None, False, str(exc)))
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            why = check_parameter(p.name, p.value, self.scenario.dt)
+            if why:
+                return SetParametersResult(successful=False, reason=why)
+        for p in params:
+            self.params[p.name] = p.value
+            if p.name == "command_timeout":
+                self.watchdog.timeout = float(p.value)
+            elif p.name == "hold_damping":
+                self.world.settings = replace(self.world.settings, hold_damping=float(p.value))
+            elif p.name == "diagnostics_period":
+                self._diag_every = max(1, round(p.value / self.scenario.dt))
+        return SetParametersResult(successful=True)
+
+    # -- the loop (own thread) -----------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            if self.params["mode"] == "lockstep":
+                self._run_lockstep()
+            else:
+                self._run_realtime()
+            if not self._stop.is_set():
+                self._publish_state(self.world.k, previews=False)  # the final state, t = duration
+                self._publish_diagnostics("scenario finished")
+                self.get_logger().info(
+                    f"scenario '{self.scenario.name}' finished at t = {self.world.t:.3f} s: "
+                    f"{self._summary()}")
+                for pub in (self._clock_pub, self._js_pub, self._wrench_pub, self._diag_pub):
+                    pub.wait_for_all_acked(Duration(seconds=1.0))  # deliver the final state
+        except Exception as exc:  # noqa: BLE001 - reported, and the process exits non-zero
+            self.exit_code = 1
+            self.get_logger().error(f"simulation loop failed: {type(exc).__name__}: {exc}")
+        finally:
+            self.finished.set()
+
+    def _publish_state(self, k: int, previews: bool = True) -> None:
+        w, t = self.world, self.player.time(k)
+        self._clock_pub.publish(clock_msg(t))
+        if previews and self.player.is_mpc_step(k):
+            self._force_pub.publish(force_preview_to_msg(self.player.force_preview(k)))
+            self._obst_pub.publish(obstacle_preview_to_msg(self.player.obstacle_preview(k)))
+        self._wrench_pub.publish(wrench_msg(t, w.contact_wrench()))
+        self._js_pub.publish(joint_state_msg(t, self.joint_names, w.q, w.qd, w.applied_effort))
+
+    def _reject(self, cmd: _Command) -> np.ndarray:
+        self.get_logger().error(f"command rejected, safe hold for this step: {cmd.error}",
+                                throttle_duration_sec=1.0)
+        return cmd.tau  # SimWorld.step rejects it again, counts it and applies the hold
+
+    def _wait_for_peers(self) -> None:
+        need = {f"a publisher on {COMMAND_TOPIC}": lambda: self._cmd_sub.get_publisher_count() > 0,
+                f"a subscriber on {topics.JOINT_STATES}": lambda: self._js_pub.get_subscription_count() > 0}
+        if self.scenario.obstacle_ids:
+            need[f"a subscriber on {topics.OBSTACLE_PREVIEW}"] = \
+                lambda: self._obst_pub.get_subscription_count() > 0
+        if self.scenario.force_bound_ids:
+            need[f"a subscriber on {topics.FORCE_LIMIT_PREVIEW}"] = \
+                lambda: self._force_pub.get_subscription_count() > 0
+        deadline = time.monotonic() + self.params["startup_timeout"]
+        while not self._stop.is_set():
+            missing = [what for what, ok in need.items() if not ok()]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f"lockstep: starting without {', '.join(missing)}")
+                return
+            time.sleep(0.01)
+
+    def _run_lockstep(self) -> None:
+        self._wait_for_peers()
+        w = self.world
+        while not w.done and not self._stop.is_set():
+            k = w.k
+            self._publish_state(k)
+            tau = self._await_command(k)
+            if self._stop.is_set():
+                return
+            w.step(tau)
+            self._after_step()
+
+    def _await_command(self, k: int):
+        """The command for step k (lockstep), or None → safe hold; see the module docstring."""
+        t_k_ns = self.player.t_ns(k)
+        wd = self.watchdog
+        if wd.engaged:
+            wait = self.scenario.dt / self.params["real_time_factor"]
+        else:
+            wait = self.params["startup_timeout" if k == 0 else "command_timeout"]
+        deadline = time.monotonic() + wait
+        while not self._stop.is_set():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            try:
+                cmd = self._inbox.get(timeout=min(remaining, 0.1))
+            except queue.Empty:
+                continue
+            if not cmd.valid:
+                return self._reject(cmd)
+            match = classify_stamp(cmd.stamp, t_k_ns)
+            if match is Match.CURRENT:
+                self._feed_watchdog()
+                return cmd.tau
+            if match is Match.STALE:
+                self.stale_commands += 1
+                if wd.engaged:  # the controller is back: wait for its answer to this step
+                    self._feed_watchdog()
+                    deadline = time.monotonic() + self.params["command_timeout"]
+            else:
+                self.unexpected_commands += 1
+        if not self._stop.is_set() and wd.engage():
+            self.get_logger().warning(
+                f"watchdog: no command for t = {k * self.scenario.dt:.3f} s within {wait} s: safe hold")
+            self._publish_diagnostics("watchdog engaged: safe hold")
+        return None
+
+    def _feed_watchdog(self) -> None:
+        if self.watchdog.feed(time.monotonic()):
+            self.get_logger().info(f"watchdog released at t = {self.world.t:.3f} s: commands are back")
+            self._publish_diagnostics("watchdog released")
+
+    def _run_realtime(self) -> None:
+        self._wait_for_peers()
+        w, wd = self.world, self.watchdog
+        wd.feed(time.monotonic())
+        latest = None
+        next_deadline = time.monotonic()
+        while not w.done and not self._stop.is_set():
+            self._publish_state(w.k)
+            rejected = None
+            while True:
+                try:
+                    cmd = self._inbox.get_nowait()
+                except queue.Empty:
+                    break
+                if cmd.valid:
+                    latest = cmd.tau
+                    self._feed_watchdog()
+                else:
+                    rejected = self._reject(cmd)
+            if not wd.engaged and wd.check(time.monotonic()):
+                self.get_logger().warning(
+                    f"watchdog: no valid command for {wd.timeout} s: safe hold", throttle_duration_sec=1.0)
+                self._publish_diagnostics("watchdog engaged: safe hold")
+            tau = rejected if rejected is not None else (None if wd.engaged else latest)
+            w.step(tau)
+            self._after_step()
+            next_deadline += self.scenario.dt / self.params["real_time_factor"]
+            now = time.monotonic()
+            if now > next_deadline:
+                self.overruns += 1
+                next_deadline = now
+            else:
+                time.sleep(next_deadline - now)
+
+    def _after_step(self) -> None:
+        if self.world.k % self._diag_every == 0:
+            self._publish_diagnostics("running")
+
+    def _summary(self) -> dict:
+        w, wd = self.world, self.watchdog
+        c = w.contact_wrench()
+        return {"step": w.k, "sim_time": f"{w.t:.3f}", "mode": self.params["mode"],
+                "watchdog": "engaged" if wd.engaged else "ok",
+                "watchdog_engagements": wd.engagements, "watchdog_releases": wd.releases,
+                "rejected_commands": w.rejected, "hold_steps": w.hold_steps,
+                "stale_commands": self.stale_commands, "unexpected_commands": self.unexpected_commands,
+                "overruns": self.overruns, "tool_contacts": c.contacts, "other_contacts": c.other_contacts}
+
+    def _publish_diagnostics(self, message: str) -> None:
+        level = WARN if self.watchdog.engaged or self.world.rejected else OK
+        self._diag_pub.publish(diagnostics_msg(self.world.t, "sim_bridge", level, message,
+                                               self._summary()))
+
+    def destroy_node(self):
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+        return super().destroy_node()
 
 
 def main(args=None) -> int:
-    return run_node(SimBridgeNode, args)
+    """Run until the scenario ends (exit 0), SIGINT (exit 0) or a failure (exit 1)."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = SimBridgeNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.finished.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        code = node.exit_code
+    except (ConfigError, ModelError) as exc:
+        print(f"sim_bridge: {exc}", file=sys.stderr)
+        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
 
 
 if __name__ == "__main__":

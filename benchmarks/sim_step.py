@@ -1,0 +1,126 @@
+"""Time one simulation step of sim_bridge: ``mj_step`` alone, and the node's whole per-step work.
+
+"node step" = what the sim_bridge node does each step except ROS transport: build /clock,
+/contact_wrench and /joint_states, the two previews on MPC steps (ScenarioPlayer + bound_msgs), then
+``SimWorld.step`` (command validation, ``mj_step``, applied torques, contact wrench, mocap
+obstacles); "+ serialization" also CDR-serializes every message (rclpy.serialization, what a
+publish does before the middleware). The arm pushes on the E1 box (a constant τ = g(q0) + J^T F,
+F = 20 N down) so the contact solver runs in every step.
+
+    .venv/bin/python benchmarks/sim_step.py --repetitions 5000
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from sim_bridge.messages import clock_msg, joint_state_msg, wrench_msg
+from sim_bridge.world import SimWorld
+from smooth_constraint_control.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
+from smooth_constraint_control.scenario import load_scenario
+
+
+def push_controller(w: SimWorld):
+    """τ = g(q) + J^T [f; m] − 20 M(q) q̇: 20 N down on the box (PD on z without a box), PD on x, y
+    and orientation
+    (the controller of test/test_sim_world.py; computed outside the timed region)."""
+    m, d = w.robot.model, w.robot.model.createData()
+    fid = w.robot.frame_id("tool_tip")
+    pin.framesForwardKinematics(m, d, w.scenario.q0)
+    x0, R0 = d.oMf[fid].translation.copy(), d.oMf[fid].rotation.copy()
+
+    def tau():
+        q, qd = w.q, w.qd
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        M = pin.crba(m, d, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        v, e = J @ qd, x0 - d.oMf[fid].translation
+        fz = -20.0 if w.scenario.box is not None else 400 * e[2] - 40 * v[2]  # no box: hold z
+        f = np.array([400 * e[0] - 40 * v[0], 400 * e[1] - 40 * v[1], fz])
+        rot = 2.0 * pin.log3(R0 @ d.oMf[fid].rotation.T) - 0.05 * v[3:]
+        return w.gravity(q) + J.T @ np.r_[f, rot] - 20.0 * (M @ qd)
+
+    return tau
+
+
+def _stats(samples: list[float]) -> str:
+    a = np.array(samples) * 1e6
+    return f"median {np.median(a):8.1f} us   p99 {np.percentile(a, 99):8.1f} us   (n = {len(a)})"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repetitions", type=int, default=3000, help="timed steps per measurement")
+    ap.add_argument("--scenario", default="e1_force.yaml")
+    args = ap.parse_args(argv)
+    n = args.repetitions
+    scenario = load_scenario(args.scenario)
+
+    w = SimWorld(scenario)
+    controller = push_controller(w)
+    names = w.robot.joint_names
+    p = w.player
+
+    def node_step(tau, serialize=None):
+        k = w.k
+        t = p.time(k)
+        msgs = [clock_msg(t)]
+        if p.is_mpc_step(k):
+            msgs.append(force_preview_to_msg(p.force_preview(k)))
+            msgs.append(obstacle_preview_to_msg(p.obstacle_preview(k)))
+        msgs.append(wrench_msg(t, w.contact_wrench()))
+        msgs.append(joint_state_msg(t, names, w.q, w.qd, w.applied_effort))
+        if serialize is not None:
+            for m in msgs:
+                serialize(m)
+        w.step(tau)
+
+    from rclpy.serialization import serialize_message
+
+    results = {}
+    contacts = []
+    for label, ser in [("node step", None), ("node step + serialization", serialize_message)]:
+        w.reset()
+        for _ in range(200):  # warm-up, contact established
+            node_step(controller(), ser)
+        samples = []
+        for _ in range(n):
+            if w.done:
+                w.reset()
+            tau = controller()
+            t0 = time.perf_counter()
+            node_step(tau, ser)
+            samples.append(time.perf_counter() - t0)
+            contacts.append(w.contact_wrench().contacts)
+        results[label] = samples
+
+    w.reset()
+    model, data = w.model, w.data
+    samples = []
+    for i in range(n + 200):
+        if w.done:
+            w.reset()
+        data.ctrl[:] = controller()
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data)
+        if i >= 200:
+            samples.append(time.perf_counter() - t0)
+    results["mj_step alone"] = samples
+    contacts = np.mean(np.array(contacts) > 0) * 100
+
+    print(f"sim_bridge step, scenario '{scenario.name}', dt = {scenario.dt} s, "
+          f"tool in contact in {contacts:.0f} % of the timed steps, MuJoCo {mujoco.__version__}")
+    for label in ("mj_step alone", "node step", "node step + serialization"):
+        print(f"  {label:27s} {_stats(results[label])}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

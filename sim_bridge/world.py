@@ -1,0 +1,312 @@
+"""The simulated world of a scenario in MuJoCo (no ROS): the arm, the E1 box, mocap obstacles.
+
+Built on :func:`smooth_constraint_control.mujoco_model.arm_spec` (the package URDF with pure torque
+actuators clamped at the URDF effort limits, no self-collision), plus, in the same MjSpec (no second
+model file):
+
+- the scenario's fixed rigid box ``contact_box`` (contype 0, conaffinity ROBOT_CONTYPE: only the arm
+  touches it), whose contact parameters win over the arm's through ``priority = 1``;
+- one mocap sphere per obstacle (``obstacle_<id>``, contype = conaffinity = 0: no physical contact;
+  the metrics measure penetration), moved to the schedule's position at every step;
+- solver settings chosen for a steady 20 N push (measured in test/test_sim_world.py and
+  docs/sim_bridge.md): ``implicitfast`` integrator, dt from the scenario (1 ms), Newton solver
+  (100 iterations, tolerance 1e-10), elliptic friction cone, condim 3 with friction 1.0, a stiff
+  contact ``solref = (0.004, 1.0)`` (time constant 4 dt, critically damped; MuJoCo needs ≥ 2 dt)
+  and ``solimp = (0.99, 0.999, 0.001)``; no noslip (the static tangential force of the E1 hold
+  stays inside the cone, see docs).
+- joint damping and Coulomb friction (frictionloss) per joint, default 0 (the URDF's values).
+
+Equation of motion integrated by MuJoCo (paper eq. 1 with the contact force as external force):
+M(q) q̈ + h(q, q̇) = τ + J_c(q)^T F_c − D q̇ (D = joint damping).
+
+Contact wrench (:meth:`SimWorld.contact_wrench`): the sum of the contact forces between the box and
+the geoms of the tool body (the body carrying the ``tool_tip`` site, i.e. ``link_7`` with the probe)
+from ``mj_contactForce``, as the force ON THE ROBOT in the WORLD frame, and its torque about the
+``tool_tip`` point, also in world axes. It is the force that acted during the last step (contacts
+and constraint forces of the state the last ``mj_step`` started from, so the two are consistent),
+like a sensor sampled at the step: published with the state at t_k it is the force over
+[t_{k-1}, t_k]; zero at t = 0. Contacts of other links with the box are counted
+apart (``other_contacts``) and not included.
+
+Safe hold (:meth:`SimWorld.hold_torque`): τ = g(q) − D_h M(q) q̇, gravity g(q) from the Pinocchio
+model (paper eq. 1 at rest) plus joint damping at the rate D_h = ``hold_damping`` [1/s], scaled
+by M(q) so that it is stable on the light wrist joints at dt = 1 ms.
+
+Commands (:meth:`SimWorld.step`): τ of the URDF's joint order; a command of the wrong length or with
+NaN/inf is rejected (counted) and the safe hold is applied for that step; ``None`` = safe hold.
+A diverging simulation (MuJoCo's bad qpos/qvel/qacc warnings, after which MuJoCo would reset the
+state silently) raises :class:`SimulationError` instead of continuing from a reset state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from smooth_constraint_control.mujoco_model import (ROBOT_CONTYPE, actuator_name, arm_spec,
+                                                    qpos_indices, site_name)
+from smooth_constraint_control.robot_model import RobotModel, load_robot_model
+from smooth_constraint_control.scenario import Scenario, ScenarioPlayer
+
+TOOL_FRAME = "tool_tip"
+BOX_NAME = "contact_box"
+
+# Contact and solver settings (module docstring explains the choice).
+CONTACT_SOLREF = (0.004, 1.0)
+CONTACT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+CONTACT_FRICTION = (1.0, 0.005, 0.0001)
+CONTACT_CONDIM = 3
+SOLVER_ITERATIONS = 100
+SOLVER_TOLERANCE = 1e-10
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b for 3-vectors (np.cross costs ~50 µs per call in NumPy 2 on this machine)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def obstacle_body_name(obstacle_id: str) -> str:
+    return f"obstacle_{obstacle_id}"
+
+
+class SimulationError(RuntimeError):
+    """MuJoCo flagged a diverging state (it would silently reset the state to its defaults)."""
+
+
+_DIVERGENCE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+               mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+@dataclass(frozen=True)
+class WorldSettings:
+    """Joint damping D [N m s/rad] and friction [N m] of every joint (0 = the URDF's values);
+    mass-scaled damping rate D_h of the safe hold [1/s] (τ = g(q) − D_h M(q) q̇)."""
+
+    joint_damping: float = 0.0
+    joint_friction: float = 0.0
+    hold_damping: float = 20.0
+
+    def __post_init__(self):
+        for name in ("joint_damping", "joint_friction", "hold_damping"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {v}")
+
+
+@dataclass(frozen=True)
+class ContactWrench:
+    """Contact wrench on the robot, world frame: force [N], torque about tool_tip [N m]."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    contacts: int        # contacts between the tool body and the box
+    other_contacts: int  # contacts of other robot links with the box (not in the wrench)
+
+
+def world_spec(robot: RobotModel, scenario: Scenario, settings: WorldSettings) -> mujoco.MjSpec:
+    """The MjSpec of the arm plus the scenario's box and obstacles, with the solver settings."""
+    spec = arm_spec(robot, timestep=scenario.dt, frames=[TOOL_FRAME])
+    opt = spec.option
+    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    opt.iterations = SOLVER_ITERATIONS
+    opt.tolerance = SOLVER_TOLERANCE
+    joints = {j.name: j for j in spec.joints}
+    for name in robot.joint_names:
+        joints[name].damping = np.array([settings.joint_damping, 0.0, 0.0])
+        joints[name].frictionloss = settings.joint_friction
+    if scenario.box is not None:
+        b = scenario.box
+        g = spec.worldbody.add_geom()
+        g.name = BOX_NAME
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.size = np.asarray(b.half_size, dtype=float)
+        g.pos = np.asarray(b.center, dtype=float)
+        g.quat = np.asarray(b.quat, dtype=float)
+        g.contype = 0
+        g.conaffinity = ROBOT_CONTYPE
+        g.condim = CONTACT_CONDIM
+        g.priority = 1
+        g.friction = np.array(CONTACT_FRICTION)
+        g.solref = np.array(CONTACT_SOLREF)
+        g.solimp = np.array(CONTACT_SOLIMP)
+        g.rgba = np.array([0.6, 0.6, 0.6, 1.0])
+    for obs in scenario.obstacles:
+        body = spec.worldbody.add_body()
+        body.name = obstacle_body_name(obs.id)
+        body.mocap = True
+        body.pos = np.asarray(obs.schedule.values[0], dtype=float)
+        g = body.add_geom()
+        g.name = f"{body.name}_geom"
+        g.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        g.size = np.array([obs.radius, 0.0, 0.0])
+        g.contype = 0
+        g.conaffinity = 0
+        g.rgba = np.array([0.9, 0.2, 0.2, 0.5])
+    return spec
+
+
+class SimWorld:
+    """One scenario's MuJoCo world, stepped with joint torques at dt; step k is at t = k·dt."""
+
+    def __init__(self, scenario: Scenario, robot: RobotModel | None = None,
+                 settings: WorldSettings | None = None):
+        self.scenario = scenario
+        self.robot = robot if robot is not None else load_robot_model(required_frames=[TOOL_FRAME])
+        self.settings = settings or WorldSettings()
+        self.player = ScenarioPlayer(scenario)
+        self.model = world_spec(self.robot, scenario, self.settings).compile()
+        self.data = mujoco.MjData(self.model)
+        self.n = self.robot.nv
+        self._qa, self._va = qpos_indices(self.model, self.robot.joint_names)
+        self._act = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR,
+                                                actuator_name(j)) for j in self.robot.joint_names])
+        self._site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, site_name(TOOL_FRAME))
+        self._tool_body = int(self.model.site_bodyid[self._site])
+        self._tool_geoms = frozenset(int(g) for g in np.flatnonzero(self.model.geom_bodyid == self._tool_body))
+        self._box = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, BOX_NAME)
+        self._mocap = np.array([self.model.body_mocapid[mujoco.mj_name2id(
+            self.model, mujoco.mjtObj.mjOBJ_BODY, obstacle_body_name(o.id))]
+            for o in scenario.obstacles], dtype=int)
+        self._pdata = self.robot.model.createData()
+        self._f6 = np.zeros(6)
+        self.reset()
+
+    # -- state -------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to t = 0: q0, q̇0 of the scenario, counters cleared."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.k = 0
+        self.data.qpos[self._qa] = self.scenario.q0
+        self.data.qvel[self._va] = self.scenario.qd0
+        self._applied = np.zeros(self.n)
+        self._wrench = ContactWrench(np.zeros(3), np.zeros(3), 0, 0)
+        self.rejected = 0     # commands rejected (wrong length, NaN/inf)
+        self.hold_steps = 0   # steps run on the safe hold
+        self._place_obstacles()
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def t(self) -> float:
+        """Sim time of the current step [s]."""
+        return self.player.time(self.k)
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.scenario.n_steps
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[self._qa].copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.data.qvel[self._va].copy()
+
+    @property
+    def applied_effort(self) -> np.ndarray:
+        """Torque applied during the last step (after clamping at the limits) [N m]; 0 at t = 0."""
+        return self._applied.copy()
+
+    def obstacle_positions(self) -> np.ndarray:
+        """(n, 3) obstacle centres now (the schedule at t_k)."""
+        return self.data.mocap_pos[self._mocap].copy().reshape(-1, 3)
+
+    def contact_wrench(self) -> ContactWrench:
+        """The contact wrench measured over the last step (zero at t = 0); see the module docstring."""
+        return self._wrench
+
+    def _measure_wrench(self) -> ContactWrench:
+        """Box → tool-body contact wrench on the robot (world frame; torque about tool_tip).
+
+        Reads MuJoCo's contacts and constraint forces of the state the last ``mj_step`` started
+        from (the force acting during that step), so contacts and forces are consistent.
+        """
+        m, d = self.model, self.data
+        if d.ncon == 0 or self._box < 0:
+            return ContactWrench(np.zeros(3), np.zeros(3), 0, 0)
+        force, torque = np.zeros(3), np.zeros(3)
+        tip = d.site_xpos[self._site]
+        n_tool = n_other = 0
+        for i, (g1, g2) in enumerate(d.contact.geom.reshape(-1, 2).tolist()):
+            if self._box not in (g1, g2):
+                continue
+            other = g2 if g1 == self._box else g1
+            if other not in self._tool_geoms:
+                n_other += 1
+                continue
+            n_tool += 1
+            mujoco.mj_contactForce(m, d, i, self._f6)
+            c = d.contact[i]
+            frame = c.frame.reshape(3, 3)  # rows: normal (from geom1 to geom2), two tangents
+            # mj_contactForce: the force geom1 exerts on geom2, in the contact frame.
+            sign = 1.0 if g2 == other else -1.0
+            f = sign * (frame.T @ self._f6[:3])
+            force += f
+            torque += _cross(c.pos - tip, f) + sign * (frame.T @ self._f6[3:])
+        return ContactWrench(force, torque, n_tool, n_other)
+
+    # -- torques -----------------------------------------------------------------------------------
+    def gravity(self, q: np.ndarray | None = None) -> np.ndarray:
+        """g(q) from the Pinocchio model (paper eq. 1, q̈ = q̇ = 0)."""
+        q = self.q if q is None else q
+        return pin.computeGeneralizedGravity(self.robot.model, self._pdata, q).copy()
+
+    def hold_torque(self) -> np.ndarray:
+        """Safe hold τ = g(q) − D_h M(q) q̇: Pinocchio gravity plus mass-scaled joint damping.
+
+        Scaling by M(q) (Pinocchio CRBA) makes the damping rate D_h [1/s] the same on every joint
+        (q̈ ≈ −D_h q̇): a plain gain would be explicit-unstable on the wrist, whose inertia
+        (≈ 7e-5 kg m² for joint_7) gives D dt / I ≫ 2 for any useful D.
+        """
+        q, qd = self.q, self.qd
+        M = pin.crba(self.robot.model, self._pdata, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        return self.gravity(q) - self.settings.hold_damping * (M @ qd)
+
+    def valid_command(self, tau) -> np.ndarray | None:
+        """τ as a float array if it has n finite values, else None."""
+        try:
+            a = np.asarray(tau, dtype=float)
+        except (TypeError, ValueError):
+            return None
+        if a.shape != (self.n,) or not np.all(np.isfinite(a)):
+            return None
+        return a
+
+    def step(self, tau=None) -> bool:
+        """Apply τ (None → safe hold) for one step dt and advance t; returns True if τ was used.
+
+        A wrong-length or non-finite τ is rejected (``rejected`` += 1) and the safe hold is applied.
+        """
+        cmd = None
+        if tau is not None:
+            cmd = self.valid_command(tau)
+            if cmd is None:
+                self.rejected += 1
+        used = cmd is not None
+        if not used:
+            cmd = self.hold_torque()
+            self.hold_steps += 1
+        self.data.ctrl[self._act] = cmd
+        mujoco.mj_step(self.model, self.data)
+        if any(self.data.warning[w].number for w in _DIVERGENCE):
+            raise SimulationError(f"MuJoCo diverged at t = {self.t:.3f} s (bad qpos/qvel/qacc); "
+                                  "the run is invalid")
+        self._applied = self.data.actuator_force[self._act].copy()
+        self._wrench = self._measure_wrench()
+        self.k += 1
+        self._place_obstacles()
+        return used
+
+    def _place_obstacles(self) -> None:
+        if len(self._mocap):
+            self.data.mocap_pos[self._mocap] = self.player.obstacle_positions(self.k)
+
+    def state_snapshot(self) -> np.ndarray:
+        """[t, q, q̇, applied τ] as one array (for determinism checks and logs)."""
+        return np.concatenate([[self.t], self.q, self.qd, self._applied])

@@ -1,0 +1,74 @@
+"""The topic contract (DESIGN.md, "Topic contract") in one place: default name -> message type.
+
+Imports no rclpy and no message package: the types are ROS interface names
+(``pkg/msg/Type``); :func:`message_class` imports the Python class when a node needs it. The
+recorder records :data:`RECORDED_TOPICS` by default, the player and the nodes look names and
+types up here instead of repeating string literals.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import MappingProxyType
+from typing import Mapping
+
+CLOCK = "/clock"
+JOINT_STATES = "/joint_states"
+EFFORT_COMMANDS = "/effort_controller/commands"
+CONTACT_WRENCH = "/contact_wrench"
+OBSTACLE_PREVIEW = "/constraints/obstacle_preview"
+FORCE_LIMIT_PREVIEW = "/constraints/force_limit_preview"
+SMOOTHED_OBSTACLES = "/constraints/smoothed_obstacles"
+SMOOTHED_OBSTACLE_RADII = "/constraints/smoothed_obstacle_radii"
+SMOOTHED_FORCE_LIMITS = "/constraints/smoothed_force_limits"
+MARKERS = "/constraints/markers"
+CONTROLLER_DIAGNOSTICS = "/whole_body_controller/diagnostics"
+SIM_DIAGNOSTICS = "/sim_bridge/diagnostics"
+
+#: Every topic of the contract (and the sim's optional diagnostics) -> its ROS interface type.
+TOPIC_TYPES: Mapping[str, str] = MappingProxyType({
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    EFFORT_COMMANDS: "std_msgs/msg/Float64MultiArray",
+    CONTACT_WRENCH: "geometry_msgs/msg/WrenchStamped",
+    OBSTACLE_PREVIEW: "trajectory_msgs/msg/MultiDOFJointTrajectory",
+    FORCE_LIMIT_PREVIEW: "trajectory_msgs/msg/JointTrajectory",
+    SMOOTHED_OBSTACLES: "trajectory_msgs/msg/MultiDOFJointTrajectory",
+    SMOOTHED_OBSTACLE_RADII: "trajectory_msgs/msg/JointTrajectory",
+    SMOOTHED_FORCE_LIMITS: "trajectory_msgs/msg/JointTrajectory",
+    MARKERS: "visualization_msgs/msg/MarkerArray",
+    CONTROLLER_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    SIM_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+})
+
+#: What the recorder subscribes to by default: the whole contract, in the table's order.
+RECORDED_TOPICS: tuple[str, ...] = tuple(TOPIC_TYPES)
+
+
+def message_type(topic: str) -> str | None:
+    """The contract's interface type of ``topic`` (``pkg/msg/Type``), None if not in the contract."""
+    return TOPIC_TYPES.get(topic)
+
+
+def split_type(type_name: str) -> tuple[str, str, str]:
+    """``"pkg/msg/Type"`` -> ``("pkg", "msg", "Type")``; ValueError for any other form."""
+    parts = type_name.split("/")
+    if len(parts) == 2:  # "pkg/Type", the ROS 1 / MCAP short form
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts) or parts[1] != "msg":
+        raise ValueError(f"{type_name!r} is not a message type of the form pkg/msg/Type")
+    return parts[0], parts[1], parts[2]
+
+
+def message_class(type_name: str) -> type:
+    """Import the Python class of a ROS message type (``"sensor_msgs/msg/JointState"``).
+
+    Raises ValueError if the name is malformed, ImportError/AttributeError naming the type if
+    its package is not installed.
+    """
+    pkg, sub, name = split_type(type_name)
+    try:
+        module = importlib.import_module(f"{pkg}.{sub}")
+        return getattr(module, name)
+    except (ImportError, AttributeError) as exc:
+        raise ImportError(f"message type {type_name!r} is not installed: {exc}") from exc
