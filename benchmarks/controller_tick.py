@@ -1,0 +1,110 @@
+"""Time one whole_body_controller tick (model update, QP build, solve) with every constraint present.
+
+Two configurations on the KUKA LWR 4+ at the E1/E2 start q0, each with every constraint of the QP
+in its structure (equation of motion, rigid contact, torque, joint position and velocity limits,
+obstacle avoidance, contact force bound, a coupled force bound):
+
+- ``E2``: motion mode, sinusoid tracking, the sphere obstacle 5 cm from the path (its rows active,
+  about 10 robot primitives inside the broadphase);
+- ``E1``: force mode, rigid contact and force bound active, the same obstacle nearby.
+
+The state follows a Pinocchio forward-dynamics closed loop (so warm starts are realistic). Prints
+the median and p99 of the tick (wall time, and the CPU time of the thread, which leaves out the
+time the process waits for a core on a loaded machine) and of its parts (``RobotState.update``,
+tasks + constraints, OSQP), all wall time.
+
+    .venv/bin/python benchmarks/controller_tick.py [--repetitions 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pinocchio as pin
+
+from smooth_constraint_control.robot_model import load_robot_model
+from whole_body_controller.bound_inputs import ObstacleState
+from whole_body_controller.controller import ControllerConfig, TickContext, WholeBodyController
+
+Q0 = np.array([0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0])
+
+
+def _config(mode: str) -> ControllerConfig:
+    return ControllerConfig(task_mode=mode, coupled_bound_matrix=[1.0],
+                            coupled_bound_ids=["contact_total"])
+
+
+def run(mode: str, repetitions: int) -> dict[str, np.ndarray]:
+    robot = load_robot_model(required_frames=["tool_tip"])
+    ctrl = WholeBodyController(robot, _config(mode))
+    m = robot.model
+    d = m.createData()
+    pin.framesForwardKinematics(m, d, Q0)
+    tip = d.oMf[m.getFrameId("tool_tip")].translation.copy()
+    obstacle = {"obstacle_1": ObstacleState(tip + np.array([0.0, 0.12, 0.0]), np.zeros(3),
+                                            np.zeros(3), 0.05, 0.0)}
+    limits = {"contact_normal": 50.0, "contact_total": 50.0}
+    q, qd = Q0.copy(), np.zeros(7)
+    times = {"tick": [], "tick_cpu": [], "model_update": [], "qp_build": [], "solve": []}
+    for k in range(repetitions):
+        t = k * 1e-3
+        c0 = time.thread_time()
+        res = ctrl.tick(t, q, qd, obstacle, limits)
+        times["tick_cpu"].append(time.thread_time() - c0)
+        times["tick"].append(res.tick_time)
+        times["solve"].append(res.solve_time)
+        # parts: time the same steps separately on the same state (not counted in "tick")
+        t0 = time.perf_counter()
+        ctrl.state.update(q, qd, {"obstacle_1": obstacle["obstacle_1"].centre}, {"obstacle_1": 0.05})
+        t1 = time.perf_counter()
+        ctx = TickContext(t, ctrl.config.in_contact, ctrl.reference.at(t), obstacle, limits,
+                          ctrl.qdd_prev)
+        ctrl.problem.reset_cost()
+        for task in ctrl.tasks:
+            task.add(ctrl.state, ctx, ctrl.problem)
+        for c in ctrl.constraints:
+            c.write(ctrl.state, ctx, ctrl.problem)
+        t2 = time.perf_counter()
+        times["model_update"].append(t1 - t0)
+        times["qp_build"].append(t2 - t1)
+        if mode == "force":
+            # rigid normal contact: Pinocchio's constrained forward dynamics
+            fid = m.getFrameId("tool_tip")
+            pin.forwardKinematics(m, d, q, qd, np.zeros(7))
+            pin.computeJointJacobians(m, d, q)
+            Jn = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[2:3]
+            g = np.array([pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear[2]])
+            qdd = pin.forwardDynamics(m, d, q, qd, res.tau, Jn, g)
+        else:
+            qdd = pin.aba(m, d, q, qd, res.tau)
+        qd = qd + 1e-3 * qdd
+        q = q + 1e-3 * qd
+    out = {k: np.array(v) * 1e6 for k, v in times.items()}
+    out["fallbacks"] = ctrl.counters.hard_failures
+    out["active_rows"] = len(res.active)
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repetitions", type=int, default=2000, help="ticks per configuration")
+    args = parser.parse_args(argv)
+    import timeit
+    eye = min(timeit.repeat("np.eye(7)", setup="import numpy as np", number=2000, repeat=5)) / 2000
+    print(f"machine calibration: np.eye(7) takes {eye * 1e6:.2f} µs (a fraction of a µs on an idle "
+          f"desktop; the tick scales with it)")
+    print(f"whole_body_controller tick, {args.repetitions} ticks per configuration [µs]")
+    print(f"{'config':<6} {'part':<14} {'median':>9} {'p99':>9}")
+    for name, mode in (("E2", "motion"), ("E1", "force")):
+        r = run(mode, args.repetitions)
+        for part in ("tick", "tick_cpu", "model_update", "qp_build", "solve"):
+            v = r[part]
+            print(f"{name:<6} {part:<14} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
+        print(f"{name:<6} hard QP failures {r['fallbacks']}, active rows at the end {r['active_rows']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,85 @@
+"""The QP of eq. 10: with no inequality active its q̈ is Pinocchio's forward dynamics (ABA) of its
+own τ and F_c; the structure is fixed; the problem is a value a second solver can re-solve."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller_helpers import Q0, lwr, panda, panda_frame, static_obstacle, tight
+from whole_body_controller.controller import WholeBodyController
+from whole_body_controller.qp import OsqpSolver
+
+
+def _aba_residual(robot, ctrl, res, q, qd):
+    """‖q̈_QP - ABA(q, q̇, τ_QP + J_c^T F_c)‖∞, J_c from a separate Pinocchio data."""
+    m = robot.model
+    d = m.createData()
+    tau = res.tau.copy()
+    if res.forces is not None:
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        for f, F in zip(ctrl.config.contact_frames, res.forces):
+            J = pin.getFrameJacobian(m, d, m.getFrameId(f), pin.LOCAL_WORLD_ALIGNED)[:3]
+            tau += J.T @ F
+    return np.abs(res.qdd - pin.aba(m, d, q, qd, tau)).max()
+
+
+def test_qdd_is_aba_of_tau_motion_lwr():
+    robot = lwr()
+    rng = np.random.default_rng(3)
+    far = {"obstacle_1": static_obstacle([2.0, 2.0, 2.0])}
+    for k in range(5):
+        ctrl = WholeBodyController(robot, tight())  # reference centre = this state's tip
+        q = Q0 + rng.uniform(-0.2, 0.2, 7)
+        qd = rng.uniform(-0.05, 0.05, 7)
+        res = ctrl.tick(0.0, q, qd, far)
+        assert res.fallback == "none" and res.status == "solved"
+        assert res.active == [], res.active          # no inequality active
+        assert _aba_residual(robot, ctrl, res, q, qd) <= 1e-8
+
+
+def test_qdd_is_aba_of_tau_and_contact_force():
+    robot = lwr()
+    ctrl = WholeBodyController(robot, tight(task_mode="force", obstacle_ids=[], obstacle_radii=[]))
+    q, qd = Q0.copy(), np.zeros(7)
+    res = ctrl.tick(0.0, q, qd, {}, {"contact_normal": 50.0})
+    assert res.fallback == "none" and res.active == [], res.active
+    assert res.forces[0][2] == pytest.approx(20.0, abs=1e-3)  # F_ref = 20 N on the robot, +z
+    assert _aba_residual(robot, ctrl, res, q, qd) <= 1e-8
+
+
+def test_qdd_is_aba_of_tau_panda():
+    robot = panda()
+    frame = panda_frame(robot)
+    cfg = tight(task_frame=frame, contact_frames=[], contact_normals=[], force_bound_ids=[],
+                obstacle_ids=[], obstacle_radii=[])
+    ctrl = WholeBodyController(robot, cfg)
+    q = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+    qd = np.full(7, 0.1)
+    res = ctrl.tick(0.0, q, qd)
+    assert res.fallback == "none" and res.active == [], res.active
+    assert _aba_residual(robot, ctrl, res, q, qd) <= 1e-8
+
+
+def test_structure_fixed_and_problem_is_a_value(tmp_path):
+    """Values change tick to tick, the sparsity does not; the saved problem re-solves to the same χ
+    with a fresh solver instance (no warm start, different settings)."""
+    robot = lwr()
+    ctrl = WholeBodyController(robot, tight())
+    pattern = ctrl.structure.A_pattern.copy()
+    rng = np.random.default_rng(0)
+    obs = {"obstacle_1": static_obstacle([0.56, 0.12, 0.27])}
+    for k in range(3):
+        res = ctrl.tick(0.001 * k, Q0 + rng.uniform(-0.05, 0.05, 7), np.zeros(7), obs)
+        assert res.fallback == "none"
+        # every non-zero the pieces wrote lies inside the declared pattern
+        assert not np.any((ctrl.problem.A != 0) & ~pattern)
+    assert np.array_equal(pattern, ctrl.structure.A_pattern)
+    ctrl.problem.save(tmp_path / "qp.npz")
+    data = np.load(tmp_path / "qp.npz")
+    assert data["A"].shape == (ctrl.structure.m, ctrl.var.n) and len(data["labels"]) == ctrl.structure.m
+    x2 = OsqpSolver(ctrl.structure, eps_abs=1e-10, eps_rel=1e-10, polishing=True, rho=1.0,
+                    max_iter=20000).solve(ctrl.problem).x
+    assert np.allclose(x2[ctrl.var.tau], res.tau, atol=1e-6)

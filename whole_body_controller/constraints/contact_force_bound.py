@@ -1,0 +1,42 @@
+"""Contact force bounds (eq. 9, smoothed: eq. 12):  0 ≤ f_n = n^T F_c ≤ f̄.
+
+f̄ is the smoothed force limit of the contact's bound id evaluated at the controller's own tick
+time (``SmoothedForceLimits.at(t)``: f̄_k + ḟ_k (t - t_k), eq. 13), never a sample held for 10 ms;
+without valid data the bound is the conservative 0 (see ``bound_inputs``). A row is inactive while
+not in contact (F_c is then 0 by the rigid-contact rows). Relaxable (fallback 1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure
+from .base import Constraint
+
+
+class ContactForceBound(Constraint):
+    name = "contact_force_bound"
+
+    def __init__(self, var, frames: list[str], normals: list[np.ndarray], bound_ids: list[str]):
+        super().__init__(var)
+        self.frames = list(frames)
+        self.normals = [np.asarray(n, float) / np.linalg.norm(n) for n in normals]
+        self.bound_ids = list(bound_ids)
+
+    def declare(self, structure: QPStructure):
+        pat = self._pattern(len(self.frames))
+        for i in range(len(self.frames)):
+            pat[i, self.var.contact(i)] = True
+        self.block = structure.add_rows(self.name, pat, self.relaxable,
+                                        [f"{self.name}[{b}]" for b in self.bound_ids])
+        return self.block
+
+    def write(self, state, ctx, pb: QPProblem) -> None:
+        A, l, u = pb.block(self.block)
+        for i, (n, bid) in enumerate(zip(self.normals, self.bound_ids)):
+            A[i, self.var.contact(i)] = n
+            if ctx.in_contact:
+                l[i] = 0.0
+                u[i] = max(ctx.force_limits.get(bid, 0.0), 0.0)
+            else:
+                l[i], u[i] = -np.inf, np.inf

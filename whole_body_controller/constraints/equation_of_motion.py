@@ -1,0 +1,45 @@
+"""Equation of motion (eq. 1-2) as equality rows of the QP.
+
+    M(q) q̈ + n(q, q̇) = τ + J_c(q)^T F_c      <=>      [M  -I  -J_c^T] χ = -n        (eq. 2, A χ = b)
+
+with J_c the stacked linear (point) Jacobians of the contact frames (LOCAL_WORLD_ALIGNED, so
+F_c is the force on the robot in world coordinates), M and n = h from Pinocchio (crba,
+nonLinearEffects). Never relaxed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure
+from .base import Constraint
+
+
+class EquationOfMotion(Constraint):
+    name = "equation_of_motion"
+    relaxable = False
+
+    def __init__(self, var, contact_frames: list[str]):
+        super().__init__(var)
+        self._eye = np.eye(var.nv)
+        self._minus_eye = -self._eye
+        self.contact_frames = list(contact_frames)
+
+    def declare(self, structure: QPStructure):
+        nv = self.var.nv
+        pat = self._pattern(nv)
+        pat[:, self.var.qdd] = True
+        pat[np.arange(nv), self.var.tau.start + np.arange(nv)] = True
+        pat[:, self.var.force] = True
+        self.block = structure.add_rows(self.name, pat, self.relaxable,
+                                        [f"{self.name}[{i}]" for i in range(nv)])
+        return self.block
+
+    def write(self, state, ctx, pb: QPProblem) -> None:
+        A, l, u = pb.block(self.block)
+        A[:, self.var.qdd] = state.M
+        A[:, self.var.tau] = self._minus_eye
+        for i, f in enumerate(self.contact_frames):
+            A[:, self.var.contact(i)] = -state.frames[f].jacobian[:3].T
+        l[:] = -state.h
+        u[:] = -state.h

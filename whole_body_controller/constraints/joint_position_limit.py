@@ -1,0 +1,52 @@
+"""Joint position limits (eq. 5) with the constraint time step δt_c > dt (§III.C).
+
+    q_min + m ≤ q_k + q̇_k δt_c + q̈_k δt_c²/2 ≤ q_max - m
+
+Discretising with δt_c larger than the control step removes the truncation-error chattering of
+§III.C; but on the distance D to a limit the active row then acts as the damped spring
+D̈ = -(2/δt_c)Ḋ - (2/δt_c²)D (ζ = 1/√2), which overshoots the line it guards: about e^{-π} ≈ 4 % of
+|q̇| δt_c for a joint coasting into it, more when the task keeps pushing (measured: 0.021 rad
+with δt_c = 0.1 s in the 5 s unreachable-target test). The margin m ≥ 0 (``joint_limit_margin``,
+default 0.04 rad) covers that overshoot so the URDF limits themselves hold.
+Relaxable (fallback 1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure
+from .base import Constraint
+
+
+class JointPositionLimit(Constraint):
+    name = "joint_position_limit"
+
+    def __init__(self, var, q_min, q_max, dt_c: float, margin: float, joint_names: list[str]):
+        super().__init__(var)
+        self._eye = np.eye(var.nv)
+        self._minus_eye = -self._eye
+        self.q_min = np.asarray(q_min, float) + margin
+        self.q_max = np.asarray(q_max, float) - margin
+        if np.any(self.q_min >= self.q_max):
+            raise ValueError("joint_position_limit: margin leaves an empty range")
+        self.dt_c = dt_c
+        self.joint_names = list(joint_names)
+
+    def declare(self, structure: QPStructure):
+        nv = self.var.nv
+        pat = self._pattern(nv)
+        pat[np.arange(nv), self.var.qdd.start + np.arange(nv)] = True
+        self.block = structure.add_rows(self.name, pat, self.relaxable,
+                                        [f"{self.name}[{j}]" for j in self.joint_names])
+        return self.block
+
+    def write(self, state, ctx, pb: QPProblem) -> None:
+        A, l, u = pb.block(self.block)
+        dt = self.dt_c
+        # the row divided by δt_c²/2 (same constraint; rows of unit scale help OSQP converge)
+        A[:, self.var.qdd] = self._eye
+        pred = state.q + state.qd * dt
+        k = 2.0 / (dt * dt)
+        l[:] = (self.q_min - pred) * k
+        u[:] = (self.q_max - pred) * k

@@ -1,0 +1,40 @@
+"""Joint velocity limits (eq. 4) with the constraint time step δt_c > dt (§III.C).
+
+    -q̇_max ≤ q̇_k + q̈_k δt_c ≤ q̇_max
+
+An active row gives a first-order approach Ḋ = -D/δt_c to the limit (no overshoot). Relaxable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure
+from .base import Constraint
+
+
+class JointVelocityLimit(Constraint):
+    name = "joint_velocity_limit"
+
+    def __init__(self, var, qd_max, dt_c: float, joint_names: list[str]):
+        super().__init__(var)
+        self._eye = np.eye(var.nv)
+        self._minus_eye = -self._eye
+        self.qd_max = np.asarray(qd_max, float)
+        self.dt_c = dt_c
+        self.joint_names = list(joint_names)
+
+    def declare(self, structure: QPStructure):
+        nv = self.var.nv
+        pat = self._pattern(nv)
+        pat[np.arange(nv), self.var.qdd.start + np.arange(nv)] = True
+        self.block = structure.add_rows(self.name, pat, self.relaxable,
+                                        [f"{self.name}[{j}]" for j in self.joint_names])
+        return self.block
+
+    def write(self, state, ctx, pb: QPProblem) -> None:
+        A, l, u = pb.block(self.block)
+        # the row divided by δt_c (same constraint, unit-scale row)
+        A[:, self.var.qdd] = self._eye
+        l[:] = (-self.qd_max - state.qd) / self.dt_c
+        u[:] = (self.qd_max - state.qd) / self.dt_c

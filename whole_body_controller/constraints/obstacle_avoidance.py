@@ -1,0 +1,66 @@
+"""Obstacle avoidance (eq. 7-8) against the smoothed obstacle, with the constraint step δt_c.
+
+For every movable robot collision primitive (one row each, so the closest pair can change without
+a row appearing or vanishing) and every sphere obstacle of centre c and radius r̄:
+
+    d_k + (n^T(J_p q̇ - ċ) - ṙ) δt_c + δt_c²/2 n^T(J_p q̈ + J̇_p q̇ - c̈) ≥ d_safe          (eq. 8)
+
+with d = ‖p - c‖ - r̄ (Pinocchio/coal distance from the primitive to the centre, minus the radius),
+n the unit normal from the obstacle to the robot witness point p, J_p its point Jacobian (see
+``robot_state``). c, ċ, c̈ are the smoothed obstacle state and r̄, ṙ the smoothed radius, evaluated at
+the controller's own tick time (``SmoothedObstacles.at`` / ``radius_at``); with the raw radius,
+ṙ = 0. An active row acts on d as a damped spring (ζ = 1/√2, §III.C), whose overshoot (≤ 4.3 % of
+|ḋ| δt_c) the safety distance d_safe covers. A pair with no obstacle data is inactive. Relaxable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure
+from .base import Constraint
+
+
+class ObstacleAvoidance(Constraint):
+    name = "obstacle_avoidance"
+
+    def __init__(self, var, obstacle_ids: list[str], pair_names: list[str], dt_c: float,
+                 safety_distance: float):
+        super().__init__(var)
+        self.obstacle_ids = list(obstacle_ids)
+        self.pair_names = list(pair_names)
+        self.dt_c = dt_c
+        self.safety_distance = safety_distance
+        self.last_distance: dict[str, np.ndarray] = {}  # signed d per pair, this tick
+
+    def declare(self, structure: QPStructure):
+        P = len(self.pair_names)
+        pat = self._pattern(P * len(self.obstacle_ids))
+        pat[:, self.var.qdd] = True
+        labels = [f"{self.name}[{o}:{g}]" for o in self.obstacle_ids for g in self.pair_names]
+        self.block = structure.add_rows(self.name, pat, self.relaxable, labels)
+        return self.block
+
+    def write(self, state, ctx, pb: QPProblem) -> None:
+        A, l, u = pb.block(self.block)
+        P = len(self.pair_names)
+        dt = self.dt_c
+        u[:] = np.inf
+        for k, oid in enumerate(self.obstacle_ids):
+            r = slice(k * P, (k + 1) * P)
+            obs = ctx.obstacles.get(oid)
+            dist = state.obstacles.get(oid)
+            if obs is None or dist is None:
+                A[r, self.var.qdd] = 0.0
+                l[r] = -np.inf
+                self.last_distance.pop(oid, None)
+                continue
+            d = dist.distance - obs.radius
+            self.last_distance[oid] = d
+            d_dot = dist.velocity - dist.normal @ obs.velocity - obs.radius_rate
+            bias = dist.bias - dist.normal @ obs.acceleration
+            # eq. 8 divided by δt_c²/2 (same constraint; rows in m/s² are well scaled for OSQP)
+            A[r, self.var.qdd] = dist.jacobian
+            with np.errstate(invalid="ignore"):
+                lo = (self.safety_distance - d - d_dot * dt) * (2.0 / (dt * dt)) - bias
+            l[r] = np.where(dist.active, lo, -np.inf)

@@ -1,0 +1,74 @@
+"""Rigid contact: no acceleration of the contact point along the constrained directions.
+
+For each contact i with basis B_i = [n_i, t_i1, t_i2] (n the surface normal, world frame):
+
+    B_i,k (J_c,i q̈ + J̇_c,i q̇) = 0        for the constrained directions k (while in contact)
+    B_i,k F_c,i = 0                      for the free directions (frictionless model) and for
+                                         every direction when not in contact (no force without
+                                         contact, §II.B.3).
+
+``directions="normal"`` constrains only n (a frictionless point contact: the tangential position
+is held by the frame task); ``"all"`` constrains the three directions (a sticking contact; no
+friction cone is imposed). Equality rows, never relaxed. J̇_c q̇ is Pinocchio's classical frame
+acceleration with q̈ = 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure
+from .base import Constraint
+
+
+def contact_basis(normal: np.ndarray) -> np.ndarray:
+    """Rows [n; t1; t2], an orthonormal basis with n first."""
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1)
+    return np.vstack([n, t1, np.cross(n, t1)])
+
+
+class RigidContact(Constraint):
+    name = "rigid_contact"
+    relaxable = False
+
+    def __init__(self, var, frames: list[str], normals: list[np.ndarray], directions: str = "normal"):
+        super().__init__(var)
+        if directions not in ("normal", "all"):
+            raise ValueError(f"rigid_contact: directions must be 'normal' or 'all', not {directions!r}")
+        self.frames = list(frames)
+        self.bases = [contact_basis(n) for n in normals]
+        self.constrained = np.array([True, directions == "all", directions == "all"])
+
+    def declare(self, structure: QPStructure):
+        nc = len(self.frames)
+        pat = self._pattern(6 * nc)
+        labels = []
+        for i, f in enumerate(self.frames):
+            pat[6 * i:6 * i + 3, self.var.qdd] = True
+            pat[6 * i + 3:6 * i + 6, self.var.contact(i)] = True
+            labels += [f"{self.name}[{f}:acc_{k}]" for k in "ntt"] + \
+                      [f"{self.name}[{f}:force_{k}]" for k in "ntt"]
+        self.block = structure.add_rows(self.name, pat, self.relaxable, labels)
+        return self.block
+
+    def write(self, state, ctx, pb: QPProblem) -> None:
+        A, l, u = pb.block(self.block)
+        on = self.constrained & bool(ctx.in_contact)
+        for i, (f, B) in enumerate(zip(self.frames, self.bases)):
+            r = slice(6 * i, 6 * i + 3)
+            rf = slice(6 * i + 3, 6 * i + 6)
+            if on.any():
+                fs = state.frames[f]
+                A[r, self.var.qdd] = B @ fs.jacobian[:3]
+                rhs = -B @ fs.bias_acceleration[:3]
+                l[r] = np.where(on, rhs, -np.inf)
+                u[r] = np.where(on, rhs, np.inf)
+            else:  # no contact: acceleration rows free, F_c = 0
+                A[r, self.var.qdd] = 0.0
+                l[r], u[r] = -np.inf, np.inf
+            A[rf, self.var.contact(i)] = B
+            l[rf] = np.where(on, -np.inf, 0.0)
+            u[rf] = np.where(on, np.inf, 0.0)

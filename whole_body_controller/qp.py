@@ -1,0 +1,296 @@
+"""The torque QP of eq. 10 as a value, and the OSQP solver that solves it with a fixed structure.
+
+    χ* = argmin_χ ½ χ^T P χ + q^T χ     s.t.   l ≤ A χ ≤ u,        χ = [q̈, τ, F_c]
+
+(the paper's ‖T(χ)‖²_Q + ‖χ‖²_R with A χ = b as rows with l = u and G χ ≤ h as rows with
+l = -inf). :class:`QPProblem` is the value (dense arrays you can print, save with :meth:`save`,
+or hand to a test); :class:`QPStructure` gives every constraint a fixed slice of rows and a fixed
+sparsity pattern at set-up, so each tick the pieces only write values into their slice and
+:class:`OsqpSolver` calls ``update(Px=, Ax=, q=, l=, u=)`` on an instance set up once
+(warm-started from the previous solution).
+
+Relaxation (fallback 1): :meth:`OsqpSolver.solve` with ``relaxed=True`` uses a second instance
+whose variables are [χ, s] with one slack per *relaxable* row, l ≤ A χ + s ≤ u, and the cost
+½ w_s ‖s‖² (w_s large), so an infeasible set of relaxable rows (joint limits, obstacles, force
+bounds) still has a solution that violates them as little as possible. Equality rows (equation of
+motion, rigid contact) and the torque limits are never relaxed.
+
+Tolerances: OSQP ``eps_abs``/``eps_rel`` (defaults 1e-6 here; the tests that compare with
+Pinocchio's ABA to 1e-8 use 1e-9 with polishing), ``max_iter`` bounded so a tick has a bounded
+time; only ``OSQP_SOLVED`` is accepted (an inaccurate or failed solve is never fed forward).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+INF = np.inf
+
+
+@dataclass(frozen=True)
+class Variables:
+    """Layout of χ = [q̈ (nv), τ (nv), F_c (3 per contact, world frame)]."""
+
+    nv: int
+    n_contacts: int
+
+    @property
+    def nf(self) -> int:
+        return 3 * self.n_contacts
+
+    @property
+    def n(self) -> int:
+        return 2 * self.nv + self.nf
+
+    @property
+    def qdd(self) -> slice:
+        return slice(0, self.nv)
+
+    @property
+    def tau(self) -> slice:
+        return slice(self.nv, 2 * self.nv)
+
+    @property
+    def force(self) -> slice:
+        return slice(2 * self.nv, self.n)
+
+    def contact(self, i: int) -> slice:
+        s = 2 * self.nv + 3 * i
+        return slice(s, s + 3)
+
+
+@dataclass
+class RowBlock:
+    """A constraint's fixed slice of rows and the columns it may touch."""
+
+    name: str
+    rows: slice
+    pattern: np.ndarray     # (nrows, n) bool
+    relaxable: bool
+    labels: list[str]
+
+
+class QPStructure:
+    """Rows and sparsity fixed at set-up; each constraint reserves its block once."""
+
+    def __init__(self, variables: Variables):
+        self.var = variables
+        self.blocks: list[RowBlock] = []
+        self.m = 0
+        self._frozen = False
+        self.cost_pattern = np.zeros((variables.n, variables.n), dtype=bool)
+
+    def add_rows(self, name: str, pattern: np.ndarray, relaxable: bool,
+                 labels: list[str] | None = None) -> RowBlock:
+        assert not self._frozen, "structure already frozen"
+        pattern = np.asarray(pattern, dtype=bool)
+        nrows = pattern.shape[0]
+        assert pattern.shape == (nrows, self.var.n), (name, pattern.shape)
+        labels = labels if labels is not None else [f"{name}[{i}]" for i in range(nrows)]
+        block = RowBlock(name, slice(self.m, self.m + nrows), pattern, relaxable, labels)
+        self.blocks.append(block)
+        self.m += nrows
+        return block
+
+    def add_cost_pattern(self, cols: slice | np.ndarray, dense: bool = True) -> None:
+        """Declare the Hessian entries a task writes (a dense block over ``cols``, or its diagonal)."""
+        idx = np.arange(self.var.n)[cols]
+        if dense:
+            self.cost_pattern[np.ix_(idx, idx)] = True
+        else:
+            self.cost_pattern[idx, idx] = True
+
+    def freeze(self) -> None:
+        self._frozen = True
+        self.cost_pattern[np.diag_indices(self.var.n)] = True
+        self.A_pattern = np.vstack([b.pattern for b in self.blocks]) if self.blocks else \
+            np.zeros((0, self.var.n), dtype=bool)
+        self.relaxable = np.concatenate(
+            [np.full(b.rows.stop - b.rows.start, b.relaxable) for b in self.blocks]) \
+            if self.blocks else np.zeros(0, dtype=bool)
+        self.labels = [lab for b in self.blocks for lab in b.labels]
+
+    def new_problem(self) -> "QPProblem":
+        n, m = self.var.n, self.m
+        return QPProblem(P=np.zeros((n, n)), q=np.zeros(n), A=np.zeros((m, n)),
+                         l=np.full(m, -INF), u=np.full(m, INF), structure=self)
+
+
+@dataclass
+class QPProblem:
+    """min ½ x^T P x + q^T x  s.t.  l ≤ A x ≤ u (dense values; pattern from the structure)."""
+
+    P: np.ndarray
+    q: np.ndarray
+    A: np.ndarray
+    l: np.ndarray
+    u: np.ndarray
+    structure: QPStructure = field(repr=False)
+
+    def reset_cost(self) -> None:
+        self.P[:] = 0.0
+        self.q[:] = 0.0
+
+    def block(self, b: RowBlock) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Views (A rows, l, u) of a block, to be written in place."""
+        return self.A[b.rows], self.l[b.rows], self.u[b.rows]
+
+    def is_finite(self) -> bool:
+        # a NaN/inf anywhere in P, q, A makes the sum non-finite; l <= u is False for a NaN bound
+        with np.errstate(invalid="ignore", over="ignore"):
+            total = self.P.sum() + self.q.sum() + self.A.sum()
+            return bool(np.isfinite(total) and (self.l <= self.u).all())
+
+    def violation(self, x: np.ndarray) -> np.ndarray:
+        """Per-row constraint violation max(l - Ax, Ax - u, 0) of a candidate x."""
+        ax = self.A @ x
+        return np.maximum(np.maximum(self.l - ax, ax - self.u), 0.0)
+
+    def objective(self, x: np.ndarray) -> float:
+        return float(0.5 * x @ self.P @ x + self.q @ x)
+
+    def save(self, path) -> None:
+        np.savez(path, P=self.P, q=self.q, A=self.A, l=self.l, u=self.u,
+                 labels=np.array(self.structure.labels))
+
+
+@dataclass
+class SolveResult:
+    status: str
+    ok: bool
+    x: np.ndarray | None      # χ (slack removed)
+    slack: np.ndarray | None  # per row (0 on non-relaxable rows), relaxed solve only
+    y: np.ndarray | None      # row duals
+    iterations: int
+    solve_time: float         # [s] wall time of update + solve
+
+
+def _csc_pattern(mask: np.ndarray) -> sp.csc_matrix:
+    rows, cols = np.nonzero(mask.T)  # column-major order: (col, row) pairs sorted by col then row
+    return sp.csc_matrix((np.ones(len(rows)), (cols, rows)), shape=mask.shape)
+
+
+class OsqpSolver:
+    """OSQP set up once on the structure's fixed pattern; values updated each tick, warm-started."""
+
+    DEFAULTS = dict(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, polishing=False,
+                    warm_starting=True, verbose=False, adaptive_rho=True, check_termination=10)
+
+    def __init__(self, structure: QPStructure, slack_weight: float = 1e6, **settings):
+        self.s = structure
+        self.settings = {**self.DEFAULTS, **settings}
+        self.slack_weight = float(slack_weight)
+        n, m = structure.var.n, structure.m
+        # hard problem: pattern of P (upper triangle) and A
+        self._P_mask = np.triu(structure.cost_pattern)
+        self._A_mask = structure.A_pattern
+        # relaxed problem: [χ, s], one slack column per relaxable row
+        self._relax_rows = np.flatnonzero(structure.relaxable)
+        ns = len(self._relax_rows)
+        self._ns = ns
+        Pr = np.zeros((n + ns, n + ns), dtype=bool)
+        Pr[:n, :n] = self._P_mask
+        Pr[np.arange(n, n + ns), np.arange(n, n + ns)] = True
+        Ar = np.zeros((m, n + ns), dtype=bool)
+        Ar[:, :n] = self._A_mask
+        Ar[self._relax_rows, n + np.arange(ns)] = True
+        self._Pr_mask, self._Ar_mask = Pr, Ar
+        self._hard = None
+        self._relaxed = None
+
+    def _setup(self, P_mask, A_mask, problem_P, problem_A, q, l, u):
+        solver = osqp.OSQP()
+        Ppat = _csc_pattern(P_mask)
+        Apat = _csc_pattern(A_mask)
+        Ppat.data = problem_P.T[P_mask.T].astype(float)
+        Apat.data = problem_A.T[A_mask.T].astype(float)
+        solver.setup(Ppat, q, Apat, _clip_inf(l), _clip_inf(u), **self.settings)
+        return solver
+
+    def _relaxed_arrays(self, pb: QPProblem):
+        n = self.s.var.n
+        ns = self._ns
+        P = np.zeros((n + ns, n + ns))
+        P[:n, :n] = pb.P
+        P[np.arange(n, n + ns), np.arange(n, n + ns)] = self.slack_weight
+        A = np.zeros((pb.A.shape[0], n + ns))
+        A[:, :n] = pb.A
+        A[self._relax_rows, n + np.arange(ns)] = 1.0
+        q = np.concatenate([pb.q, np.zeros(ns)])
+        return P, A, q
+
+    def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
+        t0 = time.perf_counter()
+        if not pb.is_finite():
+            return SolveResult("non_finite_problem", False, None, None, None, 0,
+                               time.perf_counter() - t0)
+        l, u = _clip_inf(pb.l), _clip_inf(pb.u)
+        try:
+            if not relaxed:
+                if self._hard is None:
+                    self._hard = self._setup(self._P_mask, self._A_mask, pb.P, pb.A, pb.q, pb.l, pb.u)
+                else:
+                    _update(self._hard, pb.P.T[self._P_mask.T], pb.A.T[self._A_mask.T], pb.q, l, u)
+                solver = self._hard
+            else:
+                P, A, q = self._relaxed_arrays(pb)
+                if self._relaxed is None:
+                    self._relaxed = self._setup(self._Pr_mask, self._Ar_mask, P, A, q, pb.l, pb.u)
+                else:
+                    _update(self._relaxed, P.T[self._Pr_mask.T], A.T[self._Ar_mask.T], q, l, u)
+                solver = self._relaxed
+            info, x, y = _solve(solver)
+        except Exception as exc:  # noqa: BLE001 - a solver exception is a failed tick, not a crash
+            self._hard = self._relaxed = None  # re-create on the next tick
+            return SolveResult(f"solver_error: {exc}", False, None, None, None, 0,
+                               time.perf_counter() - t0)
+        elapsed = time.perf_counter() - t0
+        status = info.status
+        ok = info.status_val == osqp.SolverStatus.OSQP_SOLVED and x is not None \
+            and bool(np.all(np.isfinite(x)))
+        res_iter = info.iter
+        n = self.s.var.n
+        if not ok:
+            return SolveResult(status, False, None, None, None, res_iter, elapsed)
+        slack = None
+        if relaxed:
+            slack = np.zeros(pb.A.shape[0])
+            slack[self._relax_rows] = x[n:]
+        return SolveResult(status, True, np.array(x[:n]), slack, np.array(y), res_iter, elapsed)
+
+    def warm_start(self, x: np.ndarray) -> None:
+        if self._hard is not None:
+            self._hard.warm_start(x=x)
+
+
+def _update(solver: osqp.OSQP, Px, Ax, q, l, u) -> None:
+    """Values-only update on the fixed pattern. The extension object is called directly when
+    present: ``OSQP.update``/``solve`` of osqp 1.x add ~70 µs of Python bookkeeping per tick
+    (a derivative cache and result namespaces) that the controller does not use."""
+    ext = getattr(solver, "_solver", None)
+    if ext is None:
+        solver.update(Px=Px, Ax=Ax, q=q, l=l, u=u)
+        return
+    ext.update_data_vec(q=q, l=l, u=u)
+    ext.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+
+
+def _solve(solver: osqp.OSQP):
+    """(info, x, y) of a solve (see :func:`_update` for why the extension is called directly)."""
+    ext = getattr(solver, "_solver", None)
+    if ext is None:
+        res = solver.solve(raise_error=False)
+        return res.info, res.x, res.y
+    ext.solve()
+    sol = ext.solution
+    return ext.info, np.array(sol.x), np.array(sol.y)
+
+
+def _clip_inf(v: np.ndarray) -> np.ndarray:
+    """OSQP treats |bound| ≥ 1e30 as infinite (ufuncs: np.clip's Python wrapper is slow)."""
+    return np.minimum(np.maximum(v, -1e30), 1e30)

@@ -1,0 +1,52 @@
+"""Task references of the experiments: the E2 sinusoid and the E1 hold (paper §IV).
+
+E2 (motion): x^ref(t) = c + A sin(2π f t) e,  ẋ^ref = A ω cos(ω t) e,  ẍ^ref = -A ω² sin(ω t) e
+(ω = 2π f, t = sim time), orientation held. E1 (force): position and orientation held (the frame
+task then acts only tangentially, the force task along the normal). The centre c and the held
+orientation default to the frame's pose at the first tick.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .tasks.frame_task import FrameReference
+
+
+@dataclass
+class SinusoidReference:
+    centre: np.ndarray | None   # None = the frame position at the first tick
+    amplitude: float
+    frequency: float
+    axis: np.ndarray
+    rotation: np.ndarray | None = None  # None = the frame orientation at the first tick
+
+    def __post_init__(self):
+        a = np.asarray(self.axis, float)
+        n = np.linalg.norm(a)
+        self.axis = a / n if n > 0 else np.zeros(3)
+
+    def initialise(self, position: np.ndarray, rotation: np.ndarray) -> None:
+        if self.centre is None:
+            self.centre = np.array(position, dtype=float)
+        if self.rotation is None:
+            self.rotation = np.array(rotation, dtype=float)
+
+    @property
+    def initialised(self) -> bool:
+        return self.centre is not None and self.rotation is not None
+
+    def at(self, t: float) -> FrameReference:
+        w = 2.0 * np.pi * self.frequency
+        s, c = np.sin(w * t), np.cos(w * t)
+        A, e = self.amplitude, self.axis
+        z = np.zeros(3)
+        return FrameReference(self.centre + A * s * e, A * w * c * e, -A * w * w * s * e,
+                              self.rotation, z, z)
+
+
+def hold_reference(position: np.ndarray, rotation: np.ndarray) -> FrameReference:
+    z = np.zeros(3)
+    return FrameReference(np.array(position, float), z, z, np.array(rotation, float), z, z)

@@ -1,0 +1,259 @@
+"""One per-tick robot state: every rigid-body quantity the QP needs, computed once by Pinocchio.
+
+Like pink's ``Configuration``: the tasks and constraints read from this object and never call
+Pinocchio themselves. :meth:`RobotState.update` runs, for (q, q̇):
+
+- ``forwardKinematics(q, q̇, 0)``: joint placements, velocities and the *bias* accelerations
+  (the accelerations with q̈ = 0, i.e. J̇q̇);
+- ``crba`` -> M(q) (symmetrised), ``nonLinearEffects`` -> h(q, q̇) = n(q, q̇) of eq. 1;
+- ``computeJointJacobians`` + frame Jacobians J(q) (LOCAL_WORLD_ALIGNED) and the classical frame
+  accelerations J̇(q, q̇)q̇ for the task and contact frames (§II.A);
+- the distances between every movable robot collision primitive (Pinocchio GeometryModel, coal
+  shapes, from ``RobotModel.collision_model``) and each obstacle centre (a radius-0 coal sphere),
+  with the witness points, for the obstacle avoidance constraint (eq. 7-8).
+
+Distance Jacobian (eq. 8). For the pair (robot primitive on joint j, obstacle centre c) with the
+robot witness point p and the unit normal n = (p - c)/‖p - c‖ (pointing from the obstacle to the
+robot), the point Jacobian in the world frame is J_p = J_v - [p]x J_ω, where (J_v; J_ω) is
+Pinocchio's WORLD joint Jacobian of j (``data.J`` restricted to the support of j). Hence
+
+    ∂d/∂q = n^T J_p = [n; -(n x p)]^T J_world            (one row per pair)
+
+and the bias term n^T J̇_p q̇ = n^T a_p with the classical acceleration of the witness point for
+q̈ = 0, from Pinocchio's WORLD Jacobian and its time variation (``computeJointJacobiansTimeVariation``,
+restricted to the primitive's chain S): (v, ω) = J S q̇, (a, α) = J̇ S q̇ at the world origin,
+a_p = a + α x p + ω x (v + ω x p). The witness point is treated as fixed on the body over one
+tick and n as evolving continuously (the paper's assumption below eq. 7).
+
+Activation: rows whose distance d = dist - r̄ exceeds ``activation_distance`` are inactive; they are
+provably slack as long as the approach speed stays below (activation_distance - d_safe)/δt_c
+(3.8 m/s for the defaults). Robots made of primitives (the LWR) compute every pair in one
+``computeDistances`` call (cheaper than a Python broadphase); robots with meshes (the Panda) first
+use a bounding-sphere broadphase, computing a pair only when the distance from the primitive's
+bounding sphere to the centre is below ``activation_distance`` + r̄.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from smooth_constraint_control.robot_model import RobotModel
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_PRIMITIVES = (coal.Sphere, coal.Cylinder, coal.Capsule, coal.Box, coal.Ellipsoid, coal.Cone)
+
+
+@dataclass
+class FrameState:
+    """Task/contact frame at this tick (world-aligned): pose, 6-D Jacobian, velocity, J̇q̇."""
+
+    position: np.ndarray      # (3,) [m]
+    rotation: np.ndarray      # (3, 3)
+    jacobian: np.ndarray      # (6, nv) [linear; angular], LOCAL_WORLD_ALIGNED
+    velocity: np.ndarray      # (6,) [m/s; rad/s]
+    bias_acceleration: np.ndarray  # (6,) classical J̇q̇ [m/s²; rad/s²]
+
+
+@dataclass
+class ObstacleDistances:
+    """Robot-primitive to obstacle-centre distances of one obstacle (one entry per pair)."""
+
+    distance: np.ndarray   # (P,) distance primitive - centre [m] (subtract the radius for d)
+    normal: np.ndarray     # (P, 3) unit, from the obstacle centre to the robot
+    witness: np.ndarray    # (P, 3) robot witness points [m]
+    jacobian: np.ndarray   # (P, nv) n^T J_p
+    velocity: np.ndarray   # (P,) n^T J_p q̇ [m/s]
+    bias: np.ndarray       # (P,) n^T J̇_p q̇ [m/s²]
+    active: np.ndarray     # (P,) bool: computed (inside the activation distance)
+
+
+class RobotState:
+    """Pinocchio model + data + geometry of one robot, refreshed once per control tick."""
+
+    def __init__(self, robot: RobotModel, frames: list[str], obstacle_ids: list[str] = (),
+                 activation_distance: float = 0.2):
+        self.activation_distance = float(activation_distance)
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        self.nv = self.model.nv
+        self._lower = np.tril_indices(self.nv, -1)
+        self.frame_names = list(dict.fromkeys(frames))
+        self._frame_ids = {name: robot.frame_id(name) for name in self.frame_names}
+        self.frames: dict[str, FrameState] = {}
+        self.q = pin.neutral(self.model)
+        self.qd = np.zeros(self.nv)
+        self.M = np.eye(self.nv)
+        self.h = np.zeros(self.nv)
+        self._zero = np.zeros(self.nv)
+        self.obstacle_ids = list(obstacle_ids)
+        self.obstacles: dict[str, ObstacleDistances] = {}
+        self._setup_geometry()
+
+    # -- set-up ------------------------------------------------------------------------------------
+    def _setup_geometry(self) -> None:
+        self.pair_names: list[str] = []
+        if not self.obstacle_ids:
+            self.geom_model = None
+            return
+        gm = self.robot.collision_model.copy()
+        robot_geoms = [i for i, g in enumerate(gm.geometryObjects) if g.parentJoint > 0]
+        self.pair_names = [gm.geometryObjects[i].name for i in robot_geoms]
+        self._pair_joint = np.array([gm.geometryObjects[i].parentJoint for i in robot_geoms])
+        # support mask: column c of the WORLD Jacobian moves primitive k iff joint of c supports it
+        supp = np.zeros((len(robot_geoms), self.nv), dtype=bool)
+        for k, j in enumerate(self._pair_joint):
+            for a in self.model.supports[int(j)]:
+                if a > 0:
+                    supp[k, self.model.joints[a].idx_v] = True
+        self._support = supp
+        # broadphase: each primitive's centre offset in its joint frame and a bounding radius
+        off, rad = [], []
+        for i in robot_geoms:
+            g = gm.geometryObjects[i]
+            shape = g.geometry
+            if isinstance(shape, (coal.Sphere, coal.Cylinder, coal.Capsule)):  # noqa: SIM114
+                off.append(np.array(g.placement.translation))
+                rad.append(float(np.hypot(shape.radius, getattr(shape, "halfLength", 0.0))))
+            elif isinstance(shape, coal.Box):
+                off.append(np.array(g.placement.translation))
+                rad.append(float(np.linalg.norm(shape.halfSide)))
+            else:  # meshes and other shapes: their local AABB's bounding sphere
+                shape.computeLocalAABB()
+                off.append(np.array(g.placement.act(np.asarray(shape.aabb_center))))
+                rad.append(float(shape.aabb_radius))
+        self._geom_offset = np.array(off)
+        self._bound_radius = np.array(rad)
+        self._primitives_only = all(isinstance(gm.geometryObjects[i].geometry, _PRIMITIVES)
+                                    for i in robot_geoms)
+        self._all_pairs = np.arange(len(robot_geoms))
+        self._eye3 = np.eye(3)
+        self._obstacle_geom = {}
+        self._pairs = {}
+        for oid in self.obstacle_ids:
+            obj = pin.GeometryObject(f"obstacle::{oid}", 0, 0, pin.SE3.Identity(), coal.Sphere(0.0))
+            obj.parentFrame = 0
+            gidx = gm.addGeometryObject(obj)
+            self._obstacle_geom[oid] = gidx
+            first = gm.collisionPairs.__len__()
+            for i in robot_geoms:
+                gm.addCollisionPair(pin.CollisionPair(i, gidx))
+            self._pairs[oid] = range(first, first + len(robot_geoms))
+        self.geom_model = gm
+        self.geom_data = pin.GeometryData(gm)
+        # references into geom_data.distanceResults (updated in place by computeDistances; indexing
+        # the bound std::vector costs µs per access, so the per-obstacle lists are taken once)
+        results = list(self.geom_data.distanceResults)
+        self._results = {oid: results[r.start:r.stop] for oid, r in self._pairs.items()}
+
+    # -- per tick ----------------------------------------------------------------------------------
+    def update(self, q: np.ndarray, qd: np.ndarray,
+               obstacle_centres: dict[str, np.ndarray] | None = None,
+               obstacle_radii: dict[str, float] | None = None) -> None:
+        """Recompute everything for (q, q̇) and the obstacle centres {id: (3,)} of this tick.
+
+        ``obstacle_radii`` only widens the broadphase: pairs whose bounding-sphere lower bound on
+        the distance exceeds ``activation_distance`` + radius are not computed (rows inactive).
+        """
+        m, d = self.model, self.data
+        self.q = np.array(q, dtype=float)
+        self.qd = np.array(qd, dtype=float)
+        pin.forwardKinematics(m, d, self.q, self.qd, self._zero)
+        M = pin.crba(m, d, self.q).copy()   # upper triangle filled by Pinocchio
+        M[self._lower] = M.T[self._lower]
+        self.M = M
+        self.h = pin.nonLinearEffects(m, d, self.q, self.qd).copy()
+        if self.geom_model is not None:
+            pin.computeJointJacobiansTimeVariation(m, d, self.q, self.qd)  # data.J and data.dJ
+        else:
+            pin.computeJointJacobians(m, d, self.q)
+        pin.updateFramePlacements(m, d)
+        for name, fid in self._frame_ids.items():
+            oMf = d.oMf[fid]
+            self.frames[name] = FrameState(
+                position=oMf.translation.copy(), rotation=oMf.rotation.copy(),
+                jacobian=pin.getFrameJacobian(m, d, fid, _LWA),
+                velocity=pin.getFrameVelocity(m, d, fid, _LWA).vector,
+                bias_acceleration=pin.getFrameClassicalAcceleration(m, d, fid, _LWA).vector,
+            )
+        if self.geom_model is not None:
+            self._update_distances(obstacle_centres or {}, obstacle_radii or {})
+
+    def _update_distances(self, centres: dict[str, np.ndarray], radii: dict[str, float]) -> None:
+        m, d, gm, gd = self.model, self.data, self.geom_model, self.geom_data
+        pin.updateGeometryPlacements(m, d, gm, gd)
+        present = {oid: np.asarray(c, float) for oid, c in centres.items() if oid in self._obstacle_geom}
+        for oid, c in present.items():
+            gd.oMg[self._obstacle_geom[oid]] = pin.SE3(self._eye3, c)
+        if self._primitives_only:
+            # a handful of primitive pairs: computing them all in one call is cheaper than any
+            # broadphase in Python; rows beyond the activation distance are made inactive below
+            pin.computeDistances(gm, gd)
+        else:
+            # bounding-sphere broadphase (mesh pairs are expensive): primitive centres from the
+            # joint placements
+            H = np.array([X.homogeneous for X in d.oMi])[self._pair_joint]
+            centres_g = H[:, :3, 3] + np.einsum("kij,kj->ki", H[:, :3, :3], self._geom_offset)
+        Jw, dJw = d.J, d.dJ
+        qd = self.qd
+        P = len(self.pair_names)
+        self.obstacles = {}
+        for oid, c in present.items():
+            first = self._pairs[oid].start
+            if self._primitives_only:
+                cand = self._all_pairs
+                res_k = self._results[oid]
+            else:
+                lower = np.linalg.norm(centres_g - c, axis=1) - self._bound_radius
+                cand = np.flatnonzero(lower < self.activation_distance + radii.get(oid, 0.0))
+                res_k = [pin.computeDistance(gm, gd, first + int(k)) for k in cand]
+            dist = np.full(P, np.inf)
+            nrm = np.zeros((P, 3))
+            wit = np.zeros((P, 3))
+            jac = np.zeros((P, self.nv))
+            vel = np.zeros(P)
+            bias = np.zeros(P)
+            if len(cand):
+                dl = [r.min_distance for r in res_k]
+                p_ = np.array([r.getNearestPoint1() for r in res_k])
+                n_ = p_ - c
+                nn = np.sqrt(np.einsum("ij,ij->i", n_, n_))
+                inside = nn < 1e-9
+                if inside.any():  # the centre is on/inside a primitive: coal's normal (robot -> obstacle)
+                    for i in np.flatnonzero(inside):
+                        n_[i] = -np.asarray(res_k[i].normal)
+                    nn = np.where(inside, 1.0, nn)
+                n_ /= nn[:, None]
+                S = self._support[cand]
+                nv = self.nv
+                rows = np.hstack([n_, -np.einsum("ijk,pj,pk->pi", _EPS, n_, p_)])  # [n; -(n x p)]
+                R = rows @ np.hstack([Jw, dJw])
+                jk = R[:, :nv] * S                            # n^T J_p
+                # n^T J̇_p q̇ = [n; -(n x p)]^T J̇ S q̇ + n^T(ω x v_p)  (a_p formula above)
+                V = (S * qd) @ Jw.T                           # (v at the world origin, ω) per primitive
+                w = V[:, 3:]
+                vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", _EPS, w, p_)  # witness point velocity
+                bias[cand] = (R[:, nv:] * S) @ qd + np.einsum("ijk,pi,pj,pk->p", _EPS, n_, w, vp)
+                jac[cand] = jk
+                vel[cand] = jk @ qd
+                dist[cand] = dl
+                nrm[cand] = n_
+                wit[cand] = p_
+            active = dist - radii.get(oid, 0.0) < self.activation_distance
+            self.obstacles[oid] = ObstacleDistances(
+                distance=dist, normal=nrm, witness=wit, jacobian=jac, velocity=vel, bias=bias,
+                active=active)
+
+
+def _levi_civita() -> np.ndarray:
+    e = np.zeros((3, 3, 3))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        e[i, j, k], e[i, k, j] = 1.0, -1.0
+    return e
+
+
+_EPS = _levi_civita()  # cross products as one einsum: (a x b)_i = ε_ijk a_j b_k

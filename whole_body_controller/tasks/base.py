@@ -1,0 +1,39 @@
+"""What every task of the QP (eq. 10) does: add a weighted least-squares term to the cost.
+
+A task T(χ) = E χ - f weighted by W (the paper's ‖T(χ)‖²_Q) contributes, in OSQP's ½χ^T P χ + q^T χ
+convention, P += E^T W E and q += -E^T W f (the constant is dropped; the factor ½ scales the
+whole objective and does not change the minimiser). Each task declares once which Hessian entries
+it writes (:meth:`declare`) so the QP sparsity is fixed, then writes values every tick (:meth:`add`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure, Variables
+
+
+class Task(ABC):
+    """One cost term; subclasses cite the paper's equation in :meth:`add`."""
+
+    name: str = "task"
+
+    def __init__(self, var: Variables):
+        self.var = var
+
+    @abstractmethod
+    def declare(self, structure: QPStructure) -> None:
+        """Reserve the Hessian pattern this task writes."""
+
+    @abstractmethod
+    def add(self, state, ctx, pb: QPProblem) -> None:
+        """Add this tick's term to pb.P and pb.q."""
+
+
+def add_least_squares(pb: QPProblem, cols: slice, E: np.ndarray, f: np.ndarray, W) -> None:
+    """P[cols, cols] += E^T W E, q[cols] -= E^T W f for the term ‖E x - f‖²_W (W scalar or matrix)."""
+    WE = W * E if np.ndim(W) == 0 else W @ E
+    pb.P[cols, cols] += E.T @ WE
+    pb.q[cols] -= WE.T @ f

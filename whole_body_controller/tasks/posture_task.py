@@ -1,0 +1,36 @@
+"""Posture: a joint-space PD target for the redundancy (null space of the frame task).
+
+T(χ) = q̈ - q̈^cmd,  q̈^cmd = K_p (q^ref - q) - K_d q̇, cost w ‖T‖² (same PD form as §II.A in
+joint space); q^ref is the first configuration the controller received unless given.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure
+from .base import Task
+
+
+class PostureTask(Task):
+    name = "posture_task"
+
+    def __init__(self, var, kp: float, kd: float, weight: float, q_ref: np.ndarray | None = None):
+        super().__init__(var)
+        self._eye = np.eye(var.nv)
+        self._minus_eye = -self._eye
+        self.kp, self.kd, self.weight = kp, kd, weight
+        self.q_ref = None if q_ref is None else np.array(q_ref, dtype=float)
+
+    def declare(self, structure: QPStructure) -> None:
+        structure.add_cost_pattern(self.var.qdd, dense=False)
+
+    def add(self, state, ctx, pb: QPProblem) -> None:
+        if self.weight <= 0.0:
+            return
+        if self.q_ref is None:
+            self.q_ref = state.q.copy()
+        cmd = self.kp * (self.q_ref - state.q) - self.kd * state.qd
+        s = self.var.qdd
+        pb.P[s, s] += self.weight * self._eye
+        pb.q[s] -= self.weight * cmd

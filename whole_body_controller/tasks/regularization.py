@@ -1,0 +1,38 @@
+"""Regularisation of the action variable, the ‖χ‖²_R term of eq. 10.
+
+R = diag(r_qdd I, r_tau I, r_force I) (the paper uses one scalar R, e.g. 1e-6 in §IV.A). It also
+makes the QP strictly convex, so the solution is unique (§II.C).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp import QPProblem, QPStructure
+from .base import Task
+
+
+class Regularization(Task):
+    name = "regularization"
+
+    def __init__(self, var, r_qdd: float, r_tau: float, r_force: float):
+        super().__init__(var)
+        self.r = (r_qdd, r_tau, r_force)
+
+    def declare(self, structure: QPStructure) -> None:
+        structure.add_cost_pattern(slice(0, self.var.n), dense=False)
+
+    @property
+    def r(self) -> tuple[float, float, float]:
+        return self._r
+
+    @r.setter
+    def r(self, values) -> None:
+        v = self.var
+        self._r = tuple(float(x) for x in values)
+        self._diag = np.concatenate([np.full(v.nv, self._r[0]), np.full(v.nv, self._r[1]),
+                                     np.full(v.nf, self._r[2])])
+        self._idx = np.arange(v.n)
+
+    def add(self, state, ctx, pb: QPProblem) -> None:
+        pb.P[self._idx, self._idx] += self._diag
