@@ -20,8 +20,8 @@ controller:                    # whole_body_controller parameter overrides (name
   min_jerk_weight: 0.001       # baseline W of W||qdd - qdd_prev||^2 (paper §IV.A)
   regularization: 1.0e-06      # R
   weight_force: 1.0            # Q = I
-  # E1 has no obstacle: the controller's default obstacle_ids [obstacle_1] needs an "empty" value
-  # agreed with the controller (see docs/sim_bridge.md).
+  obstacle_ids: [""]           # E1 has no obstacle ([""] = none: a ROS parameter cannot be an empty list)
+  obstacle_radii: [0.0]
 smoother:                      # constraint_smoother parameter overrides
   force_bound_ids: [contact_normal]
 world:

@@ -46,7 +46,7 @@ RECORDED_TOPICS: tuple[str, ...] = tuple(TOPIC_TYPES)
 
 
 def message_type(topic: str) -> str | None:
-    """The contract's interface type of ``topic`` (``pkg/msg/Type``), None if not in the contract."""
+    """The contract's interface type of ``topic`` (``pkg/msg/Type``); None if not in it."""
     return TOPIC_TYPES.get(topic)
 
 

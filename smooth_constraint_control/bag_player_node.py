@@ -1,0 +1,188 @@
+"""``bag_player``: publish a bag's messages again, serialized, with ``/clock`` (sim-time replay).
+
+For users without rosbag2 and for the replay tests. Messages are read with
+:func:`~smooth_constraint_control.bag_io.iter_raw` in log-time order and published as the raw
+CDR bytes (``Publisher.publish(bytes)`` on a publisher of the recorded type): no decode.
+
+- Timing: ``rate`` > 0 replays at ``rate`` × recorded speed (message at log time t is published
+  at wall time start + (t - t_first) / rate); ``rate`` = 0 publishes as fast as possible. Each
+  publisher keeps a history as deep as its topic's message count, so no sample is overwritten
+  before the subscribers acknowledged it; at the end the player waits for every acknowledgement
+  (``ack_timeout``) and exits 0. A subscriber whose history is shorter than a burst can still
+  miss messages (as with ``ros2 bag play``): give it a deep history.
+- ``wait_for_subscribers`` > 0: before the first message, wait up to that many seconds until
+  every replayed topic has a subscriber.
+- ``/clock``: ``clock`` = ``auto`` replays the recorded ``/clock`` if the bag has it (exact sim
+  times), else generates it; ``generated`` publishes ``/clock`` = the log time before the
+  messages of each new log time (and drops the recorded ``/clock``); ``recorded`` replays the
+  recorded topic only; ``none`` publishes no clock (a recorded ``/clock`` is dropped).
+- Filter: ``topics`` lists what to replay (``["*"]`` = all). Remap with the usual ROS rules:
+  ``--ros-args -r /joint_states:=/replay/joint_states``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from . import bag_io
+from .errors import ConfigError
+from .node_support import Param, declare_parameters
+from .topics import CLOCK, message_class
+
+CLOCK_MODES = ("auto", "generated", "recorded", "none")
+
+PARAMS = [
+    Param("bag", "", "Bag folder (with metadata.yaml) or .mcap file to play", read_only=True),
+    Param("topics", ["*"], "Topics to replay; [\"*\"] = every topic of the bag", read_only=True),
+    Param("rate", 1.0, "Replay speed factor (1.0 = recorded speed); 0.0 = as fast as possible",
+          min=0.0, max=1e6, read_only=True),
+    Param("clock", "auto", "/clock source: auto, generated, recorded or none", read_only=True),
+    Param("wait_for_subscribers", 0.0, "Max wait [s] for a subscriber on every replayed topic "
+          "before starting; 0 = start at once", min=0.0, max=3600.0, read_only=True),
+    Param("qos_depth", 1000, "Minimum history depth of each publisher (raised to the topic's "
+          "message count)", min=1, max=10000000, read_only=True),
+    Param("ack_timeout", 10.0, "Max wait [s] at the end for subscribers to acknowledge",
+          min=0.0, max=3600.0, read_only=True),
+]
+
+
+def _clock_msg(ns: int) -> Clock:
+    return Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
+
+
+def validate(values: dict) -> None:
+    if not values["bag"]:
+        raise ConfigError("bag: give the bag folder to play (-p bag:=<folder>)")
+    if not Path(values["bag"]).exists():
+        raise ConfigError(f"bag {values['bag']!r}: no such file or folder")
+    if values["clock"] not in CLOCK_MODES:
+        raise ConfigError(f"clock {values['clock']!r}: use one of {list(CLOCK_MODES)}")
+    if not math.isfinite(values["rate"]) or values["rate"] < 0:
+        raise ConfigError(f"rate {values['rate']!r}: must be finite and >= 0")
+    if not values["topics"] or not all(isinstance(t, str) and t for t in values["topics"]):
+        raise ConfigError(f"topics {values['topics']!r}: give topic names or [\"*\"]")
+
+
+class BagPlayer(Node):
+    """Publishes one bag once; :meth:`play` returns when done (or interrupted)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("bag_player", **kwargs)
+        self._p = declare_parameters(self, PARAMS)
+        validate(self._p)
+        self._bag = Path(self._p["bag"])
+        in_bag = bag_io.bag_topics(self._bag)
+        counts = self._counts()
+        wanted = set(in_bag) if self._p["topics"] == ["*"] else set(self._p["topics"])
+        missing = sorted(wanted - set(in_bag))
+        if missing:
+            self.get_logger().warn(f"not in the bag, not replayed: {missing}")
+        mode = self._p["clock"]
+        if mode == "auto":
+            mode = "recorded" if CLOCK in in_bag and CLOCK in wanted else "generated"
+        self._clock_mode = mode
+        if mode in ("generated", "none"):
+            wanted.discard(CLOCK)
+        self._topics = sorted(wanted & set(in_bag))
+        self._pubs = {}
+        for topic in self._topics:
+            depth = max(self._p["qos_depth"], counts.get(topic, 0) + 1)
+            self._pubs[topic] = self.create_publisher(message_class(in_bag[topic]), topic,
+                                                      self._qos(depth))
+        self._clock_pub = None
+        if mode == "generated":
+            self._clock_pub = self.create_publisher(
+                Clock, CLOCK, self._qos(max(self._p["qos_depth"], sum(counts.values()) + 1)))
+        self.get_logger().info(f"playing {self._bag}: {len(self._topics)} topics, rate "
+                               f"{self._p['rate']}, clock {mode}")
+
+    @staticmethod
+    def _qos(depth: int) -> QoSProfile:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+    def _counts(self) -> dict[str, int]:
+        try:
+            info = bag_io.read_metadata_yaml(self._bag)
+            return {t["topic_metadata"]["name"]: int(t["message_count"])
+                    for t in info["topics_with_message_count"]}
+        except bag_io.BagError:
+            return {}
+
+    def _all_publishers(self):
+        return list(self._pubs.values()) + ([self._clock_pub] if self._clock_pub else [])
+
+    def _wait_for_subscribers(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while self.context.ok():
+            lonely = [t for t, p in self._pubs.items() if p.get_subscription_count() == 0]
+            if not lonely:
+                return
+            if time.monotonic() > deadline:
+                self.get_logger().warn(f"no subscriber after {timeout} s on {lonely}; playing")
+                return
+            time.sleep(0.02)
+
+    def _sleep_until(self, target: float) -> None:
+        while self.context.ok():
+            left = target - time.monotonic()
+            if left <= 0:
+                return
+            time.sleep(min(left, 0.05))
+
+    def play(self) -> int:
+        """Publish everything; return the exit code (0: done or interrupted)."""
+        if self._p["wait_for_subscribers"] > 0:
+            self._wait_for_subscribers(self._p["wait_for_subscribers"])
+        rate = self._p["rate"]
+        start_wall = time.monotonic()
+        first = None
+        last_clock = -1
+        n = 0
+        for msg in bag_io.iter_raw(self._bag, self._topics):
+            if not self.context.ok():
+                return 0
+            if first is None:
+                first = msg.log_time
+            if rate > 0:
+                self._sleep_until(start_wall + (msg.log_time - first) * 1e-9 / rate)
+            if self._clock_pub is not None and msg.log_time > last_clock:
+                self._clock_pub.publish(_clock_msg(msg.log_time))
+                last_clock = msg.log_time
+            self._pubs[msg.topic].publish(msg.data)
+            n += 1
+        for pub in self._all_publishers():
+            if self.context.ok() and not pub.wait_for_all_acked(
+                    Duration(seconds=self._p["ack_timeout"])):
+                self.get_logger().warn(f"{pub.topic_name}: not every subscriber acknowledged")
+        self.get_logger().info(f"played {n} messages")
+        return 0
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = BagPlayer()
+        return node.play()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
