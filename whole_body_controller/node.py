@@ -45,7 +45,7 @@ from smooth_constraint_control.node_support import Param, declare_parameters, ru
 from smooth_constraint_control.robot_model import load_robot_model
 
 from .bound_inputs import ERROR, OK, WARN, Issue
-from .runtime import ControllerRuntime, config_from_mapping
+from .runtime import _NODE_ONLY, ControllerRuntime, config_from_mapping, core_config
 
 PARAMS = [
     Param("robot_description_file", "", "URDF path; empty = the package's KUKA LWR 4+", read_only=True),
@@ -109,28 +109,10 @@ PARAMS = [
     Param("log_throttle", 1.0, "minimum wall time between two logs of the same kind [s]", min=0.0),
 ]
 
-_NODE_ONLY = {"robot_description_file", "lockstep", "lockstep_wait_radii", "mpc_step",
-              "lockstep_timeout", "bound_timeout", "future_tolerance", "stale_inflation",
-              "diagnostics_every", "log_throttle"}
 _STRUCTURAL = {p.name for p in PARAMS if p.read_only} | {"task_mode", "dt", "eps_abs", "eps_rel",
                                                           "max_iter", "polishing",
                                                           "obstacle_activation_distance"}
 _LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
-
-
-def core_config(values: dict):
-    """ControllerConfig from the parameter values (placeholders [0.0] / [''] mean 'none')."""
-    v = dict(values)
-    if len(v["sinusoid_centre"]) != 3:
-        v["sinusoid_centre"] = []
-    oids, radii = list(v["obstacle_ids"]), list(v["obstacle_radii"])
-    if len(oids) == len(radii):  # [""] = no obstacle (a ROS parameter cannot be an empty list)
-        v["obstacle_radii"] = [r for i, r in zip(oids, radii) if i]
-        v["obstacle_ids"] = [i for i in oids if i]
-    ids = [i for i in v["coupled_bound_ids"] if i]
-    v["coupled_bound_ids"] = ids
-    v["coupled_bound_matrix"] = list(v["coupled_bound_matrix"]) if ids else []
-    return config_from_mapping({k: x for k, x in v.items() if k not in _NODE_ONLY})
 
 
 def _reliable(depth: int = 100) -> QoSProfile:

@@ -72,3 +72,30 @@ class ControllerRuntime:
     @staticmethod
     def level(issues: list[Issue]) -> int:
         return max((i.level for i in issues), default=OK)
+
+
+# -- from node parameters (the node and the in-process loop build the runtime the same way) ------
+_NODE_ONLY = {"robot_description_file", "lockstep", "lockstep_wait_radii", "mpc_step",
+              "lockstep_timeout", "bound_timeout", "future_tolerance", "stale_inflation",
+              "diagnostics_every", "log_throttle"}
+
+
+def core_config(values: dict):
+    """ControllerConfig from the parameter values (placeholders [0.0] / [''] mean 'none')."""
+    v = dict(values)
+    if len(v["sinusoid_centre"]) != 3:
+        v["sinusoid_centre"] = []
+    oids, radii = list(v["obstacle_ids"]), list(v["obstacle_radii"])
+    if len(oids) == len(radii):  # [""] = no obstacle (a ROS parameter cannot be an empty list)
+        v["obstacle_radii"] = [r for i, r in zip(oids, radii) if i]
+        v["obstacle_ids"] = [i for i in oids if i]
+    ids = [i for i in v["coupled_bound_ids"] if i]
+    v["coupled_bound_ids"] = ids
+    v["coupled_bound_matrix"] = list(v["coupled_bound_matrix"]) if ids else []
+    return config_from_mapping({k: x for k, x in v.items() if k not in _NODE_ONLY})
+
+
+def runtime_from_parameters(robot: RobotModel, values: dict) -> "ControllerRuntime":
+    """The runtime the node builds from its parameter values (config/controller.yaml keys)."""
+    return ControllerRuntime(robot, core_config(values), values["bound_timeout"],
+                             values["future_tolerance"], values["stale_inflation"])
