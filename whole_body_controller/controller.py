@@ -21,6 +21,7 @@ the active constraints (row labels) and the fallback taken. No ROS here.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -227,6 +228,9 @@ class WholeBodyController:
         self.qdd_prev: np.ndarray | None = None
         self.last_good_q: np.ndarray | None = None
         self._pin_data = robot.model.createData()
+        self._pw_key = self._pw = None
+        self._lu_buf = np.empty((2, self.structure.m))
+        self._gap_sign = np.array([[-1.0], [1.0]])
 
     # -- run-time tuning ---------------------------------------------------------------------------
     def set_gains(self, **values) -> None:
@@ -258,7 +262,10 @@ class WholeBodyController:
         q, qd = np.asarray(q, float), np.asarray(qd, float)
         if q.shape != (nv,) or qd.shape != (nv,):
             return f"state has {q.size} positions and {qd.size} velocities for {nv} joints"
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        # fast path: a finite sum means every entry is finite; else check each (a sum of finite
+        # values may overflow)
+        if not math.isfinite(float(q.sum() + qd.sum())) \
+                and not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             return "state contains NaN or inf"
         return ""
 
@@ -279,11 +286,9 @@ class WholeBodyController:
     def _tick(self, t, q, qd, obstacles, force_limits, t0) -> TickResult:
         cfg = self.config
         for oid, o in obstacles.items():
-            if not (np.all(np.isfinite(o.centre)) and np.all(np.isfinite(o.velocity))
-                    and np.all(np.isfinite(o.acceleration)) and np.isfinite(o.radius)
-                    and np.isfinite(o.radius_rate)):
+            if not _obstacle_finite(o):
                 return self.safe_command(f"non-finite state of obstacle '{oid}'", q, qd, t0=t0)
-        if not all(np.isfinite(v) for v in force_limits.values()):
+        if not all(math.isfinite(v) for v in force_limits.values()):
             return self.safe_command("non-finite force limit", q, qd, t0=t0)
         self.last_good_q = q.copy()
         st = self.state
@@ -294,12 +299,9 @@ class WholeBodyController:
             self.reference.initialise(fs.position, fs.rotation)
         if cfg.in_contact:
             ref = hold_reference(self.reference.centre, self.reference.rotation)
-            n = cfg.normals()[0]
-            n = n / np.linalg.norm(n)
-            self.frame_task.position_weight = np.eye(3) - np.outer(n, n)
         else:
             ref = self.reference.at(t)
-            self.frame_task.position_weight = np.eye(3)
+        self.frame_task.position_weight = self._position_weight(cfg)
         ctx = TickContext(t, cfg.in_contact, ref, obstacles, force_limits, self.qdd_prev)
         pb = self.problem
         pb.reset_cost()
@@ -338,20 +340,41 @@ class WholeBodyController:
             min_distance={k: float(np.min(v)) for k, v in self.obstacle.last_distance.items()},
             task_error=self.frame_task.last_error.copy())
 
+    def _position_weight(self, cfg: ControllerConfig) -> np.ndarray:
+        """The frame task's position weight: I, or I - n n^T in force mode (one array per mode)."""
+        key = (cfg.in_contact, tuple(cfg.contact_normals[:3]))
+        if self._pw_key != key:
+            if cfg.in_contact:
+                n = cfg.normals()[0]
+                n = n / np.linalg.norm(n)
+                self._pw = np.eye(3) - np.outer(n, n)
+            else:
+                self._pw = np.eye(3)
+            self._pw_key = key
+        return self._pw
+
     def active_set(self, x: np.ndarray, slack=None, tol: float = 1e-5) -> list[str]:
-        """Labels of the inequality rows (eq. 3) at a bound (|A x - bound| ≤ tol (1 + |bound|))."""
+        """Labels of the inequality rows (eq. 3) at a bound (|A x - bound| ≤ tol (1 + |bound|)).
+
+        Infinite bounds are clipped to ±1e30 (OSQP's infinity), which no |A x| reaches, so they
+        are never at a bound: the same set as masking them out, with fewer numpy calls."""
         pb = self.problem
         ax = pb.A @ x
         if slack is not None:
-            ax = ax + slack
-        ineq = self._ineq
-        fu, fl = np.isfinite(pb.u), np.isfinite(pb.l)
-        u = np.where(fu, pb.u, 0.0)
-        l = np.where(fl, pb.l, 0.0)
-        at_u = fu & (ax >= u - tol * (1 + np.abs(u)))
-        at_l = fl & (ax <= l + tol * (1 + np.abs(l)))
+            ax += slack
+        lu = np.vstack((pb.l, pb.u)) if pb._lu is None else pb._lu
+        lu = np.maximum(lu, -1e30, out=self._lu_buf)
+        np.minimum(lu, 1e30, out=lu)
+        thr = np.abs(lu)            # tol (1 + |bound|)
+        thr *= tol
+        thr += tol
+        gap = lu - ax               # [l - A x; u - A x]
+        gap *= self._gap_sign       # [A x - l; u - A x] ≤ tol (1 + |bound|): at the bound
+        hit = gap <= thr
+        hit[0] |= hit[1]
+        hit[0] &= self._ineq
         labels = self.structure.labels
-        return [labels[i] for i in np.flatnonzero(ineq & (at_u | at_l))]
+        return [labels[i] for i in np.flatnonzero(hit[0])]
 
     # -- fallback 2 --------------------------------------------------------------------------------
     def safe_command(self, reason: str, q=None, qd=None, t0: float | None = None,
@@ -389,3 +412,17 @@ class WholeBodyController:
         return TickResult(tau=tau, qdd=None, forces=None, status=status, fallback="safe",
                           solve_time=solve_time, tick_time=time.perf_counter() - t0, iterations=0,
                           slack_max=0.0, active=[], min_distance={}, task_error=None, reason=reason)
+
+
+def _obstacle_finite(o: ObstacleState) -> bool:
+    """Every number of an obstacle state finite (fast path: a finite sum; else each checked)."""
+    try:
+        total = float(o.centre.sum() + o.velocity.sum() + o.acceleration.sum()) + o.radius \
+            + o.radius_rate
+        if math.isfinite(total):
+            return True
+    except (AttributeError, TypeError, ValueError):  # not arrays: the general check below
+        pass
+    return bool(np.all(np.isfinite(o.centre)) and np.all(np.isfinite(o.velocity))
+                and np.all(np.isfinite(o.acceleration)) and np.isfinite(o.radius)
+                and np.isfinite(o.radius_rate))

@@ -22,6 +22,7 @@ time; only ``OSQP_SOLVED`` is accepted (an inaccurate or failed solve is never f
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -116,9 +117,15 @@ class QPStructure:
         self.labels = [lab for b in self.blocks for lab in b.labels]
 
     def new_problem(self) -> "QPProblem":
+        """A zero problem whose P, q, A live in one flat buffer and l, u in one (2, m) buffer, so
+        the solver gathers every OSQP value with one ``np.take`` and clips both bounds at once."""
         n, m = self.var.n, self.m
-        return QPProblem(P=np.zeros((n, n)), q=np.zeros(n), A=np.zeros((m, n)),
-                         l=np.full(m, -INF), u=np.full(m, INF), structure=self)
+        flat = np.zeros(n * n + n + m * n)
+        lu = np.empty((2, m))
+        lu[0], lu[1] = -INF, INF
+        return QPProblem(P=flat[:n * n].reshape(n, n), q=flat[n * n:n * n + n],
+                         A=flat[n * n + n:].reshape(m, n), l=lu[0], u=lu[1], structure=self,
+                         _flat=flat, _lu=lu)
 
 
 @dataclass
@@ -131,8 +138,14 @@ class QPProblem:
     l: np.ndarray
     u: np.ndarray
     structure: QPStructure = field(repr=False)
+    _flat: np.ndarray | None = field(default=None, repr=False, compare=False)  # P, q, A storage
+    _lu: np.ndarray | None = field(default=None, repr=False, compare=False)    # [l; u] storage
 
     def reset_cost(self) -> None:
+        if self._flat is not None:
+            n = self.q.shape[0]
+            self._flat[:n * n + n] = 0.0  # P and q are contiguous in the flat buffer
+            return
         self.P[:] = 0.0
         self.q[:] = 0.0
 
@@ -202,6 +215,8 @@ class OsqpSolver:
         self._Pr_mask, self._Ar_mask = Pr, Ar
         self._hard = None
         self._relaxed = None
+        self._gather_pb = None
+        self._gather_idx = None
 
     def _setup(self, P_mask, A_mask, problem_P, problem_A, q, l, u):
         solver = osqp.OSQP()
@@ -224,7 +239,67 @@ class OsqpSolver:
         q = np.concatenate([pb.q, np.zeros(ns)])
         return P, A, q
 
+    def _gather(self, pb: QPProblem):
+        """Index map of the hard problem's OSQP values (P_x, q, A_x in CSC order) into ``pb._flat``.
+
+        Computed once per problem object; ``None`` for a problem without the flat storage (one
+        built by hand or loaded), which then takes the general path of :meth:`solve`."""
+        if pb is self._gather_pb:
+            return self._gather_idx
+        idx = None
+        if pb._flat is not None and pb._lu is not None:
+            n, m = self.s.var.n, self.s.m
+            pr, pc = np.nonzero(self._P_mask.T)   # (col, row) pairs in CSC order
+            ar, ac = np.nonzero(self._A_mask.T)
+            idx = np.concatenate([pc * n + pr, n * n + np.arange(n), n * n + n + ac * n + ar])
+            self._nPx = len(pr)
+            self._vals = np.empty(len(idx))
+            self._Px = self._vals[:self._nPx]
+            self._qv = self._vals[self._nPx:self._nPx + n]
+            self._Ax = self._vals[self._nPx + n:]
+            self._lu_clip = np.empty((2, m))
+        self._gather_pb, self._gather_idx = pb, idx
+        return idx
+
+    def clipped_bounds(self) -> np.ndarray | None:
+        """[l; u] of the last fast-path hard solve clipped to ±1e30 (OSQP's infinity), or None."""
+        return self._lu_clip if self._gather_idx is not None else None
+
     def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
+        if not relaxed and self._hard is not None:
+            idx = self._gather(pb)
+            if idx is not None:
+                return self._solve_fast(pb, idx)
+        return self._solve_general(pb, relaxed)
+
+    def _solve_fast(self, pb: QPProblem, idx: np.ndarray) -> SolveResult:
+        """The per-tick hard solve: one gather of the values through the precomputed index map,
+        one clip of both bounds, the extension's value updates, warm-started solve. Same checks
+        as the general path (non-finite data refused, only OSQP_SOLVED accepted)."""
+        t0 = time.perf_counter()
+        lu = self._lu_clip
+        with np.errstate(invalid="ignore", over="ignore"):
+            total = float(pb._flat.sum())
+            np.maximum(pb._lu, -1e30, out=lu)
+            np.minimum(lu, 1e30, out=lu)
+            if not (math.isfinite(total) and bool(np.less_equal(lu[0], lu[1]).all())):
+                return SolveResult("non_finite_problem", False, None, None, None, 0,
+                                   time.perf_counter() - t0)
+        np.take(pb._flat, idx, out=self._vals)
+        try:
+            _update(self._hard, self._Px, self._Ax, self._qv, lu[0], lu[1])
+            info, x, y = _solve(self._hard)
+        except Exception as exc:  # noqa: BLE001 - a solver exception is a failed tick, not a crash
+            self._hard = self._relaxed = None  # re-create on the next tick
+            return SolveResult(f"solver_error: {exc}", False, None, None, None, 0,
+                               time.perf_counter() - t0)
+        elapsed = time.perf_counter() - t0
+        if info.status_val != osqp.SolverStatus.OSQP_SOLVED or x is None \
+                or not math.isfinite(float(x.sum())):
+            return SolveResult(info.status, False, None, None, None, info.iter, elapsed)
+        return SolveResult(info.status, True, x, None, y, info.iter, elapsed)
+
+    def _solve_general(self, pb: QPProblem, relaxed: bool) -> SolveResult:
         t0 = time.perf_counter()
         if not pb.is_finite():
             return SolveResult("non_finite_problem", False, None, None, None, 0,

@@ -149,6 +149,8 @@ class RobotState:
         # the bound std::vector costs µs per access, so the per-obstacle lists are taken once)
         results = list(self.geom_data.distanceResults)
         self._results = {oid: results[r.start:r.stop] for oid, r in self._pairs.items()}
+        self._nearest1 = {oid: [r.getNearestPoint1 for r in res] for oid, res in self._results.items()}
+        self._support_f = supp.astype(float)
 
     # -- per tick ----------------------------------------------------------------------------------
     def update(self, q: np.ndarray, qd: np.ndarray,
@@ -158,22 +160,20 @@ class RobotState:
 
         ``obstacle_radii`` only widens the broadphase: pairs whose bounding-sphere lower bound on
         the distance exceeds ``activation_distance`` + radius are not computed (rows inactive).
+
+        One Pinocchio pass: ``computeAllTerms`` = forwardKinematics(q, q̇, 0) (placements,
+        velocities, bias accelerations J̇q̇), crba (M, both triangles), nonLinearEffects (h),
+        computeJointJacobians and their time variation (data.J, data.dJ); then per frame its
+        placement, Jacobian, velocity and classical acceleration.
         """
         m, d = self.model, self.data
-        self.q = np.array(q, dtype=float)
-        self.qd = np.array(qd, dtype=float)
-        pin.forwardKinematics(m, d, self.q, self.qd, self._zero)
-        M = pin.crba(m, d, self.q).copy()   # upper triangle filled by Pinocchio
-        M[self._lower] = M.T[self._lower]
-        self.M = M
-        self.h = pin.nonLinearEffects(m, d, self.q, self.qd).copy()
-        if self.geom_model is not None:
-            pin.computeJointJacobiansTimeVariation(m, d, self.q, self.qd)  # data.J and data.dJ
-        else:
-            pin.computeJointJacobians(m, d, self.q)
-        pin.updateFramePlacements(m, d)
+        self.q = q = np.array(q, dtype=float)
+        self.qd = qd = np.array(qd, dtype=float)
+        pin.computeAllTerms(m, d, q, qd)
+        self.M = d.M.copy()     # symmetric (computeAllTerms fills the lower triangle)
+        self.h = d.nle.copy()
         for name, fid in self._frame_ids.items():
-            oMf = d.oMf[fid]
+            oMf = pin.updateFramePlacement(m, d, fid)
             self.frames[name] = FrameState(
                 position=oMf.translation.copy(), rotation=oMf.rotation.copy(),
                 jacobian=pin.getFrameJacobian(m, d, fid, _LWA),
@@ -181,9 +181,69 @@ class RobotState:
                 bias_acceleration=pin.getFrameClassicalAcceleration(m, d, fid, _LWA).vector,
             )
         if self.geom_model is not None:
-            self._update_distances(obstacle_centres or {}, obstacle_radii or {})
+            if self._primitives_only:
+                self._update_distances_primitives(obstacle_centres or {}, obstacle_radii or {})
+            else:
+                self._update_distances(obstacle_centres or {}, obstacle_radii or {})
+
+    def _update_distances_primitives(self, centres: dict[str, np.ndarray],
+                                     radii: dict[str, float]) -> None:
+        """Every pair of every obstacle in one ``computeDistances`` call (a handful of primitive
+        pairs: cheaper than any broadphase in Python, measured), then the eq. 8 quantities of all
+        P pairs of an obstacle with a fixed number of vectorised numpy calls:
+
+            n = (p - c)/‖p - c‖,  rows = [n; -(n x p)] = [n; p x n],
+            (v_k, ω_k) = J S_k q̇, (a_k, α_k) = J̇ S_k q̇   (world origin, chain of primitive k),
+            n^T J_p = (rows J) ∘ S,   n^T J_p q̇ = rows·(v, ω),
+            n^T J̇_p q̇ = rows·(a, α) + n·(ω x (v + ω x p)).
+        """
+        m, d, gm, gd = self.model, self.data, self.geom_model, self.geom_data
+        pin.updateGeometryPlacements(m, d, gm, gd)
+        present = []
+        for oid, c in centres.items():
+            g = self._obstacle_geom.get(oid)
+            if g is not None:
+                c = np.asarray(c, float)
+                gd.oMg[g] = pin.SE3(self._eye3, c)
+                present.append((oid, c))
+        self.obstacles = {}
+        if not present:
+            return
+        pin.computeDistances(gm, gd)
+        Jw, dJw = d.J, d.dJ
+        S = self._support_f
+        U = S * self.qd                       # q̇ restricted to each primitive's chain
+        V = U @ Jw.T                          # (v at the world origin; ω) per primitive
+        Acc = U @ dJw.T                       # (a at the world origin; α) per primitive, q̈ = 0
+        w = V[:, 3:]
+        eps = _EPS
+        for oid, c in present:
+            res_k = self._results[oid]
+            dist = np.array([r.min_distance for r in res_k])
+            p_ = np.array([f() for f in self._nearest1[oid]])
+            n_ = p_ - c
+            nn = np.sqrt(np.einsum("ij,ij->i", n_, n_))
+            if nn.min() < 1e-9:  # the centre is on/inside a primitive: coal's normal (robot -> obstacle)
+                for i in np.flatnonzero(nn < 1e-9):
+                    n_[i] = -np.asarray(res_k[i].normal)
+                    nn[i] = 1.0
+            n_ /= nn[:, None]
+            rows = np.empty((len(dist), 6))
+            rows[:, :3] = n_
+            np.einsum("ijk,pj,pk->pi", eps, p_, n_, out=rows[:, 3:])   # p x n = -(n x p)
+            jac = rows @ Jw
+            jac *= S                                                    # n^T J_p
+            vel = np.einsum("pi,pi->p", rows, V)                        # n^T J_p q̇
+            vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", eps, w, p_)      # witness point velocity
+            wxv = np.einsum("ijk,pj,pk->pi", eps, w, vp)
+            bias = np.einsum("pi,pi->p", rows, Acc) + np.einsum("pi,pi->p", n_, wxv)
+            active = dist - radii.get(oid, 0.0) < self.activation_distance
+            self.obstacles[oid] = ObstacleDistances(
+                distance=dist, normal=n_, witness=p_, jacobian=jac, velocity=vel, bias=bias,
+                active=active)
 
     def _update_distances(self, centres: dict[str, np.ndarray], radii: dict[str, float]) -> None:
+        """The mesh path (the Panda): bounding-sphere broadphase, then coal per candidate pair."""
         m, d, gm, gd = self.model, self.data, self.geom_model, self.geom_data
         pin.updateGeometryPlacements(m, d, gm, gd)
         present = {oid: np.asarray(c, float) for oid, c in centres.items() if oid in self._obstacle_geom}

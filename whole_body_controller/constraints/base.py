@@ -3,6 +3,11 @@
 At set-up :meth:`declare` reserves the rows and the columns they may touch (fixed sparsity, see
 ``qp.QPStructure``); every tick :meth:`write` writes the values into that slice in place.
 An inactive row is written l = -inf, u = +inf (it stays in the structure).
+
+Per-tick cost: the views of the block (and of its column slices) are taken once per problem
+object (:meth:`Constraint._views`), and the values that do not depend on the state (unit
+coefficients, constant bounds) are written once per problem and contact mode
+(:meth:`Constraint._constant_pending`); :meth:`write` then only writes what changes.
 """
 
 from __future__ import annotations
@@ -21,6 +26,27 @@ class Constraint(ABC):
     def __init__(self, var: Variables):
         self.var = var
         self.block: RowBlock | None = None
+        self._pb = None
+        self._const_key = None
+
+    def _views(self, pb: QPProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A rows, l, u) views of the block, cached for the problem object."""
+        if pb is not self._pb:
+            self._pb = pb
+            self._A, self._l, self._u = pb.block(self.block)
+            self._const_key = None
+            self._bind(self._A)
+        return self._A, self._l, self._u
+
+    def _bind(self, A: np.ndarray) -> None:
+        """Take the column views a subclass writes (called once per problem object)."""
+
+    def _constant_pending(self, key=True) -> bool:
+        """True once per problem object and ``key`` (e.g. the contact mode): write the constants."""
+        if self._const_key == key:
+            return False
+        self._const_key = key
+        return True
 
     def _pattern(self, nrows: int) -> np.ndarray:
         return np.zeros((nrows, self.var.n), dtype=bool)

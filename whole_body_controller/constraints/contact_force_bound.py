@@ -32,9 +32,11 @@ class ContactForceBound(Constraint):
         return self.block
 
     def write(self, state, ctx, pb: QPProblem) -> None:
-        A, l, u = pb.block(self.block)
-        for i, (n, bid) in enumerate(zip(self.normals, self.bound_ids)):
-            A[i, self.var.contact(i)] = n
+        A, l, u = self._views(pb)
+        if self._constant_pending():
+            for i, n in enumerate(self.normals):
+                A[i, self.var.contact(i)] = n
+        for i, bid in enumerate(self.bound_ids):
             if ctx.in_contact:
                 l[i] = 0.0
                 u[i] = max(ctx.force_limits.get(bid, 0.0), 0.0)

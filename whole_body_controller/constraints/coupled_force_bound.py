@@ -35,9 +35,11 @@ class CoupledForceBound(Constraint):
         return self.block
 
     def write(self, state, ctx, pb: QPProblem) -> None:
-        A, l, u = pb.block(self.block)
+        A, l, u = self._views(pb)
+        if self._constant_pending():
+            for r in range(len(self.bound_ids)):
+                for i, n in enumerate(self.normals):
+                    A[r, self.var.contact(i)] = self.C[r, i] * n
+            l[:] = -np.inf
         for r, bid in enumerate(self.bound_ids):
-            for i, n in enumerate(self.normals):
-                A[r, self.var.contact(i)] = self.C[r, i] * n
-            l[r] = -np.inf
             u[r] = ctx.force_limits.get(bid, 0.0) if ctx.in_contact else np.inf

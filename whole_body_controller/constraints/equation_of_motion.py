@@ -35,11 +35,16 @@ class EquationOfMotion(Constraint):
                                         [f"{self.name}[{i}]" for i in range(nv)])
         return self.block
 
+    def _bind(self, A):
+        self._A_qdd = A[:, self.var.qdd]
+        self._A_contact = [A[:, self.var.contact(i)] for i in range(len(self.contact_frames))]
+
     def write(self, state, ctx, pb: QPProblem) -> None:
-        A, l, u = pb.block(self.block)
-        A[:, self.var.qdd] = state.M
-        A[:, self.var.tau] = self._minus_eye
-        for i, f in enumerate(self.contact_frames):
-            A[:, self.var.contact(i)] = -state.frames[f].jacobian[:3].T
-        l[:] = -state.h
-        u[:] = -state.h
+        A, l, u = self._views(pb)
+        if self._constant_pending():
+            A[:, self.var.tau] = self._minus_eye
+        np.copyto(self._A_qdd, state.M)
+        for f, Ac in zip(self.contact_frames, self._A_contact):
+            np.negative(state.frames[f].jacobian[:3].T, out=Ac)
+        np.negative(state.h, out=l)
+        np.copyto(u, l)

@@ -42,11 +42,15 @@ class JointPositionLimit(Constraint):
         return self.block
 
     def write(self, state, ctx, pb: QPProblem) -> None:
-        A, l, u = pb.block(self.block)
+        A, l, u = self._views(pb)
         dt = self.dt_c
         # the row divided by δt_c²/2 (same constraint; rows of unit scale help OSQP converge)
-        A[:, self.var.qdd] = self._eye
-        pred = state.q + state.qd * dt
+        if self._constant_pending():
+            A[:, self.var.qdd] = self._eye
+        pred = state.qd * dt
+        pred += state.q                      # q + q̇ δt_c
         k = 2.0 / (dt * dt)
-        l[:] = (self.q_min - pred) * k
-        u[:] = (self.q_max - pred) * k
+        np.subtract(self.q_min, pred, out=l)
+        l *= k
+        np.subtract(self.q_max, pred, out=u)
+        u *= k

@@ -33,8 +33,12 @@ class JointVelocityLimit(Constraint):
         return self.block
 
     def write(self, state, ctx, pb: QPProblem) -> None:
-        A, l, u = pb.block(self.block)
+        A, l, u = self._views(pb)
         # the row divided by δt_c (same constraint, unit-scale row)
-        A[:, self.var.qdd] = self._eye
-        l[:] = (-self.qd_max - state.qd) / self.dt_c
-        u[:] = (self.qd_max - state.qd) / self.dt_c
+        if self._constant_pending():
+            A[:, self.var.qdd] = self._eye
+            self._neg_qd_max = -self.qd_max
+        np.subtract(self._neg_qd_max, state.qd, out=l)
+        l /= self.dt_c
+        np.subtract(self.qd_max, state.qd, out=u)
+        u /= self.dt_c

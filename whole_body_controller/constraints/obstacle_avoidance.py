@@ -41,17 +41,22 @@ class ObstacleAvoidance(Constraint):
         self.block = structure.add_rows(self.name, pat, self.relaxable, labels)
         return self.block
 
+    def _bind(self, A):
+        P = len(self.pair_names)
+        self._A_obs = [A[k * P:(k + 1) * P, self.var.qdd] for k in range(len(self.obstacle_ids))]
+
     def write(self, state, ctx, pb: QPProblem) -> None:
-        A, l, u = pb.block(self.block)
+        A, l, u = self._views(pb)
         P = len(self.pair_names)
         dt = self.dt_c
-        u[:] = np.inf
+        if self._constant_pending():
+            u[:] = np.inf
         for k, oid in enumerate(self.obstacle_ids):
             r = slice(k * P, (k + 1) * P)
             obs = ctx.obstacles.get(oid)
             dist = state.obstacles.get(oid)
             if obs is None or dist is None:
-                A[r, self.var.qdd] = 0.0
+                self._A_obs[k][:] = 0.0
                 l[r] = -np.inf
                 self.last_distance.pop(oid, None)
                 continue
@@ -60,7 +65,7 @@ class ObstacleAvoidance(Constraint):
             d_dot = dist.velocity - dist.normal @ obs.velocity - obs.radius_rate
             bias = dist.bias - dist.normal @ obs.acceleration
             # eq. 8 divided by δt_c²/2 (same constraint; rows in m/s² are well scaled for OSQP)
-            A[r, self.var.qdd] = dist.jacobian
+            np.copyto(self._A_obs[k], dist.jacobian)
             with np.errstate(invalid="ignore"):
                 lo = (self.safety_distance - d - d_dot * dt) * (2.0 / (dt * dt)) - bias
             l[r] = np.where(dist.active, lo, -np.inf)

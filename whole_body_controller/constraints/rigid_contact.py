@@ -54,21 +54,34 @@ class RigidContact(Constraint):
         self.block = structure.add_rows(self.name, pat, self.relaxable, labels)
         return self.block
 
+    def _bind(self, A):
+        self._A_acc = [A[6 * i:6 * i + 3, self.var.qdd] for i in range(len(self.frames))]
+        self._neg_bases = [-B for B in self.bases]
+
     def write(self, state, ctx, pb: QPProblem) -> None:
-        A, l, u = pb.block(self.block)
-        on = self.constrained & bool(ctx.in_contact)
+        A, l, u = self._views(pb)
+        in_contact = bool(ctx.in_contact)
+        on = self.constrained & in_contact
+        if self._constant_pending(in_contact):
+            # what depends only on the mode: the free rows' bounds, the force rows
+            for i, B in enumerate(self.bases):
+                r = slice(6 * i, 6 * i + 3)
+                rf = slice(6 * i + 3, 6 * i + 6)
+                if on.any():
+                    l[r] = np.where(on, 0.0, -np.inf)
+                    u[r] = np.where(on, 0.0, np.inf)
+                else:  # no contact: acceleration rows free, F_c = 0
+                    self._A_acc[i][:] = 0.0
+                    l[r], u[r] = -np.inf, np.inf
+                A[rf, self.var.contact(i)] = B
+                l[rf] = np.where(on, -np.inf, 0.0)
+                u[rf] = np.where(on, np.inf, 0.0)
+            self._rows_on = np.flatnonzero(on)
+        if not on.any():
+            return
         for i, (f, B) in enumerate(zip(self.frames, self.bases)):
-            r = slice(6 * i, 6 * i + 3)
-            rf = slice(6 * i + 3, 6 * i + 6)
-            if on.any():
-                fs = state.frames[f]
-                A[r, self.var.qdd] = B @ fs.jacobian[:3]
-                rhs = -B @ fs.bias_acceleration[:3]
-                l[r] = np.where(on, rhs, -np.inf)
-                u[r] = np.where(on, rhs, np.inf)
-            else:  # no contact: acceleration rows free, F_c = 0
-                A[r, self.var.qdd] = 0.0
-                l[r], u[r] = -np.inf, np.inf
-            A[rf, self.var.contact(i)] = B
-            l[rf] = np.where(on, -np.inf, 0.0)
-            u[rf] = np.where(on, np.inf, 0.0)
+            fs = state.frames[f]
+            np.matmul(B, fs.jacobian[:3], out=self._A_acc[i])
+            rhs = self._neg_bases[i] @ fs.bias_acceleration[:3]
+            rows = 6 * i + self._rows_on
+            l[rows] = u[rows] = rhs[self._rows_on]

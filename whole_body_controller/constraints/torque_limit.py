@@ -28,7 +28,8 @@ class TorqueLimit(Constraint):
         return self.block
 
     def write(self, state, ctx, pb: QPProblem) -> None:
-        A, l, u = pb.block(self.block)
-        A[:, self.var.tau] = self._eye
-        l[:] = -self.tau_max
-        u[:] = self.tau_max
+        A, l, u = self._views(pb)
+        if self._constant_pending():  # nothing here depends on the state: written once
+            A[:, self.var.tau] = self._eye
+        np.negative(self.tau_max, out=l)
+        np.copyto(u, self.tau_max)

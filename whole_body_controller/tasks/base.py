@@ -22,6 +22,23 @@ class Task(ABC):
 
     def __init__(self, var: Variables):
         self.var = var
+        self._pb = None
+
+    def _views(self, pb: QPProblem) -> tuple[np.ndarray, np.ndarray]:
+        """(diagonal of P, q) as writable views, cached for the problem object (adding w to the
+        diagonal is P += w I: the off-diagonal entries are unchanged)."""
+        if pb is not self._pb:
+            self._pb = pb
+            n = pb.P.shape[0]
+            self._P_diag = pb.P.reshape(-1)[::n + 1]
+            if not np.shares_memory(self._P_diag, pb.P):  # P not contiguous: no view possible
+                self._pb = None
+                raise ValueError("QPProblem.P must be C-contiguous")
+            self._bind(pb)
+        return self._P_diag, pb.q
+
+    def _bind(self, pb: QPProblem) -> None:
+        """Take the views a subclass writes (called once per problem object)."""
 
     @abstractmethod
     def declare(self, structure: QPStructure) -> None:

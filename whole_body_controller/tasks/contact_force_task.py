@@ -27,7 +27,8 @@ class ContactForceTask(Task):
     def add(self, state, ctx, pb: QPProblem) -> None:
         if not ctx.in_contact or self.weight <= 0.0:
             return
+        diag, q = self._views(pb)
         for i, n in enumerate(self.normals):
             s = self.var.contact(i)
-            pb.P[s, s] += self.weight * np.eye(3)
-            pb.q[s] -= self.weight * self.f_ref * n
+            diag[s] += self.weight
+            q[s] -= self.weight * self.f_ref * n

@@ -44,25 +44,52 @@ class FrameTask(Task):
         self.weight_pos, self.weight_rot = weight_pos, weight_rot
         self.position_weight = np.eye(3)  # set by the controller per tick (force mode: projector)
         self.last_error = np.zeros(6)     # [x^ref - x; log3(R^ref R^T)]
+        self._gains_key = None
+        self._W_key = None
 
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(self.var.qdd)
 
     def command(self, fs, ref: FrameReference) -> np.ndarray:
-        """(ẍ^cmd; ω̇^cmd) of §II.A."""
-        e_p = ref.position - fs.position
-        e_r = pin.log3(ref.rotation @ fs.rotation.T)
-        self.last_error = np.concatenate([e_p, e_r])
-        acc = ref.acceleration + self.kp_pos * e_p + self.kd_pos * (ref.velocity - fs.velocity[:3])
-        alpha = (ref.angular_acceleration + self.kp_rot * e_r
-                 + self.kd_rot * (ref.angular_velocity - fs.velocity[3:]))
-        return np.concatenate([acc, alpha])
+        """(ẍ^cmd; ω̇^cmd) of §II.A, as one 6-vector: ref_acc + K_p e + K_d (ref_vel - v)."""
+        e = np.empty(6)
+        np.subtract(ref.position, fs.position, out=e[:3])
+        e[3:] = pin.log3(ref.rotation @ fs.rotation.T)
+        self.last_error = e
+        gains = (self.kp_pos, self.kd_pos, self.kp_rot, self.kd_rot)
+        if gains != self._gains_key:
+            self._gains_key = gains
+            self._kp6 = np.repeat([self.kp_pos, self.kp_rot], 3)
+            self._kd6 = np.repeat([self.kd_pos, self.kd_rot], 3)
+        ref_vel = np.concatenate((ref.velocity, ref.angular_velocity))
+        ref_vel -= fs.velocity
+        ref_vel *= self._kd6
+        cmd = np.concatenate((ref.acceleration, ref.angular_acceleration))
+        cmd += self._kp6 * e
+        cmd += ref_vel
+        return cmd
+
+    def weight_matrix(self) -> np.ndarray:
+        """Q = diag(w_pos · position_weight, w_rot I) (eq. 10), rebuilt only when it changes."""
+        key = self._W_key
+        pw = self.position_weight
+        if key is None or key[0] is not pw or key[1] != self.weight_pos or key[2] != self.weight_rot:
+            W = np.zeros((6, 6))
+            W[:3, :3] = self.weight_pos * pw
+            W[3:, 3:] = self.weight_rot * np.eye(3)
+            self._W, self._W_key = W, (pw, self.weight_pos, self.weight_rot)
+        return self._W
+
+    def _bind(self, pb: QPProblem) -> None:
+        self._P_qdd = pb.P[self.var.qdd, self.var.qdd]
+        self._q_qdd = pb.q[self.var.qdd]
 
     def add(self, state, ctx, pb: QPProblem) -> None:
+        self._views(pb)
         fs = state.frames[self.frame]
         cmd = self.command(fs, ctx.frame_reference)
-        J, bias = fs.jacobian, fs.bias_acceleration
-        W = np.zeros((6, 6))
-        W[:3, :3] = self.weight_pos * self.position_weight
-        W[3:, 3:] = self.weight_rot * np.eye(3)
-        add_least_squares(pb, self.var.qdd, J, cmd - bias, W)
+        cmd -= fs.bias_acceleration              # f = ẍ^cmd - J̇q̇:  T = J q̈ - f
+        J = fs.jacobian
+        WE = self.weight_matrix() @ J
+        self._P_qdd += J.T @ WE                  # P += J^T Q J
+        self._q_qdd -= WE.T @ cmd                # q -= J^T Q f

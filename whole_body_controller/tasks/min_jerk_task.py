@@ -29,6 +29,7 @@ class MinJerkTask(Task):
     def add(self, state, ctx, pb: QPProblem) -> None:
         if self.weight <= 0.0 or ctx.qdd_prev is None:
             return
+        diag, q = self._views(pb)
         s = self.var.qdd
-        pb.P[s, s] += self.weight * self._eye
-        pb.q[s] -= self.weight * ctx.qdd_prev
+        diag[s] += self.weight
+        q[s] -= self.weight * ctx.qdd_prev

@@ -30,7 +30,8 @@ class PostureTask(Task):
             return
         if self.q_ref is None:
             self.q_ref = state.q.copy()
+        diag, q = self._views(pb)
         cmd = self.kp * (self.q_ref - state.q) - self.kd * state.qd
         s = self.var.qdd
-        pb.P[s, s] += self.weight * self._eye
-        pb.q[s] -= self.weight * cmd
+        diag[s] += self.weight
+        q[s] -= self.weight * cmd

@@ -35,4 +35,5 @@ class Regularization(Task):
         self._idx = np.arange(v.n)
 
     def add(self, state, ctx, pb: QPProblem) -> None:
-        pb.P[self._idx, self._idx] += self._diag
+        diag, _ = self._views(pb)
+        diag += self._diag
