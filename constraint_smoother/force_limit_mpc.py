@@ -1,0 +1,133 @@
+"""Smoothed force limits f̄ by MPC (paper eq. 12-14), several bounds and their couplings in one QP.
+
+Model (eq. 13), per bound i, with the input u_j = ḟ_j T (scaled to newtons):
+
+    f̄_{j+1} = f̄_j + ḟ_j T
+
+Problem (eq. 14), over the grid t_j = t + jT, j = 0..N:
+
+    min  Σ_{j=1..N} ‖f̄_j - f_max(t_j)‖² + γ Σ_{j=0..N-1} ‖ḟ_j‖²
+    s.t. 0 ≤ f̄(τ) ≤ f_max(τ)  for every τ in I_j = [t_j, t_{j+1}]        (eq. 14c, see below)
+         C f̄(τ) ≤ 0          (couplings, the paper's f̄1 + f̄2 ≤ f3 as the row [1, 1, -1])
+
+Never less conservative at every instant: the consumer evaluates f̄(τ) = f̄_j + ḟ_j (τ - t_j)
+(bounds.py), a straight segment, so f̄ on I_j lies between its end values. Both ends of every
+interval are constrained against the worst raw value holding anywhere in I_j (the minimum over
+the interval, jumps between grid instants included, :mod:`.sampling`), and couplings at both ends
+(a linear function of a segment is extreme at its ends): the bound then holds at every instant of
+I_j, not only at the samples. Upper rows are tightened by ``margin`` in the QP; after each solve
+the committed step is recomputed exactly and checked with these rows (tolerance 1e-9 N); a
+violation, an OSQP failure or a state that already violates the preview (a drop with no warning)
+gives the *fallback*: f̄ = min(f̄, worst raw value over I_0), clipped at 0, rate 0 (and f̄ = 0 for
+the bounds of a violated coupling row), the MPC state re-initialised to it, and the event reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from smooth_constraint_control.bounds import ForceLimitPreview, SmoothedForceLimits
+
+from .linear_mpc import LinearMpc
+from .sampling import grid_values, interval_values
+
+CHECK_TOL = 1e-9
+
+
+@dataclass
+class StepReport:
+    """What happened in one MPC step (the node logs it; tests read it)."""
+
+    status: str = "solved"             # solved | initialised | fallback:<why> | none
+    events: list = field(default_factory=list)
+    iterations: int = 0
+
+
+class ForceLimitMpc:
+    """MPC of eq. 13-14 for the bounds ``ids`` (the preview may list them in any order)."""
+
+    def __init__(self, ids, N: int, T: float, gamma: float, coupling=None, *,
+                 form: str = "sparse", margin: float = 1e-6, dynamic_lambda: float | None = None):
+        self.ids = tuple(ids)
+        n = len(self.ids)
+        self.N, self.T, self.gamma, self.margin = int(N), float(T), float(gamma), float(margin)
+        C = np.zeros((0, n)) if coupling is None else np.atleast_2d(np.asarray(coupling, float))
+        C = C[np.any(C != 0, axis=1)] if C.size else np.zeros((0, n))
+        if C.shape[1] != n:
+            raise ValueError(f"coupling matrix has {C.shape[1]} columns for {n} bounds")
+        self.coupling = C
+        self.dynamic_lambda = dynamic_lambda
+        I = np.eye(n)
+        # interval rows: [f̄_j; f̄_{j+1}; C f̄_j; C f̄_{j+1}]
+        H = np.vstack([I, I, C, C])
+        G = np.vstack([np.zeros((n, n)), I, np.zeros_like(C), C])
+        self.mpc = LinearMpc(I, I, I, np.full(n, gamma / T**2), H, G, self.N, form)
+        self.state: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.state = None
+
+    # -- one tick ----------------------------------------------------------------------------
+    def _bounds(self, w: np.ndarray):
+        n, nc, N = len(self.ids), self.coupling.shape[0], self.N
+        hi_f = np.maximum(w - self.margin, 0.0)
+        lo = np.hstack([np.zeros((N, 2 * n)), np.full((N, 2 * nc), -np.inf)])
+        hi = np.hstack([hi_f, hi_f, np.zeros((N, 2 * nc))])
+        return lo, hi
+
+    def _safe(self, w0: np.ndarray, current: np.ndarray | None) -> np.ndarray:
+        f = w0.copy() if current is None else np.minimum(current, w0)
+        f = np.maximum(f, 0.0)
+        if self.coupling.shape[0]:
+            bad = self.coupling @ f > CHECK_TOL
+            if np.any(bad):
+                f[np.any(self.coupling[bad] > 0, axis=0)] = 0.0
+                if np.any(self.coupling @ f > CHECK_TOL):
+                    f[:] = 0.0
+        return f
+
+    def step(self, preview: ForceLimitPreview, t: float) -> tuple[SmoothedForceLimits, StepReport]:
+        """One MPC step at time t from ``preview`` (validated by the caller, ids ⊇ self.ids)."""
+        rep = StepReport()
+        cols = [preview.ids.index(i) for i in self.ids]
+        vals = preview.values[:, cols]
+        tabs = preview.stamp + preview.times
+        N, T = self.N, self.T
+        w = interval_values(tabs, vals, t, T, N, np.minimum)          # (N, n) worst per interval
+        ref = grid_values(tabs, vals, t, T, N)[1:]                    # (N, n) x^m_j, j = 1..N
+        ref = np.minimum(np.minimum(ref, w), np.vstack([w[1:], w[-1:]]))  # admissible at t_j
+        weights = np.ones_like(ref)
+        if self.state is None:
+            # start at the lowest value of the horizon: constant at it is feasible for the whole
+            # preview, the MPC then rises to the bound smoothly
+            self.state = self._safe(w.min(axis=0), None)
+            rep.status = "initialised"
+        lo, hi = self._bounds(w)
+        c0 = self.mpc.const_rows0          # rows of I_0 fixed by the state: checked unmargined
+        hi[0, c0] = np.hstack([w[0], w[0], np.zeros(2 * self.coupling.shape[0])])[c0]
+        sol = self.mpc.solve(self.state, ref, weights, lo, hi)
+        if sol.ok:
+            X, U = sol.X, sol.U
+            X[1] = np.clip(X[1], 0.0, None)        # f̄ ≥ 0 to the last bit (OSQP tolerance)
+            U = U.copy()
+            U[0] = X[1] - X[0]
+            nc = self.coupling.shape[0]
+            lo_x = np.hstack([np.zeros((2, 2 * len(self.ids))), np.full((2, 2 * nc), -np.inf)])
+            hi_x = np.hstack([w[:2], w[:2], np.zeros((2, 2 * nc))]) if N > 1 else None
+            if N > 1 and not self.mpc.check_step(X[0], U[0], X[1], lo_x, hi_x, CHECK_TOL):
+                sol.ok, sol.status = False, "committed step fails the exact check"
+        if not sol.ok:
+            rep.status = f"fallback:{sol.status}"
+            rep.events.append(f"force MPC {sol.status} at t={t:.3f}: safe bound used")
+            f0 = self._safe(w[0], self.state)
+            self.state = f0
+            X = np.tile(f0, (N + 1, 1))
+            U = np.zeros((N, len(self.ids)))
+        else:
+            rep.iterations = sol.iterations
+            self.state = X[1].copy()
+        rates = np.vstack([U / T, np.zeros((1, len(self.ids)))])
+        times = T * np.arange(N + 1)
+        return SmoothedForceLimits(t, self.ids, times, X, rates), rep
