@@ -29,8 +29,8 @@
   <exec_depend>launch_ros</exec_depend>
 
   <!-- Python libraries by rosdep key. Without a rosdep key (installed with pip from
-       requirements/runtime.txt on a Jazzy machine too): mujoco, osqp, mcap, mcap-ros2-support,
-       rosbags, ruckig. -->
+       requirements/runtime.txt on a Jazzy machine too): mujoco, osqp, daqp, mcap,
+       mcap-ros2-support, rosbags, ruckig. -->
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -10,8 +10,12 @@ obstacle avoidance, contact force bound, a coupled force bound):
 
 The state follows a Pinocchio forward-dynamics closed loop (so warm starts are realistic). Prints
 the median and p99 of the tick (wall time, and the CPU time of the thread, which leaves out the
-time the process waits for a core on a loaded machine) and of its parts (``RobotState.update``,
-tasks + constraints, OSQP), all wall time.
+time the process waits for a core on a loaded machine), of its parts (``RobotState.update``,
+tasks + constraints, OSQP), and of its floors measured in the same loop right after each tick
+(benchmarks/floors.py): the Pinocchio/coal calls of ``RobotState.update`` alone
+(``floor_pinocchio``; ``floor_dynamics`` = ``computeAllTerms`` alone) and OSQP alone on the tick's
+own QP (``floor_osqp``: update + solve through the extension; ``floor_osqp_c``: OSQP's C timers),
+all wall time. :func:`measure` returns the statistics (bench.py).
 
     .venv/bin/python benchmarks/controller_tick.py [--repetitions 2000]
 """
@@ -19,14 +23,24 @@ tasks + constraints, OSQP), all wall time.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from smooth_constraint_control.robot_model import load_robot_model
-from whole_body_controller.bound_inputs import ObstacleState
-from whole_body_controller.controller import ControllerConfig, TickContext, WholeBodyController
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from floors import OsqpFloor, PinocchioFloor  # noqa: E402
+from timing import calibration_us, stats  # noqa: E402
+
+from smooth_constraint_control.robot_model import load_robot_model  # noqa: E402
+from whole_body_controller.bound_inputs import ObstacleState  # noqa: E402
+from whole_body_controller.controller import (ControllerConfig, TickContext,  # noqa: E402
+                                              WholeBodyController)
+
+PARTS = ("tick", "tick_cpu", "model_update", "qp_build", "solve", "floor_pinocchio",
+         "floor_dynamics", "floor_osqp", "floor_osqp_c")
 
 Q0 = np.array([0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0])
 
@@ -36,9 +50,13 @@ def _config(mode: str) -> ControllerConfig:
                             coupled_bound_ids=["contact_total"])
 
 
-def run(mode: str, repetitions: int) -> dict[str, np.ndarray]:
+def run(mode: str, repetitions: int, save_qp: str | Path | None = None) -> dict[str, np.ndarray]:
+    """Samples [µs] of every part of PARTS over ``repetitions`` ticks of the closed loop; the last
+    tick's QPProblem is saved to ``save_qp`` if given (``QPProblem.save``)."""
     robot = load_robot_model(required_frames=["tool_tip"])
     ctrl = WholeBodyController(robot, _config(mode))
+    pin_floor, osqp_floor = PinocchioFloor(ctrl.state), OsqpFloor(ctrl)
+    floor_failures = 0
     m = robot.model
     d = m.createData()
     pin.framesForwardKinematics(m, d, Q0)
@@ -47,7 +65,8 @@ def run(mode: str, repetitions: int) -> dict[str, np.ndarray]:
                                             np.zeros(3), 0.05, 0.0)}
     limits = {"contact_normal": 50.0, "contact_total": 50.0}
     q, qd = Q0.copy(), np.zeros(7)
-    times = {"tick": [], "tick_cpu": [], "model_update": [], "qp_build": [], "solve": []}
+    times = {part: [] for part in PARTS}
+    centres = {"obstacle_1": obstacle["obstacle_1"].centre}
     for k in range(repetitions):
         t = k * 1e-3
         c0 = time.thread_time()
@@ -55,6 +74,17 @@ def run(mode: str, repetitions: int) -> dict[str, np.ndarray]:
         times["tick_cpu"].append(time.thread_time() - c0)
         times["tick"].append(res.tick_time)
         times["solve"].append(res.solve_time)
+        # floors, on this tick's own QP and state (not counted in "tick")
+        wall, c_time, ok = osqp_floor.time(ctrl.problem)
+        floor_failures += not ok
+        times["floor_osqp"].append(wall)
+        times["floor_osqp_c"].append(c_time)
+        if save_qp is not None and k == repetitions - 1:
+            Path(save_qp).parent.mkdir(parents=True, exist_ok=True)
+            ctrl.problem.save(save_qp)
+        all_calls, dynamics = pin_floor.time(q, qd, centres)
+        times["floor_pinocchio"].append(all_calls)
+        times["floor_dynamics"].append(dynamics)
         # parts: time the same steps separately on the same state (not counted in "tick")
         t0 = time.perf_counter()
         ctrl.state.update(q, qd, {"obstacle_1": obstacle["obstacle_1"].centre}, {"obstacle_1": 0.05})
@@ -83,7 +113,19 @@ def run(mode: str, repetitions: int) -> dict[str, np.ndarray]:
         q = q + 1e-3 * qd
     out = {k: np.array(v) * 1e6 for k, v in times.items()}
     out["fallbacks"] = ctrl.counters.hard_failures
+    out["floor_failures"] = floor_failures
     out["active_rows"] = len(res.active)
+    return out
+
+
+def measure(repetitions: int = 2000, save_qp: str | Path | None = None) -> dict:
+    """{config: {part: stats, 'fallbacks', 'floor_failures', 'active_rows'}} for E2 and E1."""
+    out = {}
+    for name, mode in (("E2", "motion"), ("E1", "force")):
+        r = run(mode, repetitions, save_qp if name == "E2" else None)
+        out[name] = {part: stats(r[part] * 1e-6) for part in PARTS}
+        out[name].update(fallbacks=int(r["fallbacks"]), floor_failures=int(r["floor_failures"]),
+                         active_rows=int(r["active_rows"]))
     return out
 
 
@@ -91,18 +133,17 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repetitions", type=int, default=2000, help="ticks per configuration")
     args = parser.parse_args(argv)
-    import timeit
-    eye = min(timeit.repeat("np.eye(7)", setup="import numpy as np", number=2000, repeat=5)) / 2000
-    print(f"machine calibration: np.eye(7) takes {eye * 1e6:.2f} µs (a fraction of a µs on an idle "
-          f"desktop; the tick scales with it)")
+    print(f"machine calibration: np.eye(7) takes {calibration_us():.2f} µs (a fraction of a µs on an "
+          f"idle desktop; the tick scales with it)")
     print(f"whole_body_controller tick, {args.repetitions} ticks per configuration [µs]")
     print(f"{'config':<6} {'part':<14} {'median':>9} {'p99':>9}")
     for name, mode in (("E2", "motion"), ("E1", "force")):
         r = run(mode, args.repetitions)
-        for part in ("tick", "tick_cpu", "model_update", "qp_build", "solve"):
+        for part in PARTS:
             v = r[part]
             print(f"{name:<6} {part:<14} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
-        print(f"{name:<6} hard QP failures {r['fallbacks']}, active rows at the end {r['active_rows']}")
+        print(f"{name:<6} hard QP failures {r['fallbacks']}, active rows at the end {r['active_rows']}, "
+              f"floor OSQP failures {r['floor_failures']}")
     return 0
 
 

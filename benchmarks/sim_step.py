@@ -5,7 +5,8 @@
 ``SimWorld.step`` (command validation, ``mj_step``, applied torques, contact wrench, mocap
 obstacles); "+ serialization" also CDR-serializes every message (rclpy.serialization, what a
 publish does before the middleware). The arm pushes on the E1 box (a constant τ = g(q0) + J^T F,
-F = 20 N down) so the contact solver runs in every step.
+F = 20 N down) so the contact solver runs in every step. :func:`measure` returns the statistics
+(bench.py).
 
     .venv/bin/python benchmarks/sim_step.py --repetitions 5000
 """
@@ -13,7 +14,9 @@ F = 20 N down) so the contact solver runs in every step.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -23,6 +26,12 @@ from sim_bridge.messages import clock_msg, joint_state_msg, wrench_msg
 from sim_bridge.world import SimWorld
 from smooth_constraint_control.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
 from smooth_constraint_control.scenario import load_scenario
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from timing import stats  # noqa: E402
+
+LABELS = {"mj_step alone": "mj_step", "node step": "node_step",
+          "node step + serialization": "node_step_serialized"}
 
 
 def push_controller(w: SimWorld):
@@ -55,13 +64,9 @@ def _stats(samples: list[float]) -> str:
     return f"median {np.median(a):8.1f} us   p99 {np.percentile(a, 99):8.1f} us   (n = {len(a)})"
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repetitions", type=int, default=3000, help="timed steps per measurement")
-    ap.add_argument("--scenario", default="e1_force.yaml")
-    args = ap.parse_args(argv)
-    n = args.repetitions
-    scenario = load_scenario(args.scenario)
+def step_samples(n: int, scenario_file: str = "e1_force.yaml") -> tuple[dict[str, list[float]], float, object]:
+    """({label: step times [s]}, % of timed steps with the tool in contact, scenario)."""
+    scenario = load_scenario(scenario_file)
 
     w = SimWorld(scenario)
     controller = push_controller(w)
@@ -113,8 +118,23 @@ def main(argv=None) -> int:
         if i >= 200:
             samples.append(time.perf_counter() - t0)
     results["mj_step alone"] = samples
-    contacts = np.mean(np.array(contacts) > 0) * 100
+    return results, float(np.mean(np.array(contacts) > 0) * 100), scenario
 
+
+def measure(repetitions: int = 3000, scenario_file: str = "e1_force.yaml") -> dict:
+    """{mj_step, node_step, node_step_serialized: stats, contact_percent, scenario, dt}."""
+    results, contacts, scenario = step_samples(repetitions, scenario_file)
+    out = {LABELS[k]: stats(v) for k, v in results.items()}
+    out.update(contact_percent=contacts, scenario=scenario.name, dt=scenario.dt)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repetitions", type=int, default=3000, help="timed steps per measurement")
+    ap.add_argument("--scenario", default="e1_force.yaml")
+    args = ap.parse_args(argv)
+    results, contacts, scenario = step_samples(args.repetitions, args.scenario)
     print(f"sim_bridge step, scenario '{scenario.name}', dt = {scenario.dt} s, "
           f"tool in contact in {contacts:.0f} % of the timed steps, MuJoCo {mujoco.__version__}")
     for label in ("mj_step alone", "node step", "node step + serialization"):

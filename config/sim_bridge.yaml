@@ -14,3 +14,5 @@
     joint_friction: 0.0                # MuJoCo joint frictionloss [N m] (read-only)
     hold_damping: 20.0                 # safe hold: tau = g(q) - hold_damping * M(q) qd [1/s]
     diagnostics_period: 0.1            # sim s between diagnostics messages
+    duration: 0.0                      # run length [sim s] instead of the scenario's; 0 = the scenario's (read-only)
+    wait_subscribers: [""]             # start gate: own topics' matched subscriber counts, 'topic=N' (read-only)

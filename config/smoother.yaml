@@ -20,5 +20,5 @@
     obstacle_sides: [-1, -1, 1]  # robot side along x, y, z per id (per_axis formulation)
     obstacle_formulation: "per_axis"   # per_axis (eq. 19) | sphere (3-D, publishes smoothed radii)
     radius_rate_weight: 0.1      # sphere formulation: radius rate weight [s^2]
-    margin: 1.0e-06              # QP tightening of every bound
+    margin: 0.0                  # extra tightening of the force bounds in the QP [N]
     free_running: false          # true: step on a sim-time timer every T from the latest previews

@@ -15,7 +15,8 @@ measured by :mod:`.conservativeness`, not hidden:
   the minimum of all blends and the point bounds, D = ``window``;
 - ``ruckig``: a jerk-limited trajectory (PyPI ruckig) from the current state to the earliest
   future value below it, synchronised to arrive at that step (``minimum_duration``), or to the
-  raw value when it rises; limits ``v_max``, ``a_max``, ``j_max``;
+  raw value when it rises; limits ``v_max``, ``a_max``, ``j_max``; clipped to the raw value and
+  to ``lower`` (0 for a force limit) where a too-short window makes it overshoot;
 - ``lowpass``: first-order filter y ← y + (T/τ)(w(t + 3τ) - y) of the raw bound read 3τ ahead
   (a filter reaches 95 % in 3τ), clipped to the point bound now.
 """
@@ -36,12 +37,14 @@ class UpperBoundAlternative:
     """One scalar upper bound smoothed by one of :data:`ALTERNATIVES` (state carried)."""
 
     def __init__(self, method: str, T: float, *, ramp_rate: float = 40.0, window: float = 0.5,
-                 v_max: float = 50.0, a_max: float = 200.0, j_max: float = 2000.0, tau: float = 0.1):
+                 v_max: float = 50.0, a_max: float = 200.0, j_max: float = 2000.0, tau: float = 0.1,
+                 lower: float | None = None):
         if method not in ALTERNATIVES:
             raise ValueError(f"method must be one of {ALTERNATIVES}")
         self.method, self.T = method, float(T)
         self.ramp_rate, self.window, self.tau = ramp_rate, window, tau
         self.lim = (v_max, a_max, j_max)
+        self.lower = lower       # a hard lower limit of the bound (0 for a force limit)
         self.y = None
         self.state = None      # ruckig (p, v, a)
 
@@ -124,6 +127,8 @@ class UpperBoundAlternative:
         else:
             x1, v1, a1 = (float(v[0]) for v in traj.at_time(min(T, traj.duration)))
         x1 = min(x1, float(p[1]))
+        if self.lower is not None and x1 < self.lower:     # undershoot of a too-short window
+            x1, v1, a1 = self.lower, 0.0, 0.0
         y0 = min(x0, float(p[0]))
         self.state = (x1, v1, a1)
         return y0, (x1 - y0) / T

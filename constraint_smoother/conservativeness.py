@@ -29,6 +29,7 @@ def _raw(sched_t: np.ndarray, sched_v: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def _which(outputs, t):
+    """Index of the latest output stamped <= t (the one the consumer holds at t)."""
     stamps = np.array([o.stamp for o in outputs])
     return np.searchsorted(stamps, t + 1e-12, side="right") - 1
 
@@ -60,15 +61,15 @@ def obstacle_violations(sched_t, sched_c, outputs, t_end: float, *, sides=None, 
     return bad
 
 
-def rate_and_jerk(outputs, t_end: float, col: int = 0, kind: str = "force"):
-    """(max |rate|, max |jerk|) of the smoothed bound as evaluated at 1 ms instants, by finite
-    differences (rate = first difference / dt, jerk = third difference / dt³)."""
+def rate_and_jerk(outputs, t_end: float, col: int = 0, kind: str = "force", T: float = 0.01):
+    """(max |rate|, max |jerk|) of the smoothed bound as the controller evaluates it: the rate by
+    first differences at 1 ms, the jerk by third differences of the values at the MPC grid (every
+    T; a first-order force bound has no finite jerk at 1 ms, its rate steps every T). Obstacles:
+    the largest over the three axes."""
     t = _instants(outputs[0].stamp, t_end)
     k = _which(outputs, t)
-    if kind == "force":
-        v = np.array([outputs[ki].at(ti)[0][col] for ki, ti in zip(k, t)])[:, None]
-    else:
-        v = np.array([outputs[ki].at(ti)[0][col] for ki, ti in zip(k, t)])
+    v = np.array([outputs[ki].at(ti)[0][col] for ki, ti in zip(k, t)]).reshape(len(t), -1)
     d1 = np.diff(v, axis=0) / DT_CHECK
-    d3 = np.diff(v, n=3, axis=0) / DT_CHECK**3
+    every = int(round(T / DT_CHECK))
+    d3 = np.diff(v[::every], n=3, axis=0) / T**3
     return float(np.abs(d1).max()), float(np.abs(d3).max())

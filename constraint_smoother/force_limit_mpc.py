@@ -15,10 +15,11 @@ Never less conservative at every instant: the consumer evaluates f̄(τ) = f̄_j
 interval are constrained against the worst raw value holding anywhere in I_j (the minimum over
 the interval, jumps between grid instants included, :mod:`.sampling`), and couplings at both ends
 (a linear function of a segment is extreme at its ends): the bound then holds at every instant of
-I_j, not only at the samples. Upper rows are tightened by ``margin`` in the QP; after each solve
-the committed step is recomputed exactly and checked with these rows (tolerance 1e-9 N); a
-violation, an OSQP failure or a state that already violates the preview (a drop with no warning)
-gives the *fallback*: f̄ = min(f̄, worst raw value over I_0), clipped at 0, rate 0 (and f̄ = 0 for
+I_j, not only at the samples. The QP uses the bounds themselves (``margin`` > 0 tightens them);
+after each solve the committed step f̄_1 is recomputed from the first input, projected into its
+rows (it is within OSQP's tolerance of them) and checked exactly (tolerance 1e-9 N). A failed
+check, an OSQP status other than ``solved`` or a state that already violates the preview (a drop
+with no warning) gives the *fallback*: f̄ = min(f̄, worst raw value over I_0), clipped at 0, rate 0 (and f̄ = 0 for
 the bounds of a violated coupling row), the MPC state re-initialised to it, and the event reported.
 """
 
@@ -49,7 +50,7 @@ class ForceLimitMpc:
     """MPC of eq. 13-14 for the bounds ``ids`` (the preview may list them in any order)."""
 
     def __init__(self, ids, N: int, T: float, gamma: float, coupling=None, *,
-                 form: str = "sparse", margin: float = 1e-6, dynamic_lambda: float | None = None):
+                 form: str = "sparse", margin: float = 0.0):
         self.ids = tuple(ids)
         n = len(self.ids)
         self.N, self.T, self.gamma, self.margin = int(N), float(T), float(gamma), float(margin)
@@ -58,7 +59,6 @@ class ForceLimitMpc:
         if C.shape[1] != n:
             raise ValueError(f"coupling matrix has {C.shape[1]} columns for {n} bounds")
         self.coupling = C
-        self.dynamic_lambda = dynamic_lambda
         I = np.eye(n)
         # interval rows: [f̄_j; f̄_{j+1}; C f̄_j; C f̄_{j+1}]
         H = np.vstack([I, I, C, C])
@@ -88,6 +88,20 @@ class ForceLimitMpc:
                     f[:] = 0.0
         return f
 
+    def _project(self, f: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """The committed f̄_1 moved into 0 ≤ f̄ ≤ hi, C f̄ ≤ 0 exactly (it is within OSQP's
+        tolerance of it): clip, then lower the bounds with a positive coefficient in a violated
+        coupling row by the excess (a few passes; the exact check follows)."""
+        f = np.clip(f, 0.0, hi)
+        for _ in range(5):
+            ex = self.coupling @ f if self.coupling.shape[0] else np.zeros(0)
+            if not np.any(ex > 0):
+                break
+            for r in np.flatnonzero(ex > 0):
+                cp = np.maximum(self.coupling[r], 0.0)
+                f = np.clip(f - ex[r] * cp / (cp @ cp), 0.0, hi)
+        return f
+
     def step(self, preview: ForceLimitPreview, t: float) -> tuple[SmoothedForceLimits, StepReport]:
         """One MPC step at time t from ``preview`` (validated by the caller, ids ⊇ self.ids)."""
         rep = StepReport()
@@ -109,9 +123,8 @@ class ForceLimitMpc:
         hi[0, c0] = np.hstack([w[0], w[0], np.zeros(2 * self.coupling.shape[0])])[c0]
         sol = self.mpc.solve(self.state, ref, weights, lo, hi)
         if sol.ok:
-            X, U = sol.X, sol.U
-            X[1] = np.clip(X[1], 0.0, None)        # f̄ ≥ 0 to the last bit (OSQP tolerance)
-            U = U.copy()
+            X, U = sol.X, sol.U.copy()
+            X[1] = self._project(X[1], np.minimum(w[0], w[1]) if N > 1 else w[0])
             U[0] = X[1] - X[0]
             nc = self.coupling.shape[0]
             lo_x = np.hstack([np.zeros((2, 2 * len(self.ids))), np.full((2, 2 * nc), -np.inf)])

@@ -1,21 +1,22 @@
 """A linear MPC as one fixed-structure OSQP problem (sparse or condensed), values updated each tick.
 
-The problem every smoother MPC of this package reduces to (paper eq. 14, 17-20)::
+The first-order MPCs of the smoother -- the force limits (paper eq. 13-14) and the smoothed radius
+of the sphere formulation -- as one problem::
 
     min_U  Σ_{j=1..N} Σ_o w_{j,o} (c_o·x_j - ref_{j,o})²  +  Σ_{j=0..N-1} u_jᵀ diag(r) u_j
-    s.t.   x_{j+1} = A x_j + B u_j                                (model, eq. 13 / eq. 16-18)
+    s.t.   x_{j+1} = A x_j + B u_j                                (model, eq. 13)
            lo_j ≤ H x_j + G u_j ≤ hi_j        j = 0..N-1          (one block of rows per interval)
 
 The constraint rows of interval j are written in terms of the state at its start and its input,
-so they can describe the model's continuous-time trajectory over [t_j, t_{j+1}] (e.g. Bernstein
-coefficients of the cubic obstacle motion, see :mod:`.obstacle_mpc`), not only the samples.
+so they can describe the model's trajectory over all of [t_j, t_{j+1}] (for a first-order model:
+both ends of the segment), not only the samples.
 
 Two forms of the same QP (chosen by ``form``; the benchmark ``benchmarks/smoother_tick.py``
 measures both):
 
 - ``sparse``: variables z = [x_1..x_N, u_0..u_{N-1}], dynamics as equality rows; P is block
-  diagonal and its values are a fixed sparse linear map of the weights (eq. 20's Q updates cheaply).
-- ``condensed``: variables U only, x_j = Φ_j x_0 + Γ_j U substituted (eq. 17-18); P is dense.
+  diagonal and its values are a fixed sparse linear map of the weights.
+- ``condensed``: variables U only, x_j = Φ_j x_0 + Γ_j U substituted; P is dense.
 
 Rows of interval 0 that do not depend on u_0 are constants of the current state: they are checked
 here (a violation = the state already violates the bound → status ``start_violated``) and left
@@ -54,7 +55,7 @@ class LinearMpc:
     """Fixed-structure OSQP problem for the MPC above; ``solve`` updates values and warm-starts."""
 
     def __init__(self, A, B, C, r, H, G, N: int, form: str = "sparse", *,
-                 eps: float = 1e-5, max_iter: int = 4000):
+                 eps: float = 1e-6, max_iter: int = 4000):
         if form not in FORMS:
             raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         self.A, self.B = np.asarray(A, float), np.asarray(B, float)
@@ -204,7 +205,7 @@ class LinearMpc:
         self._w_prev = w.copy()
         if self._last is not None:
             self._solver.warm_start(x=self._last[0], y=self._last[1])
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)
         status = int(res.info.status_val)
         if status not in _OK or res.x is None or not np.all(np.isfinite(res.x)):
             self._last = None

@@ -7,7 +7,9 @@ previews instead. Bad input is logged (throttled) and the last good preview kept
 
 from __future__ import annotations
 
+import re
 import sys
+import time
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -19,10 +21,10 @@ from visualization_msgs.msg import Marker, MarkerArray
 from smooth_constraint_control.bound_msgs import (WORLD_FRAME, MessageError, force_preview_from_msg,
                                                   obstacle_preview_from_msg, smoothed_force_to_msg,
                                                   smoothed_obstacles_to_msg, smoothed_radii_to_msg,
-                                                  time_to_msg)
+                                                  time_from_msg, time_to_msg)
 from smooth_constraint_control.node_support import Param, declare_parameters, run_node
 
-from .smoother import METHODS, ConstraintSmoother, config_from_parameters
+from .smoother import FUTURE_TOL, METHODS, ConstraintSmoother, config_from_parameters
 
 PARAMS = [
     Param("robot_description_file", "", "URDF path; empty = the package's KUKA LWR 4+"),
@@ -43,10 +45,12 @@ PARAMS = [
           "(per_axis formulation, eq. 19)"),
     Param("obstacle_formulation", "per_axis", "per_axis (paper eq. 19) or sphere (3-D, publishes radii)"),
     Param("radius_rate_weight", 0.1, "sphere formulation: weight of the radius rate [s^2]", min=1e-12),
-    Param("margin", 1e-6, "QP tightening of every bound (units of the bound)", min=0.0, max=1e-2),
+    Param("margin", 0.0, "extra tightening of the force bounds in the QP [N] (the committed step is "
+          "made exact anyway)", min=0.0, max=1e-2),
     Param("free_running", False, "step on a sim-time timer every T instead of once per preview"),
 ]
 
+LOG_THROTTLE = 1.0   # [s] wall time between two logs of the same kind
 _QOS = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE,
                   history=QoSHistoryPolicy.KEEP_LAST)
 
@@ -55,6 +59,7 @@ class ConstraintSmootherNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("constraint_smoother", **kwargs)
         self.params = declare_parameters(self, PARAMS)
+        self._logged: dict[str, float] = {}
         self.core = ConstraintSmoother(config_from_parameters(self.params))
         self.add_on_set_parameters_callback(self._on_params)
         self.pub_force = self.create_publisher(JointTrajectory, "/constraints/smoothed_force_limits", _QOS)
@@ -84,7 +89,11 @@ class ConstraintSmootherNode(Node):
             return SetParametersResult(successful=False, reason=str(e))
         self.params = new
         core = ConstraintSmoother(cfg)
-        core.force_preview, core.obstacle_preview = self.core.force_preview, self.core.obstacle_preview
+        # the previews carry over where they still fit the new ids (validated again)
+        if self.core.force_preview is not None:
+            core.set_force_preview(self.core.force_preview)
+        if self.core.obstacle_preview is not None:
+            core.set_obstacle_preview(self.core.obstacle_preview)
         self.core = core
         return SetParametersResult(successful=True)
 
@@ -93,33 +102,35 @@ class ConstraintSmootherNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _warn(self, text: str) -> None:
-        self.get_logger().warning(text, throttle_duration_sec=1.0)
+        """Log, throttled per kind of message (its text without the numbers): 1 s wall time."""
+        key = re.sub(r"[-+]?\d[\d.e+-]*", "#", text)
+        now = time.monotonic()
+        if now - self._logged.get(key, -np.inf) >= LOG_THROTTLE:
+            self._logged[key] = now
+            self.get_logger().warning(text)
 
     def _on_force(self, msg: JointTrajectory) -> None:
-        try:
-            p = force_preview_from_msg(msg)
-        except MessageError as e:
-            self._warn(f"{e}; last good preview kept")
-            return
-        why = self.core.set_force_preview(p, self._now() if self._now() > 0 else None)
-        if why:
-            self._warn(why)
-            return
-        if not self.params["free_running"]:
-            self._publish_force(p.stamp)
+        self._on_preview(msg, force_preview_from_msg, self.core.set_force_preview, self._publish_force)
 
     def _on_obst(self, msg: MultiDOFJointTrajectory) -> None:
+        self._on_preview(msg, obstacle_preview_from_msg, self.core.set_obstacle_preview,
+                         self._publish_obstacles)
+
+    def _on_preview(self, msg, from_msg, keep, publish) -> None:
+        """Convert, validate (a bad preview is logged and the last good one kept) and, in
+        lockstep, step at the message's stamp -- also after a refusal, from the last good
+        preview, so the controller waiting for this MPC step is answered."""
+        now = self._now()
+        stamp = time_from_msg(msg.header.stamp)
         try:
-            p = obstacle_preview_from_msg(msg)
+            why = keep(from_msg(msg), now if now > 0 else None)
         except MessageError as e:
-            self._warn(f"{e}; last good preview kept")
-            return
-        why = self.core.set_obstacle_preview(p, self._now() if self._now() > 0 else None)
+            why = f"{e}; last good preview kept"
         if why:
             self._warn(why)
-            return
         if not self.params["free_running"]:
-            self._publish_obstacles(p.stamp)
+            ok_stamp = now <= 0 or abs(stamp - now) <= FUTURE_TOL
+            publish(stamp if ok_stamp else now)
 
     def _on_timer(self) -> None:
         t = self._now()

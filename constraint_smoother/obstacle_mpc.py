@@ -1,61 +1,70 @@
 """Smoothed obstacle positions by MPC (paper eq. 16-21), per axis or as a containing sphere.
 
-Model (eq. 16), per axis: state [x, ẋ, ẍ], jerk input held over each T = 10 ms step. Its
-trajectories are exactly the C² piecewise cubics with knots every T, i.e. uniform cubic B-splines
-x̄(t) = Σ_i P_i B_i(t); the QP is written in their control points P_i (a change of basis of eq.
-17-18, same model and same cost, far better conditioned than the jerk inputs: OSQP needs tens of
-iterations instead of thousands at N = 150, see benchmarks/smoother_tick.py). With τ ∈ [0, T] in
-segment j (control points P_j..P_{j+3}):
+Model (eq. 16) per axis: state [x, ẋ, ẍ], jerk input held over each step T = 10 ms, written in
+the B-spline control points of :mod:`.bspline` (P_0..P_2 = the state now, one free point per
+step). Cost (eq. 19), or with the dynamic weights of eq. 20-21 (``dynamic=True``), divided by α:
 
-    x_j = (P_j + 4P_{j+1} + P_{j+2})/6,  ẋ_j = (P_{j+2} - P_j)/(2T),  ẍ_j = (P_j - 2P_{j+1} + P_{j+2})/T²,
-    jerk u_j = (-P_j + 3P_{j+1} - 3P_{j+2} + P_{j+3})/T³
+    Σ_{j=1..N} a_j (x_j - x^m_j)² + (β/α) Σ_{j=0..N-1} u_j²,   a_j = (max y - y_j + λ)/(max y - min y + λ)   (eq. 21)
 
-and the state now fixes P_0, P_1, P_2. Cost (eq. 19), or with the dynamic weights of eq. 21
-(``dynamic=True``, eq. 20), normalised by α:
+with y = -s·x^m (s = the robot's side along the axis; the paper's case s = -1 gives y = x^m, so
+a_j is largest where the obstacle is closest to the robot) and a_j = 1 for eq. 19.
+The QPs themselves (OSQP, sparse or condensed form) are in :mod:`.obstacle_qp`.
 
-    min  Σ_{j=1..N} a_j (x_j - x^m_j)² + (β/α) Σ_{j=0..N-1} u_j²,   a_j = (max y - y_j + λ)/(max y - min y + λ)
+**Never less conservative, at every instant.** The consumer evaluates segment j of the published
+state with the model's own cubic (bounds.py: x_j, ẋ_j, ẍ_j and the jerk from the next point),
+which is the B-spline segment with control points P_j..P_{j+3}; it lies in their convex hull.
+Each segment j is bounded against *every* raw value holding anywhere in I_j = [t_j, t_{j+1}]
+(:mod:`.sampling`: the value at t_j and each breakpoint inside, jumps between grid instants
+included), so the bound holds at every instant of I_j, in particular at the controller's 1 ms
+instants -- not only at the MPC's samples.
 
-with y = -s·x^m, s = the robot's side along the axis (a_j is largest where the obstacle is closest
-to the robot; the paper's case s = -1 gives y = x^m).
+- ``per_axis`` (the paper's X̂ ≤ x^m of eq. 19, with the robot's side s_i ∈ {-1, +1} along
+  axis i): s_i P_{i,k} ≥ s_i c_i for every raw c_i of every segment containing P_k. For a robot
+  point p with s_i (p_i - c_i) ≥ 0 on every axis (robot on those sides of the real centre),
+  |p_i - x̄_i| ≤ |p_i - c_i|, so the smoothed sphere is at least as close: conservative *only
+  while the robot stays on those sides*.
+- ``sphere`` (any geometry): the centre follows eq. 19/20 without a side constraint (the
+  unconstrained optimum: a banded linear solve, no QP), and a smoothed radius r̄ (first-order
+  model, linear on each segment, like the force limit of eq. 13-14) is kept above the exact cover
+  of each segment: e_{a,j} = max over its 4 control points P_{a,k} and every raw c_a holding in
+  I_j of |P_{a,k} - c_a|, and r̄_j, r̄_{j+1} ≥ r + Σ_a e_{a,j} (a first-order MPC with these
+  lower bounds, cost Σ (r̄_j - r)² + γ_r Σ ṙ_j², OSQP, :mod:`.linear_mpc`). For τ in I_j:
+  c̄_a(τ) is in the hull of the P_{a,k}, so |c̄_a(τ) - c_a(τ)| ≤ e_{a,j}; r̄(τ) ≥ min(r̄_j, r̄_{j+1});
+  hence r̄(τ) ≥ r + ‖c̄(τ) - c(τ)‖₁ ≥ r + ‖c̄(τ) - c(τ)‖₂: the smoothed sphere contains the real
+  one, whatever the robot's geometry.
 
-Never less conservative at every instant: the consumer evaluates the cubic of segment j from the
-published (x_j, ẋ_j, ẍ_j) and the jerk (ẍ_{j+1} - ẍ_j)/T (bounds.py), which is this B-spline
-segment; a B-spline segment lies in the convex hull of its 4 control points, so bounding
-P_j..P_{j+3} against the worst raw value holding anywhere in I_j = [t_j, t_{j+1}]
-(:mod:`.sampling`, jumps between grid instants included) bounds the cubic at *every* instant of
-I_j, a fortiori at the controller's 1 ms instants.
+**Exact commit.** The committed step is made exact after each solve: per axis the one new fixed
+control point P_3 is clipped to its bound; for the sphere P_3 is moved toward the hull of
+P_0..P_2 only as far as the fixed r̄_0 needs (usually not at all: the radius plan carries a small
+margin), and r̄_1 is raised if needed to cover segment 0 and the fixed points of segment 1. So the next state passes the next start check unless the
+preview changes without warning.
 
-- ``per_axis`` (the paper's X ≤ x^m of eq. 19, with the side s_i ∈ {-1, +1} of the robot along
-  axis i): s_i P_{i,k} ≥ s_i c_i for every raw c_i of the segments containing k. For a robot
-  point p with s_i (p_i - x̄_i) ≥ 0 on every axis, |p_i - x̄_i| ≤ |p_i - c_i|: the smoothed sphere
-  is at least as close as the real one -- conservative *only while the robot stays on those sides*.
-- ``sphere`` (any geometry): a smoothed radius r̄ (first-order model, r̄(τ) linear on each segment)
-  and per segment and axis e_{a,j} ≥ |P_{a,k} - c_a| for its 4 control points and every raw c
-  holding in I_j, r̄_j ≥ r + Σ_a e_{a,j} and r̄_{j+1} ≥ r + Σ_a e_{a,j}. Then for τ in I_j,
-  |c̄_a(τ) - c_a| ≤ e_{a,j} (convex function on the hull) and r̄(τ) ≥ min(r̄_j, r̄_{j+1}), so
-  r̄(τ) ≥ r + ‖c̄(τ) - c(τ)‖₁ ≥ r + ‖c̄ - c‖₂: the smoothed sphere contains the real one.
-  Cost adds (r̄_j - r)² + γ_r ṙ_j².
-
-Bounds are tightened by ``margin`` [m] in the QP. The committed step is then made exact: the one
-new fixed control point P_3 is clipped to its unmargined bound (per axis), or r̄_1 is raised to
-cover P_0..P_3 exactly (sphere). A failed OSQP solve, or a state that violates the preview (an
-unforeseen jump), gives the fallback: per axis the current position or, where it violates, the
-worst raw position over I_0; for the sphere the current centre with the radius grown to contain
-every raw centre of I_0; zero derivatives; the MPC re-initialised from it; the event reported.
+**Fallbacks (reported, never an exception).** A solver status other than optimal: the previous plan is
+continued one step if its next point passes the exact bound, otherwise the safe stop. A state
+that already violates the preview (a jump with no warning inside segments 0..2): the safe stop.
+Safe stop: per axis the current position, or the most robot-side raw position of I_0 where it
+violates; for the sphere the current centre with the radius grown to contain every raw centre of
+I_0; zero derivatives; the MPC restarts from it. Either is never less conservative than the raw
+bound now.
 """
 
 from __future__ import annotations
 
-import numpy as np
-import osqp
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+from typing import NamedTuple
 
+import numpy as np
+
+from .bspline import point_bounds, points_to_states, state_to_points
 from .force_limit_mpc import CHECK_TOL, StepReport
-from .sampling import grid_values, interval_values
+from .linear_mpc import LinearMpc
+from .obstacle_qp import SOLVERS, AxisModel, AxisQp
+from .sampling import TIME_TOL, grid_values, interval_values
 
 FORMULATIONS = ("per_axis", "sphere")
-_OK = {int(osqp.SolverStatus.OSQP_SOLVED)}
+# [m] added to the radius cover (less where the cover itself is smaller, so a sphere at rest keeps
+# its radius): absorbs the tick-to-tick change of the next control point of the centre's plan,
+# so r̄_0 covers the new segment 0 without moving P_3 (see _fit_segment0)
+RADIUS_MARGIN = 1e-4
 
 
 def dynamic_weights(xm: np.ndarray, side: np.ndarray, lam: float) -> np.ndarray:
@@ -64,28 +73,35 @@ def dynamic_weights(xm: np.ndarray, side: np.ndarray, lam: float) -> np.ndarray:
     return (y.max(axis=0) - y + lam) / (y.max(axis=0) - y.min(axis=0) + lam)
 
 
-def state_to_points(x, v, a, T):
-    """Control points P_0, P_1, P_2 of the B-spline whose segment 0 starts at state (x, v, a)."""
-    return np.array([x - v * T + a * T**2 / 3, x - a * T**2 / 6, x + v * T + a * T**2 / 3])
+def segment_cover(P: np.ndarray, cmin: np.ndarray, cmax: np.ndarray) -> np.ndarray:
+    """Σ_a e_{a,j}, e_{a,j} = max over the control points P_{a,j..j+3} and the raw values
+    c_a ∈ [cmin, cmax] of segment j of |P - c|; P (n+3, 3), cmin / cmax (n, 3) -> (n,)."""
+    n = cmin.shape[0]
+    Pk = P[np.arange(n)[:, None] + np.arange(4)[None, :]]          # (n, 4, 3)
+    return np.maximum(Pk.max(axis=1) - cmin, cmax - Pk.min(axis=1)).sum(axis=1)
 
 
-def points_to_states(P, T):
-    """(x, v, a) at every knot j from control points P (n+2, ...): P_j, P_{j+1}, P_{j+2}."""
-    x = (P[:-2] + 4 * P[1:-1] + P[2:]) / 6
-    v = (P[2:] - P[:-2]) / (2 * T)
-    a = (P[:-2] - 2 * P[1:-1] + P[2:]) / T**2
-    return x, v, a
+class ObstacleStep(NamedTuple):
+    times: np.ndarray           # (N+1,) offsets
+    positions: np.ndarray       # (N+1, 3)
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    radii: np.ndarray | None    # (N+1,) sphere formulation
+    radius_rates: np.ndarray | None
+    report: StepReport
 
 
 class ObstacleMpc:
-    """The MPC of one obstacle: 3 axes (+ the radius for ``sphere``), one OSQP problem."""
+    """The MPC of one obstacle: 3 axes (+ the radius for ``sphere``)."""
 
     def __init__(self, radius: float, N: int, T: float, alpha: float, beta: float, sides, *,
                  dynamic: bool = False, lam: float = 0.01, formulation: str = "per_axis",
-                 radius_rate_weight: float = 0.1, margin: float = 1e-6, eps: float = 1e-6,
-                 max_iter: int = 4000):
+                 radius_rate_weight: float = 0.1, solver: str = "daqp",
+                 radius_form: str = "sparse"):
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}")
         self.r, self.N, self.T = float(radius), int(N), float(T)
         if self.N < 4:
             raise ValueError("horizon N must be >= 4 steps")
@@ -93,147 +109,31 @@ class ObstacleMpc:
         if not np.all(np.isin(self.sides, (-1.0, 1.0))):
             raise ValueError(f"sides must be -1 or +1 per axis, got {list(self.sides)}")
         self.dynamic, self.lam, self.formulation = bool(dynamic), float(lam), formulation
-        self.margin, self.rho = float(margin), (beta / alpha) / T**6
-        self.gr = radius_rate_weight / T**2
+        rho = (beta / alpha) / T**6
         self.sphere = formulation == "sphere"
-        self._settings = dict(verbose=False, eps_abs=eps, eps_rel=eps, polishing=False,
-                              warm_starting=True, max_iter=max_iter, adaptive_rho=True)
-        self._build()
+        if self.sphere:
+            self._model = AxisModel(self.N, rho)
+            one = np.ones((1, 1))
+            # radius, first-order model r̄_{j+1} = r̄_j + ṙ_j T; rows of interval j: r̄_j, r̄_{j+1}
+            self._radius = LinearMpc(one, one, one, np.array([radius_rate_weight / T**2]),
+                                     np.ones((2, 1)), np.array([[0.0], [1.0]]), self.N, radius_form)
+        else:
+            self._axes = [AxisQp(self.N, rho, s, solver) for s in self.sides]
         self.reset()
 
     def reset(self) -> None:
         self.pos = self.vel = self.acc = None
         self.rbar = self.r
-        self._solver = None
-        self._w_prev = None
-
-    # -- fixed structure ---------------------------------------------------------------------
-    def _build(self):
-        N = self.N
-        n = N + 3
-        Mx = sp.lil_matrix((N, n)); Mj = sp.lil_matrix((N, n))
-        for j in range(1, N + 1):
-            Mx[j - 1, j], Mx[j - 1, j + 1], Mx[j - 1, j + 2] = 1 / 6, 4 / 6, 1 / 6
-        for j in range(N):
-            Mj[j, j], Mj[j, j + 1], Mj[j, j + 2], Mj[j, j + 3] = -1.0, 3.0, -3.0, 1.0
-        Mx, Mj = sp.csc_matrix(Mx), sp.csc_matrix(Mj)
-        self._Fx, self._Ex = Mx[:, 3:], Mx[:, :3].toarray()
-        self._Fj, self._Ej = Mj[:, 3:], Mj[:, :3].toarray()
-        nP = 3 * N                                     # free control points, axis-major
-        self.nP = nP
-        nv = nP + (4 * N if self.sphere else 0)       # + r̄_1..r̄_N + e (3N)
-        self.nv = nv
-        # P = blkdiag_axes(Fxᵀ W_a Fx + ρ FjᵀFj) [+ radius block]; Px = M w + p_const
-        blocks = [self._Fx.T @ self._Fx + self._Fj.T @ self._Fj for _ in range(3)]
+        self._plan = None          # last good free control points (N, 3)
         if self.sphere:
-            D = sp.diags([np.ones(N), -np.ones(N - 1)], [0, -1], shape=(N, N), format="csc")
-            Rr = sp.identity(N, format="csc") + self.gr * (D.T @ D)
-            blocks += [Rr, sp.csc_matrix((3 * N, 3 * N))]
-        pat = sp.triu(sp.block_diag(blocks, format="csc"), format="csc")
-        pat.data[:] = 1.0
-        pat.sort_indices()
-        self._Ppat = pat
-        pos = {}
-        for c in range(pat.shape[1]):
-            for k in range(pat.indptr[c], pat.indptr[c + 1]):
-                pos[(pat.indices[k], c)] = k
-        M = sp.lil_matrix((pat.nnz, 3 * N))
-        pconst = np.zeros(pat.nnz)
-        Fx, Fj = self._Fx.tocsr(), self._Fj.tocsr()
-        for a in range(3):
-            off = a * N
-            for j in range(N):
-                cols, vals = Fx.indices[Fx.indptr[j]:Fx.indptr[j + 1]], Fx.data[Fx.indptr[j]:Fx.indptr[j + 1]]
-                for c1, v1 in zip(cols, vals):
-                    for c2, v2 in zip(cols, vals):
-                        if c1 <= c2:
-                            M[pos[(off + c1, off + c2)], a * N + j] += v1 * v2
-                cols, vals = Fj.indices[Fj.indptr[j]:Fj.indptr[j + 1]], Fj.data[Fj.indptr[j]:Fj.indptr[j + 1]]
-                for c1, v1 in zip(cols, vals):
-                    for c2, v2 in zip(cols, vals):
-                        if c1 <= c2:
-                            pconst[pos[(off + c1, off + c2)]] += self.rho * v1 * v2
-        if self.sphere:
-            Rt = sp.triu(Rr, format="coo")
-            for i, c, v in zip(Rt.row, Rt.col, Rt.data):
-                pconst[pos[(nP + i, nP + c)]] += v
-        self._M, self._pconst = sp.csr_matrix(M), pconst
-        # constraints
-        if not self.sphere:
-            self._A = sp.diags(np.repeat(self.sides, N), format="csc")
+            self._radius.reset()
         else:
-            rows, cols, vals = [], [], []
-            r = 0
-            self._erows = []      # (row, j, a, k, sign) for the bound computation
-            for j in range(N):
-                for a in range(3):
-                    ecol = nP + N + a * N + j
-                    for k in range(j, j + 4):          # control point index of segment j
-                        for sg in (-1.0, 1.0):          # e + sg·P ≥ ...
-                            rows.append(r); cols.append(ecol); vals.append(1.0)
-                            if k >= 3:
-                                rows.append(r); cols.append(a * N + k - 3); vals.append(sg)
-                            self._erows.append((j, a, k, sg))
-                            r += 1
-            self._n_e = r
-            self._rrows = []
-            for j in range(N):
-                for end in (j, j + 1):                 # r̄_end - Σ_a e_{a,j} ≥ r
-                    if end >= 1:
-                        rows.append(r); cols.append(nP + end - 1); vals.append(1.0)
-                    for a in range(3):
-                        rows.append(r); cols.append(nP + N + a * N + j); vals.append(-1.0)
-                    self._rrows.append((j, end))
-                    r += 1
-            self._A = sp.csc_matrix((vals, (rows, cols)), shape=(r, nv))
-            er = np.array(self._erows)
-            self._e_j, self._e_a = er[:, 0].astype(int), er[:, 1].astype(int)
-            self._e_k, self._e_s = er[:, 2].astype(int), er[:, 3]
-            rr = np.array(self._rrows)
-            self._r_j, self._r_end = rr[:, 0], rr[:, 1]
-        self._A.sort_indices()
+            for ax in self._axes:
+                ax.reset()
 
-    # -- bounds from the preview ----------------------------------------------------------------
-    def _worst(self, tabs, cents, t):
-        if self.sphere:
-            return (interval_values(tabs, cents, t, self.T, self.N, np.minimum),
-                    interval_values(tabs, cents, t, self.T, self.N, np.maximum))
-        return interval_values(tabs, cents * self.sides, t, self.T, self.N, np.maximum)  # s·c
-
-    def _per_point(self, lo_seg):
-        """Bound of control point k = worst over the segments j = k-3..k containing it; (N+3, 3)."""
-        N = self.N
-        pad = np.vstack([np.full((3, 3), -np.inf), lo_seg, np.full((3, 3), -np.inf)])
-        out = np.full((N + 3, 3), -np.inf)
-        for d in range(4):
-            out = np.maximum(out, pad[3 - d:3 - d + N + 3])
-        return out
-
-    def _init(self, tabs, cents, t):
-        k = max(np.searchsorted(tabs, t + 1e-9, side="right") - 1, 0)
-        if self.sphere:
-            self.pos = cents[k].copy()
-            self.rbar = self.r + float(np.abs(cents - self.pos).sum(axis=1).max())
-        else:
-            self.pos = (cents * self.sides).max(axis=0) * self.sides    # most robot-side value
-        self.vel, self.acc = np.zeros(3), np.zeros(3)
-
-    def _fallback(self, tabs, cents, t):
-        k0 = max(np.searchsorted(tabs, t - 1e-9, side="right") - 1, 0)
-        k1 = max(np.searchsorted(tabs, t + self.T + 1e-9, side="right") - 1, 0)
-        held = cents[k0:k1 + 1]                                       # raw centres of I_0
-        if self.sphere:
-            self.rbar = max(self.rbar, self.r + float(np.abs(held - self.pos).sum(axis=1).max()))
-        else:
-            worst = (held * self.sides).max(axis=0)
-            sp_ = self.pos * self.sides
-            self.pos = np.where(sp_ >= worst, sp_, worst) * self.sides
-        self.vel, self.acc = np.zeros(3), np.zeros(3)
-
-    # -- one tick ------------------------------------------------------------------------------
-    def step(self, tabs: np.ndarray, cents: np.ndarray, t: float):
-        """One MPC step at t; ``tabs`` (K,) absolute breakpoint times, ``cents`` (K, 3) centres.
-        Returns (times, pos (P,3), vel, acc, radii (P,) or None, radius rates, StepReport)."""
+    # -- one tick ----------------------------------------------------------------------------
+    def step(self, tabs: np.ndarray, cents: np.ndarray, t: float) -> ObstacleStep:
+        """One MPC step at t; ``tabs`` (K,) absolute breakpoint times, ``cents`` (K, 3) centres."""
         rep = StepReport()
         N, T = self.N, self.T
         if self.pos is None:
@@ -242,105 +142,123 @@ class ObstacleMpc:
         P0 = state_to_points(self.pos, self.vel, self.acc, T)           # (3 points, 3 axes)
         xm = grid_values(tabs, cents, t, T, N)[1:]                       # (N, 3) x^m_j
         w = dynamic_weights(xm, self.sides, self.lam) if self.dynamic else np.ones((N, 3))
-        worst = self._worst(tabs, cents, t)
-        ok, why, z = self._solve(P0, xm, w, worst)
-        if ok:
-            Pfree = z[:self.nP].reshape(3, N).T                          # (N, 3)
-            Pall = np.vstack([P0, Pfree])                                # (N+3, 3)
-            radii = rrates = None
-            if self.sphere:
-                rb = np.concatenate([[self.rbar], z[self.nP:self.nP + N]])
-                lo_min, lo_max = worst
-                seg = [0, 1]
-                need = 0.0
-                for a in range(3):     # exact cover of the fixed points P_0..P_3 (segments 0, 1)
-                    dev = 0.0
-                    for j in seg:
-                        pts = Pall[j:j + 4, a] if j == 0 else Pall[1:4, a]
-                        dev = max(dev, np.max(np.abs(pts - lo_min[j, a])),
-                                  np.max(np.abs(pts - lo_max[j, a])))
-                    need += dev
-                rb[1] = max(rb[1], self.r + need)
-                radii, rrates = rb, np.append(np.diff(rb) / T, 0.0)
-            else:
-                bound3 = self._per_point(worst)[3]                       # unmargined, s·P_3
-                sP3 = Pall[3] * self.sides
-                Pall[3] = np.maximum(sP3, bound3) * self.sides
-            x, v, a = points_to_states(Pall, T)                          # (N+1, 3)
-            rep.iterations = self._iters
+        if self.sphere:
+            P, radii = self._step_sphere(tabs, cents, t, P0, xm, w, rep)
         else:
-            rep.status = f"fallback:{why}"
-            rep.events.append(f"obstacle MPC {why} at t={t:.3f}: safe bound used")
-            self._fallback(tabs, cents, t)
-            self._solver = None                                          # re-initialise
-            x = np.tile(self.pos, (N + 1, 1)); v = np.zeros((N + 1, 3)); a = np.zeros((N + 1, 3))
-            radii = np.full(N + 1, self.rbar) if self.sphere else None
-            rrates = np.zeros(N + 1) if self.sphere else None
+            P, radii = self._step_axes(cents, tabs, t, P0, xm, w, rep), None
+        x, v, a = points_to_states(P, T)                                 # (N+1, 3)
         self.pos, self.vel, self.acc = x[1].copy(), v[1].copy(), a[1].copy()
+        rrates = None
         if self.sphere:
             self.rbar = float(radii[1])
-        return T * np.arange(N + 1), x, v, a, radii, rrates, rep
+            rrates = np.append(np.diff(radii) / T, 0.0)
+        return ObstacleStep(T * np.arange(N + 1), x, v, a, radii, rrates, rep)
 
-    def _solve(self, P0, xm, w, worst):
-        N, nP = self.N, self.nP
-        # start check: the fixed points must already satisfy the bounds of segments 0..2
+    def _init(self, tabs, cents, t):
         if self.sphere:
-            lo_min, lo_max = worst
-            dev0 = sum(max(np.max(np.abs(P0[:, a] - lo_min[0, a])), np.max(np.abs(P0[:, a] - lo_max[0, a])))
-                       for a in range(3))
-            if self.rbar < self.r + dev0 - CHECK_TOL:
-                return False, "start_violated", None
+            k = max(np.searchsorted(tabs, t + TIME_TOL, side="right") - 1, 0)
+            self.pos = cents[k].copy()
+            self.rbar = self.r + float(np.abs(cents - self.pos).sum(axis=1).max())
         else:
-            bp = self._per_point(worst)                                  # (N+3, 3) s·P ≥
-            if np.any(P0 * self.sides < bp[:3] - CHECK_TOL * (1 + np.abs(bp[:3]))):
-                return False, "start_violated", None
-        q_parts = []
+            self.pos = (cents * self.sides).max(axis=0) * self.sides    # most robot-side value
+        self.vel, self.acc = np.zeros(3), np.zeros(3)
+
+    # -- per axis (eq. 19/20 with the one-sided bound) -------------------------------------------
+    def _step_axes(self, cents, tabs, t, P0, xm, w, rep):
+        N = self.N
+        seg = interval_values(tabs, cents * self.sides, t, self.T, N, np.maximum)   # s·c worst
+        bnd = point_bounds(seg)                                          # (N+3, 3) s·P ≥ bnd
+        P = np.zeros((N + 3, 3))
+        P[:3] = P0
         for ax in range(3):
-            q_parts.append(self._Fx.T @ (w[:, ax] * (self._Ex @ P0[:, ax] - xm[:, ax]))
-                           + self.rho * (self._Fj.T @ (self._Ej @ P0[:, ax])))
-        q = np.concatenate(q_parts)
-        inf = osqp.constant("OSQP_INFTY")
-        if self.sphere:
-            qr = np.zeros(N); qr -= self.r                               # (r̄ - r)²
-            qr[0] -= self.gr * self.rbar                                 # γ(r̄_1 - r̄_0)²
-            q = np.concatenate([q, qr, np.zeros(3 * N)])
-            lo_min, lo_max = worst
-            j, a, k, s = self._e_j, self._e_a, self._e_k, self._e_s
-            # e + s·P ≥ s·c for every raw c: s = +1 → ≥ c_max, s = -1 → ≥ -c_min
-            rhs = np.where(s > 0, lo_max[j, a], -lo_min[j, a])
-            fixed = k < 3
-            rhs = rhs - np.where(fixed, s * P0[np.minimum(k, 2), a], 0.0)
-            lo_e = rhs + self.margin
-            lo_r = np.full(len(self._r_j), self.r + self.margin)
-            lo_r = np.where(self._r_end == 0, lo_r - self.rbar, lo_r)    # -Σe ≥ r - r̄_0
-            l = np.concatenate([lo_e, lo_r])
-            u = np.full_like(l, inf)
+            s = self.sides[ax]
+            tol = CHECK_TOL * (1 + np.abs(bnd[:3, ax]))
+            if np.any(s * P0[:, ax] < bnd[:3, ax] - tol):
+                P[:, ax] = self._stop_axis(ax, seg, rep, t, "start_violated")
+                continue
+            res = self._axes[ax].solve(P0[:, ax], xm[:, ax], w[:, ax], bnd[3:, ax])
+            if res.ok:
+                rep.iterations = max(rep.iterations, res.iterations)
+                free = res.x.copy()
+            elif self._plan is not None and s * self._plan[1, ax] >= bnd[3, ax]:
+                free = np.concatenate([self._plan[1:, ax], self._plan[-1:, ax]])
+                self._note(rep, f"obstacle MPC axis {ax} {res.status} at t={t:.3f}: "
+                                f"previous plan continued")
+            else:
+                P[:, ax] = self._stop_axis(ax, seg, rep, t, res.status)
+                continue
+            free[0] = max(s * free[0], bnd[3, ax]) * s                   # exact commit of P_3
+            P[3:, ax] = free
+        self._plan = P[3:].copy()
+        return P
+
+    def _stop_axis(self, ax, seg, rep, t, why):
+        """Safe stop of one axis: hold (or move to the worst raw value of I_0), at rest."""
+        s = self.sides[ax]
+        p = max(s * self.pos[ax], seg[0, ax]) * s
+        self.pos[ax], self.vel[ax], self.acc[ax] = p, 0.0, 0.0
+        self._axes[ax].reset()
+        self._note(rep, f"obstacle MPC axis {ax} {why} at t={t:.3f}: safe bound used", stop=True)
+        return np.full(self.N + 3, p)
+
+    # -- sphere (centre by eq. 19/20, radius covering it) ----------------------------------------
+    def _step_sphere(self, tabs, cents, t, P0, xm, w, rep):
+        N, T, m = self.N, self.T, self._model
+        cmin = interval_values(tabs, cents, t, T, N, np.minimum)
+        cmax = interval_values(tabs, cents, t, T, N, np.maximum)
+        if self.r + segment_cover(np.vstack([P0, P0[-1:]]), cmin[:1], cmax[:1])[0] \
+                > self.rbar + CHECK_TOL * (1 + self.rbar):
+            return self._stop_sphere(tabs, cents, t, rep, "start_violated")
+        P = np.vstack([P0, np.column_stack([m.unconstrained(P0[:, a], xm[:, a], w[:, a])
+                                            for a in range(3)])])
+        P[3] = self._fit_segment0(P, cmin[:1], cmax[:1])
+        cover = segment_cover(P, cmin, cmax)                             # (N,) per segment
+        need = self.r + cover + np.minimum(cover, RADIUS_MARGIN)
+        lo = np.column_stack([need, need])
+        lo[0, 0] = -np.inf                     # r̄_0 is the state (checked above)
+        sol = self._radius.solve(np.array([self.rbar]), np.full((N, 1), self.r), np.ones((N, 1)),
+                                 lo, np.full((N, 2), np.inf))
+        if sol.ok:
+            rep.iterations = sol.iterations
+            rb = sol.X[:, 0].copy()
         else:
-            bp = self._per_point(worst)[3:]                              # (N, 3) free points
-            l = bp.T.ravel() + self.margin
-            u = np.full_like(l, inf)
-        l = np.where(np.isfinite(l), l, -inf)
-        if not (np.all(np.isfinite(q)) and not np.any(np.isnan(l))):
-            return False, "non_finite_input", None
-        Px = self._M @ w.T.ravel() + self._pconst
-        if self._solver is None:
-            P = self._Ppat.copy(); P.data = Px
-            self._solver = osqp.OSQP()
-            self._solver.setup(P, q, self._A, l, u, **self._settings)
-        elif self._w_prev is not None and np.array_equal(w, self._w_prev):
-            self._solver.update(q=q, l=l, u=u)
-        else:
-            self._solver.update(q=q, l=l, u=u, Px=Px)
-        self._w_prev = w.copy()
-        # warm start: the exact unconstrained optimum (banded sparse solve) -- from it ADMM only
-        # has to correct the active part; from the previous iterate the badly conditioned
-        # (slow) directions of this smoothing problem would keep its error
-        Pf = self._Ppat.copy(); Pf.data = Px
-        Pf = Pf + sp.triu(Pf, 1).T + 1e-9 * sp.identity(self.nv)   # e has no cost: regularise
-        z0 = spla.spsolve(Pf.tocsc(), -q)
-        self._solver.warm_start(x=z0, y=np.zeros(self._A.shape[0]))
-        res = self._solver.solve()
-        self._iters = int(res.info.iter)
-        if int(res.info.status_val) not in _OK or not np.all(np.isfinite(res.x)):
-            return False, str(res.info.status), None
-        return True, "solved", res.x
+            rb = np.full(N + 1, max(self.rbar, need.max()))
+            self._note(rep, f"obstacle radius MPC {sol.status} at t={t:.3f}: radius held at the "
+                            f"largest cover of the horizon")
+        rb[1] = max(rb[1], need[0], need[1])   # exact: r̄_1 ends segment 0 and starts segment 1
+        return P, rb
+
+    def _fit_segment0(self, P, cmin0, cmax0) -> np.ndarray:
+        """P_3 moved the least along the segment to its clip into the hull of P_0..P_2 so that
+        r̄_0 (fixed) covers segment 0; P_3 itself when it already does."""
+        want = P[3].copy()
+        inside = np.clip(want, P[:3].min(axis=0), P[:3].max(axis=0))
+
+        def fits(lmb):
+            Q = P[:4].copy()
+            Q[3] = want + lmb * (inside - want)
+            return self.r + segment_cover(Q, cmin0, cmax0)[0] <= self.rbar
+
+        if fits(0.0):
+            return want
+        lo, hi = 0.0, 1.0
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if fits(mid) else (mid, hi)
+        return want + hi * (inside - want)
+
+    def _stop_sphere(self, tabs, cents, t, rep, why):
+        k0 = max(np.searchsorted(tabs, t + TIME_TOL, side="right") - 1, 0)
+        k1 = max(np.searchsorted(tabs, t + self.T + TIME_TOL, side="right") - 1, 0)
+        held = cents[k0:k1 + 1]                                          # raw centres of I_0
+        self.rbar = max(self.rbar, self.r + float(np.abs(held - self.pos).sum(axis=1).max()))
+        self.vel, self.acc = np.zeros(3), np.zeros(3)
+        self._radius.reset()
+        self._note(rep, f"obstacle MPC {why} at t={t:.3f}: safe bound used", stop=True)
+        return np.tile(self.pos, (self.N + 3, 1)), np.full(self.N + 1, self.rbar)
+
+    @staticmethod
+    def _note(rep: StepReport, text: str, stop: bool = False) -> None:
+        rep.events.append(text)
+        if stop or rep.status in ("solved", "initialised"):
+            rep.status = "fallback:" + text.split(" at t=")[0].replace("obstacle MPC ", "")

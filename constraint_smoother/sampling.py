@@ -40,12 +40,3 @@ def grid_values(times_abs: np.ndarray, values: np.ndarray, t: float, T: float, N
     grid = t + T * np.arange(N + 1)
     seg = np.maximum(np.searchsorted(times_abs, grid + TIME_TOL, side="right") - 1, 0)
     return values[seg]
-
-
-def interval_candidates(times_abs: np.ndarray, values: np.ndarray, t: float, T: float, N: int):
-    """For each interval j, the list of indices of the raw values holding in I_j (for bounds that
-    are not a scalar min/max, e.g. the 3-D containment of :mod:`.obstacle_mpc`)."""
-    grid = t + T * np.arange(N + 1)
-    lo = np.maximum(np.searchsorted(times_abs, grid[:-1] - TIME_TOL, side="right") - 1, 0)
-    hi = np.maximum(np.searchsorted(times_abs, grid[1:] + TIME_TOL, side="right") - 1, 0)
-    return lo, hi

@@ -14,7 +14,7 @@ are in :attr:`events`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,11 +23,15 @@ from smooth_constraint_control.bounds import (ForceLimitPreview, ObstaclePreview
 
 from .alternatives import ALTERNATIVES, UpperBoundAlternative
 from .force_limit_mpc import ForceLimitMpc
-from .obstacle_mpc import ObstacleMpc
+from .linear_mpc import FORMS
+from .obstacle_mpc import FORMULATIONS, ObstacleMpc
+from .obstacle_qp import SOLVERS
 from .sampling import interval_values
 
 METHODS = ("none", "mpc", "mpc_dynamic") + ALTERNATIVES
 FUTURE_TOL = 1.0     # [s] a preview stamped further ahead than this is refused
+# tuning of the alternatives on an obstacle axis (their force defaults are in alternatives.py)
+OBSTACLE_ALTERNATIVE = dict(ramp_rate=1.0, v_max=1.0, a_max=10.0, j_max=200.0)
 
 
 @dataclass
@@ -46,7 +50,9 @@ class SmootherConfig:
     obstacle_sides: tuple = (-1.0, -1.0, 1.0)     # 3 per obstacle id
     obstacle_formulation: str = "per_axis"
     radius_rate_weight: float = 0.1
-    margin: float = 1e-6
+    margin: float = 0.0
+    force_form: str = "sparse"          # OSQP form of the force-limit MPC (benchmarks/smoother_tick.py)
+    obstacle_solver: str = "daqp"       # QP solver of the per-axis obstacle MPC (obstacle_qp.py)
 
     @property
     def N(self) -> int:
@@ -62,8 +68,12 @@ class SmootherConfig:
                 return f"{name} must be a finite number > 0, got {v}"
         if abs(self.horizon / self.T - self.N) > 1e-6 or self.N < 4:
             return f"horizon {self.horizon} s must be a multiple (>= 4) of T = {self.T} s"
-        if self.obstacle_formulation not in ("per_axis", "sphere"):
-            return "obstacle_formulation must be 'per_axis' or 'sphere'"
+        if self.obstacle_formulation not in FORMULATIONS:
+            return f"obstacle_formulation must be one of {FORMULATIONS}"
+        if self.force_form not in FORMS:
+            return f"force_form must be one of {FORMS}"
+        if self.obstacle_solver not in SOLVERS:
+            return f"obstacle_solver must be one of {SOLVERS}"
         if len(self.obstacle_radii) != len(self.obstacle_ids):
             return "obstacle_radii needs one radius per obstacle id"
         if any(not (np.isfinite(r) and r >= 0) for r in self.obstacle_radii):
@@ -81,22 +91,28 @@ class SmootherConfig:
 
 
 def config_from_parameters(p: dict) -> SmootherConfig:
-    """SmootherConfig from the node's parameter values (config/smoother.yaml names) (raises ValueError with a reason)."""
+    """SmootherConfig from the node's parameter values (config/smoother.yaml names); raises
+    ValueError with a reason. An id "" means none (a ROS parameter cannot be an empty list)."""
     shape = list(p["coupling_shape"])
     flat = np.asarray(p["coupling_matrix"], float)
     if len(shape) != 2 or shape[0] * shape[1] != flat.size:
         raise ValueError(f"coupling_matrix has {flat.size} values for shape {shape}")
     C = flat.reshape(shape)
     C = C[np.any(C != 0, axis=1)]
-    ids = tuple(p["force_bound_ids"])
+    ids = tuple(i for i in p["force_bound_ids"] if i != "")
     if C.shape[0] and C.shape[1] != len(ids):
         raise ValueError(f"coupling_matrix has {C.shape[1]} columns for {len(ids)} force bound ids")
+    oids, radii, sides = list(p["obstacle_ids"]), list(p["obstacle_radii"]), list(p["obstacle_sides"])
+    if len(radii) != len(oids) or len(sides) != 3 * len(oids):
+        raise ValueError(f"obstacle_radii needs one value and obstacle_sides three per obstacle id "
+                         f"({len(oids)} ids, {len(radii)} radii, {len(sides)} sides)")
+    keep = [k for k, i in enumerate(oids) if i != ""]
     cfg = SmootherConfig(
         method=p["method"], T=p["mpc_step"], horizon=p["horizon"], alpha=p["alpha"],
         beta=p["beta"], gamma=p["gamma"], lam=p["lambda_"], force_bound_ids=ids,
-        coupling=C if C.shape[0] else None, obstacle_ids=tuple(p["obstacle_ids"]),
-        obstacle_radii=tuple(float(r) for r in p["obstacle_radii"]),
-        obstacle_sides=tuple(float(s) for s in p["obstacle_sides"]),
+        coupling=C if C.shape[0] else None, obstacle_ids=tuple(oids[k] for k in keep),
+        obstacle_radii=tuple(float(radii[k]) for k in keep),
+        obstacle_sides=tuple(float(sides[3 * k + a]) for k in keep for a in range(3)),
         obstacle_formulation=p["obstacle_formulation"],
         radius_rate_weight=p["radius_rate_weight"], margin=p["margin"])
     why = cfg.validate()
@@ -105,16 +121,9 @@ def config_from_parameters(p: dict) -> SmootherConfig:
     return cfg
 
 
-@dataclass
-class Events:
-    items: list = field(default_factory=list)
-
-    def add(self, text: str):
-        self.items.append(text)
-
-
 class ConstraintSmoother:
-    """One instance per run; :meth:`step` at every MPC instant (lockstep or free-running)."""
+    """One instance per run: previews in (``set_*_preview``), one MPC step per call
+    (``step_force(t)``, ``step_obstacles(t)``, lockstep or free-running), events out."""
 
     def __init__(self, config: SmootherConfig):
         why = config.validate()
@@ -126,34 +135,32 @@ class ConstraintSmoother:
         self.events: list[str] = []
         self._force = None
         self._obst: dict[str, ObstacleMpc] = {}
+        self._last = {"force": None, "obstacles": None}     # (t, output) of the last step
 
     # -- inputs ----------------------------------------------------------------------------
     def set_force_preview(self, p: ForceLimitPreview, now: float | None = None) -> str | None:
-        """Keep ``p`` unless it is bad; return the reason when refused."""
-        why = self._check_common(p.stamp, p.times, p.values, now)
+        """Keep ``p`` unless it is bad; return the reason when refused (the last good is kept)."""
+        why = self._check_common(p.stamp, p.times, p.values, now, self.force_preview)
         if why is None and np.any(p.values < 0):
             why = "negative force limit"
         if why is None:
-            missing = [i for i in self.cfg.force_bound_ids if i not in p.ids]
-            if missing:
-                why = f"force bound ids {missing} missing from the preview (ids {list(p.ids)})"
+            why = self._check_ids("force bound", self.cfg.force_bound_ids, p.ids, self.force_preview)
         if why:
             return f"force_limit_preview refused: {why}; last good preview kept"
         self.force_preview = p
         return None
 
     def set_obstacle_preview(self, p: ObstaclePreview, now: float | None = None) -> str | None:
-        why = self._check_common(p.stamp, p.times, p.positions, now)
+        """Keep ``p`` unless it is bad; return the reason when refused (the last good is kept)."""
+        why = self._check_common(p.stamp, p.times, p.positions, now, self.obstacle_preview)
         if why is None:
-            missing = [i for i in self.cfg.obstacle_ids if i not in p.ids]
-            if missing:
-                why = f"obstacle ids {missing} missing from the preview (ids {list(p.ids)})"
+            why = self._check_ids("obstacle", self.cfg.obstacle_ids, p.ids, self.obstacle_preview)
         if why:
             return f"obstacle_preview refused: {why}; last good preview kept"
         self.obstacle_preview = p
         return None
 
-    def _check_common(self, stamp, times, values, now):
+    def _check_common(self, stamp, times, values, now, last):
         if len(times) == 0:
             return "empty preview"
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values)) and np.isfinite(stamp)):
@@ -163,61 +170,101 @@ class ConstraintSmoother:
         if now is not None:
             if stamp > now + FUTURE_TOL:
                 return f"stamp {stamp:.3f} s is in the far future (now {now:.3f} s)"
-            if stamp + times[-1] < now - self.cfg.horizon and len(times) > 1:
-                return f"stamp {stamp:.3f} s is in the past (now {now:.3f} s)"
+            if stamp < now - self.cfg.horizon:
+                return f"stamp {stamp:.3f} s is in the past: it covers nothing of now ({now:.3f} s)"
+        if last is not None and stamp < last.stamp - 1e-9:
+            return f"stamp {stamp:.3f} s is older than the last good preview's ({last.stamp:.3f} s)"
+        return None
+
+    def _check_ids(self, what, wanted, ids, last):
+        missing = [i for i in wanted if i not in ids]
+        if missing:
+            return f"{what} ids {missing} missing from the preview (ids {list(ids)})"
+        if last is not None and set(ids) != set(last.ids):
+            new, gone = sorted(set(ids) - set(last.ids)), sorted(set(last.ids) - set(ids))
+            self.events.append(f"{what} preview ids changed (new {new}, gone {gone}); "
+                               f"only the configured ids {list(wanted)} are smoothed")
         return None
 
     # -- one MPC step -------------------------------------------------------------------------
+    def _repeat(self, kind: str, t: float):
+        """The last output again if t is not after the last step (a stale or repeated stamp)."""
+        last = self._last[kind]
+        if last is None or t > last[0] + 1e-9:
+            return None
+        if t < last[0] - 1e-9:
+            self.events.append(f"{kind} step at t={t:.3f} before the last one ({last[0]:.3f}): "
+                               f"last output repeated")
+        return last[1]
+
     def step_force(self, t: float) -> SmoothedForceLimits | None:
+        """One step of the force-limit smoothing at t (None before the first good preview)."""
         p, cfg = self.force_preview, self.cfg
         if p is None:
             return None
+        rep = self._repeat("force", t)
+        if rep is not None:
+            return rep
         self._note_extension(p.stamp, t, "force_limit_preview")
+        cols = [p.ids.index(i) for i in cfg.force_bound_ids]
         if cfg.method == "none":
-            now = p.at(t)
-            cols = [p.ids.index(i) for i in cfg.force_bound_ids]
-            return SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], now[cols][None, :],
-                                       np.zeros((1, len(cols))))
-        if cfg.method in ALTERNATIVES:
-            cols = [p.ids.index(i) for i in cfg.force_bound_ids]
+            now = p.at(t)[cols]
+            out = SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], now[None, :],
+                                      np.zeros((1, len(cols))))
+        elif cfg.method in ALTERNATIVES:
             w = interval_values(p.stamp + p.times, p.values[:, cols], t, cfg.T, cfg.N, np.minimum)
             if self._force is None:
-                self._force = [UpperBoundAlternative(cfg.method, cfg.T) for _ in cols]
-            vr = np.array([alt.step(w[:, i]) for i, alt in enumerate(self._force)])
-            return SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], vr[None, :, 0], vr[None, :, 1])
-        if self._force is None:
-            self._force = ForceLimitMpc(cfg.force_bound_ids, cfg.N, cfg.T, cfg.gamma, cfg.coupling,
-                                        margin=cfg.margin)
-        s, rep = self._force.step(p, t)
-        self.events.extend(rep.events)
-        return s
+                self._force = [UpperBoundAlternative(cfg.method, cfg.T, lower=0.0) for _ in cols]
+            vr = np.array([alt.step(w[:, i]) for i, alt in enumerate(self._force)]).reshape(-1, 2)
+            out = SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], vr[None, :, 0], vr[None, :, 1])
+        else:
+            if self._force is None:
+                self._force = ForceLimitMpc(cfg.force_bound_ids, cfg.N, cfg.T, cfg.gamma,
+                                            cfg.coupling, form=cfg.force_form, margin=cfg.margin)
+            out, rep = self._force.step(p, t)
+            self.events.extend(rep.events)
+        self._last["force"] = (t, out)
+        return out
 
     def step_obstacles(self, t: float) -> SmoothedObstacles | None:
+        """One step of the obstacle smoothing at t (None before the first good preview)."""
         p, cfg = self.obstacle_preview, self.cfg
         if p is None:
             return None
+        rep = self._repeat("obstacles", t)
+        if rep is not None:
+            return rep
         self._note_extension(p.stamp, t, "obstacle_preview")
-        ids = cfg.obstacle_ids
-        n = len(ids)
+        ids, n = cfg.obstacle_ids, len(cfg.obstacle_ids)
         cols = [p.ids.index(i) for i in ids]
-        if cfg.method == "none":
-            now = p.at(t)[cols]
-            z = np.zeros((1, n, 3))
-            return SmoothedObstacles(t, ids, [0.0], now[None], z, z)
         tabs = p.stamp + p.times
-        if cfg.method in ALTERNATIVES:
-            sides = np.asarray(cfg.obstacle_sides, float).reshape(n, 3)
-            pos = np.zeros((1, n, 3)); vel = np.zeros((1, n, 3))
-            for k, oid in enumerate(ids):
-                y = -sides[k] * p.positions[:, cols[k]]                     # upper bound y ≤ -s·c
-                w = interval_values(tabs, y, t, cfg.T, cfg.N, np.minimum)
-                alts = self._obst.setdefault(oid, [UpperBoundAlternative(cfg.method, cfg.T, ramp_rate=1.0,
-                                                                         v_max=1.0, a_max=10.0, j_max=200.0)
-                                                   for _ in range(3)])
-                for a in range(3):
-                    y0, r0 = alts[a].step(w[:, a])
-                    pos[0, k, a], vel[0, k, a] = -sides[k, a] * y0, -sides[k, a] * r0
-            return SmoothedObstacles(t, ids, [0.0], pos, vel, np.zeros_like(pos))
+        if cfg.method == "none":
+            z = np.zeros((1, n, 3))
+            out = SmoothedObstacles(t, ids, [0.0], p.at(t)[cols][None], z, z)
+        elif cfg.method in ALTERNATIVES:
+            out = self._alternative_obstacles(p, cols, tabs, t)
+        else:
+            out = self._mpc_obstacles(p, cols, tabs, t)
+        self._last["obstacles"] = (t, out)
+        return out
+
+    def _alternative_obstacles(self, p, cols, tabs, t):
+        cfg, ids = self.cfg, self.cfg.obstacle_ids
+        n = len(ids)
+        sides = np.asarray(cfg.obstacle_sides, float).reshape(n, 3)
+        pos, vel = np.zeros((1, n, 3)), np.zeros((1, n, 3))
+        for k, oid in enumerate(ids):
+            y = -sides[k] * p.positions[:, cols[k]]                         # upper bound y ≤ -s·c
+            w = interval_values(tabs, y, t, cfg.T, cfg.N, np.minimum)
+            alts = self._obst.setdefault(oid, [UpperBoundAlternative(cfg.method, cfg.T, **OBSTACLE_ALTERNATIVE)
+                                               for _ in range(3)])
+            for a in range(3):
+                y0, r0 = alts[a].step(w[:, a])
+                pos[0, k, a], vel[0, k, a] = -sides[k, a] * y0, -sides[k, a] * r0
+        return SmoothedObstacles(t, ids, [0.0], pos, vel, np.zeros_like(pos))
+
+    def _mpc_obstacles(self, p, cols, tabs, t):
+        cfg, ids = self.cfg, self.cfg.obstacle_ids
         outs = []
         for k, oid in enumerate(ids):
             if oid not in self._obst:
@@ -225,26 +272,26 @@ class ConstraintSmoother:
                     cfg.obstacle_radii[k], cfg.N, cfg.T, cfg.alpha, cfg.beta,
                     cfg.obstacle_sides[3 * k:3 * k + 3], dynamic=cfg.method == "mpc_dynamic",
                     lam=cfg.lam, formulation=cfg.obstacle_formulation,
-                    radius_rate_weight=cfg.radius_rate_weight, margin=cfg.margin)
+                    radius_rate_weight=cfg.radius_rate_weight, solver=cfg.obstacle_solver, radius_form=cfg.force_form)
             out = self._obst[oid].step(tabs, p.positions[:, cols[k]], t)
-            self.events.extend(out[-1].events)
+            self.events.extend(out.report.events)
             outs.append(out)
-        times = outs[0][0]
-        pos = np.stack([o[1] for o in outs], axis=1)
-        vel = np.stack([o[2] for o in outs], axis=1)
-        acc = np.stack([o[3] for o in outs], axis=1)
-        radii = rr = None
-        if cfg.obstacle_formulation == "sphere":
-            radii = np.stack([o[4] for o in outs], axis=1)
-            rr = np.stack([o[5] for o in outs], axis=1)
-        return SmoothedObstacles(t, ids, times, pos, vel, acc, radii, rr)
+        if not outs:                                   # no obstacle configured
+            z = np.zeros((1, 0, 3))
+            return SmoothedObstacles(t, ids, [0.0], z, z, z)
+        stack = lambda f: np.stack([getattr(o, f) for o in outs], axis=1)  # noqa: E731
+        sphere = cfg.obstacle_formulation == "sphere"
+        return SmoothedObstacles(t, ids, outs[0].times, stack("positions"), stack("velocities"),
+                                 stack("accelerations"), stack("radii") if sphere else None,
+                                 stack("radius_rates") if sphere else None)
 
     def _note_extension(self, stamp, t, what):
         if t > stamp + 1e-9:
-            self.events.append(f"{what} stamped {stamp:.3f} s used at {t:.3f} s: its last value "
-                               f"is held over the {t - stamp:.3f} s it does not cover")
+            self.events.append(f"{what} stamped {stamp:.3f} s used at {t:.3f} s: it is shorter than "
+                               f"the horizon by {t - stamp:.3f} s, extended with its last value")
 
     def pop_events(self) -> list[str]:
+        """The events since the last call (fallbacks, extended previews, ids changing)."""
         ev, self.events = self.events, []
         return ev
 
@@ -261,11 +308,12 @@ def preview_of(sched_t, sched_v, t: float, horizon: float):
     return times, vals
 
 
-def run_force(smoother: ConstraintSmoother, ids, sched_t, sched_v, t_end: float):
-    """Lockstep run: a preview every T from the schedule (sched_v (K, n)); the outputs."""
+def run_force(smoother: ConstraintSmoother, ids, sched_t, sched_v, t_end: float, t_start: float = 0.0):
+    """Lockstep run on [t_start, t_end): a preview every T from the schedule (sched_v (K, n)) and
+    one step; the outputs."""
     out = []
     T = smoother.cfg.T
-    for k in range(int(round(t_end / T))):
+    for k in range(int(round(t_start / T)), int(round(t_end / T))):
         t = round(k * T, 9)
         times, vals = preview_of(sched_t, sched_v, t, smoother.cfg.horizon)
         smoother.set_force_preview(ForceLimitPreview(t, ids, times, vals))
@@ -273,11 +321,11 @@ def run_force(smoother: ConstraintSmoother, ids, sched_t, sched_v, t_end: float)
     return out
 
 
-def run_obstacles(smoother: ConstraintSmoother, ids, sched_t, sched_c, t_end: float):
+def run_obstacles(smoother: ConstraintSmoother, ids, sched_t, sched_c, t_end: float, t_start: float = 0.0):
     """Lockstep run for obstacles: sched_c (K, n, 3)."""
     out = []
     T = smoother.cfg.T
-    for k in range(int(round(t_end / T))):
+    for k in range(int(round(t_start / T)), int(round(t_end / T))):
         t = round(k * T, 9)
         times, vals = preview_of(sched_t, sched_c, t, smoother.cfg.horizon)
         smoother.set_obstacle_preview(ObstaclePreview(t, ids, times, vals))

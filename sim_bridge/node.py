@@ -13,7 +13,8 @@ Modes (parameter ``mode``):
 
 - ``lockstep`` (tests, experiments; docs/lockstep_protocol.md): before step 0 it waits (up to
   ``startup_timeout``) until the command topic has a publisher and ``/joint_states`` (and each
-  preview with ids) a subscriber. Each step k publishes /clock, the previews on MPC steps,
+  preview with ids) a subscriber, and each ``wait_subscribers`` topic its N matched subscribers
+  (the launcher's start gate). Each step k publishes /clock, the previews on MPC steps,
   /contact_wrench and /joint_states stamped t_k, then waits for the command labelled t_k (or an
   unlabelled one; stale labels are dropped and counted) before ``mj_step``. The result depends on
   the command sequence only, not on CPU speed. No command within ``command_timeout`` (the first
@@ -89,6 +90,11 @@ PARAMS = [
     Param("hold_damping", 20.0,
           "safe hold damping rate D_h [1/s]: tau = g(q) - D_h M(q) qd; needs D_h dt < 1", 0.0),
     Param("diagnostics_period", 0.1, "sim seconds between diagnostics messages", 0.001, 10.0),
+    Param("duration", 0.0, "run length [sim s] instead of the scenario's; 0 = the scenario's",
+          0.0, 1e6, read_only=True),
+    Param("wait_subscribers", [""], "before step 0 also wait until these own topics have at least "
+          "N matched subscriptions, entries 'topic=N' (the launcher's start gate); [''] = none",
+          read_only=True),
 ]
 
 COMMAND_TOPIC = topics.EFFORT_COMMANDS
@@ -111,9 +117,27 @@ def check_parameter(name: str, value, dt: float = 1e-3) -> str | None:
             return f"{name} = {value} is outside [{spec.min}, {spec.max}]"
     if name == "mode" and value not in MODES:
         return f"mode must be one of {MODES}, got {value!r}"
+    if name == "wait_subscribers":
+        try:
+            parse_wait_subscribers(value)
+        except ValueError as exc:
+            return str(exc)
     if name == "hold_damping" and value * dt >= 1.0:
         return f"hold_damping = {value} 1/s is unstable at dt = {dt} s (needs D_h dt < 1)"
     return None
+
+
+def parse_wait_subscribers(entries) -> dict[str, int]:
+    """``["/clock=3", "/joint_states=2"]`` -> {"/clock": 3, "/joint_states": 2}; ``[""]`` -> {}."""
+    out = {}
+    for entry in entries:
+        if entry == "":
+            continue
+        topic, sep, count = str(entry).rpartition("=")
+        if not sep or not topic.startswith("/") or not count.isdigit():
+            raise ValueError(f"wait_subscribers entry {entry!r}: expected '/topic=N'")
+        out[topic] = int(count)
+    return out
 
 
 @dataclass
@@ -137,6 +161,8 @@ class SimBridgeNode(Node):
         robot = load_robot_model(self.params["robot_description_file"] or None,
                                  required_frames=[TOOL_FRAME])
         scenario = load_scenario(self.params["scenario_file"], robot)
+        if self.params["duration"] > 0.0:
+            scenario = replace(scenario, duration=float(self.params["duration"]))
         why = check_parameter("hold_damping", self.params["hold_damping"], scenario.dt)
         if why:
             raise ConfigError(f"sim_bridge parameter {why}")
@@ -241,6 +267,15 @@ class SimBridgeNode(Node):
         if self.scenario.force_bound_ids:
             need[f"a subscriber on {topics.FORCE_LIMIT_PREVIEW}"] = \
                 lambda: self._force_pub.get_subscription_count() > 0
+        own = {topics.CLOCK: self._clock_pub, topics.JOINT_STATES: self._js_pub,
+               topics.CONTACT_WRENCH: self._wrench_pub, topics.FORCE_LIMIT_PREVIEW: self._force_pub,
+               topics.OBSTACLE_PREVIEW: self._obst_pub, topics.SIM_DIAGNOSTICS: self._diag_pub}
+        for topic, n in parse_wait_subscribers(self.params["wait_subscribers"]).items():
+            if topic in own:
+                need[f"{n} matched subscribers on {topic}"] = \
+                    lambda pub=own[topic], n=n: pub.get_subscription_count() >= n
+            else:
+                self.get_logger().warning(f"wait_subscribers: {topic} is not published here; ignored")
         deadline = time.monotonic() + self.params["startup_timeout"]
         while not self._stop.is_set():
             missing = [what for what, ok in need.items() if not ok()]

@@ -537,26 +537,34 @@ def bag_topics(bag_dir: Path | str) -> dict[str, str]:
     return out
 
 
-def read_mcap(bag_dir: Path | str) -> dict[str, list[tuple[int, Any]]]:
-    """{topic: [(log_time_ns, message)]} decoded by ``mcap_ros2`` from the embedded definitions."""
+def read_mcap(bag_dir: Path | str, topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
+    """{topic: [(log_time_ns, message)]} decoded by ``mcap_ros2`` from the embedded definitions
+    (only ``topics`` if given)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     out: dict[str, list[tuple[int, Any]]] = {}
+    wanted = None if topics is None else list(topics)
     for path in mcap_files(bag_dir):
         with open(path, "rb") as f:
             reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
+            for _, channel, message, decoded in reader.iter_decoded_messages(
+                    topics=wanted, log_time_order=True):
                 out.setdefault(channel.topic, []).append((message.log_time, decoded))
     return out
 
 
-def read_rosbags(bag_dir: Path | str) -> dict[str, list[tuple[int, Any]]]:
+def read_rosbags(bag_dir: Path | str, topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
     """{topic: [(log_time_ns, message)]} decoded by ``rosbags`` (AnyReader: metadata.yaml, then
-    the definitions embedded in the bag; the Jazzy type store only for types it lacks)."""
+    the definitions embedded in the bag; the Jazzy type store only for types it lacks; only
+    ``topics`` if given)."""
     from rosbags.highlevel import AnyReader
     out: dict[str, list[tuple[int, Any]]] = {}
+    wanted = None if topics is None else set(topics)
     with AnyReader([Path(bag_dir)], default_typestore=_typestore()) as reader:
-        for connection, timestamp, rawdata in reader.messages():
+        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        if not connections:  # rosbags reads every connection when given none
+            return out
+        for connection, timestamp, rawdata in reader.messages(connections=connections):
             msg = reader.deserialize(rawdata, connection.msgtype)
             out.setdefault(connection.topic, []).append((timestamp, msg))
     return out

@@ -22,8 +22,8 @@ import numpy as np
 from . import bound_msgs as bm
 from .obstacle_distance import RobotObstacleDistance
 from .robot_model import load_robot_model
-from .run_config import node_parameters
-from .scenario import Scenario, load_scenario
+from .run_config import node_parameters, scenario_for_run
+from .scenario import Scenario
 
 
 @dataclass
@@ -89,13 +89,13 @@ def build_cores(scenario: Scenario, params: dict[str, dict[str, Any]]):
 def run_in_process(scenario_file: str | Path, *, method: str | None = None,
                    sets: dict[str, dict[str, Any]] | None = None, progress: bool = False,
                    duration: float | None = None) -> LoopRecord:
-    """Run a scenario in one process; same parameters as ``smooth_constraint_control.run``."""
-    scenario = load_scenario(scenario_file)
-    params = node_parameters(scenario, sets, method)
+    """Run a scenario in one process; same parameters as ``smooth_constraint_control.run``
+    (``duration`` replaces the scenario's run length, as the run's ``--duration`` does)."""
+    scenario = scenario_for_run(scenario_file, duration)
+    params = node_parameters(scenario, sets, method, duration=duration)
     world, smoother, runtime = build_cores(scenario, params)
     player = world.player
-    n_steps = scenario.n_steps if duration is None else min(scenario.n_steps,
-                                                            int(round(duration / scenario.dt)))
+    n_steps = scenario.n_steps
     metric_distance = RobotObstacleDistance(world.robot) if scenario.obstacles else None
     radii_raw = np.array(scenario.obstacle_radii)
     ctrl_cfg = runtime.config

@@ -3,19 +3,29 @@ in one process, so both compute the same numbers.
 
 For a node, in order: its ``config/<node>.yaml`` (which equals its built-in defaults, see
 ``test/test_config_defaults.py``), the scenario's section (``controller:`` / ``smoother:``), the
+run's mode (``lockstep``: wall-clock timeouts raised so that CPU load cannot change the result;
+or ``realtime``: the sim free-running at its real-time factor, the smoother on its sim-time
+timer, the controller answering at once), the duration override, the
 smoother ``method`` if given, then ``--set SECTION.NAME=VALUE`` overrides. Every overridden name
 must be a parameter of the node: a misspelt override is an error, not silently ignored.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from pathlib import Path
 from typing import Any, Sequence
 
 import yaml
 
 from .errors import ConfigError
 from .paths import config_path
-from .scenario import Scenario
+from .scenario import Scenario, load_scenario, to_ns
+
+MODES = ("lockstep", "realtime")
+LOCKSTEP_COMMAND_TIMEOUT = 10.0   # [wall s] sim_bridge command_timeout in a lockstep run
+LOCKSTEP_BOUNDS_TIMEOUT = 5.0     # [wall s] whole_body_controller lockstep_timeout in a lockstep run
 
 NODE_CONFIG = {"whole_body_controller": "controller.yaml", "constraint_smoother": "smoother.yaml",
                "sim_bridge": "sim_bridge.yaml"}
@@ -61,13 +71,56 @@ def _typed_like(default, value, where: str):
     return value
 
 
+def check_duration(duration: float | None, scenario: Scenario) -> float | None:
+    """A run-length override [s]: finite, > 0 and a whole number of control steps (or None)."""
+    if duration is None:
+        return None
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) \
+            or not math.isfinite(duration) or duration <= 0:
+        raise ConfigError(f"duration {duration!r}: must be a finite number of seconds > 0")
+    if to_ns(duration) % scenario.dt_ns:
+        raise ConfigError(f"duration {duration} s: not a whole number of control steps "
+                          f"dt = {scenario.dt} s")
+    return float(duration)
+
+
+def scenario_for_run(scenario_file: str | Path | Scenario, duration: float | None = None) -> Scenario:
+    """The scenario a run uses: the file's, with ``duration`` replaced if given (shorter or
+    longer; schedules hold their last value). The sim node does the same with its ``duration``."""
+    scenario = scenario_file if isinstance(scenario_file, Scenario) else load_scenario(scenario_file)
+    duration = check_duration(duration, scenario)
+    return scenario if duration is None else dataclasses.replace(scenario, duration=duration)
+
+
+def _mode_sections(mode: str) -> dict[str, dict[str, Any]]:
+    if mode not in MODES:
+        raise ConfigError(f"mode {mode!r}: use one of {MODES}")
+    if mode == "lockstep":
+        # wall-clock timeouts long enough that a loaded machine never fires them: a fired one
+        # (the sim's hold, the controller answering without the MPC step's bounds) would make the
+        # run depend on CPU speed; a node that dies still ends the run (the launcher sees it)
+        return {"sim_bridge": {"mode": "lockstep", "command_timeout": LOCKSTEP_COMMAND_TIMEOUT},
+                "constraint_smoother": {},
+                "whole_body_controller": {"lockstep_timeout": LOCKSTEP_BOUNDS_TIMEOUT}}
+    return {"sim_bridge": {"mode": "realtime"}, "constraint_smoother": {"free_running": True},
+            "whole_body_controller": {"lockstep": False}}
+
+
 def node_overrides(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = None,
-                   method: str | None = None) -> dict[str, dict[str, Any]]:
+                   method: str | None = None, *, duration: float | None = None,
+                   mode: str = "lockstep") -> dict[str, dict[str, Any]]:
     """{node: overrides} on top of the config files (what the ROS run writes to a params file)."""
+    by_mode = _mode_sections(mode)
+    sim = {"scenario_file": str(scenario.path), **by_mode["sim_bridge"]}
+    duration = check_duration(duration, scenario)
+    if duration is not None:
+        sim["duration"] = duration
     sections = {
-        "whole_body_controller": (dict(scenario.controller), f"{scenario.path}: controller"),
-        "constraint_smoother": (dict(scenario.smoother), f"{scenario.path}: smoother"),
-        "sim_bridge": ({"scenario_file": str(scenario.path), "mode": "lockstep"}, "run"),
+        "whole_body_controller": ({**scenario.controller, **by_mode["whole_body_controller"]},
+                                  f"{scenario.path}: controller"),
+        "constraint_smoother": ({**scenario.smoother, **by_mode["constraint_smoother"]},
+                                f"{scenario.path}: smoother"),
+        "sim_bridge": (sim, "run"),
     }
     if method is not None:
         sections["constraint_smoother"][0]["method"] = method
@@ -84,7 +137,8 @@ def node_overrides(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = 
 
 
 def node_parameters(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = None,
-                    method: str | None = None) -> dict[str, dict[str, Any]]:
+                    method: str | None = None, *, duration: float | None = None,
+                    mode: str = "lockstep") -> dict[str, dict[str, Any]]:
     """{node: full parameter mapping} = config file + overrides (what the in-process run uses)."""
-    over = node_overrides(scenario, sets, method)
+    over = node_overrides(scenario, sets, method, duration=duration, mode=mode)
     return {node: {**default_parameters(node), **over[node]} for node in NODE_CONFIG}

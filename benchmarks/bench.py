@@ -1,0 +1,483 @@
+"""Every benchmark of issue #8 in one run: results/bench.json and a markdown table (``make bench``).
+
+Sections, each measured in this one run so that ratios compare like with like on this shared
+machine (the load average is recorded at the start and the end of each section):
+
+- ``controller``: benchmarks/controller_tick.py — the tick with every constraint (E2, E1), its
+  parts, and its floors in the same loop (Pinocchio/coal calls alone, OSQP alone on the same QP);
+  the last E2 QP is saved (``QPProblem.save``) and re-solved from the file (``saved_qp``);
+- ``peers``: benchmarks/peers.py — ours against the qpsolvers controllers and TSID, interleaved;
+- ``smoother``: benchmarks/smoother_tick.py (and smoother_methods.py) when present;
+- ``sim``: benchmarks/sim_step.py — ``mj_step`` alone, the node's step, with serialization;
+- ``closed_loop_in_process``: ``run_in_process`` of E2 with MPC smoothing, real-time factor;
+- ``closed_loop_ros``: ``run_system`` of E2 over ROS in lockstep with the recorder; real-time
+  factor, and skipped / late ticks from the sim's final summary and from the bag;
+- ``targets``: each target of the issue with the measured value and whether it is met.
+
+    .venv/bin/python benchmarks/bench.py [--quick] [--skip-ros] [--tsid-python PY]
+
+``--quick`` uses few repetitions and a 1 s closed loop (the smoke test); numbers from it are not
+meant to be read. The table is also written into docs/bench.md between its markers (unless
+``--no-doc``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import inspect
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(HERE))
+
+import controller_tick  # noqa: E402
+import floors  # noqa: E402
+import peers  # noqa: E402
+import sim_step  # noqa: E402
+from timing import fmt, machine  # noqa: E402
+
+DOC = REPO / "docs" / "bench.md"
+BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
+TSID_PYTHON_DEFAULT = REPO / "benchmarks" / ".venv-tsid" / "bin" / "python"
+SUMMARY = re.compile(r"finished at t = ([0-9.]+) s: (\{.*\})")
+
+
+def _section(results: dict, name: str, fn, *args, **kwargs) -> None:
+    """results[name] = fn(...) with the load before/after and the wall time; an exception is
+    recorded as {'error': ...} so one failing benchmark does not lose the others."""
+    load0, t0 = os.getloadavg(), time.perf_counter()
+    try:
+        out = fn(*args, **kwargs)
+    except Exception as exc:  # noqa: BLE001 - recorded in the JSON and the table
+        out = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-3000:]}
+    if not isinstance(out, dict):
+        out = {"value": out}
+    out["section"] = {"wall_s": time.perf_counter() - t0, "loadavg_before": list(load0),
+                      "loadavg_after": list(os.getloadavg())}
+    results[name] = out
+    print(f"[bench] {name}: {out['section']['wall_s']:.1f} s"
+          + (f" ERROR {out['error']}" if "error" in out else ""), file=sys.stderr, flush=True)
+
+
+# -- sections -----------------------------------------------------------------------------------------
+def controller_section(repetitions: int, qp_file: Path) -> dict:
+    out = controller_tick.measure(repetitions, save_qp=qp_file)
+    out["saved_qp"] = floors.saved_qp(qp_file, repetitions=max(repetitions // 4, 50))
+    return out
+
+
+def peers_section(repetitions: int, tsid_python: str | None) -> dict:
+    """In this interpreter when tsid imports here, else under ``tsid_python`` if it exists (the
+    whole comparison, ours included, then runs there, still in one process)."""
+    here = peers.tsid_available()
+    if not here:
+        return peers.compare(repetitions)
+    py = Path(tsid_python) if tsid_python else TSID_PYTHON_DEFAULT
+    if py.exists():
+        res = peers.compare_in(str(py), repetitions)
+        if "error" not in res:
+            res["tsid_in_main_venv"] = here
+            return res
+        why = res["error"]
+    else:
+        why = f"no tsid interpreter at {py}"
+    res = peers.compare(repetitions, with_tsid=False)
+    for name in ("tsid_solver", "tsid"):
+        res["missing"][name] = f"import tsid here: {here}; separate venv: {why}"
+    return res
+
+
+def _call_measure(module, repetitions: int):
+    """module.measure / module.run with the repetitions (or a quick flag) if the module has one."""
+    for name in ("measure", "run_all", "run"):
+        fn = getattr(module, name, None)
+        if callable(fn):
+            params = inspect.signature(fn).parameters
+            kwargs = {}
+            for key in ("repetitions", "ticks", "n"):
+                if key in params:
+                    kwargs[key] = repetitions
+                    break
+            if "quick" in params:
+                kwargs["quick"] = repetitions < 200
+            return fn(**kwargs)
+    return None
+
+
+def smoother_section(repetitions: int, quick: bool) -> dict:
+    """benchmarks/smoother_tick.py (owned by the smoother's helper): its numbers if it has a
+    function returning them, else its printed table; smoother_methods.py's printed table."""
+    out = {}
+    for stem, args in (("smoother_tick", ["--repetitions", str(repetitions)] if quick else []),
+                       ("smoother_methods", ["--duration-scale", "0.1"] if quick else [])):
+        path = HERE / f"{stem}.py"
+        if not path.exists():
+            out[stem] = {"error": f"{path.name} not present"}
+            continue
+        try:
+            module = importlib.import_module(stem)
+            numbers = _call_measure(module, repetitions) if stem == "smoother_tick" else None
+        except Exception as exc:  # noqa: BLE001
+            numbers = None
+            out[f"{stem}_import_error"] = f"{type(exc).__name__}: {exc}"
+        if isinstance(numbers, dict):
+            out[stem] = numbers
+            continue
+        proc = subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True,
+                              timeout=1800, cwd=REPO)
+        out[stem] = {"returncode": proc.returncode, "stdout": proc.stdout[-6000:],
+                     "stderr": proc.stderr[-2000:] if proc.returncode else ""}
+    return out
+
+
+def in_process_section(duration: float | None) -> dict:
+    from smooth_constraint_control.closed_loop import run_in_process
+    from smooth_constraint_control.scenario import load_scenario
+    from timing import stats
+    sc = load_scenario("e2_obstacle.yaml")
+    sim_s = sc.duration if duration is None else min(duration, sc.duration)
+    t0 = time.perf_counter()
+    run_in_process("e2_obstacle.yaml", method="mpc", duration=sc.dt)   # the set-up, one step
+    setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    rec = run_in_process("e2_obstacle.yaml", method="mpc", duration=duration)
+    wall = time.perf_counter() - t0
+    fallbacks = [f for f in rec.controller_fallback if f != "none"]
+    loop = max(wall - setup, 1e-9)
+    return {"scenario": sc.name, "method": "mpc", "sim_s": sim_s, "wall_s": wall,
+            "setup_s": setup, "loop_wall_s": loop, "real_time_factor": sim_s / loop,
+            "real_time_factor_with_setup": sim_s / wall, "steps": len(rec.t),
+            "controller_solve": stats(rec.controller_solve_time),
+            "smoother_mpc_step": stats(rec.smoother_solve_time),
+            "controller_fallbacks": len(fallbacks), "rejected": rec.meta.get("rejected"),
+            "hold_steps": rec.meta.get("hold_steps")}
+
+
+def _sim_summary(log: Path) -> dict:
+    """The dict the sim prints when the scenario finishes (sim_bridge/node.py ``_summary``)."""
+    text = log.read_text(errors="replace") if log.exists() else ""
+    found = SUMMARY.findall(text)
+    if not found:
+        return {}
+    import ast
+    return ast.literal_eval(found[-1][1])
+
+
+def _bag_counts(bag: Path) -> dict[str, int]:
+    """{topic: message count} from the bag's metadata.yaml."""
+    from smooth_constraint_control.bag_io import read_metadata_yaml
+    info = read_metadata_yaml(bag)
+    return {t["topic_metadata"]["name"]: int(t["message_count"])
+            for t in info["topics_with_message_count"]}
+
+
+def ros_section(duration: float | None) -> dict:
+    """E2 over ROS: ``run_system`` (recorder, smoother, controller, sim in lockstep), MPC on."""
+    import random
+    from smooth_constraint_control import topics
+    from smooth_constraint_control.run import run_system
+    # an own ROS domain (as the tests' conftest), so other runs on this machine do not cross-talk
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)))
+    with tempfile.TemporaryDirectory(prefix="bench_ros_") as tmp:
+        bag = Path(tmp) / "bag"
+        t0 = time.perf_counter()
+        res = run_system("e2_obstacle.yaml", method="mpc", bag=bag, log_dir=Path(tmp) / "logs",
+                         duration=duration)
+        wall_total = time.perf_counter() - t0
+        summary = _sim_summary(res.logs["sim_bridge"])
+        counts = _bag_counts(bag) if (bag / "metadata.yaml").exists() else {}
+        logs_tail = {} if res.ok else {n: Path(p).read_text(errors="replace")[-1500:]
+                                       for n, p in res.logs.items()}
+    steps = int(summary.get("step", round(res.sim_time * 1000)))
+    cmd = counts.get(topics.EFFORT_COMMANDS, 0)
+    skipped = int(summary.get("hold_steps", 0)) + int(summary.get("watchdog_engagements", 0))
+    return {"scenario": "e2_obstacle", "method": "mpc", "processes": "sim_bridge, "
+            "constraint_smoother, whole_body_controller, recorder", "returncodes": res.returncodes,
+            "problems": res.problems, "sim_s": res.sim_time, "wall_s": res.wall_time,
+            "real_time_factor": res.real_time_factor, "wall_total_s": wall_total,
+            "steps": steps, "sim_summary": summary, "bag_counts": counts,
+            "skipped_ticks": skipped, "late_or_stale_commands": int(summary.get("stale_commands", 0)),
+            "steps_without_command_in_bag": max(steps - cmd, 0), "logs_tail": logs_tail}
+
+
+def _top(profile, n: int = 15) -> list[dict]:
+    """The n functions with the largest cumulative time of a cProfile.Profile, as fractions."""
+    import pstats
+    st = pstats.Stats(profile)
+    total = st.total_tt or 1.0
+    rows = sorted(st.stats.items(), key=lambda kv: -kv[1][3])
+    out = []
+    for (file, line, func), (_cc, nc, tt, ct, _callers) in rows:
+        if func in ("<module>", "<built-in method builtins.exec>") or "cProfile" in file:
+            continue
+        out.append({"function": f"{Path(file).name}:{line}({func})", "calls": nc,
+                    "cumulative_fraction": ct / total, "own_fraction": tt / total})
+        if len(out) >= n:
+            break
+    return out
+
+
+def profile_section(duration: float) -> dict:
+    """cProfile of the hot paths: 1000 E2 controller ticks, and ``duration`` s of the in-process
+    E2 loop with MPC smoothing (the top functions by cumulative time, fractions of the total)."""
+    import cProfile
+    from smooth_constraint_control.closed_loop import run_in_process
+    robot = peers.load_robot_model(required_frames=["tool_tip"])
+    cfg = peers.e2_config()
+    obstacles = peers.e2_obstacle(robot)
+    limits = {"contact_normal": 50.0, "contact_total": 50.0}
+    states = peers.closed_loop_states(robot, cfg, obstacles, limits, 1000)
+    ctrl = peers.WholeBodyController(robot, cfg)
+    prof = cProfile.Profile()
+    prof.enable()
+    for t, q, qd, _ in states:
+        ctrl.tick(t, q, qd, obstacles, limits)
+    prof.disable()
+    out = {"controller_tick": _top(prof)}
+    prof = cProfile.Profile()
+    prof.enable()
+    run_in_process("e2_obstacle.yaml", method="mpc", duration=duration)
+    prof.disable()
+    out["closed_loop_in_process"] = _top(prof, 25)
+    return out
+
+
+# -- targets and table -------------------------------------------------------------------------------
+def _get(d, *keys):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def targets(r: dict) -> list[dict]:
+    """The targets of issue #8 with the measured value (None = not measured in this run)."""
+    out = []
+
+    def add(name, value, target, met):
+        out.append({"target": name, "measured": value, "goal": target,
+                    "met": None if value is None or target == "(info)" else bool(met)})
+
+    ours = _get(r, "peers", "ours")
+    ts = _get(r, "peers", "peers", "tsid_solver")
+    ratio = ts["ratio_ours_over_peer"]["median"] if ts else None
+    add("controller tick <= 1.0x the TSID(-solver) peer (median ratio)", ratio, "<= 1.0",
+        ratio is not None and ratio <= 1.0)
+    tf = _get(r, "peers", "peers", "tsid")
+    add("controller tick / TSID formulation (C++, no obstacle row), median ratio",
+        tf["ratio_ours_over_peer"]["median"] if tf else None, "(info)", True)
+    p99 = _get(r, "controller", "E2", "tick", "p99_us")
+    add("controller tick p99 (E2, all constraints) [us]", p99, "<= 200", p99 is not None and p99 <= 200)
+    add("controller tick median in the peer loop [us]", ours and ours["median_us"], "(info)", True)
+    st = _get(r, "smoother", "smoother_tick")
+    p99s = _find_smoother_p99(st, 150)
+    add("smoother tick p99 at N = 150 [ms] (smoother_tick.py)", p99s, "<= 2",
+        p99s is not None and p99s <= 2.0)
+    loop = _get(r, "closed_loop_in_process", "smoother_mpc_step", "p99_us")
+    loop = None if loop is None else loop / 1000.0
+    add("smoother MPC step in the E2 loop (N = 150, 3 obstacle axes) p99 [ms]", loop, "<= 2",
+        loop is not None and loop <= 2.0)
+    g = _find_smoother_growth(st)
+    add("smoother tick growth N = 50 -> 300 (median ratio)", g, "<= 7", g is not None and g <= 7)
+    rtf = _get(r, "closed_loop_in_process", "real_time_factor")
+    add("in-process E2 closed loop, MPC on: real-time factor", rtf, ">= 5", rtf is not None and rtf >= 5)
+    rr = _get(r, "closed_loop_ros", "real_time_factor")
+    sk = _get(r, "closed_loop_ros", "skipped_ticks")
+    add("over ROS, lockstep, 3 nodes + recorder: real-time factor", rr, ">= 1", rr is not None and rr >= 1)
+    add("over ROS: skipped ticks", sk, "0", sk is not None and sk == 0)
+    return out
+
+
+def _find_smoother_p99(st, n: int):
+    """p99 [ms] of the smoother tick at horizon N from smoother_tick's numbers, if it gave any in
+    a recognisable shape ({..., 'N=150' or 150: {..., 'p99_ms' | 'p99_us' | 'p99'}})."""
+    if not isinstance(st, dict):
+        return None
+    best = None
+    for key, v in _walk(st):
+        if str(n) in key and isinstance(v, dict):
+            for k2, scale in (("p99_ms", 1.0), ("p99_us", 1e-3), ("p99_s", 1e3)):
+                if isinstance(v.get(k2), (int, float)):
+                    val = v[k2] * scale
+                    best = val if best is None else max(best, val)
+    return best
+
+
+def _find_smoother_growth(st):
+    if not isinstance(st, dict):
+        return None
+    med = {}
+    for key, v in _walk(st):
+        if isinstance(v, dict):
+            for n in (50, 300):
+                if re.search(rf"(^|\D){n}(\D|$)", key):
+                    for k2, scale in (("median_ms", 1.0), ("median_us", 1e-3), ("median_s", 1e3)):
+                        if isinstance(v.get(k2), (int, float)):
+                            med[n] = max(med.get(n, 0.0), v[k2] * scale)
+    return med[300] / med[50] if 50 in med and 300 in med and med[50] > 0 else None
+
+
+def _walk(d, prefix=""):
+    for k, v in d.items():
+        key = f"{prefix}/{k}"
+        yield key, v
+        if isinstance(v, dict):
+            yield from _walk(v, key)
+
+
+def table(r: dict) -> str:
+    """The markdown table of a results dict (bench.json)."""
+    L = [f"Measured {r['machine_start']['time']}, load average {_load(r)}, np.eye(7) "
+         f"{r['machine_start']['np_eye7_us']:.2f} µs (an idle desktop: ≈ 0.5 µs).", "",
+         "| what | median / p99 [µs] | floor (same run) | median / p99 [µs] | overhead over the floor |",
+         "|---|---|---|---|---|"]
+    for cfg in ("E2", "E1"):
+        c = _get(r, "controller", cfg)
+        if not c or "tick" not in c:
+            continue
+        tick, pf, of = c["tick"], c["floor_pinocchio"], c["floor_osqp"]
+        floor = pf["median_us"] + of["median_us"]
+        L.append(f"| controller tick {cfg} (all constraints) | {fmt(tick)} | Pinocchio/coal calls "
+                 f"+ OSQP alone | {pf['median_us']:.1f} + {of['median_us']:.1f} = {floor:.1f} | "
+                 f"{tick['median_us'] / floor:.2f}× |")
+        L.append(f"| ↳ model update (RobotState.update) {cfg} | {fmt(c['model_update'])} | Pinocchio/"
+                 f"coal calls of it | {fmt(pf)} (computeAllTerms {c['floor_dynamics']['median_us']:.1f}) "
+                 f"| {c['model_update']['median_us'] / pf['median_us']:.2f}× |")
+        L.append(f"| ↳ QP build {cfg} | {fmt(c['qp_build'])} | - | - | - |")
+        L.append(f"| ↳ solve (OsqpSolver.solve) {cfg} | {fmt(c['solve'])} | OSQP update + solve "
+                 f"(C timers) | {fmt(of)} ({c['floor_osqp_c']['median_us']:.1f}) | "
+                 f"{c['solve']['median_us'] / of['median_us']:.2f}× |")
+    sq = _get(r, "controller", "saved_qp")
+    if sq and "cold" in sq:
+        L.append(f"| saved E2 QPProblem re-solved (n = {sq['n']}, m = {sq['m']}) | cold "
+                 f"{fmt(sq['cold'])} | warm | {fmt(sq['warm'])} | - |")
+    s = r.get("sim", {})
+    if "mj_step" in s:
+        for k, label in (("node_step", "sim node step"), ("node_step_serialized",
+                                                           "sim node step + serialization")):
+            L.append(f"| {label} ({s['scenario']}) | {fmt(s[k])} | mj_step alone | "
+                     f"{fmt(s['mj_step'])} | {s[k]['median_us'] / s['mj_step']['median_us']:.1f}× |")
+    p = r.get("peers", {})
+    if "ours" in p:
+        L += ["", f"Peers, same problem (E2 tick), taking turns in blocks of 50 ticks on the same "
+              f"{p['repetitions']} closed-loop states ({p.get('machine', {}).get('executable', 'this interpreter')}):",
+              "", peers.table(p)]
+    L += ["", "| closed loop (E2, MPC smoothing) | sim s | wall s | real-time factor | skipped / late ticks |",
+          "|---|---|---|---|---|"]
+    ip = r.get("closed_loop_in_process", {})
+    if "real_time_factor" in ip:
+        L.append(f"| in process (run_in_process; wall minus its {ip['setup_s']:.1f} s set-up) | "
+                 f"{ip['sim_s']:.1f} | {ip['loop_wall_s']:.1f} | {ip['real_time_factor']:.2f} | "
+                 f"hold steps {ip['hold_steps']}, controller fallbacks {ip['controller_fallbacks']} |")
+    if "smoother_mpc_step" in ip:
+        L.append(f"| ↳ smoother MPC step inside it (N = 150, obstacle; median / p99 µs) | "
+                 f"{fmt(ip['smoother_mpc_step'])} | | | |")
+        L.append(f"| ↳ controller OSQP solve inside it (median / p99 µs) | "
+                 f"{fmt(ip['controller_solve'])} | | | |")
+    ro = r.get("closed_loop_ros", {})
+    if "real_time_factor" in ro:
+        L.append(f"| over ROS, lockstep, + recorder (run_system, from the first /clock) | "
+                 f"{ro['sim_s']:.1f} | {ro['wall_s']:.1f} | {ro['real_time_factor']:.2f} | "
+                 f"skipped {ro['skipped_ticks']}, stale {ro['late_or_stale_commands']}, "
+                 f"steps without a command in the bag {ro['steps_without_command_in_bag']} |")
+    elif "error" in ro:
+        L.append(f"| over ROS | - | - | - | error: {ro['error'][:200]} |")
+    sm = r.get("smoother", {})
+    for stem in ("smoother_tick", "smoother_methods"):
+        v = sm.get(stem)
+        if not isinstance(v, dict):
+            continue
+        if "stdout" in v:
+            L += ["", f"`benchmarks/{stem}.py` (printed, exit {v['returncode']}):", "", "```",
+                  v["stdout"].rstrip(), "```"]
+        elif "error" in v:
+            L += ["", f"`benchmarks/{stem}.py`: {v['error']}"]
+        else:
+            L += ["", f"`benchmarks/{stem}.py` numbers: see results/bench.json (smoother.{stem})"]
+    prof = r.get("profile", {})
+    for key, label in (("controller_tick", "controller tick (1000 E2 ticks)"),
+                       ("closed_loop_in_process", "in-process E2 loop")):
+        rows = prof.get(key)
+        if rows:
+            L += ["", f"cProfile, {label}: cumulative / own share of the total", "",
+                  "| function | calls | cumulative | own |", "|---|---|---|---|"]
+            L += [f"| `{x['function']}` | {x['calls']} | {100 * x['cumulative_fraction']:.0f} % | "
+                  f"{100 * x['own_fraction']:.0f} % |" for x in rows]
+    L += ["", "| target (issue #8) | goal | measured | met |", "|---|---|---|---|"]
+    for t in r.get("targets", []):
+        v = t["measured"]
+        v = "not measured" if v is None else (f"{v:.3g}" if isinstance(v, float) else str(v))
+        met = {True: "yes", False: "**no**", None: "-"}[t["met"]]
+        L.append(f"| {t['target']} | {t['goal']} | {v} | {met} |")
+    return "\n".join(L)
+
+
+def _load(r: dict) -> str:
+    a, b = r["machine_start"]["loadavg"], r["machine_end"]["loadavg"]
+    return f"{a[0]:.2f} at the start, {b[0]:.2f} at the end (1-min, 2 cores)"
+
+
+def write_doc(text: str, path: Path = DOC) -> None:
+    """Replace the text between the markers of docs/bench.md (appended if absent)."""
+    block = f"{BEGIN}\n{text}\n{END}"
+    doc = path.read_text() if path.exists() else "# Benchmarks\n\n"
+    if BEGIN in doc and END in doc:
+        doc = doc[:doc.index(BEGIN)] + block + doc[doc.index(END) + len(END):]
+    else:
+        doc = doc.rstrip() + "\n\n" + block + "\n"
+    path.write_text(doc)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="few repetitions (smoke test)")
+    ap.add_argument("--repetitions", type=int, default=None, help="ticks per timing (default 3000)")
+    ap.add_argument("--skip-ros", action="store_true", help="leave out the over-ROS closed loop")
+    ap.add_argument("--skip-closed-loop", action="store_true", help="leave out both closed loops")
+    ap.add_argument("--tsid-python", default=None,
+                    help=f"interpreter of a venv where tsid works (default {TSID_PYTHON_DEFAULT})")
+    ap.add_argument("--out", default=str(REPO / "results" / "bench.json"))
+    ap.add_argument("--no-doc", action="store_true", help="do not update docs/bench.md")
+    ap.add_argument("--profile", action="store_true",
+                    help="also cProfile the controller tick and the in-process loop (hot paths)")
+    args = ap.parse_args(argv)
+    reps = args.repetitions or (30 if args.quick else 3000)
+    duration = 0.5 if args.quick else None
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    r: dict = {"command": " ".join([Path(sys.executable).name, *sys.argv]), "repetitions": reps,
+               "quick": args.quick, "machine_start": machine()}
+    _section(r, "controller", controller_section, reps, out.with_name("bench_qp.npz"))
+    _section(r, "peers", peers_section, reps, args.tsid_python)
+    _section(r, "smoother", smoother_section, max(reps // 10, 5), args.quick)
+    _section(r, "sim", sim_step.measure, reps)
+    if not args.skip_closed_loop:
+        _section(r, "closed_loop_in_process", in_process_section, duration)
+        if not args.skip_ros:
+            _section(r, "closed_loop_ros", ros_section, duration)
+    if args.profile:
+        _section(r, "profile", profile_section, 0.3 if args.quick else 2.0)
+    r["machine_end"] = machine()
+    r["targets"] = targets(r)
+    out.write_text(json.dumps(r, indent=1, default=float))
+    text = table(r)
+    print(text)
+    if not args.no_doc and not args.quick:
+        write_doc(text)
+    print(f"\nwritten: {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

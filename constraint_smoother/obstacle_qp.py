@@ -1,0 +1,172 @@
+"""The QP of the per-axis obstacle MPC (paper eq. 19-20) in the control points of :mod:`.bspline`.
+
+Variables: the free control points p = P_3..P_{N+2} of one axis (P_0..P_2 are the state now).
+Cost (eq. 19, or eq. 20 with the weights a_j of eq. 21), divided by α:
+
+    Σ_{j=1..N} a_j (x_j - x^m_j)² + ρ Σ_{j=0..N-1} (T³ u_j)²,   ρ = (β/α) / T⁶
+
+subject to the one-sided bound s·p ≥ b (s = the robot's side, b from :mod:`.obstacle_mpc`).
+
+Solvers (``solver``; ``benchmarks/smoother_tick.py`` measures all three):
+
+- ``daqp`` (the default): the condensed problem (H = Σ a FᵀF + ρ F_jᵀF_j, dense) with DAQP's
+  dual active-set method, warm-started with the previous active set shifted by one step. It
+  starts from the unconstrained optimum and adds the few active bounds (typically 0-5), so it
+  is exact and takes a handful of iterations.
+- ``osqp_sparse``: OSQP with the inputs as variables too (w_j = √ρ T³u_j) and the model
+  (eq. 16: the jerk from four control points) as equality rows; block-diagonal Hessian.
+- ``osqp_condensed``: OSQP on the condensed problem.
+
+Why not OSQP: ρ ≈ 1e7 (α/β = 1e5, T = 10 ms) to 1e9 (α/β = 1e3). The problem's own conditioning
+(cond(A H⁻¹ Aᵀ) on the active set, the same in every form) is ~1e9: ADMM needs thousands of
+iterations whenever the active set changes, fails (``maximum iterations reached`` / ``solved
+inaccurate``) on a large share of the ticks at α/β = 1e3, and in the condensed form its dual
+residual is dominated by rounding (entries of ρ F_jᵀF_j cancel for a smooth plan), so "solved"
+plans are centimetres to decimetres from the optimum. The numbers are in docs/smoother.md.
+"""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from .bspline import jerk_rows, position_rows
+from .osqp_problem import INF, FixedQp, QpResult, QuadraticPattern
+
+SOLVERS = ("daqp", "osqp_sparse", "osqp_condensed")
+FEAS_TOL = 1e-12   # the unconstrained optimum on a bound up to rounding counts as feasible
+_DAQP_OK = 1
+_ACTIVE, _LOWER = 1, 2      # daqp sense flags
+
+
+def _shift(v: np.ndarray, blocks) -> np.ndarray:
+    """Each block of v moved one step ahead, its last value repeated (receding horizon)."""
+    out, i = [], 0
+    for n in blocks:
+        b = v[i:i + n]
+        out.append(np.concatenate([b[1:], b[-1:]]) if n > 1 else b)
+        i += n
+    return np.concatenate(out)
+
+
+class AxisModel:
+    """The matrices of one axis: positions x = Ex P0 + Fx p, jerks T³u = Ej P0 + Fj p."""
+
+    def __init__(self, N: int, rho: float):
+        Fx, Fj = position_rows(N), jerk_rows(N)
+        self.N, self.rho, self.sr = N, rho, np.sqrt(rho)
+        self.Ex, self.Fx = Fx[:, :3].toarray(), sp.csr_matrix(Fx[:, 3:])
+        self.Ej, self.Fj = Fj[:, :3].toarray(), sp.csr_matrix(Fj[:, 3:])
+        self.FxT, self.FjT = self.Fx.T.tocsr(), self.Fj.T.tocsr()
+        self.HJ = (rho * (self.FjT @ self.Fj)).toarray()
+
+    def gradient(self, P0, xm, w):
+        """(tracking part, jerk part) of the gradient at p = 0 (condensed form: their sum)."""
+        return self.FxT @ (w * (self.Ex @ P0 - xm)), self.rho * (self.FjT @ (self.Ej @ P0))
+
+    def hessian(self, w) -> np.ndarray:
+        """Dense H = Fxᵀ diag(a) Fx + ρ FjᵀFj of the condensed problem."""
+        return (self.FxT @ sp.diags(w) @ self.Fx).toarray() + self.HJ
+
+    def unconstrained(self, P0, xm, w) -> np.ndarray:
+        """argmin of the cost without the bound (banded Cholesky): H p = -g."""
+        H = self.hessian(w)
+        ab = np.zeros((4, self.N))
+        for d in range(4):
+            ab[3 - d, d:] = np.diagonal(H, d)
+        g1, g2 = self.gradient(P0, xm, w)
+        return sla.solveh_banded(ab, -(g1 + g2), check_finite=False)
+
+    def scaled_jerk(self, P0, p):
+        return self.sr * (self.Ej @ P0 + self.Fj @ p)
+
+
+class AxisQp:
+    """Eq. 19/20 for one axis with the one-sided bound s·p ≥ b (b per free control point)."""
+
+    def __init__(self, N: int, rho: float, side: float, solver: str = "daqp", *,
+                 eps: float = 1e-4, max_iter: int = 4000):
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        self.N, self.side, self.solver = int(N), float(side), solver
+        self.model = m = AxisModel(self.N, rho)
+        N = self.N
+        if solver == "osqp_sparse":
+            pat = QuadraticPattern(2 * N)
+            pat.add(m.Fx, 0, "w")
+            pat.add(sp.identity(N), N)
+            A = sp.vstack([sp.hstack([-m.sr * m.Fj, sp.identity(N)]),
+                           sp.hstack([self.side * sp.identity(N), sp.csr_matrix((N, N))])])
+            self._blocks = [N, N]
+        elif solver == "osqp_condensed":
+            pat = QuadraticPattern(N)
+            pat.add(m.Fx, 0, "w")
+            pat.add(m.Fj, 0, None, scale=rho)
+            A = self.side * sp.identity(N)
+            self._blocks = [N]
+        if solver != "daqp":
+            pat.build()
+            self.qp = FixedQp(pat, A, eps=eps, max_iter=max_iter)
+        self._H = self._H_w = None
+        self._last = None
+
+    def reset(self) -> None:
+        self._last = None
+
+    def solve(self, P0: np.ndarray, xm: np.ndarray, w: np.ndarray, b: np.ndarray) -> QpResult:
+        """Free control points p (``x`` of the result) for fixed P0 (3,), references x^m (N,),
+        weights a (N,) and lower bounds b (N,) on s·p."""
+        if self.solver == "daqp":
+            return self._solve_daqp(P0, xm, w, b)
+        return self._solve_osqp(P0, xm, w, b)
+
+    def _solve_daqp(self, P0, xm, w, b) -> QpResult:
+        m, N, s = self.model, self.N, self.side
+        if self._H is None or not np.array_equal(w, self._H_w):
+            self._H, self._H_w = m.hessian(w), w.copy()
+        g1, g2 = m.gradient(P0, xm, w)
+        if s < 0:
+            bu, bl = -b, np.full(N, -1e30)
+        else:
+            bu, bl = np.full(N, 1e30), b
+        sense = np.zeros(N, dtype=np.intc)
+        if self._last is not None:
+            sense[:] = _shift(self._last, [N])
+        x, _f, flag, info = daqp.solve(self._H, g1 + g2, np.zeros((0, N)), bu, bl, sense)
+        it = int(info["iterations"])
+        if flag != _DAQP_OK or not np.all(np.isfinite(x)):
+            self._last = None
+            return QpResult(False, f"daqp exit flag {flag}", None, None, it)
+        lam = np.asarray(info["lam"])
+        self._last = np.where(lam != 0, _ACTIVE | (_LOWER if s > 0 else 0), 0).astype(np.intc)
+        return QpResult(True, "solved", np.asarray(x, float), lam, it)
+
+    def _solve_osqp(self, P0, xm, w, b) -> QpResult:
+        m, N, s = self.model, self.N, self.side
+        g1, g2 = m.gradient(P0, xm, w)
+        pu = m.unconstrained(P0, xm, w)
+        feasible = bool(np.all(s * pu >= b - FEAS_TOL * (1 + np.abs(b))))
+        sparse = self.solver == "osqp_sparse"
+        if sparse:
+            beq = m.sr * (m.Ej @ P0)
+            q = np.concatenate([g1, np.zeros(N)])
+            l = np.concatenate([beq, b])
+            u = np.concatenate([beq, np.full(N, INF)])
+        else:
+            q, l, u = g1 + g2, b, np.full(N, INF)
+        if feasible or self._last is None:
+            pc = pu if feasible else np.maximum(s * pu, b) * s
+            xu = np.concatenate([pc, m.scaled_jerk(P0, pc)]) if sparse else pc
+            y = np.zeros(self.qp.m)
+            if sparse:
+                y[:N] = -xu[N:]          # KKT of the w block: w + y = 0
+            warm = (xu, y)
+        else:
+            warm = (_shift(self._last[0], self._blocks), _shift(self._last[1], self._blocks))
+        res = self.qp.solve(q, l, u, {"w": w}, warm)
+        self._last = (res.x, res.y) if res.ok else None
+        if res.ok:
+            res.x = res.x[:N]
+        return res

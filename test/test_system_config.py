@@ -1,0 +1,91 @@
+"""The launcher's pieces without starting a node: the duration override (run_config and the sim's
+parameter), the mode's parameters, the sim's start-gate parameter, the completeness check of a
+recorded run, the launch file's syntax."""
+
+from __future__ import annotations
+
+import py_compile
+
+import pytest
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+
+from conftest import REPO
+from smooth_constraint_control import bag_io
+from smooth_constraint_control import topics as contract
+from smooth_constraint_control.errors import ConfigError
+from smooth_constraint_control.run import bag_problems, main as run_main
+from smooth_constraint_control.run_config import node_overrides, node_parameters, scenario_for_run
+from smooth_constraint_control.scenario import load_scenario
+
+
+def test_duration_override_shortens_or_lengthens_the_run():
+    base = load_scenario("e2_obstacle.yaml")
+    assert scenario_for_run("e2_obstacle.yaml").n_steps == base.n_steps == 8000
+    short = scenario_for_run("e2_obstacle.yaml", 0.25)
+    assert short.n_steps == 250 and short.duration == 0.25
+    assert short.obstacles[0].schedule.times_ns == base.obstacles[0].schedule.times_ns
+    assert short.mpc_every == base.mpc_every and short.q0.tolist() == base.q0.tolist()
+    assert scenario_for_run(base, 9.0).n_steps == 9000          # longer: schedules hold
+    assert node_overrides(short, duration=0.25)["sim_bridge"]["duration"] == 0.25
+    assert "duration" not in node_overrides(base)["sim_bridge"]
+    for bad in (0.0, -1.0, float("nan"), 0.0005, True):
+        with pytest.raises(ConfigError, match="duration"):
+            scenario_for_run(base, bad)
+
+
+def test_modes_set_the_three_nodes_consistently():
+    sc = load_scenario("e2_obstacle.yaml")
+    lock = node_parameters(sc)
+    assert (lock["sim_bridge"]["mode"], lock["constraint_smoother"]["free_running"],
+            lock["whole_body_controller"]["lockstep"]) == ("lockstep", False, True)
+    # a loaded machine must not fire the wall-clock timeouts of a lockstep run
+    assert lock["sim_bridge"]["command_timeout"] > lock["whole_body_controller"]["lockstep_timeout"] >= 5.0
+    free = node_parameters(sc, mode="realtime")
+    assert (free["sim_bridge"]["mode"], free["constraint_smoother"]["free_running"],
+            free["whole_body_controller"]["lockstep"]) == ("realtime", True, False)
+    with pytest.raises(ConfigError, match="mode"):
+        node_overrides(sc, mode="fast")
+
+
+def test_sim_start_gate_parameter():
+    from sim_bridge.node import check_parameter, parse_wait_subscribers
+    assert parse_wait_subscribers([""]) == {}
+    assert parse_wait_subscribers(["/clock=4", "/joint_states=2"]) == {"/clock": 4, "/joint_states": 2}
+    for bad in (["clock=1"], ["/clock"], ["/clock=x"], ["/clock=-1"]):
+        assert check_parameter("wait_subscribers", bad) is not None, bad
+
+
+def _bag(path, counts):
+    with bag_io.BagWriter(path) as w:
+        w.add_topic(contract.CLOCK, contract.TOPIC_TYPES[contract.CLOCK])
+        for k in range(counts):
+            w.write(contract.CLOCK, k * 1_000_000, serialize_message(Clock()))
+    return path
+
+
+def test_bag_check_names_what_is_missing(tmp_path):
+    sc = scenario_for_run("e2_obstacle.yaml", 0.02)   # 20 steps, 2 MPC steps
+    problems = bag_problems(_bag(tmp_path / "b", 15), sc)
+    assert "/clock has 15 messages, expected 21" in " ".join(problems)
+    assert any("/effort_controller/commands has 0 messages, expected at least 20" in p for p in problems)
+    assert any("/constraints/smoothed_obstacles" in p for p in problems)
+    assert not any("smoothed_force_limits" in p for p in problems)      # E2 has no force bound
+    assert bag_problems(tmp_path / "missing", sc)[0].endswith(")") and "metadata.yaml" in \
+        bag_problems(tmp_path / "missing", sc)[0]
+
+
+def test_launcher_refuses_bad_arguments(tmp_path, capsys):
+    assert run_main(["--scenario", "e2_obstacle.yaml", "--duration", "-1"]) == 1
+    assert "duration" in capsys.readouterr().err
+    assert run_main(["--set", "controller.no_such_parameter=1"]) == 1
+    assert "no_such_parameter" in capsys.readouterr().err
+    (tmp_path / "exists").mkdir()
+    (tmp_path / "exists" / "x").write_text("")
+    assert run_main(["--duration", "0.01", "--bag", str(tmp_path / "exists"),
+                     "--logs", str(tmp_path / "logs")]) == 1
+    assert "exists already" in capsys.readouterr().err
+
+
+def test_launch_file_compiles():
+    py_compile.compile(str(REPO / "launch" / "bringup.launch.py"), doraise=True)
