@@ -19,10 +19,12 @@ included), so the bound holds at every instant of I_j, in particular at the cont
 instants -- not only at the MPC's samples.
 
 - ``per_axis`` (the paper's X̂ ≤ x^m of eq. 19, with the robot's side s_i ∈ {-1, +1} along
-  axis i): s_i P_{i,k} ≥ s_i c_i for every raw c_i of every segment containing P_k. For a robot
-  point p with s_i (p_i - c_i) ≥ 0 on every axis (robot on those sides of the real centre),
-  |p_i - x̄_i| ≤ |p_i - c_i|, so the smoothed sphere is at least as close: conservative *only
-  while the robot stays on those sides*.
+  axis i): s_i P_{i,k} ≥ s_i c_i for every raw c_i of every segment containing P_k, so
+  s_i (c_i - x̄_i) ≥ 0 at every instant. For a robot point p on its side of the *smoothed*
+  centre, s_i (p_i - x̄_i) ≥ 0 on every axis: 0 ≤ s_i (p_i - x̄_i) ≤ s_i (p_i - c_i), so
+  ‖p - x̄‖ ≤ ‖p - c‖ and the smoothed sphere is at least as close. Conservative *only for such
+  points*: where the smoothed centre overshoots past a robot point (eq. 19's overshoot) or the
+  robot reaches around the obstacle, it is not (E2 closed loop: docs/smoother.md).
 - ``sphere`` (any geometry): the centre follows eq. 19/20 without a side constraint (the
   unconstrained optimum: a banded linear solve, no QP), and a smoothed radius r̄ (first-order
   model, linear on each segment, like the force limit of eq. 13-14) is kept above the exact cover
