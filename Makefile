@@ -3,7 +3,7 @@
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
-REQ    := requirements/ros.txt requirements/runtime.txt requirements/test.txt
+REQ    := requirements/ros.txt requirements/runtime.txt requirements/test.txt requirements/bench.txt
 STAMP  := $(VENV)/.installed
 
 .PHONY: venv demo test bench bench-tsid clean
