@@ -47,7 +47,7 @@ def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property):
         assert all(len(cmds.get(t, [])) == 1 for t in ticks), \
             [t for t in ticks if len(cmds.get(t, [])) != 1][:10]
         assert set(cmds) - set(ticks) <= {n * dt_ns} and len(cmds.get(n * dt_ns, [])) <= 1
-    tau_ros = np.array([commands_by_stamp(by_rosbags[contract.EFFORT_COMMANDS])[t][0] for t in ticks])
+    tau_ros = np.array([cmds[t][0] for t in ticks])   # rosbags' (equal to mcap's, checked above)
 
     rec = run_in_process(SCENARIO, method=METHOD)
     assert len(rec.t) == n and np.array_equal(np.round(rec.t * NS).astype(np.int64), ticks)

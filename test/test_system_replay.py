@@ -166,15 +166,13 @@ def test_both_readers_give_the_same_messages_and_metrics(name):
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
     assert {t: len(v) for t, v in by_mcap.items()} == counts == {t: len(v) for t, v in by_rosbags.items()}
     assert bag_io.plain_by_topic(by_mcap) == bag_io.plain_by_topic(by_rosbags)
-    metrics = []
+    metrics, taus = [], []
+    ticks = [k * scenario.dt_ns for k in range(scenario.n_steps)]
     for reader in (by_mcap, by_rosbags):
         cmds = commands_by_stamp(reader[contract.EFFORT_COMMANDS])
-        ticks = [k * scenario.dt_ns for k in range(scenario.n_steps)]
         assert all(len(cmds[t]) == 1 for t in ticks)
-        tau = np.array([cmds[t][0] for t in ticks])
-        metrics.append(torque_metrics(np.array(ticks) / NS, tau, scenario.dt))
+        taus.append(np.array([cmds[t][0] for t in ticks]))
+        metrics.append(torque_metrics(np.array(ticks) / NS, taus[-1], scenario.dt))
     assert metrics[0] == metrics[1]
     # independent of metrics.py: the largest commanded torque over the window t >= 1 s
-    tau = np.array([commands_by_stamp(by_rosbags[contract.EFFORT_COMMANDS])[k * scenario.dt_ns][0]
-                    for k in range(scenario.n_steps)])
-    assert metrics[0]["max_abs_tau"] == np.abs(tau[round(1.0 / scenario.dt):]).max()
+    assert metrics[0]["max_abs_tau"] == np.abs(taus[1][round(1.0 / scenario.dt):]).max()
