@@ -1,7 +1,8 @@
 """The main job: the paper's experiments E1 and E2 (Table I) and the alternatives, in one command.
 
     python -m smooth_constraint_control.experiments [--in-process] [--quick] [--results DIR]
-        [--rows e2_i,e2_iv] [--jobs 2] [--resume] [--set controller.obstacle_dt=0.1] [--no-figures]
+        [--rows e2_i,e2_iv] [--jobs 2] [--resume] [--set controller.obstacle_dt=0.1]
+        [--report-only] [--no-figures]
 
 Each row of :data:`ROWS` is one run: over ROS in lockstep (``smooth_constraint_control.run``,
 the three nodes and the recorder) recorded to ``DIR/bags/<row>/`` (rosbag2, MCAP), or with
@@ -481,6 +482,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="ROS runs at once (own ROS domain each)")
     parser.add_argument("--resume", action="store_true",
                         help="keep finished runs of an earlier invocation with the same code and parameters")
+    parser.add_argument("--report-only", action="store_true",
+                        help="run nothing: table, metrics and figures of the runs already in DIR")
     parser.add_argument("--no-figures", action="store_true", help="table and metrics only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
@@ -495,9 +498,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     try:
         rows = with_sets(select_rows(args.rows), parse_sets(args.set))
-        records, interrupted = run_rows(rows, results, in_process=args.in_process,
-                                        quick=args.quick, jobs=args.jobs, resume=args.resume,
-                                        progress=not args.no_progress, duration=args.duration)
+        if args.report_only:
+            layout = Layout(results)
+            records = [r for r in (layout.load_record(row.key) for row in rows) if r is not None]
+            interrupted = False
+        else:
+            records, interrupted = run_rows(rows, results, in_process=args.in_process,
+                                            quick=args.quick, jobs=args.jobs, resume=args.resume,
+                                            progress=not args.no_progress, duration=args.duration)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

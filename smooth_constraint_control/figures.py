@@ -216,9 +216,10 @@ def fig_e2_rows(an: dict[str, RunAnalysis], path: Path) -> Path | None:
         if a.distance is not None:
             ax.plot(s.t, 1000 * a.distance, color="C4", lw=1.2)
             low = float(np.nanmin(a.distance)) * 1000
-            ax.set_ylim(min(-5.0, 1.3 * low), 100.0)     # the approach, not the far side
+            top = 100.0 if low < 80.0 else low + 50.0    # the approach, not the far side
+            ax.set_ylim(min(-5.0, 1.3 * low), top)
         ax.axhline(0.0, color="C3", lw=0.8, ls=":")
-        ax.set_ylabel("distance [mm] (clipped at 100)")
+        ax.set_ylabel("distance [mm] (clipped)")
         ax.set_title("min distance robot – real obstacle (< 0: penetration)", fontsize=9)
         _mark(ax, jumps, s.t[0])
         _torques(axes[i, 2], axes[i, 3], a, jumps, legend=i == 0)
