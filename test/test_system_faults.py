@@ -124,7 +124,10 @@ def test_controller_killed_the_sim_holds_the_arm(spawn, tmp_path, participant):
         return [d for d in map(_diag, sim_diags) if d["watchdog"] == "engaged"]
     assert p.wait(engaged, 30.0)
     t_engaged = float(engaged()[0]["sim_time"])
-    assert p.wait(lambda: _sim_time(p) > t_engaged + 0.5, 30.0)  # the sim goes on, on the hold
+    # the sim goes on, on the hold (waited for on /joint_states itself: its messages may arrive
+    # after the /clock of the same step)
+    assert p.wait(lambda: any(stamp_ns(m.header.stamp) / NS >= t_engaged + 0.5
+                              for m in list(states)), 30.0)
     held = [(stamp_ns(m.header.stamp) / NS, np.array(m.position), np.array(m.velocity))
             for m in list(states)]
     at_engage = [s for s in held if s[0] >= t_engaged][0]
