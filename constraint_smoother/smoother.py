@@ -197,15 +197,31 @@ class ConstraintSmoother:
                                f"last output repeated")
         return last[1]
 
-    def step_force(self, t: float) -> SmoothedForceLimits | None:
-        """One step of the force-limit smoothing at t (None before the first good preview)."""
-        p, cfg = self.force_preview, self.cfg
-        if p is None:
+    def _step(self, kind: str, preview, what: str, t: float, compute):
+        """The steps' common frame: None before the first good preview, the last output again
+        for a stale or repeated stamp, the extension noted, ``compute(preview, t)`` kept as the
+        last output."""
+        if preview is None:
             return None
-        rep = self._repeat("force", t)
+        rep = self._repeat(kind, t)
         if rep is not None:
             return rep
-        self._note_extension(p.stamp, t, "force_limit_preview")
+        self._note_extension(preview.stamp, t, what)
+        out = compute(preview, t)
+        self._last[kind] = (t, out)
+        return out
+
+    def step_force(self, t: float) -> SmoothedForceLimits | None:
+        """One step of the force-limit smoothing at t (None before the first good preview)."""
+        return self._step("force", self.force_preview, "force_limit_preview", t, self._force_output)
+
+    def step_obstacles(self, t: float) -> SmoothedObstacles | None:
+        """One step of the obstacle smoothing at t (None before the first good preview)."""
+        return self._step("obstacles", self.obstacle_preview, "obstacle_preview", t,
+                          self._obstacle_output)
+
+    def _force_output(self, p: ForceLimitPreview, t: float) -> SmoothedForceLimits:
+        cfg = self.cfg
         cols = [p.ids.index(i) for i in cfg.force_bound_ids]
         if cfg.method == "none":
             now = p.at(t)[cols]
@@ -223,30 +239,19 @@ class ConstraintSmoother:
                                             cfg.coupling, form=cfg.force_form, margin=cfg.margin)
             out, rep = self._force.step(p, t)
             self.events.extend(rep.events)
-        self._last["force"] = (t, out)
         return out
 
-    def step_obstacles(self, t: float) -> SmoothedObstacles | None:
-        """One step of the obstacle smoothing at t (None before the first good preview)."""
-        p, cfg = self.obstacle_preview, self.cfg
-        if p is None:
-            return None
-        rep = self._repeat("obstacles", t)
-        if rep is not None:
-            return rep
-        self._note_extension(p.stamp, t, "obstacle_preview")
+    def _obstacle_output(self, p: ObstaclePreview, t: float) -> SmoothedObstacles:
+        cfg = self.cfg
         ids, n = cfg.obstacle_ids, len(cfg.obstacle_ids)
         cols = [p.ids.index(i) for i in ids]
         tabs = p.stamp + p.times
         if cfg.method == "none":
             z = np.zeros((1, n, 3))
-            out = SmoothedObstacles(t, ids, [0.0], p.at(t)[cols][None], z, z)
-        elif cfg.method in ALTERNATIVES:
-            out = self._alternative_obstacles(p, cols, tabs, t)
-        else:
-            out = self._mpc_obstacles(p, cols, tabs, t)
-        self._last["obstacles"] = (t, out)
-        return out
+            return SmoothedObstacles(t, ids, [0.0], p.at(t)[cols][None], z, z)
+        if cfg.method in ALTERNATIVES:
+            return self._alternative_obstacles(p, cols, tabs, t)
+        return self._mpc_obstacles(p, cols, tabs, t)
 
     def _alternative_obstacles(self, p, cols, tabs, t):
         cfg, ids = self.cfg, self.cfg.obstacle_ids
