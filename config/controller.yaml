@@ -14,6 +14,7 @@
     joint_limit_margin: 0.04  # margin inside the URDF position limits [rad]
     kp_position: 400.0  # K_p of the position task [1/s²]
     kd_position: 40.0  # K_d of the position task [1/s]
+    max_position_error: 0.02  # saturation of the position error in the PD [m] (0 = none): after a long blocked stretch the task comes back at K_p e_max, not at K_p e
     kp_orientation: 400.0  # K_p of the orientation task [1/s²]
     kd_orientation: 40.0  # K_d of the orientation task [1/s]
     weight_position: 1.0  # Q: weight of the position task (eq. 10)

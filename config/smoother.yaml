@@ -19,6 +19,7 @@
     obstacle_radii: [0.05]       # [m], one per id
     obstacle_sides: [-1, -1, 1]  # robot side along x, y, z per id (per_axis formulation)
     obstacle_formulation: "per_axis"   # per_axis (eq. 19) | sphere (3-D, publishes smoothed radii)
+    overshoot_cap: true          # per_axis: no overshoot past the raw preview toward the robot (false = eq. 19 alone)
     radius_rate_weight: 0.1      # sphere formulation: radius rate weight [s^2]
     margin: 0.0                  # extra tightening of the force bounds in the QP [N]
     free_running: false          # true: step on a sim-time timer every T from the latest previews

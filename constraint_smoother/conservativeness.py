@@ -73,3 +73,24 @@ def rate_and_jerk(outputs, t_end: float, col: int = 0, kind: str = "force", T: f
     every = int(round(T / DT_CHECK))
     d3 = np.diff(v[::every], n=3, axis=0) / T**3
     return float(np.abs(d1).max()), float(np.abs(d3).max())
+
+
+def obstacle_overshoot(sched_t, sched_c, outputs, t_end: float, sides, horizon: float,
+                       col: int = 0) -> float:
+    """Largest overshoot [m] of the smoothed centre ``col`` past its raw schedule ``sched_c``
+    (K, 3) toward the robot:
+    max over 1 ms instants t and axes i of s_i x̄_i(t) - m_i(t), m_i(t) = the largest s_i c_i of
+    every raw value holding in [0, t_k + N_T] (t_k the stamp of the output in force at t: what
+    its preview could show). ≤ 0 (up to rounding) with the overshoot cap (obstacle_mpc.py); eq. 19
+    alone overshoots."""
+    sched_t, sched_c = np.asarray(sched_t), np.asarray(sched_c)
+    s = np.asarray(sides, float)
+    t = _instants(outputs[0].stamp, t_end)
+    k = _which(outputs, t)
+    worst = -np.inf
+    for ki, ti in zip(k, t):
+        o = outputs[ki]
+        seen = sched_c[: max(np.searchsorted(sched_t, o.stamp + horizon, side="right"), 1)]
+        m = (seen * s).max(axis=0)
+        worst = max(worst, float(np.max(s * o.at(ti)[0][col] - m)))
+    return worst

@@ -44,6 +44,9 @@ PARAMS = [
     Param("obstacle_sides", [-1, -1, 1], "per obstacle id, the robot's side (-1/+1) along x, y, z "
           "(per_axis formulation, eq. 19)"),
     Param("obstacle_formulation", "per_axis", "per_axis (paper eq. 19) or sphere (3-D, publishes radii)"),
+    Param("overshoot_cap", True, "per_axis formulation: cap the smoothed centre at the most "
+          "robot-side raw centre of the preview (no overshoot toward the robot; false = the paper's "
+          "eq. 19 alone)"),
     Param("radius_rate_weight", 0.1, "sphere formulation: weight of the radius rate [s^2]", min=1e-12),
     Param("margin", 0.0, "extra tightening of the force bounds in the QP [N] (the committed step is "
           "made exact anyway)", min=0.0, max=1e-2),

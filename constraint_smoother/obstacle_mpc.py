@@ -20,11 +20,16 @@ instants -- not only at the MPC's samples.
 
 - ``per_axis`` (the paper's X̂ ≤ x^m of eq. 19, with the robot's side s_i ∈ {-1, +1} along
   axis i): s_i P_{i,k} ≥ s_i c_i for every raw c_i of every segment containing P_k, so
-  s_i (c_i - x̄_i) ≥ 0 at every instant. For a robot point p on its side of the *smoothed*
-  centre, s_i (p_i - x̄_i) ≥ 0 on every axis: 0 ≤ s_i (p_i - x̄_i) ≤ s_i (p_i - c_i), so
-  ‖p - x̄‖ ≤ ‖p - c‖ and the smoothed sphere is at least as close. Conservative *only for such
-  points*: where the smoothed centre overshoots past a robot point (eq. 19's overshoot) or the
-  robot reaches around the obstacle, it is not (E2 closed loop: docs/smoother.md).
+  s_i (x̄_i - c_i) ≥ 0 at every instant. With the **overshoot cap** (``overshoot_cap``, on by
+  default; not in the paper) also s_i P_{i,k} ≤ m_i = max(s_i c_i over the horizon, s_i P_{i,0..2}):
+  the smoothed centre never passes the most robot-side raw position it previews (eq. 19 alone
+  overshoots it, and in E2 the tool then rides over the real sphere: docs/smoother.md). So
+  x̄_i lies between c_i and the cap: on an axis where the raw value is constant over the horizon
+  and x̄ has settled, x̄_i = c_i; on a moving axis, for a robot point with s_i p_i ≥ m_i,
+  0 ≤ s_i (p_i - x̄_i) ≤ s_i (p_i - c_i). Then |p_i - x̄_i| ≤ |p_i - c_i| on every axis,
+  ‖p - x̄‖ ≤ ‖p - c‖, and the smoothed sphere is at least as close as the real one. Conservative
+  for such points (robot points beyond the obstacle's previewed reach on the axes it moves
+  along); for any geometry use ``sphere``.
 - ``sphere`` (any geometry): the centre follows eq. 19/20 without a side constraint (the
   unconstrained optimum: a banded linear solve, no QP), and a smoothed radius r̄ (first-order
   model, linear on each segment, like the force limit of eq. 13-14) is kept above the exact cover
@@ -98,7 +103,7 @@ class ObstacleMpc:
 
     def __init__(self, radius: float, N: int, T: float, alpha: float, beta: float, sides, *,
                  dynamic: bool = False, lam: float = 0.01, formulation: str = "per_axis",
-                 radius_rate_weight: float = 0.1, solver: str = "daqp",
+                 overshoot_cap: bool = True, radius_rate_weight: float = 0.1, solver: str = "daqp",
                  radius_form: str = "sparse"):
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}")
@@ -111,6 +116,7 @@ class ObstacleMpc:
         if not np.all(np.isin(self.sides, (-1.0, 1.0))):
             raise ValueError(f"sides must be -1 or +1 per axis, got {list(self.sides)}")
         self.dynamic, self.lam, self.formulation = bool(dynamic), float(lam), formulation
+        self.overshoot_cap = bool(overshoot_cap)
         rho = (beta / alpha) / T**6
         self.sphere = formulation == "sphere"
         if self.sphere:
@@ -170,6 +176,9 @@ class ObstacleMpc:
         N = self.N
         seg = interval_values(tabs, cents * self.sides, t, self.T, N, np.maximum)   # s·c worst
         bnd = point_bounds(seg)                                          # (N+3, 3) s·P ≥ bnd
+        # the cap s·P ≤ max(most robot-side raw value of the horizon, the fixed points now)
+        cap = np.maximum(seg.max(axis=0), (P0 * self.sides).max(axis=0)) if self.overshoot_cap \
+            else np.full(3, np.inf)
         P = np.zeros((N + 3, 3))
         P[:3] = P0
         for ax in range(3):
@@ -178,7 +187,8 @@ class ObstacleMpc:
             if np.any(s * P0[:, ax] < bnd[:3, ax] - tol):
                 P[:, ax] = self._stop_axis(ax, seg, rep, t, "start_violated")
                 continue
-            res = self._axes[ax].solve(P0[:, ax], xm[:, ax], w[:, ax], bnd[3:, ax])
+            res = self._axes[ax].solve(P0[:, ax], xm[:, ax], w[:, ax], bnd[3:, ax],
+                                       np.full(N, cap[ax]))
             if res.ok:
                 rep.iterations = max(rep.iterations, res.iterations)
                 free = res.x.copy()
@@ -189,7 +199,7 @@ class ObstacleMpc:
             else:
                 P[:, ax] = self._stop_axis(ax, seg, rep, t, res.status)
                 continue
-            free[0] = max(s * free[0], bnd[3, ax]) * s                   # exact commit of P_3
+            free[0] = min(max(s * free[0], bnd[3, ax]), max(cap[ax], bnd[3, ax])) * s  # exact P_3
             P[3:, ax] = free
         self._plan = P[3:].copy()
         return P

@@ -5,7 +5,9 @@ Cost (eq. 19, or eq. 20 with the weights a_j of eq. 21), divided by α:
 
     Σ_{j=1..N} a_j (x_j - x^m_j)² + ρ Σ_{j=0..N-1} (T³ u_j)²,   ρ = (β/α) / T⁶
 
-subject to the one-sided bound s·p ≥ b (s = the robot's side, b from :mod:`.obstacle_mpc`).
+subject to the bound s·p ≥ b (s = the robot's side, b from :mod:`.obstacle_mpc`: eq. 19's
+X̂ ≤ x^m) and, optionally, the cap s·p ≤ c (no overshoot past the raw preview toward the robot;
+:mod:`.obstacle_mpc` explains why).
 
 Solvers (``solver``; ``benchmarks/smoother_tick.py`` measures all three):
 
@@ -84,7 +86,8 @@ class AxisModel:
 
 
 class AxisQp:
-    """Eq. 19/20 for one axis with the one-sided bound s·p ≥ b (b per free control point)."""
+    """Eq. 19/20 for one axis with the bound s·p ≥ b and the optional cap s·p ≤ c (per free
+    control point)."""
 
     def __init__(self, N: int, rho: float, side: float, solver: str = "daqp", *,
                  eps: float = 1e-4, max_iter: int = 4000):
@@ -115,22 +118,25 @@ class AxisQp:
     def reset(self) -> None:
         self._last = None
 
-    def solve(self, P0: np.ndarray, xm: np.ndarray, w: np.ndarray, b: np.ndarray) -> QpResult:
+    def solve(self, P0: np.ndarray, xm: np.ndarray, w: np.ndarray, b: np.ndarray,
+              cap: np.ndarray | None = None) -> QpResult:
         """Free control points p (``x`` of the result) for fixed P0 (3,), references x^m (N,),
-        weights a (N,) and lower bounds b (N,) on s·p."""
+        weights a (N,), lower bounds b (N,) on s·p and upper bounds ``cap`` (N,, ≥ b) on s·p
+        (none when ``None``)."""
+        if cap is None:
+            cap = np.full(self.N, INF)
         if self.solver == "daqp":
-            return self._solve_daqp(P0, xm, w, b)
-        return self._solve_osqp(P0, xm, w, b)
+            return self._solve_daqp(P0, xm, w, b, cap)
+        return self._solve_osqp(P0, xm, w, b, cap)
 
-    def _solve_daqp(self, P0, xm, w, b) -> QpResult:
+    def _solve_daqp(self, P0, xm, w, b, cap) -> QpResult:
         m, N, s = self.model, self.N, self.side
         if self._H is None or not np.array_equal(w, self._H_w):
             self._H, self._H_w = m.hessian(w), w.copy()
         g1, g2 = m.gradient(P0, xm, w)
-        if s < 0:
-            bu, bl = -b, np.full(N, -1e30)
-        else:
-            bu, bl = np.full(N, 1e30), b
+        big = 1e30                              # daqp's "no bound"
+        lo, hi = np.asarray(b, float), np.minimum(cap, big)
+        bl, bu = (lo, hi) if s > 0 else (-hi, -lo)
         sense = np.zeros(N, dtype=np.intc)
         if self._last is not None:
             sense[:] = _shift(self._last, [N])
@@ -140,24 +146,27 @@ class AxisQp:
             self._last = None
             return QpResult(False, f"daqp exit flag {flag}", None, None, it)
         lam = np.asarray(info["lam"])
-        self._last = np.where(lam != 0, _ACTIVE | (_LOWER if s > 0 else 0), 0).astype(np.intc)
+        # daqp: λ < 0 on an active lower bound, λ > 0 on an active upper one
+        self._last = np.where(lam < 0, _ACTIVE | _LOWER, np.where(lam > 0, _ACTIVE, 0)
+                              ).astype(np.intc)
         return QpResult(True, "solved", np.asarray(x, float), lam, it)
 
-    def _solve_osqp(self, P0, xm, w, b) -> QpResult:
+    def _solve_osqp(self, P0, xm, w, b, cap) -> QpResult:
         m, N, s = self.model, self.N, self.side
         g1, g2 = m.gradient(P0, xm, w)
         pu = m.unconstrained(P0, xm, w)
-        feasible = bool(np.all(s * pu >= b - FEAS_TOL * (1 + np.abs(b))))
+        feasible = bool(np.all(s * pu >= b - FEAS_TOL * (1 + np.abs(b)))
+                        and np.all(s * pu <= cap + FEAS_TOL * (1 + np.abs(b))))
         sparse = self.solver == "osqp_sparse"
         if sparse:
             beq = m.sr * (m.Ej @ P0)
             q = np.concatenate([g1, np.zeros(N)])
             l = np.concatenate([beq, b])
-            u = np.concatenate([beq, np.full(N, INF)])
+            u = np.concatenate([beq, cap])
         else:
-            q, l, u = g1 + g2, b, np.full(N, INF)
+            q, l, u = g1 + g2, b, cap
         if feasible or self._last is None:
-            pc = pu if feasible else np.maximum(s * pu, b) * s
+            pc = pu if feasible else np.clip(s * pu, b, cap) * s
             xu = np.concatenate([pc, m.scaled_jerk(P0, pc)]) if sparse else pc
             y = np.zeros(self.qp.m)
             if sparse:

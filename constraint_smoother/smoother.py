@@ -49,6 +49,7 @@ class SmootherConfig:
     obstacle_radii: tuple = (0.05,)
     obstacle_sides: tuple = (-1.0, -1.0, 1.0)     # 3 per obstacle id
     obstacle_formulation: str = "per_axis"
+    overshoot_cap: bool = True          # per_axis: s·x̄ ≤ the most robot-side raw value (obstacle_mpc.py)
     radius_rate_weight: float = 0.1
     margin: float = 0.0
     force_form: str = "sparse"          # OSQP form of the force-limit MPC (benchmarks/smoother_tick.py)
@@ -113,7 +114,7 @@ def config_from_parameters(p: dict) -> SmootherConfig:
         coupling=C if C.shape[0] else None, obstacle_ids=tuple(oids[k] for k in keep),
         obstacle_radii=tuple(float(radii[k]) for k in keep),
         obstacle_sides=tuple(float(sides[3 * k + a]) for k in keep for a in range(3)),
-        obstacle_formulation=p["obstacle_formulation"],
+        obstacle_formulation=p["obstacle_formulation"], overshoot_cap=bool(p["overshoot_cap"]),
         radius_rate_weight=p["radius_rate_weight"], margin=p["margin"])
     why = cfg.validate()
     if why:
@@ -277,7 +278,8 @@ class ConstraintSmoother:
                     cfg.obstacle_radii[k], cfg.N, cfg.T, cfg.alpha, cfg.beta,
                     cfg.obstacle_sides[3 * k:3 * k + 3], dynamic=cfg.method == "mpc_dynamic",
                     lam=cfg.lam, formulation=cfg.obstacle_formulation,
-                    radius_rate_weight=cfg.radius_rate_weight, solver=cfg.obstacle_solver, radius_form=cfg.force_form)
+                    overshoot_cap=cfg.overshoot_cap, radius_rate_weight=cfg.radius_rate_weight,
+                    solver=cfg.obstacle_solver, radius_form=cfg.force_form)
             out = self._obst[oid].step(tabs, p.positions[:, cols[k]], t)
             self.events.extend(out.report.events)
             outs.append(out)

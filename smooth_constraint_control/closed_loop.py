@@ -39,7 +39,7 @@ class LoopRecord:
     f_bar: np.ndarray            # (K, nb) smoothed force limits evaluated at t_k
     obstacles: np.ndarray        # (K, no, 3) real obstacle centres at t_k
     obstacles_smoothed: np.ndarray  # (K, no, 3) smoothed centres evaluated at t_k
-    radii_smoothed: np.ndarray   # (K, no) smoothed radii at t_k (raw radius if not published)
+    radii_smoothed: np.ndarray   # (K, no) smoothed radii at t_k (the raw radius if none published)
     distance: np.ndarray         # (K,) min signed distance robot – real obstacles [m] (inf if none)
     task_error: np.ndarray       # (K, m) controller task error
     controller_status: list
@@ -104,7 +104,7 @@ def run_in_process(scenario_file: str | Path, *, method: str | None = None,
         from tqdm import tqdm
         bar = tqdm(total=n_steps, unit="step", desc=f"{scenario.name} (in-process)")
     rec: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__ if k not in ("meta",)}
-    smoothed_force = smoothed_obs = None
+    smoothed_force = smoothed_obs = smoothed_radii = None
     for k in range(n_steps):
         t = _exact_time(player.time(k))
         if player.is_mpc_step(k):
@@ -130,7 +130,8 @@ def run_in_process(scenario_file: str | Path, *, method: str | None = None,
             if so is not None:
                 radii_msg = bm.smoothed_radii_to_msg(so)
                 if radii_msg is not None:
-                    runtime.set_radii(bm.smoothed_force_from_msg(radii_msg))
+                    smoothed_radii = bm.smoothed_force_from_msg(radii_msg)
+                    runtime.set_radii(smoothed_radii)
                 smoothed_obs = bm.smoothed_obstacles_from_msg(bm.smoothed_obstacles_to_msg(so))
                 runtime.set_obstacles(smoothed_obs)
         q, qd = world.q, world.qd
@@ -148,7 +149,8 @@ def run_in_process(scenario_file: str | Path, *, method: str | None = None,
         rec["obstacles"].append(real)
         if smoothed_obs is not None:
             rec["obstacles_smoothed"].append(smoothed_obs.at(t)[0])
-            rec["radii_smoothed"].append(smoothed_obs.radius_at(t, radii_raw)[0])
+            rec["radii_smoothed"].append(smoothed_radii.at(t)[0] if smoothed_radii is not None
+                                         else smoothed_obs.radius_at(t, radii_raw)[0])
         else:
             rec["obstacles_smoothed"].append(np.full_like(real, np.nan))
             rec["radii_smoothed"].append(np.full(len(radii_raw), np.nan))

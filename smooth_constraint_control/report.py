@@ -38,6 +38,7 @@ FORCE_TOLERANCE = 0.5         # [N] E1: allowed contact force above the original
 E1_RATIO = 20.0               # E1: baseline max τ̇ / MPC max τ̇ at least
 E2_RATIO = 95.0               # E2: (i) / (iv) at least (the paper's 32358 / 339)
 FLOOR_FACTOR = 1.5            # E2: (iv) at most this times the floor row
+TIE_TOL = 1e-3                # E2 ordering: rows within this relative difference are a tie, not ">"
 
 
 @dataclass
@@ -234,9 +235,10 @@ def targets(an: dict[str, RunAnalysis]) -> list[Target]:
     out = []
     seq = [rate[k] for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv")]
     if all(v is not None for v in seq):
-        out.append(Target("E2: max |τ̇| ordering (i) > (ii) > (iii) > (iv)",
-                          " > ".join(f"{v:.0f}" for v in seq),
-                          all(a > b for a, b in zip(seq, seq[1:]))))
+        strict = [a > b * (1 + TIE_TOL) for a, b in zip(seq, seq[1:])]
+        text = f"{seq[0]:.0f}" + "".join(f" {'>' if ok else ('=' if abs(a - b) <= TIE_TOL * b else '<')} {b:.0f}"
+                                         for ok, a, b in zip(strict, seq, seq[1:]))
+        out.append(Target("E2: max |τ̇| ordering (i) > (ii) > (iii) > (iv)", text, all(strict)))
     else:
         out.append(Target("E2: max |τ̇| ordering (i) > (ii) > (iii) > (iv)", "rows missing", None))
     i, iv, floor = rate["e2_i"], rate["e2_iv"], rate["e2_floor"]

@@ -85,7 +85,8 @@ def test_obstacle_avoidance_binds(robot):
     tip = tip_pose(robot, Q0).translation
     probe_centre = tip + np.array([0.0, 0.0, 0.02])       # probe sphere centre (tool z down)
     centre = probe_centre + np.array([0.0, 0.02 + 0.05 + 0.03, 0.0])
-    cfg = tight(sinusoid_centre=list(centre), sinusoid_amplitude=0.0, min_jerk_weight=0.0)
+    cfg = tight(sinusoid_centre=list(centre), sinusoid_amplitude=0.0, min_jerk_weight=0.0,
+                max_position_error=0.0)   # the full PD pushes the tip into the sphere
     ctrl = WholeBodyController(robot, cfg)
     import pinocchio as pin
     m = robot.model

@@ -116,22 +116,16 @@ def test_metrics_match_the_bag_read_independently():
 
 
 def test_e2_torque_rate_ordering():
-    """Table I: (i) > (ii) > (iii) > (iv) in max |τ̇|."""
+    """Table I: (i) > (ii) ≥ (iii) > (iv) in max |τ̇|. (ii) and (iii) may tie: their peak is at
+    the release after the jump away (5.8 s), where the preview is flat, eq. 21 gives a_j = 1 and
+    eq. 20 is eq. 19 -- both start it from the same state (held on the bound until 5.8 s)."""
     _, doc = _quick()
-    rates = [_rate(doc, k) for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv")]
-    assert all(a > b for a, b in zip(rates, rates[1:])), rates
+    i, ii, iii, iv = (_rate(doc, k) for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv"))
+    assert i > ii and iii > iv and ii >= iii * (1 - 1e-6), (i, ii, iii, iv)
+    assert i >= 20 * iv and iv <= report.TAU_DOT_YARDSTICK, (i, iv)
 
 
-_DISTANCE_XFAIL = pytest.mark.xfail(
-    reason="constraint_smoother per_axis: the smoothed centre overshoots past the real one toward "
-           "the robot (one-sided bound only), the robot passes around it into the real sphere; "
-           "reported to the smoother (an upper bound at the closest raw position fixes it)",
-    strict=False)
-
-
-@pytest.mark.parametrize("key", ["e2_i", pytest.param("e2_ii", marks=_DISTANCE_XFAIL),
-                                 pytest.param("e2_iii", marks=_DISTANCE_XFAIL),
-                                 pytest.param("e2_iv", marks=_DISTANCE_XFAIL)])
+@pytest.mark.parametrize("key", ["e2_i", "e2_ii", "e2_iii", "e2_iv"])
 def test_e2_never_touches_the_real_obstacle(key):
     _, doc = _quick()
     assert doc["rows"][key]["metrics"]["min_obstacle_distance"] >= 0.0

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from constraint_smoother.conservativeness import force_violations, obstacle_violations
+from constraint_smoother.conservativeness import force_violations, obstacle_overshoot, obstacle_violations
 from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, run_force, run_obstacles
 
 T = 0.01
@@ -136,3 +136,52 @@ def test_alternatives_violations_are_measured(record_property):
     print("\nmethod       | force: schedules / instants violated (of 40) | obstacle: schedules / instants (of 40)")
     for m, fs, fi, os_, oi in rows:
         print(f"{m:12s} | {fs:3d} / {fi:6d} | {os_:3d} / {oi:6d}")
+
+
+def run_overshoot(cap: bool, n: int, horizon: float, t_end: float, seed: int, method="mpc"):
+    """Largest overshoot (conservativeness.obstacle_overshoot) over n random schedules."""
+    rng = np.random.default_rng(seed)
+    worst = -np.inf
+    for _ in range(n):
+        st, sc, sides = obstacle_schedule(rng, t_end)
+        cfg = SmootherConfig(method=method, horizon=horizon, obstacle_sides=tuple(sides),
+                             obstacle_radii=(RADIUS,), overshoot_cap=cap)
+        out = run_obstacles(ConstraintSmoother(cfg), ("obstacle_1",), st, sc, t_end)
+        worst = max(worst, obstacle_overshoot(st, sc[:, 0], out, t_end, sides, horizon))
+    return worst
+
+
+@pytest.mark.parametrize("method", ["mpc", "mpc_dynamic"])
+def test_overshoot_cap_keeps_the_centre_within_the_previewed_reach(method):
+    """With the cap the smoothed centre never goes past the most robot-side raw value its preview
+    has shown (at any 1 ms instant, 60 random schedules); eq. 19 alone does, by millimetres to
+    centimetres, on the same schedules (so this check can fail)."""
+    capped = run_overshoot(True, 60, 0.3, 1.0, SEED + 11, method)
+    paper = run_overshoot(False, 60, 0.3, 1.0, SEED + 11, method)
+    assert capped <= 1e-9, capped
+    assert paper > 1e-3, paper
+
+
+def test_overshoot_cap_one_jump_toward_the_robot():
+    """E2's shape: the centre jumps 0.35 m toward the robot (side -1 along y) at 0.8 s, away at
+    1.6 s. Capped: it settles on the new position without passing it, stays on it while the
+    raw one is there, and the robot side of every axis that never moves is the raw value itself
+    (x̄ = c there); so for robot points beyond the jump, the smoothed sphere is the closer one."""
+    st = np.array([0.0, 0.8, 1.6])
+    c = np.array([[0.5, 0.40, 0.3], [0.5, 0.05, 0.3], [0.5, 0.40, 0.3]])[:, None, :]
+    sides = (-1.0, -1.0, 1.0)
+    cfg = SmootherConfig(method="mpc", horizon=0.5, obstacle_sides=sides, obstacle_radii=(RADIUS,))
+    out = run_obstacles(ConstraintSmoother(cfg), ("obstacle_1",), st, c, 2.5)
+    t = np.round(np.arange(0.0, 2.49, 1e-3), 9)
+    xs = np.array([out[min(int(ti / 0.01 + 1e-9), len(out) - 1)].at(ti)[0][0] for ti in t])
+    raw = c[np.maximum(np.searchsorted(st, t, side="right") - 1, 0), 0]
+    assert np.all(xs[:, 1] >= 0.05 - 1e-9)                       # never past the jump's reach
+    assert np.all(-xs[:, 1] >= -raw[:, 1] - 1e-9)                 # never less conservative
+    np.testing.assert_allclose(xs[:, [0, 2]], raw[:, [0, 2]], atol=1e-12)   # still axes: x̄ = c
+    on = (t >= 0.8) & (t < 1.6)
+    np.testing.assert_allclose(xs[on, 1], 0.05, atol=1e-9)
+    rng = np.random.default_rng(SEED)
+    p = np.column_stack([rng.uniform(-1, 1, len(t)), rng.uniform(-1, 0.05, len(t)),
+                         rng.uniform(-1, 1, len(t))])           # robot side of the jump's reach
+    assert np.all(np.linalg.norm(p - xs, axis=1) <= np.linalg.norm(p - raw, axis=1) + 1e-12)
+    assert obstacle_overshoot(st, c[:, 0], out, 2.5, sides, 0.5) <= 1e-9

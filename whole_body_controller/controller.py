@@ -53,6 +53,7 @@ class ControllerConfig:
     joint_limit_margin: float = 0.04     # [rad], see joint_position_limit.py
     kp_position: float = 400.0
     kd_position: float = 40.0
+    max_position_error: float = 0.02     # [m] saturation of ‖x^ref - x‖ in the PD (0 = none)
     kp_orientation: float = 400.0
     kd_orientation: float = 40.0
     weight_position: float = 1.0         # Q (eq. 10)
@@ -95,7 +96,8 @@ class ControllerConfig:
         need(self.dt > 0, "dt must be > 0")
         need(self.joint_limit_dt > self.dt, "joint_limit_dt (δt_c) must be larger than dt (§III.C)")
         need(self.obstacle_dt > self.dt, "obstacle_dt (δt_c) must be larger than dt (§III.C)")
-        for name in ("joint_limit_margin", "kp_position", "kd_position", "kp_orientation",
+        for name in ("joint_limit_margin", "kp_position", "kd_position", "max_position_error",
+                     "kp_orientation",
                      "kd_orientation", "weight_position", "weight_orientation", "weight_force",
                      "posture_kp", "posture_kd", "posture_weight", "min_jerk_weight",
                      "regularization", "sinusoid_amplitude", "sinusoid_frequency",
@@ -185,7 +187,8 @@ class WholeBodyController:
         joints = robot.joint_names
         self.frame_task = FrameTask(self.var, cfg.task_frame, cfg.kp_position, cfg.kd_position,
                                     cfg.kp_orientation, cfg.kd_orientation,
-                                    cfg.weight_position, cfg.weight_orientation)
+                                    cfg.weight_position, cfg.weight_orientation,
+                                    cfg.max_position_error)
         self.posture_task = PostureTask(self.var, cfg.posture_kp, cfg.posture_kd, cfg.posture_weight)
         self.force_task = ContactForceTask(self.var, normals, cfg.force_reference, cfg.weight_force)
         self.min_jerk_task = MinJerkTask(self.var, cfg.min_jerk_weight)
@@ -241,6 +244,7 @@ class WholeBodyController:
         self.config = trial
         ft = self.frame_task
         ft.kp_pos, ft.kd_pos = trial.kp_position, trial.kd_position
+        ft.max_error = trial.max_position_error
         ft.kp_rot, ft.kd_rot = trial.kp_orientation, trial.kd_orientation
         ft.weight_pos, ft.weight_rot = trial.weight_position, trial.weight_orientation
         pt = self.posture_task

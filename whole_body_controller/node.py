@@ -58,6 +58,8 @@ PARAMS = [
     Param("joint_limit_margin", 0.04, "margin inside the URDF position limits [rad]", min=0.0, max=1.0),
     Param("kp_position", 400.0, "K_p of the position task [1/s²]", min=0.0),
     Param("kd_position", 40.0, "K_d of the position task [1/s]", min=0.0),
+    Param("max_position_error", 0.02, "saturation of the position error in the PD [m] (0 = none): "
+          "after a long blocked stretch the task comes back at K_p e_max, not at K_p e", min=0.0),
     Param("kp_orientation", 400.0, "K_p of the orientation task [1/s²]", min=0.0),
     Param("kd_orientation", 40.0, "K_d of the orientation task [1/s]", min=0.0),
     Param("weight_position", 1.0, "Q: weight of the position task (eq. 10)", min=0.0),

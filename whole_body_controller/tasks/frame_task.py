@@ -1,8 +1,13 @@
 """Frame tracking: end-effector position and orientation with PD + feed-forward (paper §II.A).
 
 Position (paper §II.A):  T(χ) = J_v q̈ + J̇_v q̇ - ẍ^cmd,
-    ẍ^cmd = ẍ^ref + K_p (x^ref - x) + K_d (ẋ^ref - ẋ)
-(the paper writes K_p (x - x^ref) with its sign inside the gain; here K_p, K_d ≥ 0).
+    ẍ^cmd = ẍ^ref + K_p sat(x^ref - x) + K_d (ẋ^ref - ẋ),   sat(e) = e · min(1, e_max / ‖e‖)
+(the paper writes K_p (x - x^ref) with its sign inside the gain; here K_p, K_d ≥ 0). The
+saturation (``max_position_error`` e_max; 0 = none; not in the paper) is the classic operational-
+space error clamp: while an obstacle blocks the task the error grows (8 cm in E2), and without
+it the task comes back at K_p ‖e‖ ≈ 32 m/s² the instant the obstacle lets go, runs the arm into
+its joint velocity limits and makes the largest torque rate of the run (README, "Results").
+sat is continuous, so it adds no jump of its own.
 Orientation, same form on the angular part:  T = J_ω q̈ + J̇_ω q̇ - ω̇^cmd,
     ω̇^cmd = ω̇^ref + K_p,R log3(R^ref R^T) + K_d,R (ω^ref - ω)
 with the orientation error expressed in the world frame (LOCAL_WORLD_ALIGNED Jacobians).
@@ -12,6 +17,7 @@ w (I - n n^T) so only the tangential position is held along the contact surface.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,11 +43,12 @@ class FrameTask(Task):
     name = "frame_task"
 
     def __init__(self, var, frame: str, kp_pos: float, kd_pos: float, kp_rot: float, kd_rot: float,
-                 weight_pos: float = 1.0, weight_rot: float = 1.0):
+                 weight_pos: float = 1.0, weight_rot: float = 1.0, max_error: float = 0.0):
         super().__init__(var)
         self.frame = frame
         self.kp_pos, self.kd_pos, self.kp_rot, self.kd_rot = kp_pos, kd_pos, kp_rot, kd_rot
         self.weight_pos, self.weight_rot = weight_pos, weight_rot
+        self.max_error = max_error        # e_max of sat(e) [m], 0 = none
         self.position_weight = np.eye(3)  # set by the controller per tick (force mode: projector)
         self.last_error = np.zeros(6)     # [x^ref - x; log3(R^ref R^T)]
         self._gains_key = None
@@ -51,7 +58,8 @@ class FrameTask(Task):
         structure.add_cost_pattern(self.var.qdd)
 
     def command(self, fs, ref: FrameReference) -> np.ndarray:
-        """(ẍ^cmd; ω̇^cmd) of §II.A, as one 6-vector: ref_acc + K_p e + K_d (ref_vel - v)."""
+        """(ẍ^cmd; ω̇^cmd) of §II.A, as one 6-vector: ref_acc + K_p sat(e) + K_d (ref_vel - v);
+        ``last_error`` keeps the unsaturated e."""
         e = np.empty(6)
         np.subtract(ref.position, fs.position, out=e[:3])
         e[3:] = pin.log3(ref.rotation @ fs.rotation.T)
@@ -66,6 +74,10 @@ class FrameTask(Task):
         ref_vel *= self._kd6
         cmd = np.concatenate((ref.acceleration, ref.angular_acceleration))
         cmd += self._kp6 * e
+        if self.max_error > 0.0:
+            n = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+            if n > self.max_error:
+                cmd[:3] -= self.kp_pos * (1.0 - self.max_error / n) * e[:3]
         cmd += ref_vel
         return cmd
 
