@@ -342,21 +342,25 @@ def table(r: dict) -> str:
          f"{r['machine_start']['np_eye7_us']:.2f} µs (an idle desktop: ≈ 0.5 µs).", "",
          "| what | median / p99 [µs] | floor (same run) | median / p99 [µs] | overhead over the floor |",
          "|---|---|---|---|---|"]
-    for cfg in ("E2", "E1"):
+    for cfg in ("E2", "E1", "E2/osqp"):
         c = _get(r, "controller", cfg)
         if not c or "tick" not in c:
             continue
-        tick, pf, of = c["tick"], c["floor_pinocchio"], c["floor_osqp"]
+        osqp_cfg = cfg.endswith("osqp")
+        solver = "OSQP" if osqp_cfg else "DAQP"
+        tick, pf = c["tick"], c["floor_pinocchio"]
+        of = c["floor_osqp"] if osqp_cfg else c.get("floor_daqp", c["floor_osqp"])
         floor = pf["median_us"] + of["median_us"]
         L.append(f"| controller tick {cfg} (all constraints) | {fmt(tick)} | Pinocchio/coal calls "
-                 f"+ OSQP alone | {pf['median_us']:.1f} + {of['median_us']:.1f} = {floor:.1f} | "
+                 f"+ {solver} alone | {pf['median_us']:.1f} + {of['median_us']:.1f} = {floor:.1f} | "
                  f"{tick['median_us'] / floor:.2f}× |")
         L.append(f"| ↳ model update (RobotState.update) {cfg} | {fmt(c['model_update'])} | Pinocchio/"
                  f"coal calls of it | {fmt(pf)} (computeAllTerms {c['floor_dynamics']['median_us']:.1f}) "
                  f"| {c['model_update']['median_us'] / pf['median_us']:.2f}× |")
         L.append(f"| ↳ QP build {cfg} | {fmt(c['qp_build'])} | - | - | - |")
-        L.append(f"| ↳ solve (OsqpSolver.solve) {cfg} | {fmt(c['solve'])} | OSQP update + solve "
-                 f"(C timers) | {fmt(of)} ({c['floor_osqp_c']['median_us']:.1f}) | "
+        floor_what = (f"OSQP update + solve (C timers) | {fmt(of)} ({c['floor_osqp_c']['median_us']:.1f})"
+                      if osqp_cfg else f"daqp.solve on the same QP | {fmt(of)}")
+        L.append(f"| ↳ solve ({solver.capitalize()}Solver.solve) {cfg} | {fmt(c['solve'])} | {floor_what} | "
                  f"{c['solve']['median_us'] / of['median_us']:.2f}× |")
     sq = _get(r, "controller", "saved_qp")
     if sq and "cold" in sq:
@@ -383,7 +387,7 @@ def table(r: dict) -> str:
     if "smoother_mpc_step" in ip:
         L.append(f"| ↳ smoother MPC step inside it (N = 150, obstacle; median / p99 µs) | "
                  f"{fmt(ip['smoother_mpc_step'])} | | | |")
-        L.append(f"| ↳ controller OSQP solve inside it (median / p99 µs) | "
+        L.append(f"| ↳ controller QP solve inside it (median / p99 µs) | "
                  f"{fmt(ip['controller_solve'])} | | | |")
     ro = r.get("closed_loop_ros", {})
     if "real_time_factor" in ro:

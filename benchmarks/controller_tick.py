@@ -11,11 +11,12 @@ obstacle avoidance, contact force bound, a coupled force bound):
 The state follows a Pinocchio forward-dynamics closed loop (so warm starts are realistic). Prints
 the median and p99 of the tick (wall time, and the CPU time of the thread, which leaves out the
 time the process waits for a core on a loaded machine), of its parts (``RobotState.update``,
-tasks + constraints, OSQP), and of its floors measured in the same loop right after each tick
-(benchmarks/floors.py): the Pinocchio/coal calls of ``RobotState.update`` alone
-(``floor_pinocchio``; ``floor_dynamics`` = ``computeAllTerms`` alone) and OSQP alone on the tick's
-own QP (``floor_osqp``: update + solve through the extension; ``floor_osqp_c``: OSQP's C timers),
-all wall time. :func:`measure` returns the statistics (bench.py).
+tasks + constraints, the solve), and of its floors measured in the same loop right after each
+tick (benchmarks/floors.py): the Pinocchio/coal calls of ``RobotState.update`` alone
+(``floor_pinocchio``; ``floor_dynamics`` = ``computeAllTerms`` alone), OSQP alone on the tick's
+own QP (``floor_osqp``: update + solve through the extension; ``floor_osqp_c``: OSQP's C timers)
+and DAQP alone on it (``floor_daqp``), all wall time. Configurations (:data:`CONFIGS`): E2 and E1
+with the default ``qp_solver: daqp``, and E2 with ``qp_solver: osqp``. :func:`measure` returns the statistics (bench.py).
 
     .venv/bin/python benchmarks/controller_tick.py [--repetitions 2000]
 """
@@ -31,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from floors import OsqpFloor, PinocchioFloor  # noqa: E402
+from floors import DaqpFloor, OsqpFloor, PinocchioFloor  # noqa: E402
 from timing import calibration_us, stats  # noqa: E402
 
 from smooth_constraint_control.robot_model import load_robot_model  # noqa: E402
@@ -40,22 +41,26 @@ from whole_body_controller.controller import (ControllerConfig, TickContext,  # 
                                               WholeBodyController)
 
 PARTS = ("tick", "tick_cpu", "model_update", "qp_build", "solve", "floor_pinocchio",
-         "floor_dynamics", "floor_osqp", "floor_osqp_c")
+         "floor_dynamics", "floor_osqp", "floor_osqp_c", "floor_daqp")
+#: the configurations measured: name -> (task mode, qp_solver)
+CONFIGS = {"E2": ("motion", "daqp"), "E1": ("force", "daqp"), "E2/osqp": ("motion", "osqp")}
 
 Q0 = np.array([0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0])
 
 
-def _config(mode: str) -> ControllerConfig:
+def _config(mode: str, solver: str = "daqp") -> ControllerConfig:
     return ControllerConfig(task_mode=mode, coupled_bound_matrix=[1.0],
-                            coupled_bound_ids=["contact_total"])
+                            coupled_bound_ids=["contact_total"], qp_solver=solver)
 
 
-def run(mode: str, repetitions: int, save_qp: str | Path | None = None) -> dict[str, np.ndarray]:
+def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
+        solver: str = "daqp") -> dict[str, np.ndarray]:
     """Samples [µs] of every part of PARTS over ``repetitions`` ticks of the closed loop; the last
     tick's QPProblem is saved to ``save_qp`` if given (``QPProblem.save``)."""
     robot = load_robot_model(required_frames=["tool_tip"])
-    ctrl = WholeBodyController(robot, _config(mode))
+    ctrl = WholeBodyController(robot, _config(mode, solver))
     pin_floor, osqp_floor = PinocchioFloor(ctrl.state), OsqpFloor(ctrl)
+    daqp_floor = DaqpFloor(ctrl)
     floor_failures = 0
     m = robot.model
     d = m.createData()
@@ -79,6 +84,9 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None) -> dict[
         floor_failures += not ok
         times["floor_osqp"].append(wall)
         times["floor_osqp_c"].append(c_time)
+        wall, ok = daqp_floor.time(ctrl.problem)
+        floor_failures += not ok
+        times["floor_daqp"].append(wall)
         if save_qp is not None and k == repetitions - 1:
             Path(save_qp).parent.mkdir(parents=True, exist_ok=True)
             ctrl.problem.save(save_qp)
@@ -121,8 +129,8 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None) -> dict[
 def measure(repetitions: int = 2000, save_qp: str | Path | None = None) -> dict:
     """{config: {part: stats, 'fallbacks', 'floor_failures', 'active_rows'}} for E2 and E1."""
     out = {}
-    for name, mode in (("E2", "motion"), ("E1", "force")):
-        r = run(mode, repetitions, save_qp if name == "E2" else None)
+    for name, (mode, solver) in CONFIGS.items():
+        r = run(mode, repetitions, save_qp if name == "E2" else None, solver)
         out[name] = {part: stats(r[part] * 1e-6) for part in PARTS}
         out[name].update(fallbacks=int(r["fallbacks"]), floor_failures=int(r["floor_failures"]),
                          active_rows=int(r["active_rows"]))
@@ -136,14 +144,14 @@ def main(argv=None) -> int:
     print(f"machine calibration: np.eye(7) takes {calibration_us():.2f} µs (a fraction of a µs on an "
           f"idle desktop; the tick scales with it)")
     print(f"whole_body_controller tick, {args.repetitions} ticks per configuration [µs]")
-    print(f"{'config':<6} {'part':<14} {'median':>9} {'p99':>9}")
-    for name, mode in (("E2", "motion"), ("E1", "force")):
-        r = run(mode, args.repetitions)
+    print(f"{'config':<8} {'part':<14} {'median':>9} {'p99':>9}")
+    for name, (mode, solver) in CONFIGS.items():
+        r = run(mode, args.repetitions, solver=solver)
         for part in PARTS:
             v = r[part]
-            print(f"{name:<6} {part:<14} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
-        print(f"{name:<6} hard QP failures {r['fallbacks']}, active rows at the end {r['active_rows']}, "
-              f"floor OSQP failures {r['floor_failures']}")
+            print(f"{name:<8} {part:<14} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
+        print(f"{name:<8} hard QP failures {r['fallbacks']}, active rows at the end {r['active_rows']}, "
+              f"floor solver failures {r['floor_failures']}")
     return 0
 
 

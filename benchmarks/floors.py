@@ -80,7 +80,10 @@ class OsqpFloor:
     def __init__(self, controller):
         s = controller.structure
         self.n, self.m = s.var.n, s.m
-        self.settings = dict(controller.solver.settings)
+        from whole_body_controller.qp import OsqpSolver
+        cfg = controller.config   # the settings of qp_solver: osqp, whichever the controller uses
+        self.settings = {**OsqpSolver.DEFAULTS, "eps_abs": cfg.eps_abs, "eps_rel": cfg.eps_rel,
+                         "max_iter": cfg.max_iter, "polishing": cfg.polishing}
         self._P_pat, self._P_idx = _csc(np.triu(s.cost_pattern))
         self._A_pat, self._A_idx = _csc(s.A_pattern)
         self.solver = None
@@ -111,6 +114,25 @@ class OsqpFloor:
         info = ext.info
         ok = info.status_val == osqp.SolverStatus.OSQP_SOLVED
         return wall, info.update_time + info.solve_time + info.polish_time, ok
+
+
+class DaqpFloor:
+    """DAQP alone on the controller's QPs (dense, cold: ``daqp.solve`` on the tick's own values;
+    equality rows l = u as DAQP equalities), the floor of ``qp_solver: daqp``."""
+
+    def __init__(self, controller):
+        import daqp
+        self._solve = daqp.solve
+
+    def time(self, pb) -> tuple[float, bool]:
+        """(wall time of the solve, solved) [s]."""
+        lo = np.clip(pb.l, -1e30, 1e30)
+        hi = np.clip(pb.u, -1e30, 1e30)
+        sense = np.where(lo == hi, 5, 0).astype(np.intc)
+        H, A, q = np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A), pb.q.copy()
+        t0 = time.perf_counter()
+        _x, _f, flag, _info = self._solve(H, q, A, hi, lo, sense)
+        return time.perf_counter() - t0, flag == 1
 
 
 def saved_qp(path: str | Path, repetitions: int = 500, settings: dict | None = None) -> dict:

@@ -374,6 +374,22 @@ def tsid_available(python: str | None = None) -> str:
     return ""
 
 
+class OursOsqp:
+    """Ours with ``qp_solver: osqp`` (the default is daqp): the same controller, the other solver."""
+
+    name = "ours:osqp"
+
+    def __init__(self, robot, cfg: ControllerConfig, obstacles, limits):
+        self.ctrl = WholeBodyController(robot, ControllerConfig(**{**cfg.__dict__, "qp_solver": "osqp"}))
+        self.obstacles, self.limits = obstacles, limits
+        self.failures = 0
+
+    def tick(self, t, q, qd, _obs):
+        res = self.ctrl.tick(t, q, qd, self.obstacles, self.limits)
+        self.failures += res.fallback != "none"
+        return res.tau
+
+
 def make_peers(robot, cfg, radius: float, with_tsid: bool) -> tuple[list, dict]:
     """The peers that can run here, and {name: why not} for those that cannot."""
     import qpsolvers
@@ -421,6 +437,7 @@ def compare(repetitions: int = 3000, with_tsid: bool = True, warmup: int = 20,
     states = closed_loop_states(robot, cfg, obstacles, limits, repetitions + warmup)
     ours = WholeBodyController(robot, cfg)
     peers, missing = make_peers(robot, cfg, obs.radius, with_tsid)
+    peers.insert(0, OursOsqp(robot, cfg, obstacles, limits))
     names = ["ours"] + [p.name for p in peers]
     times = {n: [] for n in names}
     cpu = {n: [] for n in names}
@@ -490,7 +507,7 @@ def table(res: dict) -> str:
              "| ours/peer p99 (wall) | ours/peer median (CPU) | max abs dtau vs ours [N m] | failures |",
              "|---|---|---|---|---|---|---|---|"]
     o = res["ours"]
-    lines.append(f"| ours (whole_body_controller) | {o['median_us']:.1f} / {o['p99_us']:.1f} | "
+    lines.append(f"| ours (whole_body_controller, daqp) | {o['median_us']:.1f} / {o['p99_us']:.1f} | "
                  f"{o['cpu']['median_us']:.1f} | 1 | 1 | 1 | 0 | {res['ours_fallbacks']} |")
     for name, s in res["peers"].items():
         r, rc = s["ratio_ours_over_peer"], s["ratio_ours_over_peer_cpu"]

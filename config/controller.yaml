@@ -43,10 +43,11 @@
     slack_weight: 1000000.0  # weight of the slack in the relaxed QP (fallback 1)
     safe_damping: 5.0  # D of the safe command g(q) - D q̇ [N m s/rad]
     safe_torque_rate: 1000.0  # torque-rate limit of the safe command [N m/s]
-    eps_abs: 1.0e-06  # OSQP absolute tolerance
-    eps_rel: 1.0e-06  # OSQP relative tolerance
-    max_iter: 4000  # OSQP maximum iterations
-    polishing: true  # OSQP solution polishing (exact active-set solution)
+    qp_solver: "daqp"  # QP solver of the tick: daqp (dual active set, exact) or osqp (ADMM, warm-started); docs/bench.md
+    eps_abs: 1.0e-06  # OSQP absolute tolerance (qp_solver osqp)
+    eps_rel: 1.0e-06  # OSQP relative tolerance (qp_solver osqp)
+    max_iter: 4000  # OSQP maximum iterations (qp_solver osqp)
+    polishing: true  # OSQP solution polishing (exact active-set solution; qp_solver osqp)
     lockstep: true  # wait for the smoothed bounds of the current MPC step before answering
     lockstep_wait_radii: false  # in lockstep also wait for /constraints/smoothed_obstacle_radii (automatic once one was ...
     mpc_step: 0.01  # MPC step T of the smoother [s] (lockstep)

@@ -24,6 +24,8 @@ controller:                    # whole_body_controller parameter overrides (name
   obstacle_radii: [0.0]
 smoother:                      # constraint_smoother parameter overrides
   force_bound_ids: [contact_normal]
+  obstacle_ids: [""]           # no obstacle in E1 ([""] = none)
+  obstacle_radii: [0.0]
 world:
   box:                         # tip just touching at t = 0: top face at the tool_tip height, centred under it
     top_center: {relative_to: tool_tip, offset: [0.0, 0.0, 0.0]}

@@ -21,6 +21,7 @@ controller:                    # whole_body_controller parameter overrides (name
 smoother:                      # constraint_smoother parameter overrides
   obstacle_ids: [obstacle_1]
   obstacle_radii: [0.05]
+  force_bound_ids: [""]        # no force limit in E2 ([""] = none)
 world:
   obstacles:
     obstacle_1: {radius: 0.05}

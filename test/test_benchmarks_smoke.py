@@ -48,13 +48,14 @@ def test_peers_solve_the_same_problem():
     _ok_stats(res["ours"])
     assert res["ours_fallbacks"] == 0
     assert set(res["peers"]) | set(res["missing"]) >= {f"qpsolvers:{s}" for s in peers.QPSOLVERS}
-    for name in ("qpsolvers:daqp", "qpsolvers:quadprog"):
+    for name in ("ours:osqp", "qpsolvers:daqp", "qpsolvers:quadprog"):
         p = res["peers"][name]
         _ok_stats(p)
         assert p["failures"] == 0
         # obstacle rows inactive at the start: the same QP up to OSQP's tolerance
         assert p["max_abs_dtau"] < 1e-3, (name, p)
-    assert "| ours (whole_body_controller) |" in peers.table(res)
+    assert "| ours (whole_body_controller, daqp) |" in peers.table(res)
+    assert "| ours:osqp |" in peers.table(res)
 
 
 def test_peer_rows_against_the_controller_state():

@@ -16,13 +16,14 @@ def test_benchmark_smoke():
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert "median" in out.stdout and "p99" in out.stdout
-    for cfg in ("E2", "E1"):
-        for part in ("tick", "model_update", "qp_build", "solve"):
+    for cfg in ("E2", "E1", "E2/osqp"):      # E2/osqp: qp_solver osqp (the default is daqp)
+        for part in ("tick", "model_update", "qp_build", "solve", "floor_osqp", "floor_daqp"):
             row = [ln for ln in lines if ln.split()[:2] == [cfg, part]]
             assert row, (cfg, part, out.stdout)
             median, p99 = map(float, row[0].split()[2:4])
             assert 0 < median <= p99
-        assert f"{cfg}     hard QP failures 0" in out.stdout
+        summary = [ln for ln in lines if ln.split()[:4] == [cfg, "hard", "QP", "failures"]]
+        assert summary and summary[0].split()[4] == "0," and summary[0].endswith("failures 0"), summary
 
 
 def test_node_starts_without_arguments(spawn):

@@ -7,9 +7,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller_helpers import Q0, lwr, panda, panda_frame, static_obstacle, tight
+from controller_helpers import Q0, lwr, panda, panda_frame, static_obstacle, tight, tip_pose
 from whole_body_controller.controller import WholeBodyController
-from whole_body_controller.qp import OsqpSolver
+from whole_body_controller.qp import DaqpSolver, OsqpSolver
 
 
 def _aba_residual(robot, ctrl, res, q, qd):
@@ -83,3 +83,33 @@ def test_structure_fixed_and_problem_is_a_value(tmp_path):
     x2 = OsqpSolver(ctrl.structure, eps_abs=1e-10, eps_rel=1e-10, polishing=True, rho=1.0,
                     max_iter=20000).solve(ctrl.problem).x
     assert np.allclose(x2[ctrl.var.tau], res.tau, atol=1e-6)
+
+
+def test_daqp_and_osqp_give_the_same_torques_also_with_active_rows():
+    """qp_solver daqp (default) and osqp on the same states: a 400-tick ABA closed loop with the
+    tool driven into a sphere (the obstacle row binds) and the posture near a joint limit; the
+    τ agree to OSQP's tolerance, the active sets are the same."""
+    robot = lwr()
+    m = robot.model
+    d = m.createData()
+    tip = tip_pose(robot, Q0).translation
+    centre = tip + np.array([0.0, 0.02 + 0.05 + 0.03, 0.02])
+    base = dict(sinusoid_centre=list(centre), sinusoid_amplitude=0.0, min_jerk_weight=1e-3,
+                max_position_error=0.0)
+    ctrls = {s: WholeBodyController(robot, tight(qp_solver=s, **base)) for s in ("daqp", "osqp")}
+    assert isinstance(ctrls["daqp"].solver, DaqpSolver)
+    obstacles = {"obstacle_1": static_obstacle(centre, 0.05)}
+    q, qd = Q0.copy(), np.zeros(7)
+    worst, bound = 0.0, 0
+    for k in range(400):
+        res = {s: c.tick(k * 1e-3, q, qd, obstacles) for s, c in ctrls.items()}
+        assert all(r.fallback == "none" for r in res.values()), {s: r.reason for s, r in res.items()}
+        worst = max(worst, float(np.abs(res["daqp"].tau - res["osqp"].tau).max()))
+        act = [a for a in res["daqp"].active if a.startswith("obstacle_avoidance")]
+        bound += bool(act)
+        if act:
+            assert act == [a for a in res["osqp"].active if a.startswith("obstacle_avoidance")]
+        qd = qd + 1e-3 * pin.aba(m, d, q, qd, res["daqp"].tau)
+        q = q + 1e-3 * qd
+    assert bound > 50, bound              # the obstacle row did bind for a while
+    assert worst < 1e-6, worst

@@ -6,7 +6,7 @@ every tick:
 
 1. ``RobotState.update`` (Pinocchio: M, h, Jacobians, J̇q̇, distances) for (q, q̇, obstacle centres);
 2. each task adds its cost, each constraint writes its rows (values only, fixed sparsity);
-3. OSQP solves (warm-started). Fallbacks, counted and reported:
+3. The QP solver (DAQP by default, or OSQP: ``qp_solver``) solves, warm-started. Fallbacks, counted and reported:
    - the hard QP fails (infeasible, max_iter, non-finite data, exception) -> the *relaxed* QP with
      one slack per relaxable row (joint position/velocity limits, obstacles, force bounds) and a
      large slack weight;
@@ -33,7 +33,7 @@ from smooth_constraint_control.robot_model import RobotModel
 from .bound_inputs import ObstacleState
 from .constraints import (ContactForceBound, CoupledForceBound, EquationOfMotion, JointPositionLimit,
                           JointVelocityLimit, ObstacleAvoidance, RigidContact, TorqueLimit)
-from .qp import OsqpSolver, QPStructure, Variables
+from .qp import DaqpSolver, OsqpSolver, QPStructure, Variables
 from .references import SinusoidReference, hold_reference
 from .robot_state import RobotState
 from .tasks import ContactForceTask, FrameTask, MinJerkTask, PostureTask, Regularization
@@ -82,6 +82,7 @@ class ControllerConfig:
     slack_weight: float = 1e6
     safe_damping: float = 5.0            # D of the safe command [N m s/rad]
     safe_torque_rate: float = 1000.0     # [N m/s]
+    qp_solver: str = "daqp"              # "daqp" | "osqp" (qp.py; benchmarks/controller_tick.py)
     eps_abs: float = 1e-6
     eps_rel: float = 1e-6
     max_iter: int = 4000
@@ -107,6 +108,7 @@ class ControllerConfig:
         need(self.regularization > 0, "regularization (R) must be > 0 (strict convexity)")
         need(self.slack_weight > 0 and self.safe_torque_rate > 0, "slack_weight, safe_torque_rate > 0")
         need(self.max_iter > 0, "max_iter must be > 0")
+        need(self.qp_solver in ("osqp", "daqp"), f"qp_solver must be 'osqp' or 'daqp', got {self.qp_solver!r}")
         need(np.isfinite(self.force_reference), "force_reference must be finite")
         need(len(self.sinusoid_centre) in (0, 3), "sinusoid_centre must be [] or 3 values")
         need(len(self.sinusoid_axis) == 3, "sinusoid_axis must have 3 values")
@@ -150,7 +152,7 @@ class TickResult:
     tau: np.ndarray
     qdd: np.ndarray | None
     forces: np.ndarray | None        # (n_contacts, 3) world frame, on the robot
-    status: str                      # OSQP status of the accepted solve, or why not
+    status: str                      # solver status of the accepted solve, or why not
     fallback: str                    # "none" | "slack" | "safe"
     solve_time: float                # [s] wall time of all solves this tick
     tick_time: float                 # [s] wall time of the whole tick
@@ -216,8 +218,12 @@ class WholeBodyController:
             c.declare(self.structure)
         self.structure.freeze()
         self.problem = self.structure.new_problem()
-        self.solver = OsqpSolver(self.structure, cfg.slack_weight, eps_abs=cfg.eps_abs,
-                                 eps_rel=cfg.eps_rel, max_iter=cfg.max_iter, polishing=cfg.polishing)
+        if cfg.qp_solver == "daqp":
+            self.solver = DaqpSolver(self.structure, cfg.slack_weight)
+        else:
+            self.solver = OsqpSolver(self.structure, cfg.slack_weight, eps_abs=cfg.eps_abs,
+                                     eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
+                                     polishing=cfg.polishing)
         centre = np.asarray(cfg.sinusoid_centre, float) if len(cfg.sinusoid_centre) else None
         self.reference = SinusoidReference(centre, cfg.sinusoid_amplitude, cfg.sinusoid_frequency,
                                            np.asarray(cfg.sinusoid_axis, float))

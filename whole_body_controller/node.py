@@ -94,10 +94,12 @@ PARAMS = [
     Param("slack_weight", 1000000.0, "weight of the slack in the relaxed QP (fallback 1)", min=1e-6),
     Param("safe_damping", 5.0, "D of the safe command g(q) - D q̇ [N m s/rad]", min=0.0),
     Param("safe_torque_rate", 1000.0, "torque-rate limit of the safe command [N m/s]", min=1e-6),
-    Param("eps_abs", 1e-06, "OSQP absolute tolerance", min=1e-12, max=1.0),
-    Param("eps_rel", 1e-06, "OSQP relative tolerance", min=0.0, max=1.0),
-    Param("max_iter", 4000, "OSQP maximum iterations", min=1),
-    Param("polishing", True, "OSQP solution polishing (exact active-set solution)"),
+    Param("qp_solver", "daqp", "QP solver of the tick: daqp (dual active set, exact) or osqp (ADMM, "
+          "warm-started); docs/bench.md"),
+    Param("eps_abs", 1e-06, "OSQP absolute tolerance (qp_solver osqp)", min=1e-12, max=1.0),
+    Param("eps_rel", 1e-06, "OSQP relative tolerance (qp_solver osqp)", min=0.0, max=1.0),
+    Param("max_iter", 4000, "OSQP maximum iterations (qp_solver osqp)", min=1),
+    Param("polishing", True, "OSQP solution polishing (exact active-set solution; qp_solver osqp)"),
     Param("lockstep", True, "wait for the smoothed bounds of the current MPC step before answering"),
     Param("lockstep_wait_radii", False, "in lockstep also wait for /constraints/smoothed_obstacle_radii "
           "(automatic once one was received)"),
@@ -111,7 +113,7 @@ PARAMS = [
     Param("log_throttle", 1.0, "minimum wall time between two logs of the same kind [s]", min=0.0),
 ]
 
-_STRUCTURAL = {p.name for p in PARAMS if p.read_only} | {"task_mode", "dt", "eps_abs", "eps_rel",
+_STRUCTURAL = {p.name for p in PARAMS if p.read_only} | {"task_mode", "dt", "qp_solver", "eps_abs", "eps_rel",
                                                           "max_iter", "polishing",
                                                           "obstacle_activation_distance"}
 _LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}

@@ -343,6 +343,93 @@ class OsqpSolver:
             self._hard.warm_start(x=x)
 
 
+class DaqpSolver:
+    """The same QP (and its relaxed form) by DAQP: a dual active-set method on the dense problem.
+
+    ``qp_solver: daqp``. The controller's QP is small and dense (17 variables, ~55 rows on the
+    LWR), so an exact active-set solve is cheaper than ADMM: no iteration count that grows when the
+    active set changes, no tolerance to set (``benchmarks/controller_tick.py`` times both on the
+    same ticks, and the solutions agree to ~1e-10). Rows with l = u are equalities (DAQP's
+    IMMUTABLE), the rest two-sided inequalities; each solve starts from the previous tick's active
+    set, and a solve that fails from it is retried once cold. H = P must be positive definite: R > 0
+    (eq. 10's regularisation, checked by the config) makes it so. Same result type and checks as
+    :class:`OsqpSolver`: a status other than optimal, or a non-finite x, is a failure."""
+
+    _OPTIMAL = 1
+    _ACTIVE, _LOWER, _IMMUTABLE = 1, 2, 4
+
+    def __init__(self, structure: QPStructure, slack_weight: float = 1e6, *,
+                 iter_limit: int = 1000, primal_tol: float = 1e-9, **_ignored):
+        import daqp  # a runtime dependency already (the smoother's obstacle QP)
+        self._daqp = daqp
+        self.s = structure
+        self.slack_weight = float(slack_weight)
+        self.settings = dict(iter_limit=int(iter_limit), primal_tol=float(primal_tol))
+        self._relax_rows = np.flatnonzero(structure.relaxable)
+        self._last: np.ndarray | None = None     # sense flags of the last hard solution
+
+    def clipped_bounds(self) -> None:
+        return None
+
+    def warm_start(self, x: np.ndarray) -> None:   # the active set is the warm start
+        pass
+
+    def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
+        t0 = time.perf_counter()
+        if not pb.is_finite():
+            return SolveResult("non_finite_problem", False, None, None, None, 0,
+                               time.perf_counter() - t0)
+        lo, hi = _clip_inf(pb.l), _clip_inf(pb.u)
+        eq = lo == hi
+        base = np.where(eq, self._ACTIVE | self._IMMUTABLE, 0).astype(np.intc)
+        n = self.s.var.n
+        if relaxed:
+            ns = len(self._relax_rows)
+            H = np.zeros((n + ns, n + ns))
+            H[:n, :n] = pb.P
+            H[np.arange(n, n + ns), np.arange(n, n + ns)] = self.slack_weight
+            A = np.zeros((pb.A.shape[0], n + ns))
+            A[:, :n] = pb.A
+            A[self._relax_rows, n + np.arange(ns)] = 1.0
+            f = np.concatenate([pb.q, np.zeros(ns)])
+            starts = [base]
+        else:
+            H, A, f = np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A), np.ascontiguousarray(pb.q)
+            starts = [base] if self._last is None else [np.where(eq, base, self._last), base]
+        iters = 0
+        status = "not solved"
+        for sense in starts:
+            try:
+                x, _f, flag, info = self._daqp.solve(H, f, A, hi, lo, sense.astype(np.intc),
+                                                     **self.settings)
+            except Exception as exc:  # noqa: BLE001 - a solver exception is a failed tick
+                self._last = None
+                return SolveResult(f"solver_error: {exc}", False, None, None, None, iters,
+                                   time.perf_counter() - t0)
+            iters += int(info["iterations"])
+            x = np.asarray(x, float)
+            status = "solved" if flag == self._OPTIMAL else f"daqp exit flag {flag}"
+            if flag == self._OPTIMAL and math.isfinite(float(x.sum())):
+                break
+        else:
+            if not relaxed:
+                self._last = None
+            return SolveResult(status, False, None, None, None, iters, time.perf_counter() - t0)
+        lam = np.asarray(info["lam"], float)   # > 0: upper bound active, < 0: lower (OSQP's y)
+        if not relaxed:
+            self._last = np.where(lam > 0, self._ACTIVE,
+                                  np.where(lam < 0, self._ACTIVE | self._LOWER, 0)).astype(np.intc)
+        elapsed = time.perf_counter() - t0
+        slack = None
+        if relaxed:
+            slack = np.zeros(pb.A.shape[0])
+            slack[self._relax_rows] = x[n:]
+        return SolveResult(status, True, x[:n].copy(), slack, lam, iters, elapsed)
+
+
+QP_SOLVERS = {"osqp": OsqpSolver, "daqp": DaqpSolver}
+
+
 def _update(solver: osqp.OSQP, Px, Ax, q, l, u) -> None:
     """Values-only update on the fixed pattern. The extension object is called directly when
     present: ``OSQP.update``/``solve`` of osqp 1.x add ~70 µs of Python bookkeeping per tick
