@@ -140,14 +140,27 @@ class ConstraintSmootherNode(Node):
         self._publish_force(t)
         self._publish_obstacles(t)
 
+    def _guarded(self, step, t: float, what: str):
+        """``step(t)``, or None (logged, nothing published: the controller then holds the last
+        bound and treats it as stale) if the core raises -- the node never stops on it."""
+        try:
+            return step(t)
+        except Exception as exc:  # noqa: BLE001 - reported; a smoother bug must not stop the node
+            self._warn(f"smoothing the {what} at t={t:.3f} failed ({exc!r}): nothing published")
+            return None
+
     def _publish_force(self, t: float) -> None:
-        s = self.core.step_force(t)
+        if not self.core.cfg.force_bound_ids:
+            return                                     # force_bound_ids [""]: nothing to smooth
+        s = self._guarded(self.core.step_force, t, "force limits")
         self._log_events()
         if s is not None and np.all(np.isfinite(s.values)) and np.all(np.isfinite(s.rates)):
             self.pub_force.publish(smoothed_force_to_msg(s))
 
     def _publish_obstacles(self, t: float) -> None:
-        s = self.core.step_obstacles(t)
+        if not self.core.cfg.obstacle_ids:
+            return                                     # obstacle_ids [""]: nothing to smooth
+        s = self._guarded(self.core.step_obstacles, t, "obstacles")
         self._log_events()
         if s is None or not all(np.all(np.isfinite(a)) for a in (s.positions, s.velocities, s.accelerations)):
             return

@@ -224,6 +224,8 @@ class ConstraintSmoother:
     def _force_output(self, p: ForceLimitPreview, t: float) -> SmoothedForceLimits:
         cfg = self.cfg
         cols = [p.ids.index(i) for i in cfg.force_bound_ids]
+        if not cols:                                   # no force bound configured
+            return SmoothedForceLimits(t, (), [0.0], np.zeros((1, 0)), np.zeros((1, 0)))
         if cfg.method == "none":
             now = p.at(t)[cols]
             out = SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], now[None, :],

@@ -110,9 +110,26 @@ def previews(t):
     return ForceLimitPreview(t, FIDS, ft, fv), ObstaclePreview(t, OIDS, ot, oc)
 
 
-def start(spawn, formulation):
+def start(spawn, formulation, *extra):
     return spawn([SMOOTHER, "--ros-args", "-p", "use_sim_time:=true", "-p", f"horizon:={HORIZON}",
-                  "-p", f"obstacle_formulation:={formulation}", "-p", "obstacle_sides:=[-1, -1, 1]"])
+                  "-p", f"obstacle_formulation:={formulation}", "-p", "obstacle_sides:=[-1, -1, 1]",
+                  *extra])
+
+
+def test_no_force_bound_configured_survives_force_previews(spawn, peer):
+    """force_bound_ids [""] (E2): force previews, empty or not, are taken without an MPC and
+    nothing is published on the force topic; the obstacles are smoothed as usual."""
+    proc = start(spawn, "per_axis", "-p", 'force_bound_ids:=[""]')
+    assert peer.connected(), "the node's topics and parameter service did not appear"
+    for k in range(20):
+        t = round(k * T, 9)
+        fp, op = previews(t)
+        empty = ForceLimitPreview(t, (), [0.0], np.zeros((1, 0)))
+        peer.tick(t, bm.force_preview_to_msg(empty if k % 2 else fp), bm.obstacle_preview_to_msg(op))
+    assert wait_for(lambda: len(peer.obst) >= 20, 20.0), sorted(peer.obst)
+    time.sleep(0.3)
+    assert proc.poll() is None, "the node stopped"
+    assert peer.force == {}
 
 
 def test_point0_equals_the_core_and_bad_input_is_survived(spawn, peer):
