@@ -135,9 +135,28 @@ def smoother_section(repetitions: int, quick: bool) -> dict:
             continue
         proc = subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True,
                               timeout=1800, cwd=REPO)
-        out[stem] = {"returncode": proc.returncode, "stdout": proc.stdout[-6000:],
+        text = "\n".join(ln for ln in proc.stdout.splitlines()
+                         if not ln.startswith("Polishing not needed"))   # OSQP's polish notes
+        out[stem] = {"returncode": proc.returncode, "stdout": text[-6000:],
                      "stderr": proc.stderr[-2000:] if proc.returncode else ""}
+        if stem == "smoother_tick":
+            out[stem]["default"] = smoother_default_rows(text)
     return out
+
+
+def smoother_default_rows(text: str) -> dict:
+    """{"N=50": {"median_ms", "p99_ms"}, ...} of the smoother's default configuration (force MPC
+    sparse, obstacle QP daqp) from smoother_tick.py's printed table (| N | force form | obstacle
+    QP | tick median [ms] | tick p99 [ms] | ...)."""
+    rows = {}
+    for ln in text.splitlines():
+        cells = [c.strip() for c in ln.strip().strip("|").split("|")]
+        if len(cells) >= 5 and cells[0].isdigit() and cells[1:3] == ["sparse", "daqp"]:
+            try:
+                rows[f"N={cells[0]}"] = {"median_ms": float(cells[3]), "p99_ms": float(cells[4])}
+            except ValueError:
+                continue
+    return rows
 
 
 def in_process_section(duration: float | None) -> dict:
@@ -280,7 +299,7 @@ def targets(r: dict) -> list[dict]:
     p99 = _get(r, "controller", "E2", "tick", "p99_us")
     add("controller tick p99 (E2, all constraints) [us]", p99, "<= 200", p99 is not None and p99 <= 200)
     add("controller tick median in the peer loop [us]", ours and ours["median_us"], "(info)", True)
-    st = _get(r, "smoother", "smoother_tick")
+    st = _get(r, "smoother", "smoother_tick", "default") or _get(r, "smoother", "smoother_tick")
     p99s = _find_smoother_p99(st, 150)
     add("smoother tick p99 at N = 150 [ms] (smoother_tick.py)", p99s, "<= 2",
         p99s is not None and p99s <= 2.0)

@@ -80,7 +80,7 @@ def e2_obstacle(robot) -> dict[str, ObstacleState]:
 class PeerProblem:
     """The rows a user builds with Pinocchio every tick, χ = [q̈, τ] (n = 14):
 
-    cost ½ χ^T P χ + g^T χ:  ‖J q̈ + J̇q̇ - a^cmd‖² (§II.A, a^cmd = a^ref + K_p e + K_d ė),
+    cost ½ χ^T P χ + g^T χ:  ‖J q̈ + J̇q̇ - a^cmd‖² (§II.A, a^cmd = a^ref + K_p sat(e) + K_d ė),
     w_p ‖q̈ - q̈^cmd_posture‖², W ‖q̈ - q̈_prev‖², R ‖χ‖²                                  (eq. 10)
     equality  [M  -I] χ = -h                                                        (eq. 1-2)
     rows lo ≤ C χ ≤ hi: τ (eq. 6); q̈ of eq. 5 and eq. 4 scaled by 2/δt_c² and 1/δt_c; one
@@ -142,6 +142,9 @@ class PeerProblem:
             self.q_post = np.array(q, float)
         ref = self.reference.at(t)
         e = np.concatenate([ref.position - oMf.translation, pin.log3(ref.rotation @ oMf.rotation.T)])
+        n_e = np.linalg.norm(e[:3])
+        if cfg.max_position_error > 0 and n_e > cfg.max_position_error:   # ours: sat(e), frame_task.py
+            e[:3] *= cfg.max_position_error / n_e
         kp = np.repeat([cfg.kp_position, cfg.kp_orientation], 3)
         kd = np.repeat([cfg.kd_position, cfg.kd_orientation], 3)
         cmd = np.concatenate([ref.acceleration, ref.angular_acceleration]) + kp * e \
