@@ -6,8 +6,10 @@ node file only converts messages, calls its core and publishes (see ros2/demos).
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -21,6 +23,19 @@ from rclpy.signals import SignalHandlerOptions
 
 #: [s] at most this long, in all, for the last samples of a stopping node to be acknowledged
 ACK_TIMEOUT = 2.0
+#: [s] a stopping node exits by this time after its stop began, whatever blocks (the launcher
+#: waits 20 s per process before SIGKILL)
+STOP_DEADLINE = 5.0
+
+
+def exit_deadline(seconds: float = STOP_DEADLINE, code: int = 0) -> threading.Timer:
+    """From now, the process ends with exit code ``code`` after ``seconds`` even if its clean-up
+    blocks (a DDS call waiting on a peer that is gone): a stop must stay bounded. A daemon timer;
+    it only fires if the process is still there."""
+    timer = threading.Timer(seconds, os._exit, args=(code,))
+    timer.daemon = True
+    timer.start()
+    return timer
 
 
 @dataclass(frozen=True)
@@ -83,8 +98,13 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     ends the spin, the node's last samples are delivered (:func:`wait_for_acks`), then it goes."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signals: list[int] = []
-    previous = {s: signal.signal(s, lambda signum, _frame: signals.append(signum))
-                for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def on_signal(signum, _frame):
+        if not signals:
+            exit_deadline()            # from the first signal on, the stop is bounded
+        signals.append(signum)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = factory()
@@ -92,6 +112,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         executor.add_node(node)
         while not signals and node.context.ok():
             executor.spin_once(timeout_sec=0.1)
+        if not signals:
+            exit_deadline()            # the context was shut down from elsewhere
         wait_for_acks(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
