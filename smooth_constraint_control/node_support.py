@@ -7,7 +7,6 @@ node file only converts messages, calls its core and publishes (see ros2/demos).
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import threading
 import time
@@ -17,9 +16,8 @@ from typing import Any, Callable, Sequence
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 #: [s] at most this long, in all, for the last samples of a stopping node to be acknowledged
 ACK_TIMEOUT = 2.0
@@ -75,8 +73,8 @@ def wait_for_acks(node: Node, timeout: float = ACK_TIMEOUT) -> bool:
     """Let every publisher's samples reach their (reliable) subscribers before the node goes.
 
     A DDS writer destroyed with samples not yet acknowledged drops them: a node that exits right
-    after its last publish (sim_bridge at the scenario's end, the controller stopped by SIGINT
-    while the recorder is still behind) would leave the bag short of the run's last messages.
+    after its last publish (sim_bridge at the scenario's end, while the recorder is still behind)
+    would leave the bag short of the run's last messages.
     True if all were acknowledged within ``timeout`` (in all); best-effort ones count as done."""
     if not node.context.ok():
         return False
@@ -92,35 +90,16 @@ def wait_for_acks(node: Node, timeout: float = ACK_TIMEOUT) -> bool:
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """rclpy.init, build the node, spin until SIGINT / SIGTERM / shutdown, clean up; exit code.
-
-    Not rclpy's own signal handler, which shuts the context down at once: here the first signal
-    ends the spin, the node's last samples are delivered (:func:`wait_for_acks`), then it goes."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signals: list[int] = []
-
-    def on_signal(signum, _frame):
-        if not signals:
-            exit_deadline()            # from the first signal on, the stop is bounded
-        signals.append(signum)
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    """rclpy.init, build the node, spin until Ctrl-C / shutdown, clean up; return the exit code."""
+    rclpy.init(args=args)
     node = None
     try:
         node = factory()
-        executor = SingleThreadedExecutor(context=node.context)
-        executor.add_node(node)
-        while not signals and node.context.ok():
-            executor.spin_once(timeout_sec=0.1)
-        if not signals:
-            exit_deadline()            # the context was shut down from elsewhere
-        wait_for_acks(node)
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.destroy_node()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
         rclpy.try_shutdown()
     return 0

@@ -74,6 +74,10 @@ SIM_PUBLISHED = (topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
 #: Wall seconds between "the probe sees every endpoint" and starting the sim: time for the other
 #: participants to find each other (two lease announcements of DISCOVERY_PROFILE).
 DISCOVERY_SETTLE = 1.0
+#: [s] after the sim's end, before the others are stopped: a recorder that lags behind still gets
+#: the controller's and the smoother's last samples (a DDS writer stopped with samples not yet
+#: acknowledged drops them; under load a bag lost the run's last ~20 commands that way)
+END_SETTLE = 1.0
 
 #: Fast DDS participant profile for the run's processes (unless the user set one): the default
 #: announces a new participant 5 times at 0.1 s and then only every 3 s, so with five
@@ -338,6 +342,8 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
         if probe is not None:
             probe.close()
     codes = {"sim_bridge": sim.popen.returncode}
+    if bag_path is not None:
+        time.sleep(END_SETTLE)
     for name in ("whole_body_controller", "constraint_smoother", "recorder"):
         for p in procs:
             if p.name == name:
