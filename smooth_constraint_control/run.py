@@ -137,6 +137,11 @@ _LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") el
 def _die_with_launcher() -> None:  # runs in the child between fork and exec
     if _LIBC is not None:
         _LIBC.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    # the launcher stops its nodes with SIGINT: they must take it even when the launcher itself
+    # was started with SIGINT ignored (a background job of a non-interactive shell, nohup), else
+    # each would only go by SIGKILL after Process.stop's timeout
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 @dataclass

@@ -44,6 +44,10 @@ def stop_process(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 10.
     return proc.returncode
 
 
+def _default_sigint() -> None:   # in the child, between fork and exec
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.fixture
 def spawn():
     """spawn(cmd, **popen_kwargs) -> Popen in its own process group; stopped at teardown."""
@@ -53,6 +57,9 @@ def spawn():
         kwargs.setdefault("stdout", subprocess.PIPE)
         kwargs.setdefault("stderr", subprocess.STDOUT)
         kwargs.setdefault("text", True)
+        # SIGINT at its default even if this test run was started with it ignored (a background
+        # job of a non-interactive shell): the tests stop processes with SIGINT
+        kwargs.setdefault("preexec_fn", _default_sigint)
         proc = subprocess.Popen(cmd, start_new_session=True, **kwargs)
         mine.append(proc)
         _STARTED.append(proc)

@@ -81,8 +81,10 @@ def test_smoother_killed_then_restarted(spawn, tmp_path, participant):
     t_kill = _sim_time(p)
     last_smoothed = stamp_ns(p.got[contract.SMOOTHED_OBSTACLES][-1].header.stamp) / NS
 
-    def stale():
-        return [d for d in map(_diag, diags) if "smoothed obstacles stale" in d["message"]]
+    def stale():   # declared after the last bounds the smoother sent (under load the controller,
+        # not waiting in this test, can also run ahead of a live smoother for a moment before)
+        return [d for d in map(_diag, diags) if "smoothed obstacles stale" in d["message"]
+                and float(d["stamp"]) > last_smoothed]
     assert p.wait(stale, 60.0), [_diag(d) for d in diags[-3:]]
     first = stale()[0]
     t_stale = float(first["stamp"])
