@@ -32,6 +32,7 @@ import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import fmt, stats  # noqa: E402
+from smooth_constraint_control import daqp_sense  # noqa: E402
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -128,11 +129,11 @@ class DaqpFloor:
         """(wall time of the solve, solved) [s]."""
         lo = np.clip(pb.l, -1e30, 1e30)
         hi = np.clip(pb.u, -1e30, 1e30)
-        sense = np.where(lo == hi, 5, 0).astype(np.intc)
+        sense = np.where(lo == hi, daqp_sense.EQUALITY, 0).astype(np.intc)
         H, A, q = np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A), pb.q.copy()
         t0 = time.perf_counter()
         _x, _f, flag, _info = self._solve(H, q, A, hi, lo, sense)
-        return time.perf_counter() - t0, flag == 1
+        return time.perf_counter() - t0, flag == daqp_sense.OPTIMAL
 
 
 def saved_qp(path: str | Path, repetitions: int = 500, settings: dict | None = None) -> dict:

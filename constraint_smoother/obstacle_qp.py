@@ -34,13 +34,13 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from smooth_constraint_control import daqp_sense
+
 from .bspline import jerk_rows, position_rows
 from .osqp_problem import INF, FixedQp, QpResult, QuadraticPattern
 
 SOLVERS = ("daqp", "osqp_sparse", "osqp_condensed")
 FEAS_TOL = 1e-12   # the unconstrained optimum on a bound up to rounding counts as feasible
-_DAQP_OK = 1
-_ACTIVE, _LOWER = 1, 2      # daqp sense flags
 
 
 def _shift(v: np.ndarray, blocks) -> np.ndarray:
@@ -142,13 +142,11 @@ class AxisQp:
             sense[:] = _shift(self._last, [N])
         x, _f, flag, info = daqp.solve(self._H, g1 + g2, np.zeros((0, N)), bu, bl, sense)
         it = int(info["iterations"])
-        if flag != _DAQP_OK or not np.all(np.isfinite(x)):
+        if flag != daqp_sense.OPTIMAL or not np.all(np.isfinite(x)):
             self._last = None
             return QpResult(False, f"daqp exit flag {flag}", None, None, it)
         lam = np.asarray(info["lam"])
-        # daqp: λ < 0 on an active lower bound, λ > 0 on an active upper one
-        self._last = np.where(lam < 0, _ACTIVE | _LOWER, np.where(lam > 0, _ACTIVE, 0)
-                              ).astype(np.intc)
+        self._last = daqp_sense.active_set(lam)
         return QpResult(True, "solved", np.asarray(x, float), lam, it)
 
     def _solve_osqp(self, P0, xm, w, b, cap) -> QpResult:

@@ -30,6 +30,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from smooth_constraint_control import daqp_sense
+
 INF = np.inf
 
 
@@ -205,7 +207,6 @@ class OsqpSolver:
         # relaxed problem: [χ, s], one slack column per relaxable row
         self._relax_rows = np.flatnonzero(structure.relaxable)
         ns = len(self._relax_rows)
-        self._ns = ns
         Pr = np.zeros((n + ns, n + ns), dtype=bool)
         Pr[:n, :n] = self._P_mask
         Pr[np.arange(n, n + ns), np.arange(n, n + ns)] = True
@@ -226,18 +227,6 @@ class OsqpSolver:
         Apat.data = problem_A.T[A_mask.T].astype(float)
         solver.setup(Ppat, q, Apat, _clip_inf(l), _clip_inf(u), **self.settings)
         return solver
-
-    def _relaxed_arrays(self, pb: QPProblem):
-        n = self.s.var.n
-        ns = self._ns
-        P = np.zeros((n + ns, n + ns))
-        P[:n, :n] = pb.P
-        P[np.arange(n, n + ns), np.arange(n, n + ns)] = self.slack_weight
-        A = np.zeros((pb.A.shape[0], n + ns))
-        A[:, :n] = pb.A
-        A[self._relax_rows, n + np.arange(ns)] = 1.0
-        q = np.concatenate([pb.q, np.zeros(ns)])
-        return P, A, q
 
     def _gather(self, pb: QPProblem):
         """Index map of the hard problem's OSQP values (P_x, q, A_x in CSC order) into ``pb._flat``.
@@ -313,7 +302,7 @@ class OsqpSolver:
                     _update(self._hard, pb.P.T[self._P_mask.T], pb.A.T[self._A_mask.T], pb.q, l, u)
                 solver = self._hard
             else:
-                P, A, q = self._relaxed_arrays(pb)
+                P, A, q = relaxed_problem(pb, self._relax_rows, self.slack_weight)
                 if self._relaxed is None:
                     self._relaxed = self._setup(self._Pr_mask, self._Ar_mask, P, A, q, pb.l, pb.u)
                 else:
@@ -355,11 +344,8 @@ class DaqpSolver:
     (eq. 10's regularisation, checked by the config) makes it so. Same result type and checks as
     :class:`OsqpSolver`: a status other than optimal, or a non-finite x, is a failure."""
 
-    _OPTIMAL = 1
-    _ACTIVE, _LOWER, _IMMUTABLE = 1, 2, 4
-
     def __init__(self, structure: QPStructure, slack_weight: float = 1e6, *,
-                 iter_limit: int = 1000, primal_tol: float = 1e-9, **_ignored):
+                 iter_limit: int = 1000, primal_tol: float = 1e-9):
         import daqp  # a runtime dependency already (the smoother's obstacle QP)
         self._daqp = daqp
         self.s = structure
@@ -368,12 +354,6 @@ class DaqpSolver:
         self._relax_rows = np.flatnonzero(structure.relaxable)
         self._last: np.ndarray | None = None     # sense flags of the last hard solution
 
-    def clipped_bounds(self) -> None:
-        return None
-
-    def warm_start(self, x: np.ndarray) -> None:   # the active set is the warm start
-        pass
-
     def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
         t0 = time.perf_counter()
         if not pb.is_finite():
@@ -381,17 +361,10 @@ class DaqpSolver:
                                time.perf_counter() - t0)
         lo, hi = _clip_inf(pb.l), _clip_inf(pb.u)
         eq = lo == hi
-        base = np.where(eq, self._ACTIVE | self._IMMUTABLE, 0).astype(np.intc)
+        base = np.where(eq, daqp_sense.EQUALITY, 0).astype(np.intc)
         n = self.s.var.n
         if relaxed:
-            ns = len(self._relax_rows)
-            H = np.zeros((n + ns, n + ns))
-            H[:n, :n] = pb.P
-            H[np.arange(n, n + ns), np.arange(n, n + ns)] = self.slack_weight
-            A = np.zeros((pb.A.shape[0], n + ns))
-            A[:, :n] = pb.A
-            A[self._relax_rows, n + np.arange(ns)] = 1.0
-            f = np.concatenate([pb.q, np.zeros(ns)])
+            H, A, f = relaxed_problem(pb, self._relax_rows, self.slack_weight)
             starts = [base]
         else:
             H, A, f = np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A), np.ascontiguousarray(pb.q)
@@ -400,16 +373,15 @@ class DaqpSolver:
         status = "not solved"
         for sense in starts:
             try:
-                x, _f, flag, info = self._daqp.solve(H, f, A, hi, lo, sense.astype(np.intc),
-                                                     **self.settings)
+                x, _f, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, **self.settings)
             except Exception as exc:  # noqa: BLE001 - a solver exception is a failed tick
                 self._last = None
                 return SolveResult(f"solver_error: {exc}", False, None, None, None, iters,
                                    time.perf_counter() - t0)
             iters += int(info["iterations"])
             x = np.asarray(x, float)
-            status = "solved" if flag == self._OPTIMAL else f"daqp exit flag {flag}"
-            if flag == self._OPTIMAL and math.isfinite(float(x.sum())):
+            status = "solved" if flag == daqp_sense.OPTIMAL else f"daqp exit flag {flag}"
+            if flag == daqp_sense.OPTIMAL and math.isfinite(float(x.sum())):
                 break
         else:
             if not relaxed:
@@ -417,8 +389,7 @@ class DaqpSolver:
             return SolveResult(status, False, None, None, None, iters, time.perf_counter() - t0)
         lam = np.asarray(info["lam"], float)   # > 0: upper bound active, < 0: lower (OSQP's y)
         if not relaxed:
-            self._last = np.where(lam > 0, self._ACTIVE,
-                                  np.where(lam < 0, self._ACTIVE | self._LOWER, 0)).astype(np.intc)
+            self._last = daqp_sense.active_set(lam)
         elapsed = time.perf_counter() - t0
         slack = None
         if relaxed:
@@ -427,7 +398,17 @@ class DaqpSolver:
         return SolveResult(status, True, x[:n].copy(), slack, lam, iters, elapsed)
 
 
-QP_SOLVERS = {"osqp": OsqpSolver, "daqp": DaqpSolver}
+def relaxed_problem(pb: QPProblem, relax_rows: np.ndarray, slack_weight: float):
+    """(P, A, q) of the relaxed QP over [χ, s], one slack per relaxable row: P = diag(P, w I),
+    A = [A, E] with E the unit columns of the relaxable rows, q = [q, 0] (fallback 1)."""
+    n, ns = pb.q.shape[0], len(relax_rows)
+    P = np.zeros((n + ns, n + ns))
+    P[:n, :n] = pb.P
+    P[np.arange(n, n + ns), np.arange(n, n + ns)] = slack_weight
+    A = np.zeros((pb.A.shape[0], n + ns))
+    A[:, :n] = pb.A
+    A[relax_rows, n + np.arange(ns)] = 1.0
+    return P, A, np.concatenate([pb.q, np.zeros(ns)])
 
 
 def _update(solver: osqp.OSQP, Px, Ax, q, l, u) -> None:

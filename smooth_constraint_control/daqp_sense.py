@@ -1,0 +1,20 @@
+"""DAQP's constraint flags (``sense``), shared by the controller's and the smoother's DAQP solves.
+
+DAQP reads a per-row integer: ACTIVE (1) starts the row in the working set (a warm start), LOWER
+(2) says at which bound, IMMUTABLE (4) with ACTIVE makes it an equality. Its duals are signed:
+λ < 0 on an active lower bound, λ > 0 on an active upper one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+OPTIMAL = 1                       # daqp exit flag of a solved problem
+ACTIVE, LOWER, IMMUTABLE = 1, 2, 4
+EQUALITY = ACTIVE | IMMUTABLE
+
+
+def active_set(lam: np.ndarray) -> np.ndarray:
+    """The sense flags of a solution's active set, from its duals: the next solve's warm start."""
+    lam = np.asarray(lam, float)
+    return np.where(lam < 0, ACTIVE | LOWER, np.where(lam > 0, ACTIVE, 0)).astype(np.intc)
