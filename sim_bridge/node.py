@@ -59,8 +59,7 @@ from smooth_constraint_control.bound_msgs import (MessageError, force_preview_to
                                                   obstacle_preview_to_msg)
 from smooth_constraint_control.command_msgs import command_from_msg
 from smooth_constraint_control.errors import ConfigError, ModelError
-from smooth_constraint_control.node_support import (Param, declare_parameters, exit_deadline,
-                                                    wait_for_acks)
+from smooth_constraint_control.node_support import Param, declare_parameters, wait_for_acks
 from smooth_constraint_control.robot_model import load_robot_model
 from smooth_constraint_control.scenario import load_scenario
 
@@ -412,7 +411,6 @@ def main(args=None) -> int:
         while rclpy.ok() and not node.finished.is_set():
             executor.spin_once(timeout_sec=0.1)
         code = node.exit_code
-        exit_deadline(code=code)   # the stop stays bounded, whatever blocks below
         wait_for_acks(node)        # the last /clock, /joint_states reach the recorder
     except (ConfigError, ModelError) as exc:
         print(f"sim_bridge: {exc}", file=sys.stderr)

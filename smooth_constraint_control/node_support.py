@@ -6,9 +6,7 @@ node file only converts messages, calls its core and publishes (see ros2/demos).
 
 from __future__ import annotations
 
-import os
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -21,19 +19,6 @@ from rclpy.node import Node
 
 #: [s] at most this long, in all, for the last samples of a stopping node to be acknowledged
 ACK_TIMEOUT = 2.0
-#: [s] a stopping node exits by this time after its stop began, whatever blocks (the launcher
-#: waits 20 s per process before SIGKILL)
-STOP_DEADLINE = 5.0
-
-
-def exit_deadline(seconds: float = STOP_DEADLINE, code: int = 0) -> threading.Timer:
-    """From now, the process ends with exit code ``code`` after ``seconds`` even if its clean-up
-    blocks (a DDS call waiting on a peer that is gone): a stop must stay bounded. A daemon timer;
-    it only fires if the process is still there."""
-    timer = threading.Timer(seconds, os._exit, args=(code,))
-    timer.daemon = True
-    timer.start()
-    return timer
 
 
 @dataclass(frozen=True)
