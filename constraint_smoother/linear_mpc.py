@@ -32,6 +32,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from smooth_constraint_control.osqp_interrupt import raise_if_interrupted
+
 FORMS = ("sparse", "condensed")
 _OK = {int(osqp.SolverStatus.OSQP_SOLVED)}
 
@@ -206,6 +208,7 @@ class LinearMpc:
         if self._last is not None:
             self._solver.warm_start(x=self._last[0], y=self._last[1])
         res = self._solver.solve(raise_error=False)
+        raise_if_interrupted(res.info.status_val)
         status = int(res.info.status_val)
         if status not in _OK or res.x is None or not np.all(np.isfinite(res.x)):
             self._last = None

@@ -19,6 +19,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from smooth_constraint_control.osqp_interrupt import raise_if_interrupted
+
 INF = osqp.constant("OSQP_INFTY")
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 
@@ -144,6 +146,7 @@ class FixedQp:
         if warm is not None:
             self._solver.warm_start(x=warm[0], y=warm[1])
         res = self._solver.solve(raise_error=False)
+        raise_if_interrupted(res.info.status_val)
         it = int(res.info.iter)
         if int(res.info.status_val) != _SOLVED or res.x is None or not np.all(np.isfinite(res.x)):
             return QpResult(False, str(res.info.status), None, None, it)

@@ -31,6 +31,7 @@ import osqp
 import scipy.sparse as sp
 
 from smooth_constraint_control import daqp_sense
+from smooth_constraint_control.osqp_interrupt import raise_if_interrupted
 
 INF = np.inf
 
@@ -428,8 +429,10 @@ def _solve(solver: osqp.OSQP):
     ext = getattr(solver, "_solver", None)
     if ext is None:
         res = solver.solve(raise_error=False)
+        raise_if_interrupted(res.info.status_val)
         return res.info, res.x, res.y
     ext.solve()
+    raise_if_interrupted(ext.info.status_val)
     sol = ext.solution
     return ext.info, np.array(sol.x), np.array(sol.y)
 
