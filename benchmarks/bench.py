@@ -146,12 +146,12 @@ def smoother_section(repetitions: int, quick: bool) -> dict:
 
 def smoother_default_rows(text: str) -> dict:
     """{"N=50": {"median_ms", "p99_ms"}, ...} of the smoother's default configuration (force MPC
-    sparse, obstacle QP daqp) from smoother_tick.py's printed table (| N | force form | obstacle
+    and obstacle QP both ``banded``) from smoother_tick.py's printed table (| N | force form | obstacle
     QP | tick median [ms] | tick p99 [ms] | ...)."""
     rows = {}
     for ln in text.splitlines():
         cells = [c.strip() for c in ln.strip().strip("|").split("|")]
-        if len(cells) >= 5 and cells[0].isdigit() and cells[1:3] == ["sparse", "daqp"]:
+        if len(cells) >= 5 and cells[0].isdigit() and cells[1:3] == ["banded", "banded"]:
             try:
                 rows[f"N={cells[0]}"] = {"median_ms": float(cells[3]), "p99_ms": float(cells[4])}
             except ValueError:

@@ -29,7 +29,7 @@ O_T = np.array([0.0, 1.003, 2.507])
 C0 = np.array([0.56, 0.40, 0.27])
 O_C = np.array([[C0], [C0 - [0.0, 0.35, 0.0]], [C0]])
 
-COMBOS = [("sparse", "osqp_sparse"), ("condensed", "osqp_condensed"),
+COMBOS = [("sparse", "osqp_sparse"), ("condensed", "osqp_condensed"), ("banded", "banded"),
           ("sparse", "daqp"), ("condensed", "daqp")]
 
 

@@ -21,6 +21,13 @@ rows (it is within OSQP's tolerance of them) and checked exactly (tolerance 1e-9
 check, an OSQP status other than ``solved`` or a state that already violates the preview (a drop
 with no warning) gives the *fallback*: f̄ = min(f̄, worst raw value over I_0), clipped at 0, rate 0 (and f̄ = 0 for
 the bounds of a violated coupling row), the MPC state re-initialised to it, and the event reported.
+
+Solvers (``form``): without coupling rows the problem in the states f̄_1..f̄_N is a box QP
+(each state between 0 and the smaller upper bound of the two intervals it ends and starts) with
+the tridiagonal Hessian I + (γ/T²) DᵀD per bound (D: first differences), an M-matrix, so the
+primal-dual active set method of :mod:`.banded_box_qp` solves it exactly with tridiagonal
+Cholesky factorisations (``banded``, the default); with couplings, or ``sparse`` / ``condensed``,
+the OSQP forms of :mod:`.linear_mpc`.
 """
 
 from __future__ import annotations
@@ -31,7 +38,8 @@ import numpy as np
 
 from smooth_constraint_control.bounds import ForceLimitPreview, SmoothedForceLimits
 
-from .linear_mpc import LinearMpc
+from . import banded_box_qp as box
+from .linear_mpc import LinearMpc, MpcSolution
 from .sampling import grid_values, interval_values
 
 CHECK_TOL = 1e-9
@@ -50,7 +58,7 @@ class ForceLimitMpc:
     """MPC of eq. 13-14 for the bounds ``ids`` (the preview may list them in any order)."""
 
     def __init__(self, ids, N: int, T: float, gamma: float, coupling=None, *,
-                 form: str = "sparse", margin: float = 0.0):
+                 form: str = "banded", margin: float = 0.0):
         self.ids = tuple(ids)
         n = len(self.ids)
         self.N, self.T, self.gamma, self.margin = int(N), float(T), float(gamma), float(margin)
@@ -63,11 +71,51 @@ class ForceLimitMpc:
         # interval rows: [f̄_j; f̄_{j+1}; C f̄_j; C f̄_{j+1}]
         H = np.vstack([I, I, C, C])
         G = np.vstack([np.zeros((n, n)), I, np.zeros_like(C), C])
-        self.mpc = LinearMpc(I, I, I, np.full(n, gamma / T**2), H, G, self.N, form)
+        self.banded = form == "banded" and C.shape[0] == 0
+        self.mpc = LinearMpc(I, I, I, np.full(n, gamma / T**2), H, G, self.N,
+                             "sparse" if form == "banded" else form)
+        if self.banded:
+            self._band = self._tridiagonal(n)
         self.state: np.ndarray | None = None
+        self._partition = None
 
     def reset(self) -> None:
         self.state = None
+        self._partition = None
+
+    # -- the banded form (no couplings) ------------------------------------------------------
+    def _tridiagonal(self, n: int) -> np.ndarray:
+        """Banded storage of the Hessian of eq. 14 in the states (bound after bound, N each):
+        ½ of Σ (f̄_k - ref_k)² + r Σ (f̄_{j+1} - f̄_j)², r = γ/T²."""
+        N, r = self.N, self.gamma / self.T**2
+        diag = np.tile(np.r_[np.full(N - 1, 1 + 2 * r), 1 + r], n)
+        off = np.tile(np.r_[np.full(N - 1, -r), 0.0], n)[:-1]   # 0: no term between two bounds
+        return box.band_of([diag, off])
+
+    def _solve_banded(self, ref, lo, hi) -> MpcSolution:
+        n, N, r = len(self.ids), self.N, self.gamma / self.T**2
+        why = self.mpc.unsolvable(self.state, ref, np.ones_like(ref), lo, hi)
+        if why:
+            return MpcSolution(False, why, None, None)
+        # f̄_k (k = 1..N) ends interval k-1 (columns n..2n) and starts interval k (columns 0..n)
+        ub, lb = hi[:, n:2 * n].copy(), lo[:, n:2 * n].copy()
+        ub[:-1] = np.minimum(ub[:-1], hi[1:, :n])
+        lb[:-1] = np.maximum(lb[:-1], lo[1:, :n])
+        g = -ref.T.copy()                                  # (n, N), bound after bound
+        g[:, 0] -= r * self.state
+        warm = None
+        if self._partition is not None:
+            p = self._partition.reshape(n, N)
+            warm = np.hstack([p[:, 1:], p[:, -1:]]).ravel()
+        res = box.solve_box_qp(self._band, g.ravel(), lb.T.ravel(), ub.T.ravel(), warm,
+                               max_iter=4 * N)
+        if not res.ok:
+            self._partition = None
+            return MpcSolution(False, "banded active set did not converge", None, None,
+                               res.iterations)
+        self._partition = res.partition
+        X = np.vstack([self.state, res.x.reshape(n, N).T])
+        return MpcSolution(True, "solved", np.diff(X, axis=0), X, res.iterations)
 
     # -- one tick ----------------------------------------------------------------------------
     def _bounds(self, w: np.ndarray):
@@ -121,7 +169,8 @@ class ForceLimitMpc:
         lo, hi = self._bounds(w)
         c0 = self.mpc.const_rows0          # rows of I_0 fixed by the state: checked unmargined
         hi[0, c0] = np.hstack([w[0], w[0], np.zeros(2 * self.coupling.shape[0])])[c0]
-        sol = self.mpc.solve(self.state, ref, weights, lo, hi)
+        sol = (self._solve_banded(ref, lo, hi) if self.banded
+               else self.mpc.solve(self.state, ref, weights, lo, hi))
         if sol.ok:
             X, U = sol.X, sol.U.copy()
             X[1] = self._project(X[1], np.minimum(w[0], w[1]) if N > 1 else w[0])

@@ -165,6 +165,18 @@ class LinearMpc:
         # CSC of the upper triangle = column c, rows 0..c = (symmetric P) row c, columns 0..c
         return Pd[self._tril]
 
+    def unsolvable(self, x0, ref, w, lo, hi) -> str | None:
+        """Why the step cannot be planned (``non_finite_input``, ``start_violated``: the rows of
+        interval 0 fixed by x0 violate their bounds), or None."""
+        if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(ref)) and np.all(np.isfinite(w))
+                and not np.any(np.isnan(lo)) and not np.any(np.isnan(hi)) and np.all(w > 0)):
+            return "non_finite_input"
+        c0 = self.H[self._const0] @ x0
+        tol = 1e-9 * (1.0 + np.abs(c0))
+        if np.any(c0 < lo[0, self._const0] - tol) or np.any(c0 > hi[0, self._const0] + tol):
+            return "start_violated"
+        return None
+
     def solve(self, x0, ref, w, lo, hi) -> MpcSolution:
         """One MPC step from state x0 with references ref (N, no), weights w (N, no) > 0 and
         interval-row bounds lo, hi (N, m) (±inf allowed). Returns the plan or a failed status."""
@@ -172,13 +184,9 @@ class LinearMpc:
         x0 = np.asarray(x0, float)
         ref, w = np.asarray(ref, float).reshape(N, self.no), np.asarray(w, float).reshape(N, self.no)
         lo, hi = np.asarray(lo, float).reshape(N, m), np.asarray(hi, float).reshape(N, m)
-        if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(ref)) and np.all(np.isfinite(w))
-                and not np.any(np.isnan(lo)) and not np.any(np.isnan(hi)) and np.all(w > 0)):
-            return MpcSolution(False, "non_finite_input", None, None)
-        c0 = self.H[self._const0] @ x0
-        tol = 1e-9 * (1.0 + np.abs(c0))
-        if np.any(c0 < lo[0, self._const0] - tol) or np.any(c0 > hi[0, self._const0] + tol):
-            return MpcSolution(False, "start_violated", None, None)
+        why = self.unsolvable(x0, ref, w, lo, hi)
+        if why:
+            return MpcSolution(False, why, None, None)
         off0 = self.H[self._row0] @ x0
         if self.form == "sparse":
             q = np.concatenate([-(self.C.T @ (w * ref).T).T.ravel(), np.zeros(N * nu)])

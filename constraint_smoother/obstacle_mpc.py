@@ -103,7 +103,7 @@ class ObstacleMpc:
 
     def __init__(self, radius: float, N: int, T: float, alpha: float, beta: float, sides, *,
                  dynamic: bool = False, lam: float = 0.01, formulation: str = "per_axis",
-                 overshoot_cap: bool = True, radius_rate_weight: float = 0.1, solver: str = "daqp",
+                 overshoot_cap: bool = True, radius_rate_weight: float = 0.1, solver: str = "banded",
                  radius_form: str = "sparse"):
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}")

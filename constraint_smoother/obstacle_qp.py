@@ -9,9 +9,15 @@ subject to the bound s·p ≥ b (s = the robot's side, b from :mod:`.obstacle_mp
 X̂ ≤ x^m) and, optionally, the cap s·p ≤ c (no overshoot past the raw preview toward the robot;
 :mod:`.obstacle_mpc` explains why).
 
-Solvers (``solver``; ``benchmarks/smoother_tick.py`` measures all three):
+Solvers (``solver``; ``benchmarks/smoother_tick.py`` measures them all):
 
-- ``daqp`` (the default): the condensed problem (H = Σ a FᵀF + ρ F_jᵀF_j, dense) with DAQP's
+- ``banded`` (the default): the condensed problem is a box QP whose Hessian has bandwidth 3, so
+  :mod:`.banded_box_qp` solves it with banded Cholesky factorisations, O(N) each, warm-started
+  with the previous partition shifted by one step; most ticks take 1-3 of them. When that method
+  has not converged in ``BANDED_ITER`` iterations (a large change of the active set, e.g. a jump
+  entering the preview), the same problem goes to DAQP (below), reduced to its variables with
+  l < u and warm-started with the last partition. Both are exact (the optimum to rounding).
+- ``daqp``: the condensed problem (H = Σ a FᵀF + ρ F_jᵀF_j, dense) with DAQP's
   dual active-set method, warm-started with the previous active set shifted by one step. It
   starts from the unconstrained optimum and adds the few active bounds (typically 0-5), so it
   is exact and takes a handful of iterations.
@@ -36,10 +42,12 @@ import scipy.sparse as sp
 
 from smooth_constraint_control import daqp_sense
 
+from . import banded_box_qp as box
 from .bspline import jerk_rows, position_rows
 from .osqp_problem import INF, FixedQp, QpResult, QuadraticPattern
 
-SOLVERS = ("daqp", "osqp_sparse", "osqp_condensed")
+SOLVERS = ("banded", "daqp", "osqp_sparse", "osqp_condensed")
+BANDED_ITER = 10   # banded active-set iterations before the DAQP fallback
 FEAS_TOL = 1e-12   # the unconstrained optimum on a bound up to rounding counts as feasible
 
 
@@ -63,6 +71,7 @@ class AxisModel:
         self.Ej, self.Fj = Fj[:, :3].toarray(), sp.csr_matrix(Fj[:, 3:])
         self.FxT, self.FjT = self.Fx.T.tocsr(), self.Fj.T.tocsr()
         self.HJ = (rho * (self.FjT @ self.Fj)).toarray()
+        self._HJ_band = box.band_of([np.diagonal(self.HJ, d).copy() for d in range(4)])
 
     def gradient(self, P0, xm, w):
         """(tracking part, jerk part) of the gradient at p = 0 (condensed form: their sum)."""
@@ -71,6 +80,11 @@ class AxisModel:
     def hessian(self, w) -> np.ndarray:
         """Dense H = Fxᵀ diag(a) Fx + ρ FjᵀFj of the condensed problem."""
         return (self.FxT @ sp.diags(w) @ self.Fx).toarray() + self.HJ
+
+    def band(self, w) -> np.ndarray:
+        """H in upper banded storage (4, N) (bandwidth 3: a jerk row spans 4 control points)."""
+        HW = self.FxT @ sp.diags(w) @ self.Fx
+        return self._HJ_band + box.band_of([HW.diagonal(d) for d in range(4)])
 
     def unconstrained(self, P0, xm, w) -> np.ndarray:
         """argmin of the cost without the bound (banded Cholesky): H p = -g."""
@@ -89,7 +103,7 @@ class AxisQp:
     """Eq. 19/20 for one axis with the bound s·p ≥ b and the optional cap s·p ≤ c (per free
     control point)."""
 
-    def __init__(self, N: int, rho: float, side: float, solver: str = "daqp", *,
+    def __init__(self, N: int, rho: float, side: float, solver: str = "banded", *,
                  eps: float = 1e-4, max_iter: int = 4000):
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
@@ -109,11 +123,12 @@ class AxisQp:
             pat.add(m.Fj, 0, None, scale=rho)
             A = self.side * sp.identity(N)
             self._blocks = [N]
-        if solver != "daqp":
+        if solver not in ("daqp", "banded"):
             pat.build()
             self.qp = FixedQp(pat, A, eps=eps, max_iter=max_iter)
-        self._H = self._H_w = None
+        self._H = self._H_w = self._band = self._band_w = None
         self._last = None
+        self.fallbacks = 0          # banded: solves that went to DAQP
 
     def reset(self) -> None:
         self._last = None
@@ -125,6 +140,8 @@ class AxisQp:
         (none when ``None``)."""
         if cap is None:
             cap = np.full(self.N, INF)
+        if self.solver == "banded":
+            return self._solve_banded(P0, xm, w, b, cap)
         if self.solver == "daqp":
             return self._solve_daqp(P0, xm, w, b, cap)
         return self._solve_osqp(P0, xm, w, b, cap)
@@ -148,6 +165,56 @@ class AxisQp:
         lam = np.asarray(info["lam"])
         self._last = daqp_sense.active_set(lam)
         return QpResult(True, "solved", np.asarray(x, float), lam, it)
+
+    def _solve_banded(self, P0, xm, w, b, cap) -> QpResult:
+        m, N, s = self.model, self.N, self.side
+        if self._band is None or not np.array_equal(w, self._band_w):
+            self._band, self._band_w = m.band(w), w.copy()
+        g1, g2 = m.gradient(P0, xm, w)
+        g = g1 + g2
+        lo, hi = np.asarray(b, float), np.asarray(cap, float)
+        l, u = (lo, hi) if s > 0 else (-hi, -lo)
+        warm = None if self._last is None else _shift(self._last, [N]).astype(np.int8)
+        res = box.solve_box_qp(self._band, g, l, u, warm, max_iter=BANDED_ITER)
+        if res.ok:
+            self._last = res.partition
+            return QpResult(True, "solved", res.x, -(g + box.band_matvec(self._band, res.x)),
+                            res.iterations)
+        self.fallbacks += 1
+        return self._solve_reduced_daqp(g, l, u, warm, res.iterations)
+
+    def _solve_reduced_daqp(self, g, l, u, warm, it0) -> QpResult:
+        """DAQP on the variables with l < u (the others are fixed at l = u), warm-started with
+        the partition ``warm``."""
+        m, N = self.model, self.N
+        if self._H is None or not np.array_equal(self._band_w, self._H_w):
+            self._H, self._H_w = m.hessian(self._band_w), self._band_w.copy()
+        fixed = l == u
+        keep = np.flatnonzero(~fixed)
+        x = np.where(fixed, l, 0.0)
+        part = np.full(N, box.LOWER, dtype=np.int8)
+        it = it0
+        if keep.size:
+            H = self._H[np.ix_(keep, keep)]
+            gr = g[keep] + self._H[np.ix_(keep, np.flatnonzero(fixed))] @ l[fixed]
+            sense = np.zeros(keep.size, dtype=np.intc)
+            if warm is not None:
+                wk = warm[keep]
+                sense[wk == box.LOWER] = daqp_sense.ACTIVE | daqp_sense.LOWER
+                sense[wk == box.UPPER] = daqp_sense.ACTIVE
+            big = 1e30
+            xr, _f, flag, info = daqp.solve(H, gr, np.zeros((0, keep.size)),
+                                            np.minimum(u[keep], big), np.maximum(l[keep], -big),
+                                            sense)
+            it += int(info["iterations"])
+            if flag != daqp_sense.OPTIMAL or not np.all(np.isfinite(xr)):
+                self._last = None
+                return QpResult(False, f"daqp exit flag {flag}", None, None, it)
+            lam = np.asarray(info["lam"])
+            x[keep] = np.clip(xr, l[keep], u[keep])
+            part[keep] = np.where(lam < 0, box.LOWER, np.where(lam > 0, box.UPPER, box.FREE))
+        self._last = part
+        return QpResult(True, "solved", x, -(g + box.band_matvec(self._band, x)), it)
 
     def _solve_osqp(self, P0, xm, w, b, cap) -> QpResult:
         m, N, s = self.model, self.N, self.side

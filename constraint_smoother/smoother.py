@@ -24,6 +24,8 @@ from smooth_constraint_control.bounds import (ForceLimitPreview, ObstaclePreview
 from .alternatives import ALTERNATIVES, UpperBoundAlternative
 from .force_limit_mpc import ForceLimitMpc
 from .linear_mpc import FORMS
+
+FORCE_FORMS = ("banded",) + FORMS
 from .obstacle_mpc import FORMULATIONS, ObstacleMpc
 from .obstacle_qp import SOLVERS
 from .sampling import interval_values
@@ -52,8 +54,8 @@ class SmootherConfig:
     overshoot_cap: bool = True          # per_axis: s·x̄ ≤ the most robot-side raw value (obstacle_mpc.py)
     radius_rate_weight: float = 0.1
     margin: float = 0.0
-    force_form: str = "sparse"          # OSQP form of the force-limit MPC (benchmarks/smoother_tick.py)
-    obstacle_solver: str = "daqp"       # QP solver of the per-axis obstacle MPC (obstacle_qp.py)
+    force_form: str = "banded"          # form of the force-limit MPC (force_limit_mpc.py; benchmarks/smoother_tick.py)
+    obstacle_solver: str = "banded"     # QP solver of the per-axis obstacle MPC (obstacle_qp.py)
 
     @property
     def N(self) -> int:
@@ -71,8 +73,8 @@ class SmootherConfig:
             return f"horizon {self.horizon} s must be a multiple (>= 4) of T = {self.T} s"
         if self.obstacle_formulation not in FORMULATIONS:
             return f"obstacle_formulation must be one of {FORMULATIONS}"
-        if self.force_form not in FORMS:
-            return f"force_form must be one of {FORMS}"
+        if self.force_form not in FORCE_FORMS:
+            return f"force_form must be one of {FORCE_FORMS}"
         if self.obstacle_solver not in SOLVERS:
             return f"obstacle_solver must be one of {SOLVERS}"
         if len(self.obstacle_radii) != len(self.obstacle_ids):
@@ -281,7 +283,8 @@ class ConstraintSmoother:
                     cfg.obstacle_sides[3 * k:3 * k + 3], dynamic=cfg.method == "mpc_dynamic",
                     lam=cfg.lam, formulation=cfg.obstacle_formulation,
                     overshoot_cap=cfg.overshoot_cap, radius_rate_weight=cfg.radius_rate_weight,
-                    solver=cfg.obstacle_solver, radius_form=cfg.force_form)
+                    solver=cfg.obstacle_solver,
+                    radius_form="sparse" if cfg.force_form == "banded" else cfg.force_form)
             out = self._obst[oid].step(tabs, p.positions[:, cols[k]], t)
             self.events.extend(out.report.events)
             outs.append(out)

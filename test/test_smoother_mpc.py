@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from constraint_smoother import linear_mpc, obstacle_qp
+from constraint_smoother import banded_box_qp, linear_mpc, obstacle_qp
 from constraint_smoother.conservativeness import force_violations, obstacle_violations
 from constraint_smoother.force_limit_mpc import ForceLimitMpc
 from constraint_smoother.obstacle_mpc import ObstacleMpc
@@ -240,16 +240,28 @@ def test_coupling_f1_plus_f2_below_f3_at_every_instant():
 
 
 # -- sparse and condensed ----------------------------------------------------------------------------
-def test_sparse_and_condensed_force_mpc_give_the_same_plan():
-    st, sv = np.array([0.0, 1.0, 1.6, 2.5]), np.array([[50.0], [12.0], [16.0], [0.0]])
-    outs = [run_force(ConstraintSmoother(SmootherConfig(method="mpc", horizon=0.6, force_form=f)),
-                      ("contact_normal",), st, sv, 3.0) for f in linear_mpc.FORMS]
-    for a, b in zip(*outs):
-        np.testing.assert_allclose(a.values, b.values, atol=1e-4)
+@pytest.mark.parametrize("n_bounds", [1, 2])
+def test_banded_sparse_and_condensed_force_mpc_give_the_same_plan(n_bounds):
+    """The three forms of eq. 14 (banded active set: exact; the OSQP forms: to their 1e-6
+    tolerance) give the same plans, also for two independent bounds in one banded solve."""
+    st = np.array([0.0, 1.0, 1.6, 2.5])
+    sv = np.array([[50.0, 30.0], [12.0, 35.0], [16.0, 5.0], [0.0, 20.0]])[:, :n_bounds]
+    ids = ("contact_normal", "second")[:n_bounds]
+    forms = ("banded",) + linear_mpc.FORMS
+    outs = [run_force(ConstraintSmoother(SmootherConfig(method="mpc", horizon=0.6, force_form=f,
+                                                        force_bound_ids=ids,
+                                                        coupling=np.zeros((1, n_bounds)))),
+                      ids, st, sv, 3.0) for f in forms]
+    for other in outs[1:]:
+        for a, b in zip(outs[0], other):
+            np.testing.assert_allclose(a.values, b.values, atol=1e-4)
+    for i in range(n_bounds):
+        assert force_violations(st, sv[:, i], outs[0], 3.0, col=i) == 0
 
 
+@pytest.mark.parametrize("solver", ["banded", "daqp"])
 @pytest.mark.parametrize("side", [-1.0, 1.0])
-def test_obstacle_qp_solution_satisfies_the_kkt_conditions_with_active_bounds(side):
+def test_obstacle_qp_solution_satisfies_the_kkt_conditions_with_active_bounds(side, solver):
     """The per-axis QP with bounds that bind (the reference crosses to the robot's side): its
     solution is optimal by the KKT conditions, checked here with the cost built from eq. 16-19
     (positions and jerks from the control points) and the bound s·p ≥ b: feasibility,
@@ -259,7 +271,7 @@ def test_obstacle_qp_solution_satisfies_the_kkt_conditions_with_active_bounds(si
     x0 = np.array([0.3, 0.0, 0.0])
     xm = np.where(np.arange(1, N + 1) < 30, 0.3, 0.3 - side * 0.2)   # jumps toward the robot
     rho = (beta / alpha) / T**6
-    qp = AxisQp(N, rho, side, "daqp")
+    qp = AxisQp(N, rho, side, solver)
     P0 = spline_points(x0)
     b = side * np.where(np.arange(N) < 26, 0.3, 0.3 - side * 0.2)     # s·p ≥ b (reached early)
     res = qp.solve(P0, xm, np.ones(N), b)
@@ -301,18 +313,27 @@ def test_force_drop_without_warning_falls_back_to_the_raw_bound():
     assert out.values[0, 0] <= 10.0 and out.rates[0, 0] == 0.0
 
 
-def test_solver_failure_falls_back_and_never_feeds_the_failed_plan(monkeypatch):
+@pytest.mark.parametrize("form", ["banded", "sparse"])
+def test_solver_failure_falls_back_and_never_feeds_the_failed_plan(monkeypatch, form):
     def fail(self, *a, **k):
         return linear_mpc.MpcSolution(False, "maximum iterations reached", None, None, 4000)
 
+    def no_convergence(*a, **k):
+        return banded_box_qp.BoxResult(False, None, None, 30)
+
     st, sv = np.array([0.0, 0.4]), np.array([[50.0], [20.0]])
-    s = ConstraintSmoother(SmootherConfig(method="mpc", horizon=0.5))
+    s = ConstraintSmoother(SmootherConfig(method="mpc", horizon=0.5, force_form=form))
     run_force(s, ("contact_normal",), st, sv, 0.2)
     s.pop_events()
-    monkeypatch.setattr(linear_mpc.LinearMpc, "solve", fail)
+    if form == "banded":
+        monkeypatch.setattr(banded_box_qp, "solve_box_qp", no_convergence)
+        why = "did not converge"
+    else:
+        monkeypatch.setattr(linear_mpc.LinearMpc, "solve", fail)
+        why = "maximum iterations reached"
     out = run_force(s, ("contact_normal",), st, sv, 0.6, t_start=0.2)
     ev = s.pop_events()
-    assert any("maximum iterations reached" in e and "safe bound" in e for e in ev)
+    assert any(why in e and "safe bound" in e for e in ev)
     assert all(o.rates[0, 0] == 0.0 for o in out)
     assert force_violations(st, sv[:, 0], out, 0.6) == 0
 
@@ -346,7 +367,11 @@ def test_obstacle_jump_without_warning_gives_the_safe_bound(form):
 
 
 def test_obstacle_qp_failure_continues_the_previous_plan_then_stops_safely(monkeypatch):
-    st, sc = np.array([0.0, 0.45]), np.array([[[0.5, 0.4, 0.3]], [[0.5, 0.2, 0.3]]])
+    """The QP fails from t = 0.2 on: the last plan (which previews the jump at 0.45) is
+    continued; the second jump (0.7 s) is not in it, so the continued plan stops passing the
+    bound and the safe bound takes over; the output never violates the raw schedule."""
+    st = np.array([0.0, 0.45, 0.7])
+    sc = np.array([[[0.5, 0.4, 0.3]], [[0.5, 0.2, 0.3]], [[0.5, 0.1, 0.3]]])
     sides = np.array([-1.0, -1.0, 1.0])
     s = ConstraintSmoother(SmootherConfig(method="mpc", horizon=0.3))
     run_obstacles(s, ("obstacle_1",), st, sc, 0.2)

@@ -1,0 +1,144 @@
+"""The banded box-QP solver (constraint_smoother/banded_box_qp.py) and its use in the obstacle
+QP: exact optima checked by the KKT conditions (independently of any solver) and against DAQP on
+the same problems, the DAQP fallback giving the same plan, and the obstacle MPC's plans equal with
+either solver along a schedule with jumps."""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+import pytest
+
+from constraint_smoother import banded_box_qp as box
+from constraint_smoother import obstacle_qp
+from constraint_smoother.obstacle_mpc import ObstacleMpc
+from constraint_smoother.obstacle_qp import AxisQp
+
+T = 0.01
+
+
+def random_band(rng, n: int, k: int) -> np.ndarray:
+    """A random SPD matrix of bandwidth k (dense): L Lᵀ + 0.01 I with L lower-banded (no
+    diagonal dominance, so not an M-matrix in general)."""
+    L = np.diag(rng.uniform(0.5, 2.0, n))
+    for d in range(1, min(k, n - 1) + 1):
+        L += np.diag(rng.normal(size=n - d), -d)
+    return L @ L.T + 0.01 * np.eye(n)
+
+
+def kkt_residual(H, g, l, u, x) -> float:
+    """Largest violation of the box QP's KKT conditions at x (feasibility; the gradient's sign
+    on each bound; zero gradient where free), relative to the gradient's scale."""
+    G = H @ x + g
+    scale = 1.0 + np.abs(H).max() * (1.0 + np.abs(x).max())
+    feas = max(float(np.max(l - x, initial=0.0)), float(np.max(x - u, initial=0.0)))
+    at_l, at_u = np.isclose(x, l, rtol=0, atol=1e-12), np.isclose(x, u, rtol=0, atol=1e-12)
+    free = ~(at_l | at_u)
+    stat = np.abs(G[free]).max(initial=0.0)
+    sign = max(float(np.max(-G[at_l & ~at_u], initial=0.0)), float(np.max(G[at_u & ~at_l], initial=0.0)))
+    return max(feas, (stat + sign) / scale)
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_box_qp_optimum_satisfies_kkt_and_equals_daqp(seed):
+    rng = np.random.default_rng(seed)
+    n, k = int(rng.integers(1, 60)), int(rng.integers(1, 4))
+    H = random_band(rng, n, k)
+    g = rng.normal(size=n) * 5
+    l = rng.normal(size=n) - 0.5
+    u = l + np.abs(rng.normal(size=n))
+    u[rng.random(n) < 0.15] = np.inf                    # some one-sided
+    l[rng.random(n) < 0.15] = -np.inf
+    fix = rng.random(n) < 0.1
+    u[fix] = l[fix] = np.where(np.isfinite(l[fix]), l[fix], 0.0)   # some fixed (l = u)
+    ab = box.band_of([np.diagonal(H, d).copy() if d < n else np.zeros(0) for d in range(k + 1)])
+    res = box.solve_box_qp(ab, g, l, u, max_iter=200)
+    assert res.ok
+    assert kkt_residual(H, g, l, u, res.x) < 1e-10
+    big = 1e30
+    x, _f, flag, _info = daqp.solve(H, g, np.zeros((0, n)), np.minimum(u, big), np.maximum(l, -big),
+                                    np.zeros(n, dtype=np.intc))
+    assert flag == 1
+    np.testing.assert_allclose(res.x, x, atol=1e-8)
+    # warm-started with its own partition it stops after one iteration
+    again = box.solve_box_qp(ab, g, l, u, res.partition)
+    assert again.ok and again.iterations == 1
+    np.testing.assert_array_equal(again.x, res.x)
+
+
+def test_band_helpers_match_the_dense_matrix():
+    rng = np.random.default_rng(0)
+    H = random_band(rng, 12, 3)
+    ab = box.band_of([np.diagonal(H, d).copy() for d in range(4)])
+    x = rng.normal(size=12)
+    np.testing.assert_allclose(box.band_matvec(ab, x), H @ x)
+    idx = np.array([0, 2, 3, 7, 8, 11])
+    sub = box.sub_band(ab, idx)
+    dense = np.zeros((idx.size, idx.size))
+    for d in range(4):
+        dense += np.diag(sub[3 - d, d:], d) + (np.diag(sub[3 - d, d:], -d) if d else 0)
+    np.testing.assert_allclose(dense, H[np.ix_(idx, idx)])
+
+
+def test_a_failure_to_converge_is_reported_not_returned():
+    """Too few iterations for a cold start with many active bounds: ok False, no point."""
+    rng = np.random.default_rng(3)
+    H = random_band(rng, 40, 3)
+    g = rng.normal(size=40) * 50
+    res = box.solve_box_qp(box.band_of([np.diagonal(H, d).copy() for d in range(4)]), g,
+                           np.full(40, -0.1), np.full(40, 0.1), max_iter=1)
+    assert not res.ok and res.x is None
+
+
+def _jump_schedule():
+    c0 = np.array([0.56, 0.40, 0.27])
+    return np.array([0.0, 1.003, 2.507]), np.array([c0, c0 - [0.0, 0.35, 0.0], c0])
+
+
+def _preview(tabs, cents, t, horizon):
+    k = max(np.searchsorted(tabs, t, side="right") - 1, 0)
+    keep = (np.arange(len(tabs)) >= k) & (tabs <= t + horizon + 1e-9)
+    tt = tabs[keep].copy()
+    tt[0] = t
+    return tt, cents[keep]
+
+
+@pytest.mark.parametrize("dynamic", [False, True])
+def test_obstacle_mpc_plans_equal_with_banded_and_daqp(dynamic):
+    """Jumps toward and away from the robot entering the preview: the banded solver's plans
+    (with its DAQP fallbacks) equal DAQP's, step after step, and it fell back on few steps."""
+    N = 100
+    mpcs = {s: ObstacleMpc(0.05, N, T, 1e5, 1.0, (-1, -1, 1), dynamic=dynamic, solver=s)
+            for s in ("banded", "daqp")}
+    tabs, cents = _jump_schedule()
+    steps = 0
+    for k in range(0, 320):
+        t = round(k * T, 9)
+        tt, cc = _preview(tabs, cents, t, N * T)
+        out = {s: m.step(tt, cc, t) for s, m in mpcs.items()}
+        assert out["banded"].report.status in ("solved", "initialised")
+        np.testing.assert_allclose(out["banded"].positions[:2], out["daqp"].positions[:2], atol=1e-7)
+        np.testing.assert_allclose(out["banded"].positions, out["daqp"].positions, atol=1e-4)
+        steps += 1
+    fallbacks = sum(ax.fallbacks for ax in mpcs["banded"]._axes)
+    assert fallbacks < 0.2 * 3 * steps
+
+
+def test_the_daqp_fallback_gives_the_same_plan(monkeypatch):
+    """The banded path forced onto its fallback (no iteration allowed) still returns the optimum."""
+    N, side = 80, -1.0
+    rho = 1e-5 / T**6
+    P0 = np.full(3, 0.4)
+    xm = np.where(np.arange(N) < 50, 0.4, 0.2)
+    b = side * np.where(np.arange(N) < 47, 0.4, 0.2)
+    cap = np.full(N, -0.2)
+    ref = AxisQp(N, rho, side, "daqp").solve(P0, xm, np.ones(N), b, cap)
+    fast = AxisQp(N, rho, side, "banded")
+    r1 = fast.solve(P0, xm, np.ones(N), b, cap)
+    monkeypatch.setattr(obstacle_qp, "BANDED_ITER", 0)
+    slow = AxisQp(N, rho, side, "banded")
+    r2 = slow.solve(P0, xm, np.ones(N), b, cap)
+    assert ref.ok and r1.ok and r2.ok and slow.fallbacks == 1 and fast.fallbacks == 0
+    np.testing.assert_allclose(r1.x, ref.x, atol=1e-7)
+    np.testing.assert_allclose(r2.x, ref.x, atol=1e-7)
+    assert np.all(side * r1.x >= b) and np.all(side * r1.x <= cap)
