@@ -59,6 +59,7 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
     tick's QPProblem is saved to ``save_qp`` if given (``QPProblem.save``)."""
     robot = load_robot_model(required_frames=["tool_tip"])
     ctrl = WholeBodyController(robot, _config(mode, solver))
+    ctrl.report_active = False     # as the node runs it (runtime.py): the set only when published
     pin_floor, osqp_floor = PinocchioFloor(ctrl.state), OsqpFloor(ctrl)
     daqp_floor = DaqpFloor(ctrl)
     floor_failures = 0
@@ -122,7 +123,7 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
     out = {k: np.array(v) * 1e6 for k, v in times.items()}
     out["fallbacks"] = ctrl.counters.hard_failures
     out["floor_failures"] = floor_failures
-    out["active_rows"] = len(res.active)
+    out["active_rows"] = len(ctrl.last_active_set())
     return out
 
 

@@ -384,6 +384,7 @@ class OursOsqp:
 
     def __init__(self, robot, cfg: ControllerConfig, obstacles, limits):
         self.ctrl = WholeBodyController(robot, ControllerConfig(**{**cfg.__dict__, "qp_solver": "osqp"}))
+        self.ctrl.report_active = False      # as the node runs it (runtime.py)
         self.obstacles, self.limits = obstacles, limits
         self.failures = 0
 
@@ -439,6 +440,7 @@ def compare(repetitions: int = 3000, with_tsid: bool = True, warmup: int = 20,
     limits = {"contact_normal": 50.0, "contact_total": 50.0}
     states = closed_loop_states(robot, cfg, obstacles, limits, repetitions + warmup)
     ours = WholeBodyController(robot, cfg)
+    ours.report_active = False      # as the node runs it (runtime.py): no peer reports one either
     peers, missing = make_peers(robot, cfg, obs.radius, with_tsid)
     peers.insert(0, OursOsqp(robot, cfg, obstacles, limits))
     names = ["ours"] + [p.name for p in peers]

@@ -203,3 +203,59 @@ def smoothed_obstacles_from_msg(msg: MultiDOFJointTrajectory,
     zeros = np.zeros_like(pos)
     return SmoothedObstacles(time_from_msg(msg.header.stamp), ids, times, pos,
                              zeros if vel is None else vel, zeros if acc is None else acc, r, rr)
+
+
+# -- the values as a subscriber receives them, without building the messages ---------------------
+def _durations_as_sent(times) -> np.ndarray:
+    """``duration_from_msg(duration_to_msg(t))`` for each t, bit for bit (the same integer
+    nanoseconds, then sec + nanosec·1e-9 in float64)."""
+    ns = np.rint(np.asarray(times, float) * 1e9).astype(np.int64)
+    return (ns // 1_000_000_000).astype(float) + (ns % 1_000_000_000).astype(float) * 1e-9
+
+
+def _stamp_as_sent(t: float) -> float:
+    return time_from_msg(time_to_msg(t))
+
+
+def _finite(a, shape, what: str, field_name: str) -> np.ndarray:
+    return _check_finite(np.array(a, dtype=float).reshape(shape), what, field_name)
+
+
+def as_received(value):
+    """What the subscriber's ``*_from_msg(*_to_msg(value))`` gives, computed directly: stamps and
+    times rounded to the nanoseconds the messages carry, the float64 arrays copied, the same
+    finiteness check. The in-process loop (closed_loop.py) uses it; test_bound_msgs checks it
+    against the message round trip, bit for bit. A SmoothedObstacles comes back without radii
+    (they travel in their own message: :func:`radii_as_received`)."""
+    if isinstance(value, ForceLimitPreview):
+        K, n = len(value.times), len(value.ids)
+        return ForceLimitPreview(_stamp_as_sent(value.stamp), value.ids, _durations_as_sent(value.times),
+                                 _finite(value.values, (K, n), "force_limit_preview", "positions"))
+    if isinstance(value, SmoothedForceLimits):
+        P, n = len(value.times), len(value.ids)
+        what = "smoothed_force_limits"
+        return SmoothedForceLimits(_stamp_as_sent(value.stamp), value.ids,
+                                   _durations_as_sent(value.times),
+                                   _finite(value.values, (P, n), what, "positions"),
+                                   _finite(value.rates, (P, n), what, "velocities"))
+    if isinstance(value, ObstaclePreview):
+        K, n = len(value.times), len(value.ids)
+        return ObstaclePreview(_stamp_as_sent(value.stamp), value.ids, _durations_as_sent(value.times),
+                               _finite(value.positions, (K, n, 3), "obstacle_preview", "transforms"))
+    if isinstance(value, SmoothedObstacles):
+        P, n = len(value.times), len(value.ids)
+        what = "smoothed_obstacles"
+        return SmoothedObstacles(_stamp_as_sent(value.stamp), value.ids,
+                                 _durations_as_sent(value.times),
+                                 _finite(value.positions, (P, n, 3), what, "transforms"),
+                                 _finite(value.velocities, (P, n, 3), what, "velocities"),
+                                 _finite(value.accelerations, (P, n, 3), what, "accelerations"))
+    raise TypeError(f"as_received: no message for {type(value).__name__}")
+
+
+def radii_as_received(s: SmoothedObstacles) -> SmoothedForceLimits | None:
+    """``smoothed_force_from_msg(smoothed_radii_to_msg(s))`` computed directly (None: no radii)."""
+    if s.radii is None:
+        return None
+    rates = np.zeros_like(s.radii) if s.radius_rates is None else s.radius_rates
+    return as_received(SmoothedForceLimits(s.stamp, s.ids, s.times, s.radii, rates))

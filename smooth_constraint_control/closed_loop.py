@@ -2,9 +2,11 @@
 whole_body_controller's runtime joined directly (fast sweeps, tests, ``--in-process``).
 
 It follows the lockstep protocol of the ROS system step for step (docs/lockstep_protocol.md) and
-passes every value that crosses a topic over ROS through the same message conversion in memory
-(``to_msg`` then ``from_msg``: stamps rounded to nanoseconds, breakpoints as durations), so the run
-over ROS and this run compute the same torques (the system test checks max |Δτ| ≤ 1e-9):
+gives every value that crosses a topic over ROS to its consumer as the subscriber would receive it
+(``bound_msgs.as_received``: stamps rounded to nanoseconds, breakpoints as durations -- equal bit
+for bit to ``from_msg(to_msg(value))``, test_bound_msgs checks it, without building the 151-point
+messages), so the run over ROS and this run compute the same torques (the system test checks
+max |Δτ| ≤ 1e-9):
 
   step k, t_k = k·dt:  if k is an MPC step: previews(t_k) → smoother → smoothed bounds(t_k) →
   controller inputs;  controller.tick(t_k, q_k, q̇_k) → τ_k;  world.step(τ_k).
@@ -60,10 +62,6 @@ class LoopRecord:
         return path
 
 
-def _roundtrip(value, to_msg, from_msg):
-    return from_msg(to_msg(value))
-
-
 def _exact_time(t: float) -> float:
     return bm.time_from_msg(bm.time_to_msg(t))
 
@@ -108,9 +106,8 @@ def run_in_process(scenario_file: str | Path, *, method: str | None = None,
     for k in range(n_steps):
         t = _exact_time(player.time(k))
         if player.is_mpc_step(k):
-            fp = _roundtrip(player.force_preview(k), bm.force_preview_to_msg, bm.force_preview_from_msg)
-            op = _roundtrip(player.obstacle_preview(k), bm.obstacle_preview_to_msg,
-                            bm.obstacle_preview_from_msg)
+            fp = bm.as_received(player.force_preview(k))
+            op = bm.as_received(player.obstacle_preview(k))
             t0 = time.perf_counter()
             if scenario.force_limits:
                 smoother.set_force_preview(fp, now=t)
@@ -125,14 +122,14 @@ def run_in_process(scenario_file: str | Path, *, method: str | None = None,
             rec["smoother_solve_time"].append(time.perf_counter() - t0)
             rec["smoother_events"].extend(f"t={t:.3f}: {e}" for e in smoother.pop_events())
             if sf is not None:
-                smoothed_force = _roundtrip(sf, bm.smoothed_force_to_msg, bm.smoothed_force_from_msg)
+                smoothed_force = bm.as_received(sf)
                 runtime.set_force_limits(smoothed_force)
             if so is not None:
-                radii_msg = bm.smoothed_radii_to_msg(so)
-                if radii_msg is not None:
-                    smoothed_radii = bm.smoothed_force_from_msg(radii_msg)
+                radii = bm.radii_as_received(so)
+                if radii is not None:
+                    smoothed_radii = radii
                     runtime.set_radii(smoothed_radii)
-                smoothed_obs = bm.smoothed_obstacles_from_msg(bm.smoothed_obstacles_to_msg(so))
+                smoothed_obs = bm.as_received(so)
                 runtime.set_obstacles(smoothed_obs)
         q, qd = world.q, world.qd
         result, _issues = runtime.tick(t, q, qd)

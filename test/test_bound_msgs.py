@@ -98,3 +98,52 @@ def test_a_jump_is_in_force_at_its_exact_instant_despite_rounding():
     p = ForceLimitPreview(stamp, ["f"], [0.0, 3.8 - stamp], [[50.0], [12.0]])
     assert p.at(3.8)[0] == 12.0
     assert p.at(3.8 - 1e-6)[0] == 50.0
+
+
+def _same(a, b):
+    """Equal bit for bit: stamps, ids, every array (None where the other is None)."""
+    assert type(a) is type(b)
+    for name in a.__dataclass_fields__:
+        x, y = getattr(a, name), getattr(b, name)
+        if name == "extra":
+            continue
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            assert x is not None and y is not None, name
+            assert x.dtype == y.dtype and x.shape == y.shape, name
+            assert np.array_equal(x.view(np.int64), y.view(np.int64)), name   # bitwise
+        else:
+            assert x == y, name
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_as_received_equals_the_message_round_trip_bit_for_bit(seed):
+    """bound_msgs.as_received (the in-process loop's transport) is from_msg(to_msg(v)), bit for
+    bit, for every value that crosses a topic -- times off the nanosecond grid included."""
+    rng = np.random.default_rng(seed)
+    P, K = 151, 7
+    times = np.r_[0.0, np.cumsum(rng.uniform(1e-4, 0.02, P - 1))] + rng.uniform(0, 1e-10)
+    times[0] = 0.0
+    stamp = 12.3456789 + rng.uniform(0, 1e-9)
+    ids = ("obstacle_1", "obstacle_2")
+    so = SmoothedObstacles(stamp, ids, times, rng.normal(size=(P, 2, 3)), rng.normal(size=(P, 2, 3)),
+                           rng.normal(size=(P, 2, 3)), 0.05 + rng.random((P, 2)), rng.normal(size=(P, 2)))
+    _same(bm.as_received(so), bm.smoothed_obstacles_from_msg(bm.smoothed_obstacles_to_msg(so)))
+    _same(bm.radii_as_received(so), bm.smoothed_force_from_msg(bm.smoothed_radii_to_msg(so)))
+    sf = SmoothedForceLimits(stamp, ("contact_normal",), times, rng.random((P, 1)) * 50,
+                             rng.normal(size=(P, 1)))
+    _same(bm.as_received(sf), bm.smoothed_force_from_msg(bm.smoothed_force_to_msg(sf)))
+    pt = np.r_[0.0, np.sort(rng.uniform(0, 1.5, K - 1))]
+    fp = ForceLimitPreview(stamp, ("contact_normal",), pt, rng.random((K, 1)) * 50)
+    _same(bm.as_received(fp), bm.force_preview_from_msg(bm.force_preview_to_msg(fp)))
+    op = ObstaclePreview(stamp, ids, pt, rng.normal(size=(K, 2, 3)))
+    _same(bm.as_received(op), bm.obstacle_preview_from_msg(bm.obstacle_preview_to_msg(op)))
+    no_radii = SmoothedObstacles(stamp, ids, times, so.positions, so.velocities, so.accelerations)
+    assert bm.radii_as_received(no_radii) is None
+
+
+def test_as_received_refuses_what_from_msg_refuses():
+    bad = ForceLimitPreview(0.0, ("contact_normal",), [0.0, 0.1], [[50.0], [np.nan]])
+    with pytest.raises(bm.MessageError, match="NaN"):
+        bm.as_received(bad)
+    with pytest.raises(bm.MessageError, match="NaN"):
+        bm.force_preview_from_msg(bm.force_preview_to_msg(bad))

@@ -112,7 +112,8 @@ def test_stale_force_limit_becomes_zero(robot):
     _ok_torque(robot, res)
     assert any(i.level == ERROR and "stale" in i.message for i in issues)
     assert abs(res.forces[0][2]) <= 1e-4          # conservative: f̄ = 0
-    assert "contact_force_bound[contact_normal]" in res.active
+    assert res.active == []                       # the runtime computes it on demand:
+    assert "contact_force_bound[contact_normal]" in rt.controller.last_active_set()
 
 
 def test_stale_obstacle_held_and_inflated(robot):

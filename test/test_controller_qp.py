@@ -106,6 +106,7 @@ def test_daqp_and_osqp_give_the_same_torques_also_with_active_rows():
         assert all(r.fallback == "none" for r in res.values()), {s: r.reason for s, r in res.items()}
         worst = max(worst, float(np.abs(res["daqp"].tau - res["osqp"].tau).max()))
         act = [a for a in res["daqp"].active if a.startswith("obstacle_avoidance")]
+        assert ctrls["daqp"].last_active_set() == res["daqp"].active   # the on-demand form
         bound += bool(act)
         if act:
             assert act == [a for a in res["osqp"].active if a.startswith("obstacle_avoidance")]

@@ -240,6 +240,10 @@ class WholeBodyController:
         self._pw_key = self._pw = None
         self._lu_buf = np.empty((2, self.structure.m))
         self._gap_sign = np.array([[-1.0], [1.0]])
+        #: fill TickResult.active every tick; when False it stays empty and last_active_set()
+        #: gives the last tick's set on demand (the node: only for the ticks it publishes)
+        self.report_active = True
+        self._last_solution = None
 
     # -- run-time tuning ---------------------------------------------------------------------------
     def set_gains(self, **values) -> None:
@@ -341,12 +345,13 @@ class WholeBodyController:
         tau = np.clip(tau, -self.tau_max, self.tau_max)
         self.tau_prev = tau.copy()
         self.qdd_prev = x[self.var.qdd].copy()
+        self._last_solution = (x, res.slack)
         slack_max = float(np.max(np.abs(res.slack))) if res.slack is not None and res.slack.size else 0.0
         return TickResult(
             tau=tau, qdd=x[self.var.qdd].copy(), forces=x[self.var.force].reshape(-1, 3).copy(),
             status=status, fallback=fallback, solve_time=solve_time,
             tick_time=time.perf_counter() - t0, iterations=iters, slack_max=slack_max,
-            active=self.active_set(x, res.slack),
+            active=self.active_set(x, res.slack) if self.report_active else [],
             min_distance={k: float(np.min(v)) for k, v in self.obstacle.last_distance.items()},
             task_error=self.frame_task.last_error.copy())
 
@@ -362,6 +367,11 @@ class WholeBodyController:
                 self._pw = np.eye(3)
             self._pw_key = key
         return self._pw
+
+    def last_active_set(self) -> list[str]:
+        """The active set of the last tick's solution (empty after a safe command). Valid until
+        the next tick, which rewrites the problem's rows."""
+        return [] if self._last_solution is None else self.active_set(*self._last_solution)
 
     def active_set(self, x: np.ndarray, slack=None, tol: float = 1e-5) -> list[str]:
         """Labels of the inequality rows (eq. 3) at a bound (|A x - bound| ≤ tol (1 + |bound|)).
@@ -397,6 +407,7 @@ class WholeBodyController:
         """
         t0 = time.perf_counter() if t0 is None else t0
         self.counters.safe_commands += 1
+        self._last_solution = None
         nv = self.var.nv
         target = np.zeros(nv)
         model = self.robot.model

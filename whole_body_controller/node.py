@@ -363,7 +363,7 @@ class WholeBodyControllerNode(Node):
             "tick_time_max_us": f"{max(r.tick_time for r in w) * 1e6:.1f}",
             "iterations": str(result.iterations),
             "slack_max": f"{max(r.slack_max for r in w):.3e}",
-            "active": ",".join(result.active),
+            "active": ",".join(self.runtime.controller.last_active_set()),
             "ticks": str(c.ticks), "hard_failures": str(c.hard_failures),
             "slack_used": str(c.slack_used), "safe_commands": str(c.safe_commands),
             "measured_normal_force": f"{self._measured_force:.3f}",

@@ -357,10 +357,10 @@ class DaqpSolver:
 
     def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
         t0 = time.perf_counter()
-        if not pb.is_finite():
+        lo, hi = _finite_clipped_bounds(pb)
+        if lo is None:
             return SolveResult("non_finite_problem", False, None, None, None, 0,
                                time.perf_counter() - t0)
-        lo, hi = _clip_inf(pb.l), _clip_inf(pb.u)
         eq = lo == hi
         base = np.where(eq, daqp_sense.EQUALITY, 0).astype(np.intc)
         n = self.s.var.n
@@ -435,6 +435,22 @@ def _solve(solver: osqp.OSQP):
     raise_if_interrupted(ext.info.status_val)
     sol = ext.solution
     return ext.info, np.array(sol.x), np.array(sol.y)
+
+
+def _finite_clipped_bounds(pb: QPProblem):
+    """(l, u) clipped to ±1e30, or (None, None) when P, q, A hold a NaN/inf or a bound is NaN
+    (``QPProblem.is_finite``); on the flat buffers of ``QPStructure.new_problem``: one sum and one
+    clip of both bounds."""
+    if pb._flat is None or pb._lu is None:
+        if not pb.is_finite():
+            return None, None
+        return _clip_inf(pb.l), _clip_inf(pb.u)
+    with np.errstate(invalid="ignore", over="ignore"):
+        total = float(pb._flat.sum())
+        lu = _clip_inf(pb._lu)
+        if not (math.isfinite(total) and bool(np.less_equal(lu[0], lu[1]).all())):
+            return None, None
+    return lu[0], lu[1]
 
 
 def _clip_inf(v: np.ndarray) -> np.ndarray:

@@ -30,6 +30,7 @@ class ControllerRuntime:
     def __init__(self, robot: RobotModel, config: ControllerConfig, bound_timeout: float = 0.1,
                  future_tolerance: float = 0.05, stale_inflation: float = 0.05):
         self.controller = WholeBodyController(robot, config)
+        self.controller.report_active = False    # the node asks for it when it publishes
         cfg = self.controller.config
         bound_ids = list(cfg.force_bound_ids) + list(cfg.coupled_bound_ids)
         self.bounds = BoundInputs(cfg.obstacle_ids, cfg.obstacle_radii, bound_ids, bound_timeout,
