@@ -182,6 +182,14 @@ def in_process_section(duration: float | None) -> dict:
             "hold_steps": rec.meta.get("hold_steps")}
 
 
+def executor_section(n: int) -> dict:
+    """benchmarks/executor_roundtrip.py: the two-process hop with each rclpy executor."""
+    import random
+    import executor_roundtrip
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)))
+    return {kind: executor_roundtrip.measure(kind, n) for kind in ("single", "events")}
+
+
 def _sim_summary(log: Path) -> dict:
     """The dict the sim prints when the scenario finishes (sim_bridge/node.py ``_summary``)."""
     text = log.read_text(errors="replace") if log.exists() else ""
@@ -257,6 +265,7 @@ def profile_section(duration: float) -> dict:
     limits = {"contact_normal": 50.0, "contact_total": 50.0}
     states = peers.closed_loop_states(robot, cfg, obstacles, limits, 1000)
     ctrl = peers.WholeBodyController(robot, cfg)
+    ctrl.report_active = False      # as the node runs it (runtime.py)
     prof = cProfile.Profile()
     prof.enable()
     for t, q, qd, _ in states:
@@ -416,6 +425,14 @@ def table(r: dict) -> str:
                  f"steps without a command in the bag {ro['steps_without_command_in_bag']} |")
     elif "error" in ro:
         L.append(f"| over ROS | - | - | - | error: {ro['error'][:200]} |")
+    ex = r.get("executor_roundtrip", {})
+    if ex and "error" not in ex:
+        L += ["", "Two-process rclpy round trip (`benchmarks/executor_roundtrip.py`), by the echo "
+              "process's executor:", "", "| executor | replies | median / p99 [µs] |", "|---|---|---|"]
+        for kind, v in ((k, ex[k]) for k in ("single", "events") if k in ex):
+            val = (f"{v['median_us']:.0f} / {v['p99_us']:.0f}" if "median_us" in v
+                   else v.get("result", "-"))
+            L.append(f"| {kind} | {v.get('replies', 0)} | {val} |")
     sm = r.get("smoother", {})
     for stem in ("smoother_tick", "smoother_methods"):
         v = sm.get(stem)
@@ -489,6 +506,8 @@ def main(argv=None) -> int:
         _section(r, "closed_loop_in_process", in_process_section, duration)
         if not args.skip_ros:
             _section(r, "closed_loop_ros", ros_section, duration)
+    if not args.skip_ros:
+        _section(r, "executor_roundtrip", executor_section, 100 if args.quick else 2000)
     if args.profile:
         _section(r, "profile", profile_section, 0.3 if args.quick else 2.0)
     r["machine_end"] = machine()
