@@ -129,3 +129,15 @@ def test_sim_summary_parsing(tmp_path):
     assert bench._sim_summary(log) == summary
     assert bench._sim_summary(tmp_path / "missing.log") == {}
     assert math.isfinite(float(bench._sim_summary(log)["sim_time"]))
+
+
+def test_executor_roundtrip_measures_the_single_threaded_hop():
+    """benchmarks/executor_roundtrip.py: the echo with rclpy's SingleThreadedExecutor answers
+    every ping (the numbers are well formed); the EventsExecutor row is reported either way
+    (here it gets no reply: docs/bench.md), and its echo process is stopped."""
+    er = importlib.import_module("executor_roundtrip")
+    single = er.measure("single", 20)
+    assert single["replies"] == 20
+    assert 0 < single["median_us"] <= single["p99_us"]
+    events = er.measure("events", 5, timeout=1.0)
+    assert events["executor"] == "events" and ("median_us" in events or "no reply" in events["result"])
