@@ -206,11 +206,16 @@ def smoothed_obstacles_from_msg(msg: MultiDOFJointTrajectory,
 
 
 # -- the values as a subscriber receives them, without building the messages ---------------------
-def _durations_as_sent(times) -> np.ndarray:
+def _durations_as_sent(times, what: str) -> np.ndarray:
     """``duration_from_msg(duration_to_msg(t))`` for each t, bit for bit (the same integer
-    nanoseconds, then sec + nanosec·1e-9 in float64)."""
-    ns = np.rint(np.asarray(times, float) * 1e9).astype(np.int64)
-    return (ns // 1_000_000_000).astype(float) + (ns % 1_000_000_000).astype(float) * 1e-9
+    nanoseconds, then sec + nanosec·1e-9 in float64), with from_msg's checks (non-empty, finite,
+    strictly increasing after the rounding)."""
+    times = np.asarray(times, float)
+    if not np.all(np.isfinite(times)):
+        raise MessageError(f"{what}: time_from_start is not finite")
+    ns = np.rint(times * 1e9).astype(np.int64)
+    return _check_times((ns // 1_000_000_000).astype(float)
+                        + (ns % 1_000_000_000).astype(float) * 1e-9, what)
 
 
 def _stamp_as_sent(t: float) -> float:
@@ -229,24 +234,28 @@ def as_received(value):
     (they travel in their own message: :func:`radii_as_received`)."""
     if isinstance(value, ForceLimitPreview):
         K, n = len(value.times), len(value.ids)
-        return ForceLimitPreview(_stamp_as_sent(value.stamp), value.ids, _durations_as_sent(value.times),
-                                 _finite(value.values, (K, n), "force_limit_preview", "positions"))
+        what = "force_limit_preview"
+        return ForceLimitPreview(_stamp_as_sent(value.stamp), value.ids,
+                                 _durations_as_sent(value.times, what),
+                                 _finite(value.values, (K, n), what, "positions"))
     if isinstance(value, SmoothedForceLimits):
         P, n = len(value.times), len(value.ids)
         what = "smoothed_force_limits"
         return SmoothedForceLimits(_stamp_as_sent(value.stamp), value.ids,
-                                   _durations_as_sent(value.times),
+                                   _durations_as_sent(value.times, what),
                                    _finite(value.values, (P, n), what, "positions"),
                                    _finite(value.rates, (P, n), what, "velocities"))
     if isinstance(value, ObstaclePreview):
         K, n = len(value.times), len(value.ids)
-        return ObstaclePreview(_stamp_as_sent(value.stamp), value.ids, _durations_as_sent(value.times),
-                               _finite(value.positions, (K, n, 3), "obstacle_preview", "transforms"))
+        what = "obstacle_preview"
+        return ObstaclePreview(_stamp_as_sent(value.stamp), value.ids,
+                               _durations_as_sent(value.times, what),
+                               _finite(value.positions, (K, n, 3), what, "transforms"))
     if isinstance(value, SmoothedObstacles):
         P, n = len(value.times), len(value.ids)
         what = "smoothed_obstacles"
         return SmoothedObstacles(_stamp_as_sent(value.stamp), value.ids,
-                                 _durations_as_sent(value.times),
+                                 _durations_as_sent(value.times, what),
                                  _finite(value.positions, (P, n, 3), what, "transforms"),
                                  _finite(value.velocities, (P, n, 3), what, "velocities"),
                                  _finite(value.accelerations, (P, n, 3), what, "accelerations"))

@@ -147,3 +147,9 @@ def test_as_received_refuses_what_from_msg_refuses():
         bm.as_received(bad)
     with pytest.raises(bm.MessageError, match="NaN"):
         bm.force_preview_from_msg(bm.force_preview_to_msg(bad))
+    # two breakpoints within half a nanosecond: one instant after the rounding, both refuse
+    close = ForceLimitPreview(0.0, ("contact_normal",), [0.0, 0.1, 0.1 + 2e-10], [[50.0], [40.0], [30.0]])
+    with pytest.raises(bm.MessageError, match="strictly increasing"):
+        bm.as_received(close)
+    with pytest.raises(bm.MessageError, match="strictly increasing"):
+        bm.force_preview_from_msg(bm.force_preview_to_msg(close))
