@@ -24,19 +24,20 @@ class RobotObstacleDistance:
         self.gdata = self.geom.createData()
         self.data = robot.model.createData()
         self._request = coal.DistanceRequest()
+        self._shapes = [g.geometry for g in self.geom.geometryObjects]
 
     def distances(self, q, centres, radii) -> np.ndarray:
         """(n,) min signed distance robot – sphere i [m], with (n, 3) centres and (n,) radii."""
         pin.updateGeometryPlacements(self.robot.model, self.data, self.geom, self.gdata,
                                      np.asarray(q, dtype=float))
         out = np.full(len(radii), np.inf)
-        poses = [coal.Transform3s(X.rotation, X.translation) for X in self.gdata.oMg]
+        poses = list(self.gdata.oMg)       # pin.SE3, which coal.distance takes as a transform
         for i, (c, r) in enumerate(zip(np.reshape(centres, (-1, 3)), radii)):
             sphere = coal.Sphere(float(r))
             tf = coal.Transform3s(np.eye(3), np.asarray(c, dtype=float))
-            for g, X in zip(self.geom.geometryObjects, poses):
+            for shape, X in zip(self._shapes, poses):
                 res = coal.DistanceResult()
-                out[i] = min(out[i], coal.distance(g.geometry, X, sphere, tf, self._request, res))
+                out[i] = min(out[i], coal.distance(shape, X, sphere, tf, self._request, res))
         return out
 
     def closest(self, q, centres, radii) -> float:

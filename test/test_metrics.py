@@ -41,3 +41,31 @@ def test_timing_stats_and_errors():
         metrics.torque_metrics([0.0, 0.1], np.zeros((2, 1)), 0.1, t_start=1.0)
     with pytest.raises(ValueError, match=r"\(K, n\)"):
         metrics.torque_metrics([0.0, 0.1], np.zeros(2), 0.1)
+
+
+def test_robot_obstacle_distance_equals_pinocchio_computedistances():
+    """The metric's robot–sphere distance (direct coal calls) equals Pinocchio's collision
+    pipeline on a geometry model with the sphere added (computeDistances), on random states."""
+    import coal
+    import pinocchio as pin
+
+    from smooth_constraint_control.obstacle_distance import RobotObstacleDistance
+    from smooth_constraint_control.robot_model import load_robot_model
+
+    robot = load_robot_model()
+    metric = RobotObstacleDistance(robot)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = rng.uniform(-1.5, 1.5, robot.nv)
+        c, r = rng.uniform(-0.6, 0.6, 3) + [0.0, 0.0, 0.4], float(rng.uniform(0.02, 0.15))
+        gm = robot.collision_model.copy()
+        n = gm.ngeoms
+        sid = gm.addGeometryObject(pin.GeometryObject("sphere", 0, pin.SE3(np.eye(3), c), coal.Sphere(r)))
+        for k in range(n):
+            gm.addCollisionPair(pin.CollisionPair(k, sid))
+        gd = gm.createData()
+        d = robot.model.createData()
+        pin.updateGeometryPlacements(robot.model, d, gm, gd, q)
+        pin.computeDistances(gm, gd)
+        expected = min(res.min_distance for res in gd.distanceResults)
+        assert metric.closest(q, c[None], [r]) == pytest.approx(expected, abs=1e-9)
