@@ -101,7 +101,9 @@ COMMAND_TOPIC = topics.EFFORT_COMMANDS
 
 
 def _qos() -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+    """Reliable, KEEP_LAST 1000: the margin of a subscriber outside the lockstep (the recorder)
+    that stalls on a loaded machine (docs/system.md)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
@@ -411,7 +413,9 @@ def main(args=None) -> int:
         while rclpy.ok() and not node.finished.is_set():
             executor.spin_once(timeout_sec=0.1)
         code = node.exit_code
-        wait_for_acks(node)        # the last /clock, /joint_states reach the recorder
+        if not wait_for_acks(node):        # the last /clock, /joint_states reach the recorder
+            node.get_logger().warning("not every subscriber acknowledged the last samples within "
+                                      "the ack timeout: a recorder may miss the run's end")
     except (ConfigError, ModelError) as exc:
         print(f"sim_bridge: {exc}", file=sys.stderr)
         code = 1

@@ -18,7 +18,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 #: [s] at most this long, in all, for the last samples of a stopping node to be acknowledged
-ACK_TIMEOUT = 2.0
+#: (a recorder on a loaded machine can lag by seconds; a caught-up one acknowledges at once)
+ACK_TIMEOUT = 10.0
 
 
 @dataclass(frozen=True)

@@ -119,7 +119,8 @@ _STRUCTURAL = {p.name for p in PARAMS if p.read_only} | {"task_mode", "dt", "qp_
 _LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 
 
-def _reliable(depth: int = 100) -> QoSProfile:
+def _reliable(depth: int = 1000) -> QoSProfile:
+    """Reliable, KEEP_LAST 1000 (1 s of 1 kHz commands for a lagging recorder, as the sim's)."""
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
 
