@@ -85,11 +85,12 @@ def real_time_factor(output: str) -> float:
     return float(m.group(1)) if m else float("nan")
 
 
-class Participant:
-    """An in-test ROS participant (own Context, spinning in a thread): publishers of the contract's
-    types, subscriptions that store what arrives (deep, reliable) and wake waiters."""
+class ThreadedParticipant:
+    """An in-test ROS participant: its own rclpy Context and node, a SingleThreadedExecutor
+    spinning in a daemon thread (from :meth:`start`), and :meth:`close` that stops all of it
+    (also as a context manager). Subclasses create their endpoints on ``self.node``, then start."""
 
-    def __init__(self, name: str = "system_test"):
+    def __init__(self, name: str, **node_kwargs):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -97,19 +98,14 @@ class Participant:
         self._rclpy = rclpy
         self.ctx = Context()
         rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node(name, context=self.ctx, start_parameter_services=False)
-        self.got: dict[str, list] = collections.defaultdict(list)
-        self.cond = threading.Condition()
-        self.pubs = {}
+        self.node = rclpy.create_node(name, context=self.ctx, **node_kwargs)
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
 
-    @staticmethod
-    def qos(depth: int = 1000):
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+    def start(self):
+        self.thread.start()
+        return self
 
     def _spin(self):
         try:
@@ -117,6 +113,36 @@ class Participant:
                 self.executor.spin_once(timeout_sec=0.05)
         except Exception:  # noqa: BLE001 - shut down while spinning
             pass
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.ctx)
+        if self.thread.is_alive():
+            self.thread.join(5.0)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class Participant(ThreadedParticipant):
+    """Publishers of the contract's types, subscriptions that store what arrives (deep,
+    reliable) and wake waiters."""
+
+    def __init__(self, name: str = "system_test"):
+        super().__init__(name, start_parameter_services=False)
+        self.got: dict[str, list] = collections.defaultdict(list)
+        self.cond = threading.Condition()
+        self.pubs = {}
+        self.start()
+
+    @staticmethod
+    def qos(depth: int = 1000):
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
     def listen(self, topic: str, raw: bool = False) -> None:
         cls = contract.message_class(contract.TOPIC_TYPES[topic])
@@ -157,6 +183,3 @@ class Participant:
             time.sleep(0.02)
         return False
 
-    def close(self):
-        self._rclpy.try_shutdown(context=self.ctx)
-        self.thread.join(2.0)

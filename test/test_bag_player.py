@@ -4,7 +4,6 @@ in-process subscriber, which must receive the same messages in order and /clock 
 from __future__ import annotations
 
 import sys
-import threading
 
 import pytest
 from rclpy.serialization import serialize_message
@@ -12,6 +11,7 @@ from rclpy.serialization import serialize_message
 from conftest import wait_for
 from smooth_constraint_control import bag_io
 from smooth_constraint_control import topics as contract
+from system_support import ThreadedParticipant
 from test_bag_samples import clock_message, clock_ns, expected
 
 PY = sys.executable
@@ -30,32 +30,18 @@ def make_bag(path, rounds):
     return path
 
 
-class Listener:
+class Listener(ThreadedParticipant):
     """Subscribes (reliable, deep history) in its own context, spinning in a thread."""
 
     def __init__(self, topics):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        self.ctx = Context()
-        rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node("bag_player_listener", context=self.ctx)
+        super().__init__("bag_player_listener")
         self.got = {t: [] for t in topics}
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         for topic, type_name in topics.items():
             self.node.create_subscription(contract.message_class(type_name), topic,
                                           lambda m, t=topic: self.got[t].append(m), qos)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown while spinning
-            pass
+        self.start()
 
     def plain(self, topic):
         return [bag_io.to_plain(m) for m in list(self.got[topic])]
@@ -63,12 +49,6 @@ class Listener:
     def clock(self):
         return [m.clock.sec * 1_000_000_000 + m.clock.nanosec for m in list(self.got["/clock"])]
 
-    def close(self):
-        import rclpy
-        self.executor.shutdown(timeout_sec=2.0)
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.ctx)
-        self.thread.join(5.0)
 
 
 @pytest.fixture

@@ -17,11 +17,11 @@ import pytest
 import rclpy
 import yaml
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from conftest import REPO, stop_process, wait_for
+from system_support import ThreadedParticipant
 from smooth_constraint_control.bound_msgs import time_from_msg
 from smooth_constraint_control.command_msgs import command_to_msg
 
@@ -39,7 +39,7 @@ def _short_scenario(tmp_path: Path, duration: float) -> Path:
     return path
 
 
-class Peer:
+class Peer(ThreadedParticipant):
     """A stand-in controller in this process (own rclpy Context): records what sim_bridge publishes
     and answers /joint_states with commands labelled by their stamp."""
 
@@ -50,9 +50,7 @@ class Peer:
         from std_msgs.msg import Float64MultiArray
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-        self.ctx = Context()
-        rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node("test_peer", context=self.ctx)
+        super().__init__("test_peer")
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.clocks: list[float] = []
         self.states: queue.Queue = queue.Queue()
@@ -67,10 +65,7 @@ class Peer:
                               lambda m: self.diags.append({kv.key: kv.value for kv in m.status[0].values}),
                               qos)
         self.pub = n.create_publisher(Float64MultiArray, "/effort_controller/commands", qos)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.start()
 
     def next_state(self, timeout=20.0):
         return self.states.get(timeout=timeout)
@@ -78,11 +73,6 @@ class Peer:
     def answer(self, state, tau):
         self.pub.publish(command_to_msg(np.asarray(tau), time_from_msg(state.header.stamp)))
 
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
-        self.thread.join(5.0)
 
 
 @pytest.fixture

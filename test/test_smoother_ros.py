@@ -7,7 +7,6 @@ logged, answered from the last good preview, the node alive."""
 from __future__ import annotations
 
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -18,14 +17,13 @@ rclpy = pytest.importorskip("rclpy")
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from conftest import stop_process, wait_for  # noqa: E402
+from system_support import ThreadedParticipant  # noqa: E402
 from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, preview_of  # noqa: E402
 from smooth_constraint_control import bound_msgs as bm  # noqa: E402
 from smooth_constraint_control.bounds import ForceLimitPreview, ObstaclePreview  # noqa: E402
@@ -38,13 +36,12 @@ O_T = np.array([0.0, 0.207])
 O_C = np.array([[[0.5, 0.3, 0.2]], [[0.5, 0.15, 0.25]]])
 
 
-class Peer:
+class Peer(ThreadedParticipant):
     """The sim's side (clock and previews) and the controller's (smoothed topics) in this process."""
 
     def __init__(self):
-        self.ctx = Context()
-        rclpy.init(context=self.ctx)
-        self.node = n = rclpy.create_node("smoother_test_peer", context=self.ctx)
+        super().__init__("smoother_test_peer")
+        n = self.node
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.force, self.obst, self.radii, self.markers = {}, {}, {}, []
         stamp = lambda m: round(bm.time_from_msg(m.header.stamp), 6)  # noqa: E731
@@ -59,10 +56,7 @@ class Peer:
         self.pub_f = n.create_publisher(JointTrajectory, "/constraints/force_limit_preview", qos)
         self.pub_o = n.create_publisher(MultiDOFJointTrajectory, "/constraints/obstacle_preview", qos)
         self.params = n.create_client(SetParameters, "/constraint_smoother/set_parameters")
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(n)
-        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
-        self.thread.start()
+        self.start()
 
     def connected(self, timeout=30.0):
         return wait_for(lambda: self.pub_f.get_subscription_count() > 0
@@ -88,14 +82,6 @@ class Peer:
         assert wait_for(fut.done, 10.0)
         return fut.result().results[0]
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.ex.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
-        self.thread.join(5.0)
 
 
 @pytest.fixture
