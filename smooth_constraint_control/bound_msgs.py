@@ -226,40 +226,33 @@ def _finite(a, shape, what: str, field_name: str) -> np.ndarray:
     return _check_finite(np.array(a, dtype=float).reshape(shape), what, field_name)
 
 
+#: per value type: the message's name (for errors), and per array field its trailing shape after
+#: (points, ids) and the message field it travels in
+_AS_RECEIVED = {
+    ForceLimitPreview: ("force_limit_preview", (("values", (), "positions"),)),
+    SmoothedForceLimits: ("smoothed_force_limits", (("values", (), "positions"),
+                                                    ("rates", (), "velocities"))),
+    ObstaclePreview: ("obstacle_preview", (("positions", (3,), "transforms"),)),
+    SmoothedObstacles: ("smoothed_obstacles", (("positions", (3,), "transforms"),
+                                               ("velocities", (3,), "velocities"),
+                                               ("accelerations", (3,), "accelerations"))),
+}
+
+
 def as_received(value):
     """What the subscriber's ``*_from_msg(*_to_msg(value))`` gives, computed directly: stamps and
     times rounded to the nanoseconds the messages carry, the float64 arrays copied, the same
     finiteness check. The in-process loop (closed_loop.py) uses it; test_bound_msgs checks it
     against the message round trip, bit for bit. A SmoothedObstacles comes back without radii
     (they travel in their own message: :func:`radii_as_received`)."""
-    if isinstance(value, ForceLimitPreview):
-        K, n = len(value.times), len(value.ids)
-        what = "force_limit_preview"
-        return ForceLimitPreview(_stamp_as_sent(value.stamp), value.ids,
-                                 _durations_as_sent(value.times, what),
-                                 _finite(value.values, (K, n), what, "positions"))
-    if isinstance(value, SmoothedForceLimits):
-        P, n = len(value.times), len(value.ids)
-        what = "smoothed_force_limits"
-        return SmoothedForceLimits(_stamp_as_sent(value.stamp), value.ids,
-                                   _durations_as_sent(value.times, what),
-                                   _finite(value.values, (P, n), what, "positions"),
-                                   _finite(value.rates, (P, n), what, "velocities"))
-    if isinstance(value, ObstaclePreview):
-        K, n = len(value.times), len(value.ids)
-        what = "obstacle_preview"
-        return ObstaclePreview(_stamp_as_sent(value.stamp), value.ids,
-                               _durations_as_sent(value.times, what),
-                               _finite(value.positions, (K, n, 3), what, "transforms"))
-    if isinstance(value, SmoothedObstacles):
-        P, n = len(value.times), len(value.ids)
-        what = "smoothed_obstacles"
-        return SmoothedObstacles(_stamp_as_sent(value.stamp), value.ids,
-                                 _durations_as_sent(value.times, what),
-                                 _finite(value.positions, (P, n, 3), what, "transforms"),
-                                 _finite(value.velocities, (P, n, 3), what, "velocities"),
-                                 _finite(value.accelerations, (P, n, 3), what, "accelerations"))
-    raise TypeError(f"as_received: no message for {type(value).__name__}")
+    kind = type(value)
+    if kind not in _AS_RECEIVED:
+        raise TypeError(f"as_received: no message for {kind.__name__}")
+    what, arrays = _AS_RECEIVED[kind]
+    shape = (len(value.times), len(value.ids))
+    return kind(_stamp_as_sent(value.stamp), value.ids, _durations_as_sent(value.times, what),
+                *(_finite(getattr(value, name), shape + tail, what, field_name)
+                  for name, tail, field_name in arrays))
 
 
 def radii_as_received(s: SmoothedObstacles) -> SmoothedForceLimits | None:

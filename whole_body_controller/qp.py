@@ -267,17 +267,13 @@ class OsqpSolver:
         one clip of both bounds, the extension's value updates, warm-started solve. Same checks
         as the general path (non-finite data refused, only OSQP_SOLVED accepted)."""
         t0 = time.perf_counter()
-        lu = self._lu_clip
-        with np.errstate(invalid="ignore", over="ignore"):
-            total = float(pb._flat.sum())
-            np.maximum(pb._lu, -1e30, out=lu)
-            np.minimum(lu, 1e30, out=lu)
-            if not (math.isfinite(total) and bool(np.less_equal(lu[0], lu[1]).all())):
-                return SolveResult("non_finite_problem", False, None, None, None, 0,
-                                   time.perf_counter() - t0)
+        lo, hi = _finite_clipped_bounds(pb, out=self._lu_clip)
+        if lo is None:
+            return SolveResult("non_finite_problem", False, None, None, None, 0,
+                               time.perf_counter() - t0)
         np.take(pb._flat, idx, out=self._vals)
         try:
-            _update(self._hard, self._Px, self._Ax, self._qv, lu[0], lu[1])
+            _update(self._hard, self._Px, self._Ax, self._qv, lo, hi)
             info, x, y = _solve(self._hard)
         except Exception as exc:  # noqa: BLE001 - a solver exception is a failed tick, not a crash
             self._hard = self._relaxed = None  # re-create on the next tick
@@ -437,17 +433,18 @@ def _solve(solver: osqp.OSQP):
     return ext.info, np.array(sol.x), np.array(sol.y)
 
 
-def _finite_clipped_bounds(pb: QPProblem):
+def _finite_clipped_bounds(pb: QPProblem, out: np.ndarray | None = None):
     """(l, u) clipped to ±1e30, or (None, None) when P, q, A hold a NaN/inf or a bound is NaN
     (``QPProblem.is_finite``); on the flat buffers of ``QPStructure.new_problem``: one sum and one
-    clip of both bounds."""
+    clip of both bounds, into ``out`` (2, m) when given (OSQP's per-tick path, no allocation)."""
     if pb._flat is None or pb._lu is None:
         if not pb.is_finite():
             return None, None
         return _clip_inf(pb.l), _clip_inf(pb.u)
     with np.errstate(invalid="ignore", over="ignore"):
         total = float(pb._flat.sum())
-        lu = _clip_inf(pb._lu)
+        lu = np.maximum(pb._lu, -1e30, out=out)
+        np.minimum(lu, 1e30, out=lu)
         if not (math.isfinite(total) and bool(np.less_equal(lu[0], lu[1]).all())):
             return None, None
     return lu[0], lu[1]
