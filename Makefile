@@ -22,7 +22,7 @@ $(STAMP): $(REQ) requirements/constraints.txt setup.py setup.cfg package.xml
 # DEMO_ARGS passes options through, e.g. `make demo DEMO_ARGS="--quick --jobs 2"`.
 DEMO_ARGS ?=
 demo: $(STAMP)
-	$(PY) -m smooth_constraint_control.experiments $(DEMO_ARGS)
+	$(PY) -m smooth_constraint_control.study.experiments $(DEMO_ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest test -ra

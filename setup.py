@@ -37,8 +37,8 @@ setup(
             "constraint_smoother = constraint_smoother.node:main",
             "whole_body_controller = whole_body_controller.node:main",
             "sim_bridge = sim_bridge.node:main",
-            "recorder = smooth_constraint_control.recorder_node:main",
-            "bag_player = smooth_constraint_control.bag_player_node:main",
+            "recorder = smooth_constraint_control.recording.recorder_node:main",
+            "bag_player = smooth_constraint_control.recording.player_node:main",
         ],
     },
 )

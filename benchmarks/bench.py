@@ -160,8 +160,8 @@ def smoother_default_rows(text: str) -> dict:
 
 
 def in_process_section(duration: float | None) -> dict:
-    from smooth_constraint_control.closed_loop import run_in_process
-    from smooth_constraint_control.scenario import load_scenario
+    from smooth_constraint_control.system.closed_loop import run_in_process
+    from smooth_constraint_control.contract.scenario import load_scenario
     from timing import stats
     sc = load_scenario("e2_obstacle.yaml")
     sim_s = sc.duration if duration is None else min(duration, sc.duration)
@@ -202,7 +202,7 @@ def _sim_summary(log: Path) -> dict:
 
 def _bag_counts(bag: Path) -> dict[str, int]:
     """{topic: message count} from the bag's metadata.yaml."""
-    from smooth_constraint_control.bag_io import read_metadata_yaml
+    from smooth_constraint_control.recording.bag_io import read_metadata_yaml
     info = read_metadata_yaml(bag)
     return {t["topic_metadata"]["name"]: int(t["message_count"])
             for t in info["topics_with_message_count"]}
@@ -211,8 +211,8 @@ def _bag_counts(bag: Path) -> dict[str, int]:
 def ros_section(duration: float | None) -> dict:
     """E2 over ROS: ``run_system`` (recorder, smoother, controller, sim in lockstep), MPC on."""
     import random
-    from smooth_constraint_control import topics
-    from smooth_constraint_control.run import run_system
+    from smooth_constraint_control.contract import topics
+    from smooth_constraint_control.system.run import run_system
     # an own ROS domain (as the tests' conftest), so other runs on this machine do not cross-talk
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)))
     with tempfile.TemporaryDirectory(prefix="bench_ros_") as tmp:
@@ -258,7 +258,7 @@ def profile_section(duration: float) -> dict:
     """cProfile of the hot paths: 1000 E2 controller ticks, and ``duration`` s of the in-process
     E2 loop with MPC smoothing (the top functions by cumulative time, fractions of the total)."""
     import cProfile
-    from smooth_constraint_control.closed_loop import run_in_process
+    from smooth_constraint_control.system.closed_loop import run_in_process
     robot = peers.load_robot_model(required_frames=["tool_tip"])
     cfg = peers.e2_config()
     obstacles = peers.e2_obstacle(robot)

@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from floors import DaqpFloor, OsqpFloor, PinocchioFloor  # noqa: E402
 from timing import calibration_us, stats  # noqa: E402
 
-from smooth_constraint_control.robot_model import load_robot_model  # noqa: E402
+from smooth_constraint_control.models.robot_model import load_robot_model  # noqa: E402
 from whole_body_controller.bound_inputs import ObstacleState  # noqa: E402
 from whole_body_controller.controller import (ControllerConfig, TickContext,  # noqa: E402
                                               WholeBodyController)

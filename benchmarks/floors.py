@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import fmt, stats  # noqa: E402
-from smooth_constraint_control import daqp_sense  # noqa: E402
+from smooth_constraint_control.qp_support import daqp_sense  # noqa: E402
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

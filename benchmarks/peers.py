@@ -50,7 +50,7 @@ import pinocchio as pin
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import machine, ratio, stats  # noqa: E402
 
-from smooth_constraint_control.robot_model import load_robot_model  # noqa: E402
+from smooth_constraint_control.models.robot_model import load_robot_model  # noqa: E402
 from whole_body_controller.bound_inputs import ObstacleState  # noqa: E402
 from whole_body_controller.controller import ControllerConfig, WholeBodyController  # noqa: E402
 from whole_body_controller.references import SinusoidReference  # noqa: E402
@@ -365,7 +365,7 @@ def tsid_available(python: str | None = None) -> str:
     """'' if TSID builds a robot and a formulation under ``python`` (default: this interpreter),
     else the error. Probed in a subprocess: the known failure is a MemoryError or an abort
     ("free(): invalid pointer") inside the binding, which would take this process down."""
-    from smooth_constraint_control.paths import default_urdf
+    from smooth_constraint_control.contract.paths import default_urdf
     try:
         out = subprocess.run([python or sys.executable, "-c", _TSID_PROBE, str(default_urdf())],
                              capture_output=True, text=True, timeout=120)

@@ -24,8 +24,8 @@ import pinocchio as pin
 
 from sim_bridge.messages import clock_msg, joint_state_msg, wrench_msg
 from sim_bridge.world import SimWorld
-from smooth_constraint_control.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
-from smooth_constraint_control.scenario import load_scenario
+from smooth_constraint_control.contract.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
+from smooth_constraint_control.contract.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import stats  # noqa: E402

@@ -4,7 +4,7 @@ smoother alone in lockstep (no robot), as a markdown table.
 
     .venv/bin/python benchmarks/smoother_methods.py [--methods ...]
 
-Schedules from config/e1_force.yaml and config/e2_obstacle.yaml (smooth_constraint_control.scenario);
+Schedules from config/e1_force.yaml and config/e2_obstacle.yaml (smooth_constraint_control.contract.scenario);
 the smoother's parameters are config/smoother.yaml's (N_T = 1.5 s, α/β = 1e5, γ = 0.1 s²) except
 where a row says otherwise. Rate: first differences at 1 ms; jerk: third differences at the MPC
 grid (10 ms). A violation is a 1 ms instant where the bound is less conservative than the raw one
@@ -21,7 +21,7 @@ import numpy as np
 
 from constraint_smoother.conservativeness import force_violations, obstacle_violations, rate_and_jerk
 from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, run_force, run_obstacles
-from smooth_constraint_control.scenario import NS, load_scenario
+from smooth_constraint_control.contract.scenario import NS, load_scenario
 
 ROWS = {
     "none": {},

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, preview_of
-from smooth_constraint_control.bounds import ForceLimitPreview, ObstaclePreview
+from smooth_constraint_control.contract.bounds import ForceLimitPreview, ObstaclePreview
 
 F_T = np.array([0.0, 1.2, 2.0, 3.1])
 F_V = np.array([[50.0], [12.0], [16.0], [0.0]])

@@ -1,7 +1,7 @@
 """What every benchmark here reports the same way: median and p99 of samples, and the machine.
 
 Samples are in seconds; :func:`stats` gives microseconds (``median_us``, ``p99_us``, ``n``), from
-``smooth_constraint_control.metrics.TimingStats``. :func:`machine` records what makes absolute
+``smooth_constraint_control.study.metrics.TimingStats``. :func:`machine` records what makes absolute
 numbers of a shared machine comparable: the load average (``os.getloadavg``), the core count and
 a calibration (``np.eye(7)``: a fraction of a µs on an idle desktop; every small numpy or binding
 call of a tick scales with it).
@@ -17,7 +17,7 @@ import timeit
 
 import numpy as np
 
-from smooth_constraint_control.metrics import TimingStats
+from smooth_constraint_control.study.metrics import TimingStats
 
 
 def stats(samples) -> dict:

@@ -1,7 +1,7 @@
 # Scenario E1 (paper §IV.A, Fig. 9-10): push on a fixed rigid box with F_ref = 20 N along its normal
 # while holding the tangential position and the orientation (tool down); the contact force limit
 # "contact_normal" drops discontinuously: 50 N, 12 N from 5 s, 16 N from 6 s, 0 N from 9 s.
-# Layout and validation: smooth_constraint_control/scenario.py. Positions written
+# Layout and validation: smooth_constraint_control/contract/scenario.py. Positions written
 # {relative_to: tool_tip, offset: [...]} are the tool_tip position at q0 (Pinocchio) + offset.
 name: e1_force
 duration: 11.0

@@ -1,6 +1,6 @@
 # Scenario E2, floor row of Table I: the E2 task (sinusoid tracking, see e2_obstacle.yaml) with the
 # obstacle never moving (0.40 m beside the path centre): the torque rate the task alone needs.
-# Layout and validation: smooth_constraint_control/scenario.py.
+# Layout and validation: smooth_constraint_control/contract/scenario.py.
 name: e2_floor
 duration: 8.0
 dt: 0.001

@@ -1,7 +1,7 @@
 # Scenario E2 (paper §IV.B, Table I): tool_tip tracks x_ref(t) = c + A sin(2 pi f t) e_y with
 # c = tool_tip at q0, A = 0.15 m, f = 0.25 Hz, orientation held (tool down). The sphere
 # "obstacle_1" (r = 0.05 m) sits 0.40 m beside the path centre, jumps onto the path (0.05 m) at
-# 3.8 s and back at 5.8 s. Layout and validation: smooth_constraint_control/scenario.py.
+# 3.8 s and back at 5.8 s. Layout and validation: smooth_constraint_control/contract/scenario.py.
 name: e2_obstacle
 duration: 8.0
 dt: 0.001

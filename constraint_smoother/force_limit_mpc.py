@@ -36,10 +36,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from smooth_constraint_control.bounds import ForceLimitPreview, SmoothedForceLimits
+from smooth_constraint_control.contract.bounds import ForceLimitPreview, SmoothedForceLimits
 
-from . import banded_box_qp as box
-from .linear_mpc import LinearMpc, MpcSolution
+from .solvers import banded_box_qp as box
+from .solvers.linear_mpc import LinearMpc, MpcSolution
 from .sampling import grid_values, interval_values
 
 CHECK_TOL = 1e-9

@@ -18,11 +18,11 @@ from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from smooth_constraint_control.bound_msgs import (WORLD_FRAME, MessageError, force_preview_from_msg,
+from smooth_constraint_control.contract.bound_msgs import (WORLD_FRAME, MessageError, force_preview_from_msg,
                                                   obstacle_preview_from_msg, smoothed_force_to_msg,
                                                   smoothed_obstacles_to_msg, smoothed_radii_to_msg,
                                                   time_from_msg, time_to_msg)
-from smooth_constraint_control.node_support import Param, declare_parameters, run_node
+from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters, run_node
 
 from .smoother import FUTURE_TOL, METHODS, ConstraintSmoother, config_from_parameters
 

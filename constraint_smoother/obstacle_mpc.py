@@ -61,10 +61,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .bspline import point_bounds, points_to_states, state_to_points
+from .solvers.bspline import point_bounds, points_to_states, state_to_points
 from .force_limit_mpc import CHECK_TOL, StepReport
-from .linear_mpc import LinearMpc
-from .obstacle_qp import SOLVERS, AxisModel, AxisQp
+from .solvers.linear_mpc import LinearMpc
+from .solvers.obstacle_qp import SOLVERS, AxisModel, AxisQp
 from .sampling import TIME_TOL, grid_values, interval_values
 
 FORMULATIONS = ("per_axis", "sphere")

@@ -18,16 +18,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smooth_constraint_control.bounds import (ForceLimitPreview, ObstaclePreview,
+from smooth_constraint_control.contract.bounds import (ForceLimitPreview, ObstaclePreview,
                                               SmoothedForceLimits, SmoothedObstacles)
 
 from .alternatives import ALTERNATIVES, UpperBoundAlternative
 from .force_limit_mpc import ForceLimitMpc
-from .linear_mpc import FORMS
+from .solvers.linear_mpc import FORMS
 
 FORCE_FORMS = ("banded",) + FORMS
 from .obstacle_mpc import FORMULATIONS, ObstacleMpc
-from .obstacle_qp import SOLVERS
+from .solvers.obstacle_qp import SOLVERS
 from .sampling import interval_values
 
 METHODS = ("none", "mpc", "mpc_dynamic") + ALTERNATIVES

@@ -5,7 +5,7 @@ scenario's overrides and use_sim_time; the launch ends when the scenario ends.
     ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml \\
         method:=mpc_dynamic bag:=results/e2_iv [duration:=4.3] [mode:=realtime]
 
-The same processes and parameters as the pip path's ``python -m smooth_constraint_control.run``
+The same processes and parameters as the pip path's ``python -m smooth_constraint_control.system.run``
 (the overrides come from the same ``run_config.node_overrides``); docs/system.md. One
 difference: run.py also gates the sim's step 0 on every subscriber being matched
 (``wait_subscribers``), which a launch file cannot count before the nodes exist; here the sim
@@ -33,7 +33,7 @@ def _plain(value):
 
 
 def _nodes(context):
-    from smooth_constraint_control.run_config import NODE_CONFIG, node_overrides, scenario_for_run
+    from smooth_constraint_control.system.run_config import NODE_CONFIG, node_overrides, scenario_for_run
 
     def arg(name):
         return LaunchConfiguration(name).perform(context)

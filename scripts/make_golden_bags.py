@@ -3,7 +3,7 @@
     .venv/bin/python scripts/make_golden_bags.py            # all of them (≈ 2 min)
     .venv/bin/python scripts/make_golden_bags.py e2_jump    # one
 
-Each golden bag is a real run of ``smooth_constraint_control.run`` (the four processes, the
+Each golden bag is a real run of ``smooth_constraint_control.system.run`` (the four processes, the
 recorder with zstd chunks) from t = 0 to just past the scenario's discontinuity, so a fresh node
 fed its inputs from t = 0 reproduces its outputs (test/test_system_replay.py): E1 until 0.5 s
 after the 5 s force-limit step, E2 until 0.4 s after the 3.8 s obstacle jump. The script checks
@@ -51,8 +51,8 @@ def _git_commit() -> str:
 
 def make(name: str, spec: dict) -> dict:
     """Run the system for one golden bag; move it into test/golden/<name>; its manifest entry."""
-    from smooth_constraint_control import bag_io
-    from smooth_constraint_control.run import run_system
+    from smooth_constraint_control.recording import bag_io
+    from smooth_constraint_control.system.run import run_system
 
     with tempfile.TemporaryDirectory(prefix=f"golden_{name}_") as tmp:
         bag = Path(tmp) / name  # the recorder names the file after the folder: <name>_0.mcap

@@ -15,7 +15,7 @@ from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from smooth_constraint_control.bound_msgs import WORLD_FRAME, time_to_msg
+from smooth_constraint_control.contract.bound_msgs import WORLD_FRAME, time_to_msg
 
 from .world import ContactWrench
 

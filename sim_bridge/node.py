@@ -54,14 +54,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from smooth_constraint_control import topics
-from smooth_constraint_control.bound_msgs import (MessageError, force_preview_to_msg,
+from smooth_constraint_control.contract import topics
+from smooth_constraint_control.contract.bound_msgs import (MessageError, force_preview_to_msg,
                                                   obstacle_preview_to_msg)
-from smooth_constraint_control.command_msgs import command_from_msg
-from smooth_constraint_control.errors import ConfigError, ModelError
-from smooth_constraint_control.node_support import Param, declare_parameters, wait_for_acks
-from smooth_constraint_control.robot_model import load_robot_model
-from smooth_constraint_control.scenario import load_scenario
+from smooth_constraint_control.contract.command_msgs import command_from_msg
+from smooth_constraint_control.contract.errors import ConfigError, ModelError
+from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters, wait_for_acks
+from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.contract.scenario import load_scenario
 
 from .messages import OK, WARN, clock_msg, diagnostics_msg, joint_state_msg, wrench_msg
 from .watchdog import Match, Watchdog, classify_stamp

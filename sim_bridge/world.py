@@ -1,6 +1,6 @@
 """The simulated world of a scenario in MuJoCo (no ROS): the arm, the E1 box, mocap obstacles.
 
-Built on :func:`smooth_constraint_control.mujoco_model.arm_spec` (the package URDF with pure torque
+Built on :func:`smooth_constraint_control.models.mujoco_model.arm_spec` (the package URDF with pure torque
 actuators clamped at the URDF effort limits, no self-collision), plus, in the same MjSpec (no second
 model file):
 
@@ -46,10 +46,10 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from smooth_constraint_control.mujoco_model import (ROBOT_CONTYPE, actuator_name, arm_spec,
+from smooth_constraint_control.models.mujoco_model import (ROBOT_CONTYPE, actuator_name, arm_spec,
                                                     qpos_indices, site_name)
-from smooth_constraint_control.robot_model import RobotModel, load_robot_model
-from smooth_constraint_control.scenario import Scenario, ScenarioPlayer
+from smooth_constraint_control.models.robot_model import RobotModel, load_robot_model
+from smooth_constraint_control.contract.scenario import Scenario, ScenarioPlayer
 
 TOOL_FRAME = "tool_tip"
 BOX_NAME = "contact_box"

@@ -83,7 +83,7 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.fixture(scope="session")
 def lwr():
-    from smooth_constraint_control.robot_model import load_robot_model
+    from smooth_constraint_control.models.robot_model import load_robot_model
     return load_robot_model(required_frames=["tool_tip"])
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from smooth_constraint_control.bounds import SmoothedForceLimits, SmoothedObstacles
-from smooth_constraint_control.robot_model import load_robot_model
+from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
+from smooth_constraint_control.models.robot_model import load_robot_model
 from whole_body_controller.bound_inputs import ObstacleState
 from whole_body_controller.controller import ControllerConfig, WholeBodyController
 from whole_body_controller.qp import OsqpSolver

@@ -16,13 +16,13 @@ import numpy as np
 import yaml
 
 from conftest import REPO
-from smooth_constraint_control import topics as contract
-from smooth_constraint_control.command_msgs import command_from_msg
-from smooth_constraint_control.run import node_command, param_files_for
-from smooth_constraint_control.run_config import node_overrides, scenario_for_run
+from smooth_constraint_control.contract import topics as contract
+from smooth_constraint_control.contract.command_msgs import command_from_msg
+from smooth_constraint_control.system.run import node_command, param_files_for
+from smooth_constraint_control.system.run_config import node_overrides, scenario_for_run
 
 PY = sys.executable
-RUN = [PY, "-m", "smooth_constraint_control.run"]
+RUN = [PY, "-m", "smooth_constraint_control.system.run"]
 GOLDEN = REPO / "test" / "golden"
 NS = 1_000_000_000
 

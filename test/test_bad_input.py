@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from smooth_constraint_control.errors import ModelError
-from smooth_constraint_control.mujoco_model import arm_spec
-from smooth_constraint_control.paths import share_path
-from smooth_constraint_control.robot_model import load_robot_model
+from smooth_constraint_control.contract.errors import ModelError
+from smooth_constraint_control.models.mujoco_model import arm_spec
+from smooth_constraint_control.contract.paths import share_path
+from smooth_constraint_control.models.robot_model import load_robot_model
 
 
 def test_missing_urdf(tmp_path):

@@ -12,8 +12,8 @@ from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from rosbags.typesys import Stores, get_typestore
 
-from smooth_constraint_control import bag_io
-from smooth_constraint_control import topics as contract
+from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.contract import topics as contract
 from test_bag_samples import expected
 
 TOPICS = list(contract.RECORDED_TOPICS)

@@ -9,8 +9,8 @@ import pytest
 from rclpy.serialization import serialize_message
 
 from conftest import wait_for
-from smooth_constraint_control import bag_io
-from smooth_constraint_control import topics as contract
+from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.contract import topics as contract
 from system_support import ThreadedParticipant
 from test_bag_samples import clock_message, clock_ns, expected
 
@@ -65,7 +65,7 @@ def listener_factory():
 
 
 def player(spawn, bag, *params, remap=()):
-    cmd = [PY, "-m", "smooth_constraint_control.bag_player_node", "--ros-args",
+    cmd = [PY, "-m", "smooth_constraint_control.recording.player_node", "--ros-args",
            "-p", f"bag:={bag}", "-p", "wait_for_subscribers:=30.0"]
     for p in params:
         cmd += ["-p", p]
@@ -109,7 +109,7 @@ def test_fast_replay_filtered_remapped_with_generated_clock(spawn, tmp_path, lis
 
 
 def test_missing_bag_is_an_error(spawn, tmp_path):
-    proc = spawn([PY, "-m", "smooth_constraint_control.bag_player_node", "--ros-args",
+    proc = spawn([PY, "-m", "smooth_constraint_control.recording.player_node", "--ros-args",
                   "-p", f"bag:={tmp_path / 'nothing'}"])
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode != 0 and "no such file" in out

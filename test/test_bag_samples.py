@@ -31,7 +31,7 @@ import pytest
 from rosidl_parser.definition import (AbstractSequence, AbstractString, AbstractWString, Array,
                                       BasicType, BoundedSequence, BoundedString, NamespacedType)
 
-from smooth_constraint_control import topics as contract
+from smooth_constraint_control.contract import topics as contract
 
 CLOCK_STEP_NS = 1_000_000
 PUBLISHED_TOPICS = [t for t in contract.RECORDED_TOPICS if t != contract.CLOCK]
@@ -167,10 +167,10 @@ def recorder_benchmark(rounds: int = 2000) -> None:
     from rclpy.qos import QoSProfile
     from rclpy.serialization import serialize_message
 
-    from smooth_constraint_control import bag_io
+    from smooth_constraint_control.recording import bag_io
 
     bag = Path(tempfile.mkdtemp(prefix="recorder_bench_")) / "bag"
-    rec = subprocess.Popen([sys.executable, "-m", "smooth_constraint_control.recorder_node",
+    rec = subprocess.Popen([sys.executable, "-m", "smooth_constraint_control.recording.recorder_node",
                             "--ros-args", "-p", f"output:={bag}", "-p", "qos_depth:=100000",
                             "-p", "drain_timeout:=30.0"],
                            start_new_session=True, stdout=subprocess.PIPE,
@@ -214,7 +214,7 @@ def test_sample_messages_serialize_identically_in_rclpy_and_rosbags(topic):
     from rclpy.serialization import deserialize_message, serialize_message
     from rosbags.typesys import Stores, get_typestore
 
-    from smooth_constraint_control.bag_io import to_plain
+    from smooth_constraint_control.recording.bag_io import to_plain
 
     type_name = contract.TOPIC_TYPES[topic]
     msg = expected(topic, 3)

@@ -62,7 +62,7 @@ def test_peer_rows_against_the_controller_state():
     """The peer's obstacle row equals the controller's row of the same (closest) primitive."""
     import numpy as np
     peers = importlib.import_module("peers")
-    from smooth_constraint_control.robot_model import load_robot_model
+    from smooth_constraint_control.models.robot_model import load_robot_model
     from whole_body_controller.controller import WholeBodyController
     robot = load_robot_model(required_frames=["tool_tip"])
     cfg = peers.e2_config()

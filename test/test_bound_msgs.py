@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smooth_constraint_control import bound_msgs as bm
-from smooth_constraint_control.bounds import (ForceLimitPreview, ObstaclePreview,
+from smooth_constraint_control.contract import bound_msgs as bm
+from smooth_constraint_control.contract.bounds import (ForceLimitPreview, ObstaclePreview,
                                               SmoothedForceLimits, SmoothedObstacles)
 
 
@@ -79,7 +79,7 @@ def test_time_conversion_is_exact_on_the_millisecond_grid():
 
 
 def test_command_carries_the_state_stamp():
-    from smooth_constraint_control.command_msgs import command_from_msg, command_to_msg
+    from smooth_constraint_control.contract.command_msgs import command_from_msg, command_to_msg
     tau = np.array([1.0, -2.0, 3.5])
     back, stamp = command_from_msg(command_to_msg(tau, 3.801), 3)
     assert np.array_equal(back, tau) and bm.time_to_msg(stamp) == bm.time_to_msg(3.801)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from controller_helpers import Q0, force_limits, lwr, smoothed_obstacle_msg, tip_pose
-from smooth_constraint_control.bounds import SmoothedObstacles
+from smooth_constraint_control.contract.bounds import SmoothedObstacles
 from whole_body_controller.bound_inputs import ERROR, WARN, ObstacleState
 from whole_body_controller.controller import ControllerConfig
 from whole_body_controller.runtime import ControllerRuntime

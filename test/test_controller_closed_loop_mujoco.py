@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import yaml
 
-from smooth_constraint_control.closed_loop import run_in_process
-from smooth_constraint_control.paths import config_path
+from smooth_constraint_control.system.closed_loop import run_in_process
+from smooth_constraint_control.contract.paths import config_path
 
 
 def test_measured_contact_force_stays_below_the_smoothed_bound():

@@ -18,8 +18,8 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory  # noqa: E402
 
 from controller_helpers import Q0, lwr, smoothed_obstacle_msg, tip_pose  # noqa: E402
-from smooth_constraint_control.bound_msgs import smoothed_obstacles_to_msg, time_to_msg  # noqa: E402
-from smooth_constraint_control.command_msgs import command_from_msg  # noqa: E402
+from smooth_constraint_control.contract.bound_msgs import smoothed_obstacles_to_msg, time_to_msg  # noqa: E402
+from smooth_constraint_control.contract.command_msgs import command_from_msg  # noqa: E402
 from whole_body_controller.node import PARAMS, WholeBodyControllerNode, core_config  # noqa: E402
 from whole_body_controller.runtime import ControllerRuntime  # noqa: E402
 

@@ -79,7 +79,7 @@ def test_ament_index_and_share_files(workspace):
     marker = Path(prefix) / "share" / "ament_index" / "resource_index" / "packages" / PKG
     assert marker.is_file()
     # the package finds its URDF through the ament index once installed
-    out = _sourced(ws, "python -c 'from smooth_constraint_control.paths import default_urdf; "
+    out = _sourced(ws, "python -c 'from smooth_constraint_control.contract.paths import default_urdf; "
                        "print(default_urdf())'")
     assert out.returncode == 0, out.stderr
     assert Path(out.stdout.strip()) == share / "urdf" / "kuka_lwr4plus.urdf"

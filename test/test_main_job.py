@@ -1,4 +1,4 @@
-"""The main job (issue #7): ``python -m smooth_constraint_control.experiments``.
+"""The main job (issue #7): ``python -m smooth_constraint_control.study.experiments``.
 
 Over ROS, ``--quick`` (E1 and E2 cut at 6.5 s, after the events that matter), E1 baseline and MPC,
 E2 (i)-(iv), two runs at a time (each in its own ROS domain), recorded to bags: the orderings and
@@ -20,13 +20,15 @@ import numpy as np
 import pytest
 
 from conftest import wait_for
-from smooth_constraint_control import bag_io, experiments, report
-from smooth_constraint_control import topics as contract
-from smooth_constraint_control.bag_series import ControllerLog, RunSeries
-from smooth_constraint_control.run_config import node_parameters, parse_sets, scenario_for_run
+from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.study import experiments
+from smooth_constraint_control.study import report
+from smooth_constraint_control.contract import topics as contract
+from smooth_constraint_control.study.series import ControllerLog, RunSeries
+from smooth_constraint_control.system.run_config import node_parameters, parse_sets, scenario_for_run
 from system_support import commands_by_stamp, processes_mentioning, stamp_ns
 
-JOB = [sys.executable, "-m", "smooth_constraint_control.experiments"]
+JOB = [sys.executable, "-m", "smooth_constraint_control.study.experiments"]
 QUICK_ROWS = ("e1_baseline", "e1_mpc", "e2_i", "e2_ii", "e2_iii", "e2_iv")
 EQUAL_ROWS = ("e1_mpc", "e2_iv")   # rerun in process: the force MPC and the dynamic obstacle MPC
 # metrics that depend on wall time or on how the run was made, not on the loop's numbers
@@ -270,6 +272,6 @@ def test_readme_shows_the_committed_results(tmp_path):
     copy.write_text(readme.read_text())
     assert report.sync_readme(table, copy) is False, \
         "README's results section differs from results/table.md: " \
-        "python -m smooth_constraint_control.report --readme results"
+        "python -m smooth_constraint_control.study.report --readme results"
     for name in ("fig09_10_e1_force.png", "fig11_e2_path.png", "fig12_e2_rows.png", "fig_methods.png"):
         assert f"(results/{name})" in readme.read_text() and (REPO / "results" / name).is_file(), name

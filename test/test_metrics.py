@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smooth_constraint_control import metrics
+from smooth_constraint_control.study import metrics
 
 
 def test_torque_rate_is_first_difference_over_dt_in_window():
@@ -49,8 +49,8 @@ def test_robot_obstacle_distance_equals_pinocchio_computedistances():
     import coal
     import pinocchio as pin
 
-    from smooth_constraint_control.obstacle_distance import RobotObstacleDistance
-    from smooth_constraint_control.robot_model import load_robot_model
+    from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
+    from smooth_constraint_control.models.robot_model import load_robot_model
 
     robot = load_robot_model()
     metric = RobotObstacleDistance(robot)

@@ -12,8 +12,8 @@ import pinocchio as pin
 import pytest
 
 from conftest import SHARED
-from smooth_constraint_control.mujoco_model import compile_arm, qpos_indices, site_name
-from smooth_constraint_control.robot_model import load_robot_model
+from smooth_constraint_control.models.mujoco_model import compile_arm, qpos_indices, site_name
+from smooth_constraint_control.models.robot_model import load_robot_model
 
 # Transcribed from shared/reference/kuka_lwr4plus.md, section 3 (deg, deg/s, N m) and section 2
 # (total 13.63 kg). test_transcription_matches_sheet checks these against the sheet when present.

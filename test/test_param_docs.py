@@ -6,13 +6,13 @@ from __future__ import annotations
 import importlib
 
 from conftest import REPO
-from smooth_constraint_control.param_docs import NODES, render
+from smooth_constraint_control.system.param_docs import NODES, render
 
 
 def test_parameter_reference_is_up_to_date():
     committed = (REPO / "docs" / "parameters.md").read_text()
     assert committed == render(), ("docs/parameters.md is stale: regenerate it with "
-                                   "`python -m smooth_constraint_control.param_docs > docs/parameters.md`")
+                                   "`python -m smooth_constraint_control.system.param_docs > docs/parameters.md`")
 
 
 def test_every_declared_parameter_is_listed():

@@ -17,8 +17,8 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import SHARED, wait_for
-from smooth_constraint_control import bag_io
-from smooth_constraint_control import topics as contract
+from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.contract import topics as contract
 from test_bag_io import check_metadata
 from test_bag_samples import PUBLISHED_TOPICS, clock_ns, expected
 
@@ -30,7 +30,7 @@ ALL = [contract.CLOCK, *PUBLISHED_TOPICS]
 def start_recorder(spawn, bag, *params):
     args = ["output:=" + str(bag), "use_sim_time:=true", "flush_period:=0.1",
             "chunk_size:=8192", *params]
-    cmd = [PY, "-m", "smooth_constraint_control.recorder_node", "--ros-args"]
+    cmd = [PY, "-m", "smooth_constraint_control.recording.recorder_node", "--ros-args"]
     for a in args:
         cmd += ["-p", a]
     return spawn(cmd)
@@ -127,7 +127,7 @@ def test_sigkill_leaves_a_clean_prefix_that_reindex_recovers(spawn, tmp_path):
 
 
 def test_default_topics_are_the_design_contract():
-    from smooth_constraint_control.recorder_node import PARAMS
+    from smooth_constraint_control.recording.recorder_node import PARAMS
     defaults = {p.name: p.default for p in PARAMS}
     assert defaults["topics"] == list(contract.TOPIC_TYPES)
     design = SHARED / "DESIGN.md"
@@ -146,8 +146,8 @@ def test_parameters_are_validated_at_start_and_at_run_time(tmp_path):
     from rclpy.context import Context
     from rclpy.parameter import Parameter
 
-    from smooth_constraint_control.errors import ConfigError
-    from smooth_constraint_control.recorder_node import Recorder
+    from smooth_constraint_control.contract.errors import ConfigError
+    from smooth_constraint_control.recording.recorder_node import Recorder
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -191,7 +191,7 @@ def test_topic_outside_the_contract_is_recorded_once_it_appears(tmp_path):
     from rclpy.qos import QoSProfile
     from std_msgs.msg import String
 
-    from smooth_constraint_control.recorder_node import Recorder
+    from smooth_constraint_control.recording.recorder_node import Recorder
 
     ctx = Context()
     rclpy.init(context=ctx)

@@ -22,8 +22,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from conftest import REPO, stop_process, wait_for
 from system_support import ThreadedParticipant
-from smooth_constraint_control.bound_msgs import time_from_msg
-from smooth_constraint_control.command_msgs import command_to_msg
+from smooth_constraint_control.contract.bound_msgs import time_from_msg
+from smooth_constraint_control.contract.command_msgs import command_to_msg
 
 SIM = str(Path(sys.executable).parent / "sim_bridge")
 DT = 0.001

@@ -11,9 +11,9 @@ from trajectory_msgs.msg import (JointTrajectory, JointTrajectoryPoint, MultiDOF
                                  MultiDOFJointTrajectoryPoint)
 
 from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig
-from smooth_constraint_control.bound_msgs import (MessageError, force_preview_from_msg,
+from smooth_constraint_control.contract.bound_msgs import (MessageError, force_preview_from_msg,
                                                   obstacle_preview_from_msg)
-from smooth_constraint_control.bounds import ForceLimitPreview, ObstaclePreview
+from smooth_constraint_control.contract.bounds import ForceLimitPreview, ObstaclePreview
 
 T = 0.01
 FID, OID = ("contact_normal",), ("obstacle_1",)

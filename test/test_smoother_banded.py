@@ -1,4 +1,4 @@
-"""The banded box-QP solver (constraint_smoother/banded_box_qp.py) and its use in the obstacle
+"""The banded box-QP solver (constraint_smoother/solvers/banded_box_qp.py) and its use in the obstacle
 QP: exact optima checked by the KKT conditions (independently of any solver) and against DAQP on
 the same problems, the DAQP fallback giving the same plan, and the obstacle MPC's plans equal with
 either solver along a schedule with jumps."""
@@ -9,10 +9,10 @@ import daqp
 import numpy as np
 import pytest
 
-from constraint_smoother import banded_box_qp as box
-from constraint_smoother import obstacle_qp
+from constraint_smoother.solvers import banded_box_qp as box
+from constraint_smoother.solvers import obstacle_qp
 from constraint_smoother.obstacle_mpc import ObstacleMpc
-from constraint_smoother.obstacle_qp import AxisQp
+from constraint_smoother.solvers.obstacle_qp import AxisQp
 
 T = 0.01
 

@@ -9,15 +9,17 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from constraint_smoother import banded_box_qp, linear_mpc, obstacle_qp
+from constraint_smoother.solvers import banded_box_qp
+from constraint_smoother.solvers import linear_mpc
+from constraint_smoother.solvers import obstacle_qp
 from constraint_smoother.conservativeness import force_violations, obstacle_violations
 from constraint_smoother.force_limit_mpc import ForceLimitMpc
 from constraint_smoother.obstacle_mpc import ObstacleMpc
-from constraint_smoother.obstacle_qp import AxisQp
-from constraint_smoother.osqp_problem import QpResult
+from constraint_smoother.solvers.obstacle_qp import AxisQp
+from constraint_smoother.solvers.osqp_problem import QpResult
 from constraint_smoother.smoother import (ConstraintSmoother, SmootherConfig, preview_of, run_force,
                                           run_obstacles)
-from smooth_constraint_control.bounds import ForceLimitPreview, ObstaclePreview
+from smooth_constraint_control.contract.bounds import ForceLimitPreview, ObstaclePreview
 
 T = 0.01
 DT = 1e-3

@@ -25,8 +25,8 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 from conftest import stop_process, wait_for  # noqa: E402
 from system_support import ThreadedParticipant  # noqa: E402
 from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, preview_of  # noqa: E402
-from smooth_constraint_control import bound_msgs as bm  # noqa: E402
-from smooth_constraint_control.bounds import ForceLimitPreview, ObstaclePreview  # noqa: E402
+from smooth_constraint_control.contract import bound_msgs as bm  # noqa: E402
+from smooth_constraint_control.contract.bounds import ForceLimitPreview, ObstaclePreview  # noqa: E402
 
 SMOOTHER = str(Path(sys.executable).parent / "constraint_smoother")
 T, HORIZON = 0.01, 0.3

@@ -11,12 +11,12 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
 from conftest import REPO
-from smooth_constraint_control import bag_io
-from smooth_constraint_control import topics as contract
-from smooth_constraint_control.errors import ConfigError
-from smooth_constraint_control.run import bag_problems, main as run_main
-from smooth_constraint_control.run_config import node_overrides, node_parameters, scenario_for_run
-from smooth_constraint_control.scenario import load_scenario
+from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.contract import topics as contract
+from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.system.run import bag_problems, main as run_main
+from smooth_constraint_control.system.run_config import node_overrides, node_parameters, scenario_for_run
+from smooth_constraint_control.contract.scenario import load_scenario
 
 
 def test_duration_override_shortens_or_lengthens_the_run():

@@ -1,5 +1,5 @@
 """The system over ROS equals the loop in one process: the whole E2 run (8 s, method mpc) made by
-``python -m smooth_constraint_control.run`` (four processes, lockstep) and recorded; the bag read
+``python -m smooth_constraint_control.system.run`` (four processes, lockstep) and recorded; the bag read
 back with both readers (rosbags, and mcap + mcap_ros2); one command per tick, the tick labels,
 /clock and /joint_states stamps exactly k·dt; the commanded torques equal
 ``closed_loop.run_in_process`` to max |Δτ| ≤ 1e-9 (measured: 0.0, bit-identical)."""
@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from smooth_constraint_control import bag_io
-from smooth_constraint_control import topics as contract
-from smooth_constraint_control.closed_loop import run_in_process
-from smooth_constraint_control.scenario import load_scenario
+from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.contract import topics as contract
+from smooth_constraint_control.system.closed_loop import run_in_process
+from smooth_constraint_control.contract.scenario import load_scenario
 from system_support import RUN, NS, commands_by_stamp, header_stamps, processes_mentioning, real_time_factor
 
 SCENARIO, METHOD = "e2_obstacle.yaml", "mpc"

@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 
 from conftest import stop_process, wait_for
-from smooth_constraint_control import bag_io
-from smooth_constraint_control import topics as contract
-from smooth_constraint_control.command_msgs import command_from_msg
+from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.contract import topics as contract
+from smooth_constraint_control.contract.command_msgs import command_from_msg
 from system_support import (NS, RUN, Participant, commands_by_stamp, header_stamps, node_cmd,
                             processes_mentioning, stamp_ns)
 
@@ -76,7 +76,9 @@ def test_smoother_killed_then_restarted(spawn, tmp_path, participant):
         return [d for d in map(_diag, diags) if float(d["stamp"]) > t0 and d["level"] == 0]
 
     # normal control: fresh smoothed bounds, OK diagnostics
-    assert p.wait(lambda: _sim_time(p) > 0.5 and ok_since(0.3), 120.0), [_diag(d) for d in diags[-3:]]
+    # (and the observer has smoothed messages of its own: its subscriptions may match later)
+    assert p.wait(lambda: _sim_time(p) > 0.5 and ok_since(0.3) and p.got[contract.SMOOTHED_OBSTACLES],
+                  120.0), [_diag(d) for d in diags[-3:]]
     stop_process(smoother, signal.SIGKILL)
     t_kill = _sim_time(p)
     last_smoothed = stamp_ns(p.got[contract.SMOOTHED_OBSTACLES][-1].header.stamp) / NS

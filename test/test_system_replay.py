@@ -22,12 +22,12 @@ import pytest
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
-from smooth_constraint_control import bag_io
-from smooth_constraint_control import topics as contract
-from smooth_constraint_control.bound_msgs import time_to_msg
-from smooth_constraint_control.command_msgs import command_from_msg
-from smooth_constraint_control.metrics import torque_metrics
-from smooth_constraint_control.run_config import scenario_for_run
+from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.contract import topics as contract
+from smooth_constraint_control.contract.bound_msgs import time_to_msg
+from smooth_constraint_control.contract.command_msgs import command_from_msg
+from smooth_constraint_control.study.metrics import torque_metrics
+from smooth_constraint_control.system.run_config import scenario_for_run
 from system_support import (GOLDEN, NS, Participant, commands_by_stamp, golden_manifest, node_cmd,
                             stamp_ns)
 

@@ -1,7 +1,7 @@
 """The smoothed bounds the controller consumes, validated, and evaluated at the tick time.
 
 Holds the latest good ``SmoothedObstacles``, smoothed radii and ``SmoothedForceLimits`` (core
-values of ``smooth_constraint_control.bounds``) and evaluates them at the controller's own tick
+values of ``smooth_constraint_control.contract.bounds``) and evaluates them at the controller's own tick
 time t with the smoother's model between samples (``.at(t)``, ``radius_at``), so no step appears at
 the smoother's 10 ms rate.
 
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smooth_constraint_control.bounds import SmoothedForceLimits, SmoothedObstacles
+from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
 
 OK, WARN, ERROR = 0, 1, 2
 

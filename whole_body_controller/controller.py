@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from smooth_constraint_control.robot_model import RobotModel
+from smooth_constraint_control.models.robot_model import RobotModel
 
 from .bound_inputs import ObstacleState
 from .constraints import (ContactForceBound, CoupledForceBound, EquationOfMotion, JointPositionLimit,

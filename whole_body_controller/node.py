@@ -38,11 +38,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from smooth_constraint_control.bound_msgs import (MessageError, smoothed_force_from_msg,
+from smooth_constraint_control.contract.bound_msgs import (MessageError, smoothed_force_from_msg,
                                                   smoothed_obstacles_from_msg, time_from_msg)
-from smooth_constraint_control.command_msgs import command_to_msg
-from smooth_constraint_control.node_support import Param, declare_parameters, run_node
-from smooth_constraint_control.robot_model import load_robot_model
+from smooth_constraint_control.contract.command_msgs import command_to_msg
+from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters, run_node
+from smooth_constraint_control.models.robot_model import load_robot_model
 
 from .bound_inputs import ERROR, OK, WARN, Issue
 from .runtime import _NODE_ONLY, ControllerRuntime, config_from_mapping, core_config

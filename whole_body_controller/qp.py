@@ -30,8 +30,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from smooth_constraint_control import daqp_sense
-from smooth_constraint_control.osqp_interrupt import raise_if_interrupted
+from smooth_constraint_control.qp_support import daqp_sense
+from smooth_constraint_control.qp_support.osqp_interrupt import raise_if_interrupted
 
 INF = np.inf
 

@@ -41,7 +41,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from smooth_constraint_control.robot_model import RobotModel
+from smooth_constraint_control.models.robot_model import RobotModel
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _PRIMITIVES = (coal.Sphere, coal.Cylinder, coal.Capsule, coal.Box, coal.Ellipsoid, coal.Cone)

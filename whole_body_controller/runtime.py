@@ -1,7 +1,7 @@
 """The controller with its bound inputs: what the node runs, and what an in-process loop runs.
 
 :class:`ControllerRuntime` = :class:`~.controller.WholeBodyController` + :class:`~.bound_inputs.BoundInputs`:
-feed it the smoothed bounds as they arrive (core values of ``smooth_constraint_control.bounds``),
+feed it the smoothed bounds as they arrive (core values of ``smooth_constraint_control.contract.bounds``),
 call :meth:`tick` with each state; it evaluates the bounds at the state's time and returns the
 tick result and the issues (stale/missing bounds, bad input). The node only converts messages
 and calls this, so a loop run in one process and the same loop over ROS give the same numbers.
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from smooth_constraint_control.bounds import SmoothedForceLimits, SmoothedObstacles
-from smooth_constraint_control.robot_model import RobotModel
+from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
+from smooth_constraint_control.models.robot_model import RobotModel
 
 from .bound_inputs import OK, BoundInputs, Issue
 from .controller import ControllerConfig, TickResult, WholeBodyController

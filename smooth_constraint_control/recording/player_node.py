@@ -1,7 +1,7 @@
 """``bag_player``: publish a bag's messages again, serialized, with ``/clock`` (sim-time replay).
 
 For users without rosbag2 and for the replay tests. Messages are read with
-:func:`~smooth_constraint_control.bag_io.iter_raw` in log-time order and published as the raw
+:func:`~smooth_constraint_control.recording.bag_io.iter_raw` in log-time order and published as the raw
 CDR bytes (``Publisher.publish(bytes)`` on a publisher of the recorded type): no decode.
 
 - Timing: ``rate`` > 0 replays at ``rate`` × recorded speed (message at log time t is published
@@ -35,9 +35,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from . import bag_io
-from .errors import ConfigError
-from .node_support import Param, declare_parameters
-from .topics import CLOCK, message_class
+from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters
+from smooth_constraint_control.contract.topics import CLOCK, message_class
 
 CLOCK_MODES = ("auto", "generated", "recorded", "none")
 

@@ -21,7 +21,7 @@ the kernel (and survives SIGKILL of the writer) as soon as it is written; :meth:
 closes the open chunk early (the recorder calls it periodically). A file that lost its end
 (SIGKILL, power cut) has a readable prefix of complete chunks: :func:`scan_mcap` reads it,
 :func:`reindex` rewrites a complete MCAP from it and regenerates ``metadata.yaml``
-(CLI: ``python -m smooth_constraint_control.bag_io reindex <bag>``).
+(CLI: ``python -m smooth_constraint_control.recording.bag_io reindex <bag>``).
 
 Reading: :func:`read_mcap` (``mcap`` + ``mcap_ros2`` decoders, using the definitions embedded in
 the file) and :func:`read_rosbags` (``rosbags`` AnyReader, also from the embedded definitions)
@@ -50,7 +50,7 @@ from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Sch
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from .topics import split_type
+from smooth_constraint_control.contract.topics import split_type
 
 METADATA_VERSION = 9  # what rosbag2 Jazzy (0.26) writes; QoS as a list with policy names
 STORAGE_ID = "mcap"
@@ -63,9 +63,9 @@ COMPRESSIONS = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD,
 MIN_CHUNK_SIZE = 1024
 
 try:
-    _LIBRARY = f"smooth_constraint_control.bag_io (mcap-python {_pkg_version('mcap')})"
+    _LIBRARY = f"smooth_constraint_control.recording.bag_io (mcap-python {_pkg_version('mcap')})"
 except PackageNotFoundError:  # pragma: no cover
-    _LIBRARY = "smooth_constraint_control.bag_io"
+    _LIBRARY = "smooth_constraint_control.recording.bag_io"
 
 
 class BagError(RuntimeError):
@@ -818,7 +818,7 @@ def benchmark(folder: Path | str, n: int = 20000, chunk_size: int = 256 * 1024) 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m smooth_constraint_control.bag_io",
+    parser = argparse.ArgumentParser(prog="python -m smooth_constraint_control.recording.bag_io",
                                      description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p_re = sub.add_parser("reindex", help="regenerate metadata.yaml (and repair a truncated .mcap)")

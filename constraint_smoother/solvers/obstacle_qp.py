@@ -40,7 +40,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from smooth_constraint_control import daqp_sense
+from smooth_constraint_control.qp_support import daqp_sense
 
 from . import banded_box_qp as box
 from .bspline import jerk_rows, position_rows

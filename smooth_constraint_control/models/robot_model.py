@@ -2,7 +2,7 @@
 
 Every rigid-body quantity of the package comes from this Pinocchio model: the controller's M(q),
 h(q, q̇), Jacobians and distances (paper eq. 1, 7-8), and the reference the MuJoCo simulation is
-checked against. Errors are :class:`~smooth_constraint_control.errors.ModelError` and name the file
+checked against. Errors are :class:`~smooth_constraint_control.contract.errors.ModelError` and name the file
 or the frame, never a traceback from inside Pinocchio.
 
 The model is robot-agnostic: any fixed-base URDF works (the tests also load the Panda of
@@ -20,8 +20,8 @@ from typing import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
-from .errors import ModelError
-from .paths import default_urdf
+from smooth_constraint_control.contract.errors import ModelError
+from smooth_constraint_control.contract.paths import default_urdf
 
 
 def _check_urdf_file(path: Path) -> ET.Element:

@@ -29,7 +29,7 @@ Schedules are zero-order hold: the value of an entry holds from its time ``t`` u
 entry's; each schedule starts at ``t: 0.0`` and its times increase strictly. The box's top face
 (its local +z face, normal = local +z in the world) is the E1 contact surface.
 
-Errors are :class:`~smooth_constraint_control.errors.ConfigError` and name the file and the key
+Errors are :class:`~smooth_constraint_control.contract.errors.ConfigError` and name the file and the key
 (``config/x.yaml: schedules.force_limits.contact_normal[2].t: ...``): missing or unknown keys,
 wrong types, non-positive durations, unsorted times, unknown ids, a start outside the joint limits,
 an obstacle that starts inside the robot (Pinocchio collision geometry + coal distance).
@@ -50,7 +50,7 @@ import yaml
 from .bounds import ForceLimitPreview, ObstaclePreview
 from .errors import ConfigError
 from .paths import config_path
-from .robot_model import RobotModel, load_robot_model
+from smooth_constraint_control.models.robot_model import RobotModel, load_robot_model
 
 NS = 1_000_000_000
 DEFAULT_SCENARIO = "e2_obstacle.yaml"

@@ -19,9 +19,9 @@ from typing import Any, Sequence
 
 import yaml
 
-from .errors import ConfigError
-from .paths import config_path
-from .scenario import Scenario, load_scenario, to_ns
+from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.contract.paths import config_path
+from smooth_constraint_control.contract.scenario import Scenario, load_scenario, to_ns
 
 MODES = ("lockstep", "realtime")
 LOCKSTEP_COMMAND_TIMEOUT = 10.0   # [wall s] sim_bridge command_timeout in a lockstep run

@@ -1,6 +1,6 @@
 """Run the system over ROS on the pip path: the three nodes and the recorder as four processes.
 
-    python -m smooth_constraint_control.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
+    python -m smooth_constraint_control.system.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
         --bag results/e2_iv [--duration 4.3] [--mode realtime] [--progress] \\
         [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0]
 
@@ -44,16 +44,16 @@ from typing import Any, Sequence
 
 import yaml
 
-from . import topics
-from .errors import ConfigError
-from .paths import config_path
+from smooth_constraint_control.contract import topics
+from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.contract.paths import config_path
 from .run_config import MODES, NODE_CONFIG, node_overrides, parse_sets, scenario_for_run
-from .scenario import Scenario
+from smooth_constraint_control.contract.scenario import Scenario
 
 NODE_MODULE = {"whole_body_controller": "whole_body_controller.node",
                "constraint_smoother": "constraint_smoother.node",
                "sim_bridge": "sim_bridge.node",
-               "recorder": "smooth_constraint_control.recorder_node"}
+               "recorder": "smooth_constraint_control.recording.recorder_node"}
 
 #: The endpoints each node creates at start-up (DESIGN.md topic table); the start gate waits
 #: until the probe sees all of them. use_sim_time adds a /clock subscription.
@@ -394,7 +394,7 @@ def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe:
 
 def bag_problems(bag: Path, scenario: Scenario) -> list[str]:
     """What a complete lockstep bag misses: per-step and per-MPC-step message counts."""
-    from .bag_io import read_metadata_yaml
+    from smooth_constraint_control.recording.bag_io import read_metadata_yaml
     try:
         info = read_metadata_yaml(bag)
     except Exception as exc:  # noqa: BLE001 - reported as a problem of the run

@@ -1,5 +1,5 @@
 """Time series of one run on the control grid t_k = k·dt, read from its rosbag2 bag (or taken
-from an in-process :class:`~smooth_constraint_control.closed_loop.LoopRecord`): what the
+from an in-process :class:`~smooth_constraint_control.system.closed_loop.LoopRecord`): what the
 metrics (:mod:`.report`) and the figures (:mod:`.figures`) read, the same arrays whichever way
 the run was made. Imports no rclpy (the rosbags reader decodes the CDR with the definitions
 embedded in the bag).
@@ -30,10 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from . import bound_msgs as bm
-from . import topics
-from .command_msgs import command_from_msg
-from .scenario import NS, Scenario
+from smooth_constraint_control.contract import bound_msgs as bm
+from smooth_constraint_control.contract import topics
+from smooth_constraint_control.contract.command_msgs import command_from_msg
+from smooth_constraint_control.contract.scenario import NS, Scenario
 
 #: Topics a series needs (markers, /clock and the sim's diagnostics are not read).
 SERIES_TOPICS = (topics.EFFORT_COMMANDS, topics.JOINT_STATES, topics.CONTACT_WRENCH,
@@ -138,7 +138,7 @@ class RunSeries:
 
 # -- from an in-process record ---------------------------------------------------------------------
 def from_record(record) -> RunSeries:
-    """The series of a :class:`~smooth_constraint_control.closed_loop.LoopRecord`."""
+    """The series of a :class:`~smooth_constraint_control.system.closed_loop.LoopRecord`."""
     meta = record.meta
     params = meta.get("parameters", {})
     ctrl_p = params.get("whole_body_controller", {})

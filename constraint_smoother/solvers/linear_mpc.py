@@ -32,7 +32,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from smooth_constraint_control.osqp_interrupt import raise_if_interrupted
+from smooth_constraint_control.qp_support.osqp_interrupt import raise_if_interrupted
 
 FORMS = ("sparse", "condensed")
 _OK = {int(osqp.SolverStatus.OSQP_SOLVED)}

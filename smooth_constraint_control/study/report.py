@@ -29,7 +29,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import metrics as M
-from .bag_series import RunSeries, from_bag
+from .series import RunSeries, from_bag
 from .experiments import PAPER_TABLE_I
 
 T_START = 1.0                 # metrics window start [s] (DESIGN.md)
@@ -61,7 +61,7 @@ class RunAnalysis:
 
 # -- per run ---------------------------------------------------------------------------------------
 def _scenario_and_params(record):
-    from .run_config import node_parameters, scenario_for_run
+    from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
     row = record.row
     scenario = scenario_for_run(row.scenario, record.duration)
     params = node_parameters(scenario, row.sets, row.method, duration=record.duration)
@@ -89,7 +89,7 @@ def task_geometry(series: RunSeries, params: dict, scenario) -> tuple[np.ndarray
     from whole_body_controller.references import SinusoidReference
     from whole_body_controller.runtime import core_config
 
-    from .robot_model import load_robot_model
+    from smooth_constraint_control.models.robot_model import load_robot_model
 
     cfg = core_config(params["whole_body_controller"])
     robot = load_robot_model(params["whole_body_controller"]["robot_description_file"] or None)
@@ -128,8 +128,8 @@ def obstacle_distance(series: RunSeries, scenario, t_start: float = T_START) -> 
     """(K,) min signed distance robot – real obstacles [m] (NaN before ``t_start``)."""
     if not series.obstacle_ids:
         return None
-    from .obstacle_distance import RobotObstacleDistance
-    from .robot_model import load_robot_model
+    from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
+    from smooth_constraint_control.models.robot_model import load_robot_model
     geo = RobotObstacleDistance(load_robot_model())
     radii = np.array(scenario.obstacle_radii, float)
     out = np.full(len(series.t), np.nan)
@@ -318,7 +318,7 @@ def render_table(an: dict[str, RunAnalysis], *, mode: str, quick: bool, duration
              f"Measured {how}; {'quick variant: ' if quick else ''}runs of "
              + ", ".join(f"{k} {v:g} s" for k, v in sorted(durations.items()))
              + f". Every metric is computed from the recorded series over t ≥ {T_START:g} s "
-             "(smooth_constraint_control/report.py). τ̇ = first difference of the commanded "
+             "(smooth_constraint_control/study/report.py). τ̇ = first difference of the commanded "
              "torque / dt (dt = 1 ms).", ""]
     failed = [a for a in an.values() if a.error]
     e2 = ["e2_i", "e2_ii", "e2_iii", "e2_iv", "e2_floor"]
@@ -452,7 +452,7 @@ def _json_default(v):
 
 
 # -- README ----------------------------------------------------------------------------------------
-README_BEGIN = "<!-- results: generated from results/table.md by `python -m smooth_constraint_control.report --readme` -->"
+README_BEGIN = "<!-- results: generated from results/table.md by `python -m smooth_constraint_control.study.report --readme` -->"
 README_END = "<!-- end of results -->"
 
 
@@ -480,7 +480,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="copy RESULTS/table.md into README.md's results section")
     args = parser.parse_args(argv)
     if args.readme:
-        from .paths import SOURCE_ROOT
+        from smooth_constraint_control.contract.paths import SOURCE_ROOT
         changed = sync_readme(Path(args.readme) / "table.md", SOURCE_ROOT / "README.md")
         print("README.md results section " + ("updated" if changed else "already up to date"))
     return 0

@@ -19,7 +19,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from smooth_constraint_control.osqp_interrupt import raise_if_interrupted
+from smooth_constraint_control.qp_support.osqp_interrupt import raise_if_interrupted
 
 INF = osqp.constant("OSQP_INFTY")
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)

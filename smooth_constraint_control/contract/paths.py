@@ -15,9 +15,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from . import PACKAGE_NAME
+from smooth_constraint_control import PACKAGE_NAME
 
-SOURCE_ROOT = Path(__file__).resolve().parent.parent
+SOURCE_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_URDF = "urdf/kuka_lwr4plus.urdf"
 
 

@@ -1,10 +1,10 @@
 """The main job: the paper's experiments E1 and E2 (Table I) and the alternatives, in one command.
 
-    python -m smooth_constraint_control.experiments [--in-process] [--quick] [--results DIR]
+    python -m smooth_constraint_control.study.experiments [--in-process] [--quick] [--results DIR]
         [--rows e2_i,e2_iv] [--jobs 2] [--resume] [--set controller.obstacle_dt=0.1]
         [--report-only] [--no-figures]
 
-Each row of :data:`ROWS` is one run: over ROS in lockstep (``smooth_constraint_control.run``,
+Each row of :data:`ROWS` is one run: over ROS in lockstep (``smooth_constraint_control.system.run``,
 the three nodes and the recorder) recorded to ``DIR/bags/<row>/`` (rosbag2, MCAP), or with
 ``--in-process`` the same loop in one process (:func:`~.closed_loop.run_in_process`), its series
 kept in ``DIR/series/<row>.npz``. Then :mod:`.report` computes every metric from the recorded
@@ -48,9 +48,9 @@ from typing import Any, Sequence
 
 import yaml
 
-from .errors import ConfigError
-from .paths import config_path
-from .run_config import parse_sets
+from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.contract.paths import config_path
+from smooth_constraint_control.system.run_config import parse_sets
 
 #: α/β of the paper's rows (β = 1): eq. 19 / 20 weights of the obstacle MPC.
 PAPER_TABLE_I = {"e2_i": (308.6, 32358.0), "e2_ii": (19.4, 1244.0), "e2_iii": (16.3, 531.0),
@@ -182,7 +182,7 @@ _ANALYSIS = {"experiments.py", "report.py", "figures.py", "bag_series.py"}
 
 def code_hash() -> str:
     """Hash of the code and model a run executes (the four packages' sources and the URDF)."""
-    from .paths import SOURCE_ROOT
+    from smooth_constraint_control.contract.paths import SOURCE_ROOT
     h = hashlib.sha256()
     files = [p for d in ("smooth_constraint_control", "constraint_smoother", "whole_body_controller",
                          "sim_bridge") for p in sorted((SOURCE_ROOT / d).rglob("*.py"))
@@ -217,8 +217,8 @@ def _set_args(sets: dict) -> list[str]:
 # -- one run ---------------------------------------------------------------------------------------
 def run_in_process_row(row: Row, layout: Layout, duration: float, progress: bool) -> RunRecord:
     """One row in one process; its series saved to ``DIR/series/<key>.npz``."""
-    from .bag_series import from_record
-    from .closed_loop import run_in_process
+    from .series import from_record
+    from smooth_constraint_control.system.closed_loop import run_in_process
 
     layout.clear(row.key)
     t0 = time.monotonic()
@@ -235,8 +235,8 @@ def run_in_process_row(row: Row, layout: Layout, duration: float, progress: bool
 
 
 def ros_command(row: Row, layout: Layout, duration: float, progress: bool) -> list[str]:
-    """The ``smooth_constraint_control.run`` command line of one row."""
-    cmd = [sys.executable, "-m", "smooth_constraint_control.run", "--scenario",
+    """The ``smooth_constraint_control.system.run`` command line of one row."""
+    cmd = [sys.executable, "-m", "smooth_constraint_control.system.run", "--scenario",
            str(config_path(row.scenario)), "--method", row.method, "--duration", f"{duration:g}",
            "--bag", str(layout.bag(row.key)), "--logs", str(layout.logs(row.key))]
     cmd += _set_args(row.sets)
@@ -528,7 +528,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     complete = (not interrupted and not failed and not args.quick and args.duration is None
                 and not args.set and len(records) == len(ROWS))
     if complete and args.results is None:   # the full job into results/: README shows this table
-        from .paths import SOURCE_ROOT
+        from smooth_constraint_control.contract.paths import SOURCE_ROOT
         readme = SOURCE_ROOT / "README.md"
         try:
             if report.sync_readme(results / "table.md", readme):

@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from . import bound_msgs as bm
-from .obstacle_distance import RobotObstacleDistance
-from .robot_model import load_robot_model
+from smooth_constraint_control.contract import bound_msgs as bm
+from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
+from smooth_constraint_control.models.robot_model import load_robot_model
 from .run_config import node_parameters, scenario_for_run
-from .scenario import Scenario
+from smooth_constraint_control.contract.scenario import Scenario
 
 
 @dataclass
@@ -87,7 +87,7 @@ def build_cores(scenario: Scenario, params: dict[str, dict[str, Any]]):
 def run_in_process(scenario_file: str | Path, *, method: str | None = None,
                    sets: dict[str, dict[str, Any]] | None = None, progress: bool = False,
                    duration: float | None = None) -> LoopRecord:
-    """Run a scenario in one process; same parameters as ``smooth_constraint_control.run``
+    """Run a scenario in one process; same parameters as ``smooth_constraint_control.system.run``
     (``duration`` replaces the scenario's run length, as the run's ``--duration`` does)."""
     scenario = scenario_for_run(scenario_file, duration)
     params = node_parameters(scenario, sets, method, duration=duration)

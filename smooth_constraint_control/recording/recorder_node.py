@@ -2,7 +2,7 @@
 
 Subscribes to each topic as serialized messages (``raw=True``: the CDR bytes are written as
 received, never decoded and re-encoded) with reliable QoS and a deep history, and writes them
-with :class:`~smooth_constraint_control.bag_io.BagWriter` (folder with ``metadata.yaml`` and
+with :class:`~smooth_constraint_control.recording.bag_io.BagWriter` (folder with ``metadata.yaml`` and
 ``<name>_0.mcap``, message definitions embedded). Topic types come from the contract table
 (:mod:`.topics`); a listed topic outside the contract is subscribed once it appears in the
 graph, with the type it has there.
@@ -16,7 +16,7 @@ quiet for 0.2 s, at most ``drain_timeout``), then closes the bag completely (sum
 metadata.yaml) and exits 0.
 SIGKILL -> the .mcap keeps every chunk written so far (a chunk is written when it reaches
 ``chunk_size`` and at least every ``flush_period`` s); recover with
-``python -m smooth_constraint_control.bag_io reindex <bag>`` (docs/recording.md).
+``python -m smooth_constraint_control.recording.bag_io reindex <bag>`` (docs/recording.md).
 """
 
 from __future__ import annotations
@@ -37,9 +37,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from . import bag_io
-from .errors import ConfigError
-from .node_support import Param, declare_parameters
-from .topics import RECORDED_TOPICS, message_class, message_type
+from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters
+from smooth_constraint_control.contract.topics import RECORDED_TOPICS, message_class, message_type
 
 RELIABILITIES = {"reliable": ReliabilityPolicy.RELIABLE,
                  "best_effort": ReliabilityPolicy.BEST_EFFORT}
@@ -237,7 +237,7 @@ class Recorder(Node):
 def main(args=None) -> int:
     """Spin until SIGINT/SIGTERM, then drain and close the bag; return the exit code.
 
-    Not :func:`~smooth_constraint_control.node_support.run_node`: rclpy's own signal handler
+    Not :func:`~smooth_constraint_control.node_support.lifecycle.run_node`: rclpy's own signal handler
     shuts the context down at once, which would lose the messages already received but not yet
     taken from the subscriptions. Here the first signal only ends the spin; the recorder then
     keeps taking messages until the topics are quiet (``drain_timeout``), closes the bag and

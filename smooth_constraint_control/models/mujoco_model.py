@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from .errors import ModelError
+from smooth_constraint_control.contract.errors import ModelError
 from .robot_model import RobotModel
 
 

@@ -1,0 +1,1 @@
+"""The topic contract and the values every component shares."""

@@ -1,0 +1,1 @@
+"""QP solver helpers."""
