@@ -202,7 +202,7 @@ def _sim_summary(log: Path) -> dict:
 
 def _bag_counts(bag: Path) -> dict[str, int]:
     """{topic: message count} from the bag's metadata.yaml."""
-    from smooth_constraint_control.recording.bag_io import read_metadata_yaml
+    from smooth_constraint_control.recording.metadata import read_metadata_yaml
     info = read_metadata_yaml(bag)
     return {t["topic_metadata"]["name"]: int(t["message_count"])
             for t in info["topics_with_message_count"]}

@@ -51,7 +51,7 @@ def _git_commit() -> str:
 
 def make(name: str, spec: dict) -> dict:
     """Run the system for one golden bag; move it into test/golden/<name>; its manifest entry."""
-    from smooth_constraint_control.recording import bag_io
+    from smooth_constraint_control.recording import metadata
     from smooth_constraint_control.system.run import run_system
 
     with tempfile.TemporaryDirectory(prefix=f"golden_{name}_") as tmp:
@@ -66,7 +66,7 @@ def make(name: str, spec: dict) -> dict:
         if target.exists():
             shutil.rmtree(target)
         shutil.copytree(bag, target)
-    info = bag_io.read_metadata_yaml(target)
+    info = metadata.read_metadata_yaml(target)
     size = sum(f.stat().st_size for f in target.iterdir())
     print(f"{name}: {info['message_count']} messages, {size / 1e6:.2f} MB, real-time factor "
           f"{result.real_time_factor:.3f}")

@@ -12,12 +12,13 @@ from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from rosbags.typesys import Stores, get_typestore
 
-from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.recording import definitions, metadata, readers, recovery, writer
+from smooth_constraint_control.recording import info as bag_cli
 from smooth_constraint_control.contract import topics as contract
 from test_bag_samples import expected
 
 TOPICS = list(contract.RECORDED_TOPICS)
-QOS = (bag_io.QosProfile(depth=100),)
+QOS = (metadata.QosProfile(depth=100),)
 
 # What rosbag2 Jazzy's YAML decoder (rosbag2_storage/yaml.hpp, version 9) reads from metadata.yaml.
 TOP_KEYS = {"version", "storage_identifier", "duration", "starting_time", "message_count",
@@ -80,7 +81,7 @@ def check_metadata(bag, messages_by_topic):
 
 def write_sample_bag(path, rounds=6, topics=TOPICS, flush_each_round=False, **kw):
     """Round k: every topic's expected(k) message at log time 1 s + k ms (so times are > 0)."""
-    with bag_io.BagWriter(path, **kw) as w:
+    with writer.BagWriter(path, **kw) as w:
         for t in topics:
             w.add_topic(t, contract.TOPIC_TYPES[t], QOS)
         for k in range(rounds):
@@ -92,7 +93,7 @@ def write_sample_bag(path, rounds=6, topics=TOPICS, flush_each_round=False, **kw
 
 
 def expected_plain(topic, rounds):
-    return [(1_000_000_000 + k * 1_000_000, bag_io.to_plain(expected(topic, k)))
+    return [(1_000_000_000 + k * 1_000_000, readers.to_plain(expected(topic, k)))
             for k in range(rounds)]
 
 
@@ -100,8 +101,8 @@ def expected_plain(topic, rounds):
 def test_both_readers_give_the_written_messages(tmp_path, compression):
     bag = write_sample_bag(tmp_path / "run", rounds=5, compression=compression, chunk_size=2048)
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "run_0.mcap"]
-    by_mcap = bag_io.plain_by_topic(bag_io.read_mcap(bag))
-    by_rosbags = bag_io.plain_by_topic(bag_io.read_rosbags(bag))
+    by_mcap = readers.plain_by_topic(readers.read_mcap(bag))
+    by_rosbags = readers.plain_by_topic(readers.read_rosbags(bag))
     assert by_mcap == by_rosbags
     assert set(by_mcap) == set(TOPICS)
     for t in TOPICS:
@@ -124,7 +125,7 @@ def test_mcap_layout_is_the_rosbag2_one(tmp_path):
             assert ch.message_encoding == "cdr" and schema.encoding == "ros2msg"
             assert schema.name == contract.TOPIC_TYPES[ch.topic]
             assert ch.metadata["topic_type_hash"] == store.hash_rihs01(schema.name)
-            assert bag_io.qos_from_yaml(ch.metadata["offered_qos_profiles"]) == list(QOS)
+            assert metadata.qos_from_yaml(ch.metadata["offered_qos_profiles"]) == list(QOS)
             # the embedded definition names every type the type store says it depends on
             ref, _ = store.generate_msgdef(schema.name, ros_version=2)
             deps = {line for line in ref.splitlines() if line.startswith("MSG: ")}
@@ -133,12 +134,12 @@ def test_mcap_layout_is_the_rosbag2_one(tmp_path):
         md = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
         assert len(md) == 2  # at open (for a truncated file) and at close
         final = yaml.safe_load(md[-1].metadata["serialized_metadata"])
-        assert final == bag_io.read_metadata_yaml(bag)
+        assert final == metadata.read_metadata_yaml(bag)
 
 
 def test_definition_is_the_installed_msg_file_with_dependencies():
-    d = bag_io.message_definition("sensor_msgs/msg/JointState")
-    shares = bag_io._share_dirs("sensor_msgs")
+    d = definitions.message_definition("sensor_msgs/msg/JointState")
+    shares = definitions._share_dirs("sensor_msgs")
     if not shares:
         pytest.skip("no installed .msg files")
     root = (shares[0] / "msg" / "JointState.msg").read_text()
@@ -146,18 +147,18 @@ def test_definition_is_the_installed_msg_file_with_dependencies():
     sep = "\n" + "=" * 80 + "\nMSG: "
     assert d.text.count(sep) == 2
     assert sep + "std_msgs/Header\n" in d.text and sep + "builtin_interfaces/Time\n" in d.text
-    with pytest.raises(bag_io.BagError):
-        bag_io.message_definition("no_such_pkg/msg/Nothing")
+    with pytest.raises(metadata.BagError):
+        definitions.message_definition("no_such_pkg/msg/Nothing")
 
 
 def test_reindex_of_a_complete_bag_reproduces_its_metadata(tmp_path):
     bag = write_sample_bag(tmp_path / "run", rounds=4)
-    original = bag_io.read_metadata_yaml(bag)
+    original = metadata.read_metadata_yaml(bag)
     (bag / "metadata.yaml").unlink()
-    report = bag_io.reindex(bag)
+    report = recovery.reindex(bag)
     assert report.was_complete and not report.rewritten and report.messages == 4 * len(TOPICS)
-    assert bag_io.read_metadata_yaml(bag) == original
-    assert bag_io.main(["info", str(bag)]) == 0
+    assert metadata.read_metadata_yaml(bag) == original
+    assert bag_cli.main(["info", str(bag)]) == 0
 
 
 def test_truncated_file_gives_a_clean_prefix_and_reindex_repairs_it(tmp_path):
@@ -165,7 +166,7 @@ def test_truncated_file_gives_a_clean_prefix_and_reindex_repairs_it(tmp_path):
     full = write_sample_bag(tmp_path / "full", rounds=rounds, topics=TOPICS[:5],
                             flush_each_round=True, chunk_size=1 << 20)
     data = (full / "full_0.mcap").read_bytes()
-    reference = bag_io.scan_mcap(full / "full_0.mcap")
+    reference = recovery.scan_mcap(full / "full_0.mcap")
     assert reference.complete and len(reference.messages) == rounds * 5
     ref = [(reference.channels[m.channel_id].topic, m.log_time, m.data)
            for m in reference.messages]
@@ -174,22 +175,22 @@ def test_truncated_file_gives_a_clean_prefix_and_reindex_repairs_it(tmp_path):
         bag = tmp_path / f"cut{i}"
         bag.mkdir()
         (bag / f"cut{i}_0.mcap").write_bytes(data[:cut])  # what a SIGKILL leaves on disk
-        scan = bag_io.scan_mcap(bag / f"cut{i}_0.mcap")
+        scan = recovery.scan_mcap(bag / f"cut{i}_0.mcap")
         assert not scan.complete and scan.error
         got = [(scan.channels[m.channel_id].topic, m.log_time, m.data) for m in scan.messages]
         assert got == ref[:len(got)]  # a prefix, no corrupt or partial message
         assert len(got) % 5 == 0  # whole rounds: each flushed chunk holds one round
         seen.append(len(got))
-        report = bag_io.reindex(bag)
+        report = recovery.reindex(bag)
         assert report.rewritten and not report.was_complete and report.messages == len(got)
         assert (bag / f"cut{i}_0.mcap.truncated").read_bytes() == data[:cut]
-        assert bag_io.scan_mcap(bag / f"cut{i}_0.mcap").complete
+        assert recovery.scan_mcap(bag / f"cut{i}_0.mcap").complete
         with open(bag / f"cut{i}_0.mcap", "rb") as f:
             md = [m for m in make_reader(f).iter_metadata() if m.name == "rosbag2"]
         assert [yaml.safe_load(m.metadata["serialized_metadata"]) for m in md] == \
-            [bag_io.read_metadata_yaml(bag)]
-        by_mcap = bag_io.plain_by_topic(bag_io.read_mcap(bag))
-        assert by_mcap == bag_io.plain_by_topic(bag_io.read_rosbags(bag))
+            [metadata.read_metadata_yaml(bag)]
+        by_mcap = readers.plain_by_topic(readers.read_mcap(bag))
+        assert by_mcap == readers.plain_by_topic(readers.read_rosbags(bag))
         for t, items in by_mcap.items():
             assert items == expected_plain(t, len(items))
         check_metadata(bag, by_mcap)
@@ -199,42 +200,42 @@ def test_truncated_file_gives_a_clean_prefix_and_reindex_repairs_it(tmp_path):
 def test_writer_refuses_bad_use(tmp_path):
     (tmp_path / "busy").mkdir()
     (tmp_path / "busy" / "x").write_text("x")
-    with pytest.raises(bag_io.BagError, match="not an empty folder"):
-        bag_io.BagWriter(tmp_path / "busy")
-    with pytest.raises(bag_io.BagError, match="chunk_size"):
-        bag_io.BagWriter(tmp_path / "a", chunk_size=10)
-    with pytest.raises(bag_io.BagError, match="compression"):
-        bag_io.BagWriter(tmp_path / "b", compression="gzip")
-    w = bag_io.BagWriter(tmp_path / "c")
-    with pytest.raises(bag_io.BagError, match="before add_topic"):
+    with pytest.raises(metadata.BagError, match="not an empty folder"):
+        writer.BagWriter(tmp_path / "busy")
+    with pytest.raises(metadata.BagError, match="chunk_size"):
+        writer.BagWriter(tmp_path / "a", chunk_size=10)
+    with pytest.raises(metadata.BagError, match="compression"):
+        writer.BagWriter(tmp_path / "b", compression="gzip")
+    w = writer.BagWriter(tmp_path / "c")
+    with pytest.raises(metadata.BagError, match="before add_topic"):
         w.write("/joint_states", 0, b"\x00\x01\x00\x00")
     w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
-    with pytest.raises(bag_io.BagError, match="negative"):
+    with pytest.raises(metadata.BagError, match="negative"):
         w.write("/joint_states", -1, b"\x00\x01\x00\x00")
     info = w.close()
     assert info["message_count"] == 0 and w.close() == info
-    with pytest.raises(bag_io.BagError, match="closed"):
+    with pytest.raises(metadata.BagError, match="closed"):
         w.write("/joint_states", 0, b"")
     check_metadata(tmp_path / "c", {"/joint_states": []})
 
 
 def test_qos_yaml_round_trip_and_bad_input():
-    q = (bag_io.QosProfile("keep_all", 0, "best_effort", "transient_local", (1, 2), (3, 4),
-                           "manual_by_topic", bag_io.INFINITE_DURATION, True),)
-    assert tuple(bag_io.qos_from_yaml(bag_io.qos_to_yaml(q))) == q
-    assert bag_io.qos_to_yaml(()) == "" and bag_io.qos_from_yaml("") == []
-    assert bag_io.qos_from_yaml("{not: [a, list") == []
+    q = (metadata.QosProfile("keep_all", 0, "best_effort", "transient_local", (1, 2), (3, 4),
+                           "manual_by_topic", metadata.INFINITE_DURATION, True),)
+    assert tuple(metadata.qos_from_yaml(metadata.qos_to_yaml(q))) == q
+    assert metadata.qos_to_yaml(()) == "" and metadata.qos_from_yaml("") == []
+    assert metadata.qos_from_yaml("{not: [a, list") == []
 
 
 def test_reindex_needs_one_mcap(tmp_path):
-    with pytest.raises(bag_io.BagError, match="exactly one"):
-        bag_io.reindex(tmp_path)
-    assert bag_io.main(["reindex", str(tmp_path)]) == 1
+    with pytest.raises(metadata.BagError, match="exactly one"):
+        recovery.reindex(tmp_path)
+    assert bag_cli.main(["reindex", str(tmp_path)]) == 1
 
 
 def test_copy_of_a_bag_folder_is_read_the_same(tmp_path):
     """Readers use metadata.yaml's relative paths: a moved bag still reads."""
     bag = write_sample_bag(tmp_path / "run", rounds=2)
     moved = shutil.copytree(bag, tmp_path / "elsewhere" / "run")
-    assert bag_io.plain_by_topic(bag_io.read_rosbags(moved)) == \
-        bag_io.plain_by_topic(bag_io.read_mcap(bag))
+    assert readers.plain_by_topic(readers.read_rosbags(moved)) == \
+        readers.plain_by_topic(readers.read_mcap(bag))

@@ -9,7 +9,7 @@ import pytest
 from rclpy.serialization import serialize_message
 
 from conftest import wait_for
-from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.recording import readers, writer
 from smooth_constraint_control.contract import topics as contract
 from system_support import ThreadedParticipant
 from test_bag_samples import clock_message, clock_ns, expected
@@ -20,7 +20,7 @@ PLAYED = [contract.JOINT_STATES, contract.CONTACT_WRENCH, contract.MARKERS]
 
 def make_bag(path, rounds):
     """Round k: /clock = clock_ns(k) and each topic's expected(k), all logged at clock_ns(k)."""
-    with bag_io.BagWriter(path) as w:
+    with writer.BagWriter(path) as w:
         for t in [contract.CLOCK, *PLAYED]:
             w.add_topic(t, contract.TOPIC_TYPES[t])
         for k in range(rounds):
@@ -44,7 +44,7 @@ class Listener(ThreadedParticipant):
         self.start()
 
     def plain(self, topic):
-        return [bag_io.to_plain(m) for m in list(self.got[topic])]
+        return [readers.to_plain(m) for m in list(self.got[topic])]
 
     def clock(self):
         return [m.clock.sec * 1_000_000_000 + m.clock.nanosec for m in list(self.got["/clock"])]
@@ -84,7 +84,7 @@ def test_replay_at_recorded_times_with_the_recorded_clock(spawn, tmp_path, liste
     assert f"played {rounds * 4} messages" in out
     assert wait_for(lambda: all(len(lis.got[t]) >= rounds for t in lis.got), timeout=20)
     for t in PLAYED:
-        assert lis.plain(t) == [bag_io.to_plain(expected(t, k)) for k in range(rounds)], t
+        assert lis.plain(t) == [readers.to_plain(expected(t, k)) for k in range(rounds)], t
     assert lis.clock() == [clock_ns(k) for k in range(rounds)]  # the recorded /clock, in order
 
 
@@ -102,7 +102,7 @@ def test_fast_replay_filtered_remapped_with_generated_clock(spawn, tmp_path, lis
     assert wait_for(lambda: len(lis.got["/replay/joint_states"]) >= rounds
                     and len(lis.got[contract.CLOCK]) >= rounds, timeout=20)
     assert lis.plain("/replay/joint_states") == \
-        [bag_io.to_plain(expected(contract.JOINT_STATES, k)) for k in range(rounds)]
+        [readers.to_plain(expected(contract.JOINT_STATES, k)) for k in range(rounds)]
     clock = lis.clock()  # generated from the log times: one per new time, strictly advancing
     assert clock == [clock_ns(k) for k in range(rounds)]
     assert lis.got[contract.JOINT_STATES] == [] and lis.got[contract.CONTACT_WRENCH] == []

@@ -167,7 +167,7 @@ def recorder_benchmark(rounds: int = 2000) -> None:
     from rclpy.qos import QoSProfile
     from rclpy.serialization import serialize_message
 
-    from smooth_constraint_control.recording import bag_io
+    from smooth_constraint_control.recording import metadata
 
     bag = Path(tempfile.mkdtemp(prefix="recorder_bench_")) / "bag"
     rec = subprocess.Popen([sys.executable, "-m", "smooth_constraint_control.recording.recorder_node",
@@ -201,7 +201,7 @@ def recorder_benchmark(rounds: int = 2000) -> None:
         node.destroy_node()
         rclpy.try_shutdown()
     n = rounds * len(tops)
-    got = bag_io.read_metadata_yaml(bag)["message_count"]
+    got = metadata.read_metadata_yaml(bag)["message_count"]
     size = (bag / "bag_0.mcap").stat().st_size
     print(f"published {n} messages in {t_pub:.2f} s; recorder wrote {got} ({100 * got / n:.1f} %) "
           f"and exited {t_end:.2f} s after the first: {n / t_end:.0f} messages/s, "
@@ -214,7 +214,7 @@ def test_sample_messages_serialize_identically_in_rclpy_and_rosbags(topic):
     from rclpy.serialization import deserialize_message, serialize_message
     from rosbags.typesys import Stores, get_typestore
 
-    from smooth_constraint_control.recording.bag_io import to_plain
+    from smooth_constraint_control.recording.readers import to_plain
 
     type_name = contract.TOPIC_TYPES[topic]
     msg = expected(topic, 3)

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from conftest import wait_for
-from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.recording import readers
 from smooth_constraint_control.study import experiments
 from smooth_constraint_control.study import report
 from smooth_constraint_control.contract import topics as contract
@@ -79,7 +79,7 @@ def _read_mcap(bag: Path, topics) -> dict:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     out = {t: [] for t in topics}
-    for path in bag_io.mcap_files(bag):
+    for path in readers.mcap_files(bag):
         with open(path, "rb") as f:
             for _, channel, message, decoded in make_reader(
                     f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=list(topics)):

@@ -17,7 +17,7 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import SHARED, wait_for
-from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.recording import metadata, readers, recovery
 from smooth_constraint_control.contract import topics as contract
 from test_bag_io import check_metadata
 from test_bag_samples import PUBLISHED_TOPICS, clock_ns, expected
@@ -37,7 +37,7 @@ def start_recorder(spawn, bag, *params):
 
 
 def live_count(mcap: Path) -> int:
-    return len(bag_io.scan_mcap(mcap).messages) if mcap.exists() else 0
+    return len(recovery.scan_mcap(mcap).messages) if mcap.exists() else 0
 
 
 def decode_scanned(scan):
@@ -47,13 +47,13 @@ def decode_scanned(scan):
     for m in scan.messages:
         ch = scan.channels[m.channel_id]
         decode = factory.decoder_for(ch.message_encoding, scan.schemas[ch.schema_id])
-        out.setdefault(ch.topic, []).append(bag_io.to_plain(decode(m.data)))
+        out.setdefault(ch.topic, []).append(readers.to_plain(decode(m.data)))
     return out
 
 
 def assert_published_content(by_topic_plain, rounds_per_topic):
     for topic, n in rounds_per_topic.items():
-        assert by_topic_plain[topic] == [bag_io.to_plain(expected(topic, k)) for k in range(n)], \
+        assert by_topic_plain[topic] == [readers.to_plain(expected(topic, k)) for k in range(n)], \
             topic
 
 
@@ -75,18 +75,18 @@ def test_stop_signal_gives_a_complete_bag_equal_to_what_was_published(spawn, tmp
     assert f"{total} messages" in log
 
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "run_0.mcap"]
-    assert bag_io.scan_mcap(mcap).complete
+    assert recovery.scan_mcap(mcap).complete
     with open(mcap, "rb") as f:  # summary and index present
         summary = make_reader(f).get_summary()
     assert summary.statistics.message_count == total and summary.chunk_indexes
     for ch in summary.channels.values():
-        offered = bag_io.qos_from_yaml(ch.metadata["offered_qos_profiles"])
+        offered = metadata.qos_from_yaml(ch.metadata["offered_qos_profiles"])
         assert offered and all(q.reliability == "reliable" for q in offered), ch.topic
 
-    by_mcap = bag_io.read_mcap(bag)
-    by_rosbags = bag_io.read_rosbags(bag)
-    plain_mcap = bag_io.plain_by_topic(by_mcap)
-    assert plain_mcap == bag_io.plain_by_topic(by_rosbags)  # same messages, order, times
+    by_mcap = readers.read_mcap(bag)
+    by_rosbags = readers.read_rosbags(bag)
+    plain_mcap = readers.plain_by_topic(by_mcap)
+    assert plain_mcap == readers.plain_by_topic(by_rosbags)  # same messages, order, times
     assert set(plain_mcap) == set(ALL)
     assert_published_content({t: [m for _, m in v] for t, v in plain_mcap.items()},
                              {t: rounds for t in ALL})
@@ -110,18 +110,18 @@ def test_sigkill_leaves_a_clean_prefix_that_reindex_recovers(spawn, tmp_path):
     rec.wait(10)
     assert not (bag / "metadata.yaml").exists()
 
-    scan = bag_io.scan_mcap(mcap)
+    scan = recovery.scan_mcap(mcap)
     assert not scan.complete and len(scan.messages) >= 100 * len(ALL)
     decoded = decode_scanned(scan)  # every message of the prefix decodes to what was sent
     assert_published_content(decoded, {t: len(v) for t, v in decoded.items()})
 
-    report = bag_io.reindex(bag)
+    report = recovery.reindex(bag)
     assert report.rewritten and not report.was_complete
     assert report.messages == len(scan.messages)
     assert report.topics == {t: len(v) for t, v in decoded.items()}
-    by_mcap = bag_io.read_mcap(bag)
-    plain = bag_io.plain_by_topic(by_mcap)
-    assert plain == bag_io.plain_by_topic(bag_io.read_rosbags(bag))
+    by_mcap = readers.read_mcap(bag)
+    plain = readers.plain_by_topic(by_mcap)
+    assert plain == readers.plain_by_topic(readers.read_rosbags(bag))
     assert {t: [m for _, m in v] for t, v in plain.items()} == decoded
     check_metadata(bag, by_mcap)
 
@@ -175,7 +175,7 @@ def test_parameters_are_validated_at_start_and_at_run_time(tmp_path):
             assert node._flush_timer is None
         finally:
             node.destroy_node()
-        info = bag_io.read_metadata_yaml(tmp_path / "ok")  # destroy_node closed the bag
+        info = metadata.read_metadata_yaml(tmp_path / "ok")  # destroy_node closed the bag
         assert info["message_count"] == 0
     finally:
         rclpy.shutdown(context=ctx)
@@ -227,8 +227,8 @@ def test_topic_outside_the_contract_is_recorded_once_it_appears(tmp_path):
             pub_node.destroy_node()
         rclpy.shutdown(context=ctx)
     bag = tmp_path / "extra"
-    got = bag_io.plain_by_topic(bag_io.read_rosbags(bag))
+    got = readers.plain_by_topic(readers.read_rosbags(bag))
     assert [m for _, m in got["/extra/chatter"]] == [{"data": f"m{i}"} for i in range(20)]
-    info = check_metadata(bag, bag_io.read_mcap(bag))
+    info = check_metadata(bag, readers.read_mcap(bag))
     assert [t["topic_metadata"]["type"] for t in info["topics_with_message_count"]] == \
         ["std_msgs/msg/String"]

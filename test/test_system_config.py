@@ -11,7 +11,7 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
 from conftest import REPO
-from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.recording import writer
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.system.run import bag_problems, main as run_main
@@ -57,7 +57,7 @@ def test_sim_start_gate_parameter():
 
 
 def _bag(path, counts):
-    with bag_io.BagWriter(path) as w:
+    with writer.BagWriter(path) as w:
         w.add_topic(contract.CLOCK, contract.TOPIC_TYPES[contract.CLOCK])
         for k in range(counts):
             w.write(contract.CLOCK, k * 1_000_000, serialize_message(Clock()))

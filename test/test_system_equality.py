@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.recording import readers
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.system.closed_loop import run_in_process
 from smooth_constraint_control.contract.scenario import load_scenario
@@ -31,14 +31,14 @@ def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property):
     n, dt_ns = scenario.n_steps, scenario.dt_ns
     ticks = [k * dt_ns for k in range(n)]
     checked = (contract.EFFORT_COMMANDS, contract.JOINT_STATES, contract.CLOCK)
-    by_mcap, by_rosbags = bag_io.read_mcap(bag, checked), bag_io.read_rosbags(bag, checked)
+    by_mcap, by_rosbags = readers.read_mcap(bag, checked), readers.read_rosbags(bag, checked)
     for topic in checked:
-        assert bag_io.plain_by_topic({topic: by_mcap[topic]}) == \
-            bag_io.plain_by_topic({topic: by_rosbags[topic]}), topic
+        assert readers.plain_by_topic({topic: by_mcap[topic]}) == \
+            readers.plain_by_topic({topic: by_rosbags[topic]}), topic
 
     # the loop's bookkeeping: every state stamp and /clock once, k·dt for k = 0 … n (exact ns)
     assert header_stamps(by_mcap[contract.JOINT_STATES]) == ticks + [n * dt_ns]
-    assert [bag_io.to_plain(m.clock) for _, m in by_rosbags[contract.CLOCK]] == \
+    assert [readers.to_plain(m.clock) for _, m in by_rosbags[contract.CLOCK]] == \
         [{"sec": t // NS, "nanosec": t % NS} for t in ticks + [n * dt_ns]]
     # exactly one command per tick (0 missed, 0 duplicated), nothing else but the (unused)
     # answer to the final state

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from conftest import stop_process, wait_for
-from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.recording import metadata, readers, recovery
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.command_msgs import command_from_msg
 from system_support import (NS, RUN, Participant, commands_by_stamp, header_stamps, node_cmd,
@@ -152,10 +152,10 @@ def _run_cmd(bag, logs, duration, *extra):
 
 
 def _assert_complete_bag(bag):
-    info = bag_io.read_metadata_yaml(bag)       # metadata.yaml written: a closed bag
-    assert bag_io.scan_mcap(bag_io.mcap_files(bag)[0]).complete
-    by_mcap, by_rosbags = bag_io.read_mcap(bag), bag_io.read_rosbags(bag)
-    assert bag_io.plain_by_topic(by_mcap) == bag_io.plain_by_topic(by_rosbags)
+    info = metadata.read_metadata_yaml(bag)       # metadata.yaml written: a closed bag
+    assert recovery.scan_mcap(readers.mcap_files(bag)[0]).complete
+    by_mcap, by_rosbags = readers.read_mcap(bag), readers.read_rosbags(bag)
+    assert readers.plain_by_topic(by_mcap) == readers.plain_by_topic(by_rosbags)
     assert info["message_count"] == sum(len(v) for v in by_mcap.values())
     return by_mcap
 
@@ -165,7 +165,7 @@ def test_launcher_stopped_mid_run_leaves_no_process_and_a_complete_bag(spawn, tm
     bag, logs = tmp_path / "run", tmp_path / "logs"
     proc = spawn(_run_cmd(bag, logs, 30.0))
     assert wait_for(lambda: (logs / "sim_bridge.log").exists() and bag.exists()
-                    and bag_io.mcap_files(bag) and bag_io.mcap_files(bag)[0].stat().st_size > 200_000,
+                    and readers.mcap_files(bag) and readers.mcap_files(bag)[0].stat().st_size > 200_000,
                     120.0), proc.stdout.read() if proc.poll() is not None else "no bag growing"
     os.kill(proc.pid, sig)   # the launcher only (a terminal's Ctrl-C reaches only it too)
     rc = proc.wait(60)
@@ -196,7 +196,7 @@ def test_two_systems_on_different_domains_do_not_see_each_other(spawn, tmp_path)
         assert proc.returncode == 0, out          # run.py checks its bag's counts too
         assert processes_mentioning(str(logs)) == []
         n = round(duration / 0.001)
-        by_mcap = bag_io.read_mcap(bag)
+        by_mcap = readers.read_mcap(bag)
         assert header_stamps(by_mcap[contract.JOINT_STATES]) == [k * 1_000_000 for k in range(n + 1)]
         assert len(by_mcap[contract.CLOCK]) == n + 1
         assert len(by_mcap[contract.OBSTACLE_PREVIEW]) == n // 10

@@ -22,7 +22,7 @@ import pytest
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
-from smooth_constraint_control.recording import bag_io
+from smooth_constraint_control.recording import metadata, readers
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.bound_msgs import time_to_msg
 from smooth_constraint_control.contract.command_msgs import command_from_msg
@@ -40,7 +40,7 @@ SMOOTHED = (contract.SMOOTHED_FORCE_LIMITS, contract.SMOOTHED_OBSTACLES,
 def _by_stamp(bag, topic_list):
     """{topic: {header stamp [ns]: [raw bytes, ...]}} for the topics of the bag among ``topic_list``."""
     out = {}
-    for raw in bag_io.iter_raw(bag, [t for t in topic_list if t in bag_io.bag_topics(bag)]):
+    for raw in readers.iter_raw(bag, [t for t in topic_list if t in readers.bag_topics(bag)]):
         msg = deserialize_message(raw.data, contract.message_class(raw.type_name))
         out.setdefault(raw.topic, collections.defaultdict(list))[stamp_ns(msg.header.stamp)].append(raw.data)
     return out
@@ -68,8 +68,8 @@ def _numbers(value, path=""):
 def max_difference(type_name: str, got: bytes, want: bytes) -> float:
     """Max |difference| of the numbers of two serialized messages (same structure, same texts)."""
     cls = contract.message_class(type_name)
-    a = _numbers(bag_io.to_plain(deserialize_message(got, cls)))
-    b = _numbers(bag_io.to_plain(deserialize_message(want, cls)))
+    a = _numbers(readers.to_plain(deserialize_message(got, cls)))
+    b = _numbers(readers.to_plain(deserialize_message(want, cls)))
     assert a.keys() == b.keys()
     worst = 0.0
     for k, va in a.items():
@@ -112,7 +112,7 @@ def test_smoother_replay_gives_the_recorded_smoothed_topics(name, spawn, tmp_pat
                 for topic, by in smoothed.items()}
         assert p.wait(lambda: all(len(p.got[k]) >= n for k, n in want.items()), 20.0), \
             f"no smoothed output for the preview at {t / NS:.3f} s"
-    types = bag_io.bag_topics(bag)
+    types = readers.bag_topics(bag)
     for topic, by in smoothed.items():
         want = [d for t in stamps for d in by.get(t, [])]
         got = p.got[topic]
@@ -128,7 +128,7 @@ def test_controller_replay_gives_the_recorded_commands(name, spawn, tmp_path, pa
     scenario = scenario_for_run(spec["scenario"], spec["duration"])
     n, every, dt_ns = scenario.n_steps, scenario.mpc_every, scenario.dt_ns
     inputs = _by_stamp(bag, (contract.JOINT_STATES, contract.CONTACT_WRENCH, *SMOOTHED))
-    recorded = commands_by_stamp(bag_io.read_mcap(bag)[contract.EFFORT_COMMANDS])
+    recorded = commands_by_stamp(readers.read_mcap(bag)[contract.EFFORT_COMMANDS])
     smoothed = [t for t in SMOOTHED if t in inputs]
     p = participant
     p.listen(contract.EFFORT_COMMANDS)
@@ -161,11 +161,11 @@ def test_controller_replay_gives_the_recorded_commands(name, spawn, tmp_path, pa
 def test_both_readers_give_the_same_messages_and_metrics(name):
     spec, bag = golden_manifest()[name], GOLDEN / name
     scenario = scenario_for_run(spec["scenario"], spec["duration"])
-    by_mcap, by_rosbags = bag_io.read_mcap(bag), bag_io.read_rosbags(bag)
-    info = bag_io.read_metadata_yaml(bag)
+    by_mcap, by_rosbags = readers.read_mcap(bag), readers.read_rosbags(bag)
+    info = metadata.read_metadata_yaml(bag)
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
     assert {t: len(v) for t, v in by_mcap.items()} == counts == {t: len(v) for t, v in by_rosbags.items()}
-    assert bag_io.plain_by_topic(by_mcap) == bag_io.plain_by_topic(by_rosbags)
+    assert readers.plain_by_topic(by_mcap) == readers.plain_by_topic(by_rosbags)
     metrics, taus = [], []
     ticks = [k * scenario.dt_ns for k in range(scenario.n_steps)]
     for reader in (by_mcap, by_rosbags):

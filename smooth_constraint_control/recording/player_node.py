@@ -1,7 +1,7 @@
 """``bag_player``: publish a bag's messages again, serialized, with ``/clock`` (sim-time replay).
 
 For users without rosbag2 and for the replay tests. Messages are read with
-:func:`~smooth_constraint_control.recording.bag_io.iter_raw` in log-time order and published as the raw
+:func:`~smooth_constraint_control.recording.readers.iter_raw` in log-time order and published as the raw
 CDR bytes (``Publisher.publish(bytes)`` on a publisher of the recorded type): no decode.
 
 - Timing: ``rate`` > 0 replays at ``rate`` × recorded speed (message at log time t is published
@@ -34,7 +34,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from . import bag_io
+from . import metadata, readers
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters
 from smooth_constraint_control.contract.topics import CLOCK, message_class
@@ -81,7 +81,7 @@ class BagPlayer(Node):
         self._p = declare_parameters(self, PARAMS)
         validate(self._p)
         self._bag = Path(self._p["bag"])
-        in_bag = bag_io.bag_topics(self._bag)
+        in_bag = readers.bag_topics(self._bag)
         counts = self._counts()
         wanted = set(in_bag) if self._p["topics"] == ["*"] else set(self._p["topics"])
         missing = sorted(wanted - set(in_bag))
@@ -114,10 +114,10 @@ class BagPlayer(Node):
 
     def _counts(self) -> dict[str, int]:
         try:
-            info = bag_io.read_metadata_yaml(self._bag)
+            info = metadata.read_metadata_yaml(self._bag)
             return {t["topic_metadata"]["name"]: int(t["message_count"])
                     for t in info["topics_with_message_count"]}
-        except bag_io.BagError:
+        except metadata.BagError:
             return {}
 
     def _all_publishers(self):
@@ -150,7 +150,7 @@ class BagPlayer(Node):
         first = None
         last_clock = -1
         n = 0
-        for msg in bag_io.iter_raw(self._bag, self._topics):
+        for msg in readers.iter_raw(self._bag, self._topics):
             if not self.context.ok():
                 return 0
             if first is None:

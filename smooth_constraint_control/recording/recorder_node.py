@@ -2,7 +2,7 @@
 
 Subscribes to each topic as serialized messages (``raw=True``: the CDR bytes are written as
 received, never decoded and re-encoded) with reliable QoS and a deep history, and writes them
-with :class:`~smooth_constraint_control.recording.bag_io.BagWriter` (folder with ``metadata.yaml`` and
+with :class:`~smooth_constraint_control.recording.writer.BagWriter` (folder with ``metadata.yaml`` and
 ``<name>_0.mcap``, message definitions embedded). Topic types come from the contract table
 (:mod:`.topics`); a listed topic outside the contract is subscribed once it appears in the
 graph, with the type it has there.
@@ -16,7 +16,7 @@ quiet for 0.2 s, at most ``drain_timeout``), then closes the bag completely (sum
 metadata.yaml) and exits 0.
 SIGKILL -> the .mcap keeps every chunk written so far (a chunk is written when it reaches
 ``chunk_size`` and at least every ``flush_period`` s); recover with
-``python -m smooth_constraint_control.recording.bag_io reindex <bag>`` (docs/recording.md).
+``python -m smooth_constraint_control.recording.info reindex <bag>`` (docs/recording.md).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from . import bag_io
+from . import metadata, writer
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters
 from smooth_constraint_control.contract.topics import RECORDED_TOPICS, message_class, message_type
@@ -49,10 +49,10 @@ PARAMS = [
           "./rosbag2_YYYY_MM_DD-HH_MM_SS like `ros2 bag record`", read_only=True),
     Param("topics", list(RECORDED_TOPICS), "Topics to record; contract topics have known types, "
           "others are subscribed when they appear in the graph", read_only=True),
-    Param("storage_id", bag_io.STORAGE_ID, "Storage format; only 'mcap'", read_only=True),
+    Param("storage_id", metadata.STORAGE_ID, "Storage format; only 'mcap'", read_only=True),
     Param("compression", "none", "MCAP chunk compression: none, zstd or lz4", read_only=True),
     Param("chunk_size", 262144, "MCAP chunk size [bytes]; a chunk is written when it is full",
-          min=bag_io.MIN_CHUNK_SIZE, max=1 << 30, read_only=True),
+          min=writer.MIN_CHUNK_SIZE, max=1 << 30, read_only=True),
     Param("flush_period", 0.5, "Wall-clock period [s] at which the open chunk is written even if "
           "not full (bounds what a SIGKILL loses); 0 = only full chunks", min=0.0, max=3600.0),
     Param("qos_depth", 1000, "History depth of each subscription (reliable: nothing is dropped "
@@ -67,7 +67,7 @@ PARAMS = [
 ]
 
 
-def _qos_of_endpoint(qos) -> bag_io.QosProfile:
+def _qos_of_endpoint(qos) -> metadata.QosProfile:
     """An rclpy QoSProfile (as offered by a publisher in the graph) in rosbag2's terms."""
     def t(duration):
         ns = int(duration.nanoseconds)
@@ -76,7 +76,7 @@ def _qos_of_endpoint(qos) -> bag_io.QosProfile:
     def name(policy):
         return policy.name.lower()
 
-    return bag_io.QosProfile(name(qos.history), int(qos.depth), name(qos.reliability),
+    return metadata.QosProfile(name(qos.history), int(qos.depth), name(qos.reliability),
                              name(qos.durability), t(qos.deadline), t(qos.lifespan),
                              name(qos.liveliness), t(qos.liveliness_lease_duration),
                              bool(qos.avoid_ros_namespace_conventions))
@@ -84,11 +84,11 @@ def _qos_of_endpoint(qos) -> bag_io.QosProfile:
 
 def validate(values: dict) -> None:
     """ConfigError naming the parameter for a value the recorder cannot use."""
-    if values["storage_id"] != bag_io.STORAGE_ID:
+    if values["storage_id"] != metadata.STORAGE_ID:
         raise ConfigError(f"storage_id {values['storage_id']!r}: only 'mcap' is supported")
-    if values["compression"] not in bag_io.COMPRESSIONS:
+    if values["compression"] not in writer.COMPRESSIONS:
         raise ConfigError(f"compression {values['compression']!r}: use one of "
-                          f"{sorted(bag_io.COMPRESSIONS)}")
+                          f"{sorted(writer.COMPRESSIONS)}")
     if values["qos_reliability"] not in RELIABILITIES:
         raise ConfigError(f"qos_reliability {values['qos_reliability']!r}: use one of "
                           f"{sorted(RELIABILITIES)}")
@@ -111,11 +111,11 @@ class Recorder(Node):
         super().__init__("recorder", **kwargs)
         self._params = declare_parameters(self, PARAMS)
         validate(self._params)
-        output = Path(self._params["output"] or bag_io.default_bag_name())
+        output = Path(self._params["output"] or writer.default_bag_name())
         self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._params["qos_depth"],
                                reliability=RELIABILITIES[self._params["qos_reliability"]],
                                durability=DurabilityPolicy.VOLATILE)
-        self._bag = bag_io.BagWriter(output, chunk_size=self._params["chunk_size"],
+        self._bag = writer.BagWriter(output, chunk_size=self._params["chunk_size"],
                                      compression=self._params["compression"])
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._subs = {}
@@ -142,7 +142,7 @@ class Recorder(Node):
 
     # -- ROS plumbing --------------------------------------------------------------------------
     @property
-    def bag(self) -> bag_io.BagWriter:
+    def bag(self) -> writer.BagWriter:
         return self._bag
 
     def _subscribe(self, topic: str, type_name: str) -> None:

@@ -394,7 +394,7 @@ def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe:
 
 def bag_problems(bag: Path, scenario: Scenario) -> list[str]:
     """What a complete lockstep bag misses: per-step and per-MPC-step message counts."""
-    from smooth_constraint_control.recording.bag_io import read_metadata_yaml
+    from smooth_constraint_control.recording.metadata import read_metadata_yaml
     try:
         info = read_metadata_yaml(bag)
     except Exception as exc:  # noqa: BLE001 - reported as a problem of the run
