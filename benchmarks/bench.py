@@ -161,9 +161,9 @@ def smoother_default_rows(text: str) -> dict:
 
 def in_process_section(duration: float | None) -> dict:
     from smooth_constraint_control.system.closed_loop import run_in_process
-    from smooth_constraint_control.contract.scenario import load_scenario
+    from smooth_constraint_control.contract.scenario_file import read_scenario_header
     from timing import stats
-    sc = load_scenario("e2_obstacle.yaml")
+    sc = read_scenario_header("e2_obstacle.yaml")
     sim_s = sc.duration if duration is None else min(duration, sc.duration)
     t0 = time.perf_counter()
     run_in_process("e2_obstacle.yaml", method="mpc", duration=sc.dt)   # the set-up, one step

@@ -25,7 +25,8 @@ import pinocchio as pin
 from sim_bridge.messages import clock_msg, joint_state_msg, wrench_msg
 from sim_bridge.world import SimWorld
 from smooth_constraint_control.contract.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
-from smooth_constraint_control.contract.scenario import load_scenario
+from smooth_constraint_control.contract.scenario_file import load_scenario
+from smooth_constraint_control.models.robot_model import load_robot_model
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import stats  # noqa: E402
@@ -66,7 +67,7 @@ def _stats(samples: list[float]) -> str:
 
 def step_samples(n: int, scenario_file: str = "e1_force.yaml") -> tuple[dict[str, list[float]], float, object]:
     """({label: step times [s]}, % of timed steps with the tool in contact, scenario)."""
-    scenario = load_scenario(scenario_file)
+    scenario = load_scenario(scenario_file, load_robot_model())
 
     w = SimWorld(scenario)
     controller = push_controller(w)

@@ -21,7 +21,9 @@ import numpy as np
 
 from constraint_smoother.conservativeness import force_violations, obstacle_violations, rate_and_jerk
 from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, run_force, run_obstacles
-from smooth_constraint_control.contract.scenario import NS, load_scenario
+from smooth_constraint_control.contract.scenario import NS
+from smooth_constraint_control.contract.scenario_file import load_scenario
+from smooth_constraint_control.models.robot_model import load_robot_model
 
 ROWS = {
     "none": {},
@@ -38,7 +40,8 @@ ROWS = {
 
 
 def schedules():
-    e1, e2 = load_scenario("e1_force.yaml"), load_scenario("e2_obstacle.yaml")
+    robot = load_robot_model()
+    e1, e2 = load_scenario("e1_force.yaml", robot), load_scenario("e2_obstacle.yaml", robot)
     fs = e1.force_limits["contact_normal"]
     ob = e2.obstacles[0]
     return (e1, np.array(fs.times_ns) / NS, np.asarray(fs.values).reshape(-1, 1),

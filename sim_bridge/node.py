@@ -61,7 +61,7 @@ from smooth_constraint_control.contract.command_msgs import command_from_msg
 from smooth_constraint_control.contract.errors import ConfigError, ModelError
 from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters, wait_for_acks
 from smooth_constraint_control.models.robot_model import load_robot_model
-from smooth_constraint_control.contract.scenario import load_scenario
+from smooth_constraint_control.contract.scenario_file import load_scenario
 
 from .messages import OK, WARN, clock_msg, diagnostics_msg, joint_state_msg, wrench_msg
 from .watchdog import Match, Watchdog, classify_stamp

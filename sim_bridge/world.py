@@ -49,7 +49,8 @@ import pinocchio as pin
 from smooth_constraint_control.models.mujoco_model import (ROBOT_CONTYPE, actuator_name, arm_spec,
                                                     qpos_indices, site_name)
 from smooth_constraint_control.models.robot_model import RobotModel, load_robot_model
-from smooth_constraint_control.contract.scenario import Scenario, ScenarioPlayer
+from smooth_constraint_control.contract.scenario import Scenario
+from smooth_constraint_control.contract.scenario_player import ScenarioPlayer
 
 TOOL_FRAME = "tool_tip"
 BOX_NAME = "contact_box"

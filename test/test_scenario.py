@@ -14,7 +14,8 @@ from conftest import REPO
 from smooth_constraint_control.contract.bound_msgs import (force_preview_from_msg, force_preview_to_msg,
                                                   obstacle_preview_from_msg, obstacle_preview_to_msg)
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.contract.scenario import ScenarioPlayer, load_scenario
+from smooth_constraint_control.contract.scenario_file import load_scenario
+from smooth_constraint_control.contract.scenario_player import ScenarioPlayer
 
 Q0 = [0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0]  # the agreed start of E1 and E2
 

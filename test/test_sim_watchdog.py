@@ -9,7 +9,7 @@ import pytest
 
 from sim_bridge.watchdog import Match, Watchdog, classify_stamp
 from sim_bridge.world import SimWorld, WorldSettings
-from smooth_constraint_control.contract.scenario import load_scenario
+from smooth_constraint_control.contract.scenario_file import load_scenario
 
 
 def test_classify_stamp():

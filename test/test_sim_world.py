@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from sim_bridge.world import SimulationError, SimWorld, WorldSettings
-from smooth_constraint_control.contract.scenario import load_scenario
+from smooth_constraint_control.contract.scenario_file import load_scenario
 
 
 @pytest.fixture(scope="module")

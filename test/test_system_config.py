@@ -16,11 +16,12 @@ from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.system.run import bag_problems, main as run_main
 from smooth_constraint_control.system.run_config import node_overrides, node_parameters, scenario_for_run
-from smooth_constraint_control.contract.scenario import load_scenario
+from smooth_constraint_control.contract.scenario_file import load_scenario
+from smooth_constraint_control.models.robot_model import load_robot_model
 
 
 def test_duration_override_shortens_or_lengthens_the_run():
-    base = load_scenario("e2_obstacle.yaml")
+    base = load_scenario("e2_obstacle.yaml", load_robot_model())
     assert scenario_for_run("e2_obstacle.yaml").n_steps == base.n_steps == 8000
     short = scenario_for_run("e2_obstacle.yaml", 0.25)
     assert short.n_steps == 250 and short.duration == 0.25
@@ -35,7 +36,7 @@ def test_duration_override_shortens_or_lengthens_the_run():
 
 
 def test_modes_set_the_three_nodes_consistently():
-    sc = load_scenario("e2_obstacle.yaml")
+    sc = load_scenario("e2_obstacle.yaml", load_robot_model())
     lock = node_parameters(sc)
     assert (lock["sim_bridge"]["mode"], lock["constraint_smoother"]["free_running"],
             lock["whole_body_controller"]["lockstep"]) == ("lockstep", False, True)

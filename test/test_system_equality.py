@@ -11,7 +11,7 @@ import numpy as np
 from smooth_constraint_control.recording import readers
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.system.closed_loop import run_in_process
-from smooth_constraint_control.contract.scenario import load_scenario
+from smooth_constraint_control.contract.scenario_file import read_scenario_header
 from system_support import RUN, NS, commands_by_stamp, header_stamps, processes_mentioning, real_time_factor
 
 SCENARIO, METHOD = "e2_obstacle.yaml", "mpc"
@@ -27,7 +27,7 @@ def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property):
     rtf = real_time_factor(out)
     record_property("real_time_factor", rtf)
 
-    scenario = load_scenario(SCENARIO)
+    scenario = read_scenario_header(SCENARIO)
     n, dt_ns = scenario.n_steps, scenario.dt_ns
     ticks = [k * dt_ns for k in range(n)]
     checked = (contract.EFFORT_COMMANDS, contract.JOINT_STATES, contract.CLOCK)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -108,6 +109,31 @@ class RobotModel:
                 f"known frames: {', '.join(known)}"
             )
         return self.model.getFrameId(frame)
+
+    def has_frame(self, frame: str) -> bool:
+        return bool(self.model.existFrame(frame))
+
+    def frame_position(self, q, frame: str) -> np.ndarray:
+        """World position of ``frame`` at configuration q (Pinocchio forward kinematics)."""
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, np.asarray(q, float))
+        return data.oMf[self.frame_id(frame)].translation.copy()
+
+    def sphere_distances(self, q, centre, radius: float) -> list[tuple[str, float]]:
+        """(geometry name, signed distance [m]) of each collision primitive to a sphere at q,
+        in the collision model's order (coal; negative = penetration)."""
+        gmodel = self.collision_model
+        gdata = gmodel.createData()
+        pin.updateGeometryPlacements(self.model, self.model.createData(), gmodel, gdata,
+                                     np.asarray(q, float))
+        sphere = coal.Sphere(float(radius))
+        tf = coal.Transform3s(np.eye(3), np.asarray(centre, float))
+        out = []
+        for g, oMg in zip(gmodel.geometryObjects, gdata.oMg):
+            d = coal.distance(g.geometry, coal.Transform3s(oMg.rotation, oMg.translation), sphere,
+                              tf, coal.DistanceRequest(), coal.DistanceResult())
+            out.append((g.name, float(d)))
+        return out
 
     def joint_index(self, joint: str) -> int:
         """Position of a joint in q (0-based) by name; ModelError if absent."""

@@ -21,7 +21,9 @@ import yaml
 
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.paths import config_path
-from smooth_constraint_control.contract.scenario import Scenario, load_scenario, to_ns
+from smooth_constraint_control.contract.scenario import Scenario, to_ns
+from smooth_constraint_control.contract.scenario_file import load_scenario
+from smooth_constraint_control.models.robot_model import load_robot_model
 
 MODES = ("lockstep", "realtime")
 LOCKSTEP_COMMAND_TIMEOUT = 10.0   # [wall s] sim_bridge command_timeout in a lockstep run
@@ -87,7 +89,7 @@ def check_duration(duration: float | None, scenario: Scenario) -> float | None:
 def scenario_for_run(scenario_file: str | Path | Scenario, duration: float | None = None) -> Scenario:
     """The scenario a run uses: the file's, with ``duration`` replaced if given (shorter or
     longer; schedules hold their last value). The sim node does the same with its ``duration``."""
-    scenario = scenario_file if isinstance(scenario_file, Scenario) else load_scenario(scenario_file)
+    scenario = scenario_file if isinstance(scenario_file, Scenario) else load_scenario(scenario_file, load_robot_model())
     duration = check_duration(duration, scenario)
     return scenario if duration is None else dataclasses.replace(scenario, duration=duration)
 
