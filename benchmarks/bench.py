@@ -212,7 +212,7 @@ def ros_section(duration: float | None) -> dict:
     """E2 over ROS: ``run_system`` (recorder, smoother, controller, sim in lockstep), MPC on."""
     import random
     from smooth_constraint_control.contract import topics
-    from smooth_constraint_control.system.run import run_system
+    from smooth_constraint_control.system.launcher import run_system
     # an own ROS domain (as the tests' conftest), so other runs on this machine do not cross-talk
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)))
     with tempfile.TemporaryDirectory(prefix="bench_ros_") as tmp:

@@ -52,7 +52,7 @@ def _git_commit() -> str:
 def make(name: str, spec: dict) -> dict:
     """Run the system for one golden bag; move it into test/golden/<name>; its manifest entry."""
     from smooth_constraint_control.recording import metadata
-    from smooth_constraint_control.system.run import run_system
+    from smooth_constraint_control.system.launcher import run_system
 
     with tempfile.TemporaryDirectory(prefix=f"golden_{name}_") as tmp:
         bag = Path(tmp) / name  # the recorder names the file after the folder: <name>_0.mcap

@@ -18,7 +18,8 @@ import yaml
 from conftest import REPO
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.command_msgs import command_from_msg
-from smooth_constraint_control.system.run import node_command, param_files_for
+from smooth_constraint_control.system.launcher import param_files_for
+from smooth_constraint_control.system.processes import node_command
 from smooth_constraint_control.system.run_config import node_overrides, scenario_for_run
 
 PY = sys.executable

@@ -14,7 +14,8 @@ from conftest import REPO
 from smooth_constraint_control.recording import writer
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.system.run import bag_problems, main as run_main
+from smooth_constraint_control.system.bag_check import bag_problems
+from smooth_constraint_control.system.run import main as run_main
 from smooth_constraint_control.system.run_config import node_overrides, node_parameters, scenario_for_run
 from smooth_constraint_control.contract.scenario_file import load_scenario
 from smooth_constraint_control.models.robot_model import load_robot_model

@@ -1,0 +1,75 @@
+"""The launcher's node processes: command lines, start, stop, and no orphan if the launcher dies."""
+
+from __future__ import annotations
+
+import ctypes
+import signal
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+NODE_MODULE = {"whole_body_controller": "whole_body_controller.node",
+               "constraint_smoother": "constraint_smoother.node",
+               "sim_bridge": "sim_bridge.node",
+               "recorder": "smooth_constraint_control.recording.recorder_node"}
+
+
+class RunError(RuntimeError):
+    """The run could not start or a node failed."""
+
+
+_PR_SET_PDEATHSIG = 1
+_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
+
+
+def _die_with_launcher() -> None:  # runs in the child between fork and exec
+    if _LIBC is not None:
+        _LIBC.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    # the launcher stops its nodes with SIGINT: they must take it even when the launcher itself
+    # was started with SIGINT ignored (a background job of a non-interactive shell, nohup), else
+    # each would only go by SIGKILL after Process.stop's timeout
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@dataclass
+class Process:
+    name: str
+    popen: subprocess.Popen
+    log: Path
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def stop(self, timeout: float = 20.0) -> int:
+        """SIGINT, wait, then SIGKILL; the exit code (negative = killed by that signal)."""
+        if self.alive():
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(5)
+        return self.popen.returncode
+
+
+def node_command(name: str, param_files: Sequence[Path] = (), extra: Sequence[str] = ()) -> list[str]:
+    """The command line of one node of the system (``name`` in NODE_MODULE)."""
+    cmd = [sys.executable, "-m", NODE_MODULE[name], "--ros-args", "-r", f"__node:={name}"]
+    for f in param_files:
+        cmd += ["--params-file", str(f)]
+    return cmd + list(extra)
+
+
+def start_process(name: str, param_files: list[Path], log_dir: Path, env: dict,
+           extra: Sequence[str] = ()) -> Process:
+    cmd = node_command(name, param_files, extra)
+    log = log_dir / f"{name}.log"
+    with open(log, "w") as fh:
+        # own session: a terminal's Ctrl-C reaches the launcher only, which stops the nodes in
+        # order (the recorder last); PDEATHSIG: they go too if the launcher is killed
+        popen = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env,
+                                 start_new_session=True, preexec_fn=_die_with_launcher)
+    return Process(name, popen, log)
