@@ -24,6 +24,7 @@ measured by :mod:`.conservativeness`, not hidden:
 from __future__ import annotations
 
 import numpy as np
+from ruckig import InputParameter, Result, Ruckig, Trajectory
 
 ALTERNATIVES = ("linear_ramp", "quintic", "ruckig", "lowpass")
 
@@ -102,8 +103,6 @@ class UpperBoundAlternative:
         return np.minimum(y, p)
 
     def _ruckig(self, p):
-        from ruckig import InputParameter, Result, Ruckig, Trajectory
-
         T = self.T
         if self.state is None:
             self.state = (float(p[0]), 0.0, 0.0)

@@ -21,8 +21,7 @@ import pytest
 
 from conftest import wait_for
 from smooth_constraint_control.recording import readers
-from smooth_constraint_control.study import experiments
-from smooth_constraint_control.study import report
+from smooth_constraint_control.study import analysis, report, rows, runs
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.study.series import ControllerLog, RunSeries
 from smooth_constraint_control.system.run_config import node_parameters, parse_sets, scenario_for_run
@@ -124,7 +123,7 @@ def test_e2_torque_rate_ordering():
     _, doc = _quick()
     i, ii, iii, iv = (_rate(doc, k) for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv"))
     assert i > ii and iii > iv and ii >= iii * (1 - 1e-6), (i, ii, iii, iv)
-    assert i >= 20 * iv and iv <= report.TAU_DOT_YARDSTICK, (i, iv)
+    assert i >= 20 * iv and iv <= analysis.TAU_DOT_YARDSTICK, (i, iv)
 
 
 @pytest.mark.parametrize("key", ["e2_i", "e2_ii", "e2_iii", "e2_iv"])
@@ -145,7 +144,7 @@ def test_e1_force_limit_and_torque_rate():
 
 def test_in_process_gives_the_same_metrics(tmp_path):
     out, doc = _quick()
-    records, interrupted = experiments.run_rows([experiments.ROW_BY_KEY[k] for k in EQUAL_ROWS],
+    records, interrupted = runs.run_rows([rows.ROW_BY_KEY[k] for k in EQUAL_ROWS],
                                                 tmp_path, in_process=True, quick=True,
                                                 progress=False)
     assert not interrupted and all(r.status == "ok" for r in records)
@@ -184,7 +183,7 @@ def test_rows_are_the_papers():
     """The parameters each node gets for each row (through run_config, which refuses a misspelt
     name) are the paper's: E1 W = 1e-3, R = 1e-6, Q = I; E2 N_T = 1.5 s and α/β = 1e5, 1e5, 1e3."""
     def params(key):
-        row = experiments.ROW_BY_KEY[key]
+        row = rows.ROW_BY_KEY[key]
         return node_parameters(scenario_for_run(row.scenario), row.sets, row.method)
 
     for key in ("e1_baseline", "e1_mpc"):
@@ -200,22 +199,22 @@ def test_rows_are_the_papers():
         assert s["method"] == method and s["horizon"] == 1.5
         assert s["alpha"] / s["beta"] == pytest.approx(ratio)
     assert params("e2_i")["constraint_smoother"]["method"] == "none"
-    floor = experiments.ROW_BY_KEY["e2_floor"]
+    floor = rows.ROW_BY_KEY["e2_floor"]
     sc = scenario_for_run(floor.scenario)
     assert len(set(map(tuple, sc.obstacles[0].schedule.values))) == 1   # never moves
     # every E2 row runs the same controller, every E1 row too
     for exp in ("E1", "E2"):
-        ctrl = [params(r.key)["whole_body_controller"] for r in experiments.ROWS if r.experiment == exp
+        ctrl = [params(r.key)["whole_body_controller"] for r in rows.ROWS if r.experiment == exp
                 and r.scenario != "e2_floor.yaml"]
         assert all(c == ctrl[0] for c in ctrl)
-    methods = {r.method for r in experiments.ROWS if r.role == "alternative"}
+    methods = {r.method for r in rows.ROWS if r.role == "alternative"}
     assert methods == {"linear_ramp", "quintic", "ruckig", "lowpass"}
 
 
 def test_set_arguments_round_trip():
     sets = {"smoother": {"alpha": 1e3, "obstacle_formulation": "sphere", "obstacle_sides": [-1, -1, 1]},
             "controller": {"contact_normals": [0.0, 0.0, 1.0], "lockstep": True}}
-    args = experiments._set_args(sets)
+    args = runs._set_args(sets)
     assert parse_sets(args[1::2]) == sets
 
 
@@ -240,10 +239,10 @@ def test_force_excess_compares_with_the_limit_of_the_step_it_acted_in(tmp_path):
     params = node_parameters(scenario_for_run("e1_force.yaml"))   # contact normal +z
     tau = np.zeros((len(t), 7))
     force = np.where(t <= 2.0, 16.0, 0.0)          # still 16 N at the sample t = 2.0 (step 1.999)
-    m = report.run_metrics(_series(t, tau, f_max, force), params, None, np.zeros((len(t), 3)))
+    m = analysis.run_metrics(_series(t, tau, f_max, force), params, None, np.zeros((len(t), 3)))
     assert m["max_force_above_fmax"] == pytest.approx(0.0)
     force = np.where(t <= 2.001, 16.0, 0.0)        # also during the step from 2.0: 16 N too many
-    m = report.run_metrics(_series(t, tau, f_max, force), params, None, np.zeros((len(t), 3)))
+    m = analysis.run_metrics(_series(t, tau, f_max, force), params, None, np.zeros((len(t), 3)))
     assert m["max_force_above_fmax"] == pytest.approx(16.0)
     s = _series(t, tau, f_max, force)
     s.save(tmp_path / "s.npz")

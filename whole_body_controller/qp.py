@@ -26,6 +26,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import daqp
 import numpy as np
 import osqp
 import scipy.sparse as sp
@@ -343,7 +344,6 @@ class DaqpSolver:
 
     def __init__(self, structure: QPStructure, slack_weight: float = 1e6, *,
                  iter_limit: int = 1000, primal_tol: float = 1e-9):
-        import daqp  # a runtime dependency already (the smoother's obstacle QP)
         self._daqp = daqp
         self.s = structure
         self.slack_weight = float(slack_weight)

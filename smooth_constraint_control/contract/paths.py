@@ -23,8 +23,9 @@ DEFAULT_URDF = "urdf/kuka_lwr4plus.urdf"
 
 def _ament_share() -> Path | None:
     try:
+        # lazy: optional, ament_index_python is a ROS package and the core runs without it
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-    except ImportError:  # ament_index_python is a ROS wheel; the core must not need it
+    except ImportError:
         return None
     try:
         return Path(get_package_share_directory(PACKAGE_NAME))

@@ -22,20 +22,20 @@ from typing import Sequence
 
 import numpy as np
 
-from .report import FORCE_TOLERANCE, T_START, TAU_DOT_YARDSTICK, RunAnalysis, normal_force
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt  # noqa: E402 - after the backend choice
+from matplotlib.patches import Circle  # noqa: E402
+
+from .analysis import T_START, TAU_DOT_YARDSTICK, RunAnalysis, normal_force, scenario_and_params  # noqa: E402
+from .targets import FORCE_TOLERANCE  # noqa: E402
 
 JOINT_COLOURS = [f"C{i}" for i in range(7)]
 E2_ROWS = ("e2_i", "e2_ii", "e2_iii", "e2_iv", "e2_floor")
 E2_TITLES = {"e2_i": "(i) raw bound", "e2_ii": "(ii) eq. 19, α/β = 1e5",
              "e2_iii": "(iii) eq. 20-21, α/β = 1e5", "e2_iv": "(iv) eq. 20-21, α/β = 1e3",
              "e2_floor": "floor: obstacle never moves"}
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def jump_times(t: np.ndarray, values: np.ndarray) -> list[float]:
@@ -84,7 +84,6 @@ def fig_e1(an: dict[str, RunAnalysis], path: Path) -> Path | None:
     keys = [k for k in ("e1_baseline", "e1_mpc") if k in an and an[k].series is not None]
     if not keys:
         return None
-    plt = _plt()
     fig, axes = plt.subplots(4, len(keys), figsize=(6.5 * len(keys), 11), sharex="col",
                              squeeze=False)
     titles = {"e1_baseline": "Fig. 9: baseline (raw bound + min-jerk term)",
@@ -125,8 +124,7 @@ def fig_e1(an: dict[str, RunAnalysis], path: Path) -> Path | None:
 
 
 def _params(a: RunAnalysis) -> dict:
-    from .report import _scenario_and_params
-    return _scenario_and_params(a.record)[1]
+    return scenario_and_params(a.record)[1]
 
 
 def _axis(a: RunAnalysis) -> np.ndarray:
@@ -138,8 +136,6 @@ def fig_e2_path(an: dict[str, RunAnalysis], path: Path) -> Path | None:
     keys = [k for k in E2_ROWS if k in an and an[k].series is not None]
     if not keys:
         return None
-    plt = _plt()
-    from matplotlib.patches import Circle
     fig, ax = plt.subplots(figsize=(8, 5.5))
     for i, k in enumerate(keys):
         a = an[k]
@@ -175,15 +171,13 @@ def fig_e2_path(an: dict[str, RunAnalysis], path: Path) -> Path | None:
 
 
 def _scenario_radius(a: RunAnalysis) -> float:
-    from .report import _scenario_and_params
-    return float(_scenario_and_params(a.record)[0].obstacle_radii[0])
+    return float(scenario_and_params(a.record)[0].obstacle_radii[0])
 
 
 def fig_e2_rows(an: dict[str, RunAnalysis], path: Path) -> Path | None:
     keys = [k for k in E2_ROWS if k in an and an[k].series is not None]
     if not keys:
         return None
-    plt = _plt()
     fig, axes = plt.subplots(len(keys), 4, figsize=(21, 3.0 * len(keys) + 0.8), sharex=True,
                              squeeze=False)
     for i, k in enumerate(keys):
@@ -240,7 +234,6 @@ def fig_methods(an: dict[str, RunAnalysis], path: Path) -> Path | None:
     e2 = [a for k, a in an.items() if k.startswith("e2_") and a.metrics and k != "e2_floor"]
     if not e1 and not e2:
         return None
-    plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(13, 5))
 
     def label(a):

@@ -24,6 +24,7 @@ is empty); the in-process record has one per MPC step.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,7 @@ from smooth_constraint_control.contract import bound_msgs as bm
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.command_msgs import command_from_msg
 from smooth_constraint_control.contract.scenario import NS, Scenario
+from smooth_constraint_control.recording.readers import read_rosbags
 
 #: Topics a series needs (markers, /clock and the sim's diagnostics are not read).
 SERIES_TOPICS = (topics.EFFORT_COMMANDS, topics.JOINT_STATES, topics.CONTACT_WRENCH,
@@ -108,7 +110,6 @@ class RunSeries:
 
     # -- saving (the in-process runs keep their series in an .npz) -------------------------------
     def save(self, path: str | Path) -> Path:
-        import json
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {f.name: getattr(self, f.name) for f in fields(self)
@@ -123,7 +124,6 @@ class RunSeries:
 
     @classmethod
     def load(cls, path: str | Path) -> "RunSeries":
-        import json
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
         header = json.loads(str(data.pop("header")))
@@ -177,15 +177,8 @@ def from_record(record) -> RunSeries:
 
 # -- from a bag ------------------------------------------------------------------------------------
 def _read(bag_dir: Path) -> dict[str, list[tuple[int, Any]]]:
-    """{topic: [(log_time, message)]} of the series topics, decoded by rosbags."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-    out: dict[str, list[tuple[int, Any]]] = {t: [] for t in SERIES_TOPICS}
-    with AnyReader([Path(bag_dir)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        conns = [c for c in reader.connections if c.topic in out]
-        for conn, stamp, raw in reader.messages(connections=conns):
-            out[conn.topic].append((stamp, reader.deserialize(raw, conn.msgtype)))
-    return out
+    """{topic: [(log_time, message)]} of the series topics (every one present), decoded by rosbags."""
+    return {t: [] for t in SERIES_TOPICS} | read_rosbags(bag_dir, SERIES_TOPICS)
 
 
 def _stamp_ns(header) -> int:

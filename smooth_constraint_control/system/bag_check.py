@@ -8,9 +8,9 @@ from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.scenario import Scenario
 from smooth_constraint_control.recording.metadata import read_metadata_yaml
 
+
 def bag_problems(bag: Path, scenario: Scenario) -> list[str]:
     """What a complete lockstep bag misses: per-step and per-MPC-step message counts."""
-    from smooth_constraint_control.recording.metadata import read_metadata_yaml
     try:
         info = read_metadata_yaml(bag)
     except Exception as exc:  # noqa: BLE001 - reported as a problem of the run

@@ -1,0 +1,196 @@
+"""Per-run analysis of the main job: the series of a finished run, its geometry and its metrics.
+
+Per run, over the metrics window t ≥ :data:`T_START` (DESIGN.md, "Metrics"; :mod:`.metrics`):
+max |τ| and max |τ̇| (first difference of the commanded torque / dt), overall and per joint; the
+minimum signed distance between the robot's collision primitives and the *real* obstacle
+(:class:`~smooth_constraint_control.models.obstacle_distance.RobotObstacleDistance` on the
+recorded joint positions and the recorded raw obstacle positions); the maximum measured normal
+contact force above the original f_max (the force measured at t_k acted during step k-1, so it is
+compared with the f_max in force during that step); the RMS task tracking error (E2:
+‖x_tool(q_k) − x^ref(t_k)‖ with the sinusoid of the controller's parameters; E1: the tangential
+part of x_tool(q_k) − x_tool(q_0), the held position); QP failures, slack and safe commands;
+lockstep misses; controller and smoother solve times (median, p99).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
+from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
+from whole_body_controller.references import SinusoidReference
+from whole_body_controller.runtime import core_config
+
+from . import metrics as M
+from .layout import quiet_worker
+from .series import RunSeries, from_bag
+
+T_START = 1.0                 # metrics window start [s] (DESIGN.md)
+TAU_DOT_YARDSTICK = 1000.0    # [N m/s] per joint: torque-rate limit of a current torque-controlled arm
+
+@dataclass
+class RunAnalysis:
+    """One run: its record, series, per-tick geometry and metrics."""
+
+    key: str
+    record: Any                   # experiments.RunRecord
+    series: RunSeries | None
+    tool: np.ndarray | None = None       # (K, 3) tool frame position [m]
+    reference: np.ndarray | None = None  # (K, 3) tracked / held position [m]
+    distance: np.ndarray | None = None   # (K,) min signed distance to the real obstacles [m]
+    metrics: dict = field(default_factory=dict)
+    error: str = ""
+
+    @property
+    def row(self):
+        return self.record.row
+
+
+def scenario_and_params(record):
+    """(scenario, {node: parameters}) of a run record, as the run had them."""
+    row = record.row
+    scenario = scenario_for_run(row.scenario, record.duration)
+    params = node_parameters(scenario, row.sets, row.method, duration=record.duration)
+    return scenario, params
+
+
+def load_series(record, root: Path) -> RunSeries:
+    """The run's series: the in-process .npz, or from the bag (cached next to the results)."""
+    data = root / record.data
+    if record.mode == "in-process":
+        return RunSeries.load(data)
+    cache = root / "series" / f"{record.key}.npz"
+    if cache.exists() and cache.stat().st_mtime >= (data / "metadata.yaml").stat().st_mtime:
+        return RunSeries.load(cache)
+    scenario, _ = scenario_and_params(record)
+    series = from_bag(data, scenario)
+    series.save(cache)
+    return series
+
+
+def task_geometry(series: RunSeries, params: dict, scenario) -> tuple[np.ndarray, np.ndarray]:
+    """(tool positions, reference positions), each (K, 3): the reference is the E2 sinusoid
+    x^ref(t) = c + A sin(2π f t) e, or the E1 hold at the tool position of q_0."""
+    cfg = core_config(params["whole_body_controller"])
+    robot = load_robot_model(params["whole_body_controller"]["robot_description_file"] or None)
+    data = robot.model.createData()
+    fid = robot.frame_id(cfg.task_frame)
+
+    def tool(q):
+        pin.framesForwardKinematics(robot.model, data, np.asarray(q, float))
+        return data.oMf[fid].translation.copy()
+
+    x = np.array([tool(q) for q in series.q])
+    x0 = tool(scenario.q0)
+    if cfg.in_contact:
+        ref = np.tile(x0, (len(x), 1))
+    else:
+        centre = np.asarray(cfg.sinusoid_centre, float) if len(cfg.sinusoid_centre) else x0
+        s = SinusoidReference(centre, cfg.sinusoid_amplitude, cfg.sinusoid_frequency,
+                              np.asarray(cfg.sinusoid_axis, float), np.eye(3))
+        ref = np.array([s.at(t).position for t in series.t])
+    return x, ref
+
+
+def tracking_error(x: np.ndarray, ref: np.ndarray, params: dict) -> np.ndarray:
+    """(K, 3) task position error; in force mode its tangential part (the normal is the force task)."""
+    cfg = core_config(params["whole_body_controller"])
+    e = x - ref
+    if cfg.in_contact:
+        n = np.asarray(cfg.contact_normals[:3], float)
+        n = n / np.linalg.norm(n)
+        e = e - np.outer(e @ n, n)
+    return e
+
+
+def obstacle_distance(series: RunSeries, scenario, t_start: float = T_START) -> np.ndarray | None:
+    """(K,) min signed distance robot – real obstacles [m] (NaN before ``t_start``)."""
+    if not series.obstacle_ids:
+        return None
+    geo = RobotObstacleDistance(load_robot_model())
+    radii = np.array(scenario.obstacle_radii, float)
+    out = np.full(len(series.t), np.nan)
+    for k in np.flatnonzero(series.t >= t_start - 1e-12):
+        out[k] = geo.closest(series.q[k], series.obstacles[k], radii)
+    return out
+
+
+def normal_force(series: RunSeries, params: dict) -> np.ndarray:
+    """(K,) measured contact force along the first contact's normal n (on the robot) [N]."""
+    n = np.asarray(core_config(params["whole_body_controller"]).contact_normals[:3], float)
+    return series.contact_force @ (n / np.linalg.norm(n))
+
+
+def run_metrics(series: RunSeries, params: dict, distance, error, t_start: float = T_START) -> dict:
+    """Every metric of one run (see the module docstring)."""
+    t = series.t
+    tm = M.torque_metrics(t, series.tau, series.dt, t_start)
+    force_excess = None
+    if series.f_max.shape[1]:
+        fn = normal_force(series, params)
+        # the force measured at t_k acted during step k-1, under the f_max in force at t_{k-1}
+        force_excess = M.max_excess(t[1:], fn[1:], series.f_max[:-1, 0], t_start)
+    log = series.controller
+    t_end = float(t[-1])          # a bag also has the answer to the sim's final state: not a tick
+    w = log.window(t_start, t_end)
+    run = M.RunMetrics(
+        max_abs_tau=tm["max_abs_tau"], max_abs_tau_dot=tm["max_abs_tau_dot"],
+        max_abs_tau_per_joint=tm["max_abs_tau_per_joint"],
+        max_abs_tau_dot_per_joint=tm["max_abs_tau_dot_per_joint"],
+        min_obstacle_distance=None if distance is None else M.min_over_window(t, distance, t_start),
+        max_force_above_fmax=force_excess,
+        rms_tracking_error=M.rms(t, error, t_start),
+        qp_failures=log.count_since("hard_failures", t_start, t_end),
+        slack_uses=log.count_since("slack_used", t_start, t_end),
+        controller_solve=M.TimingStats.of(log.solve_time[w]),
+        smoother_solve=M.TimingStats.of(series.smoother_solve_time)
+        if series.smoother_solve_time.size else None)
+    out = run.to_dict()
+    out.update({
+        "safe_commands": log.count_since("safe_commands", t_start, t_end),
+        "lockstep_misses": int(np.count_nonzero(log.lockstep_misses[w])),
+        "joints_over_yardstick": int(np.sum(np.array(tm["max_abs_tau_dot_per_joint"])
+                                            > TAU_DOT_YARDSTICK)),
+        "controller_solve_sampled": not log.every_tick,
+        "window": [float(t_start), float(t[-1])],
+        "source": series.source,
+        "max_slack": float(np.nanmax(log.slack_max[w])) if np.any(w) else 0.0,
+    })
+    return out
+
+
+def analyse(record, root: str | Path) -> RunAnalysis:
+    """Series, geometry and metrics of one finished run (never raises: errors are kept)."""
+    root = Path(root)
+    if record.status != "ok":
+        return RunAnalysis(record.key, record, None, error="; ".join(record.problems) or "failed")
+    try:
+        scenario, params = scenario_and_params(record)
+        series = load_series(record, root)
+        x, ref = task_geometry(series, params, scenario)
+        dist = obstacle_distance(series, scenario)
+        err = tracking_error(x, ref, params)
+        m = run_metrics(series, params, dist, err)
+    except Exception as exc:  # noqa: BLE001 - a damaged or incomplete bag (SeriesError, the
+        # readers' own errors, OSError): the row is reported as failed with the reason
+        return RunAnalysis(record.key, record, None, error=f"{type(exc).__name__}: {exc}")
+    return RunAnalysis(record.key, record, series, x, ref, dist, m)
+
+
+def analyse_all(records: Sequence, root: str | Path, jobs: int | None = None) -> dict[str, RunAnalysis]:
+    """:func:`analyse` for every record, in parallel worker processes."""
+    jobs = jobs or min(len(records), os.cpu_count() or 1) or 1
+    if jobs <= 1 or len(records) <= 1:
+        out = [analyse(r, root) for r in records]
+    else:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=quiet_worker) as pool:
+            out = list(pool.map(analyse, records, [root] * len(records)))
+    return {a.key: a for a in out}
