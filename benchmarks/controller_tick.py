@@ -37,8 +37,8 @@ from timing import calibration_us, stats  # noqa: E402
 
 from smooth_constraint_control.models.robot_model import load_robot_model  # noqa: E402
 from whole_body_controller.bound_inputs import ObstacleState  # noqa: E402
-from whole_body_controller.controller import (ControllerConfig, TickContext,  # noqa: E402
-                                              WholeBodyController)
+from whole_body_controller.config import ControllerConfig  # noqa: E402
+from whole_body_controller.controller import TickContext, WholeBodyController  # noqa: E402
 
 PARTS = ("tick", "tick_cpu", "model_update", "qp_build", "solve", "floor_pinocchio",
          "floor_dynamics", "floor_osqp", "floor_osqp_c", "floor_daqp")
@@ -50,7 +50,8 @@ Q0 = np.array([0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0])
 
 def _config(mode: str, solver: str = "daqp") -> ControllerConfig:
     return ControllerConfig(task_mode=mode, coupled_bound_matrix=[1.0],
-                            coupled_bound_ids=["contact_total"], qp_solver=solver)
+                            coupled_bound_ids=["contact_total"], qp_solver=solver,
+                            obstacle_ids=["obstacle_1"], obstacle_radii=[0.05])
 
 
 def run(mode: str, repetitions: int, save_qp: str | Path | None = None,

@@ -81,7 +81,7 @@ class OsqpFloor:
     def __init__(self, controller):
         s = controller.structure
         self.n, self.m = s.var.n, s.m
-        from whole_body_controller.qp import OsqpSolver
+        from whole_body_controller.osqp_solver import OsqpSolver
         cfg = controller.config   # the settings of qp_solver: osqp, whichever the controller uses
         self.settings = {**OsqpSolver.DEFAULTS, "eps_abs": cfg.eps_abs, "eps_rel": cfg.eps_rel,
                          "max_iter": cfg.max_iter, "polishing": cfg.polishing}
@@ -142,7 +142,7 @@ def saved_qp(path: str | Path, repetitions: int = 500, settings: dict | None = N
     f = np.load(path)
     P, q, A, lo, hi = f["P"], f["q"], f["A"], f["l"], f["u"]
     lo, hi = np.clip(lo, -1e30, 1e30), np.clip(hi, -1e30, 1e30)
-    from whole_body_controller.qp import OsqpSolver
+    from whole_body_controller.osqp_solver import OsqpSolver
     settings = {**OsqpSolver.DEFAULTS, "polishing": True, **(settings or {})}
     Pc = sp.csc_matrix(np.triu(P))
     Ac = sp.csc_matrix(A)

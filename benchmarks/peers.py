@@ -52,7 +52,8 @@ from timing import machine, ratio, stats  # noqa: E402
 
 from smooth_constraint_control.models.robot_model import load_robot_model  # noqa: E402
 from whole_body_controller.bound_inputs import ObstacleState  # noqa: E402
-from whole_body_controller.controller import ControllerConfig, WholeBodyController  # noqa: E402
+from whole_body_controller.config import ControllerConfig
+from whole_body_controller.controller import WholeBodyController  # noqa: E402
 from whole_body_controller.references import SinusoidReference  # noqa: E402
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -64,7 +65,8 @@ BIG = 1e10  # "no bound" for solvers that want finite numbers
 def e2_config() -> ControllerConfig:
     """The E2 configuration of benchmarks/controller_tick.py (every constraint in the QP)."""
     return ControllerConfig(task_mode="motion", coupled_bound_matrix=[1.0],
-                            coupled_bound_ids=["contact_total"])
+                            coupled_bound_ids=["contact_total"], obstacle_ids=["obstacle_1"],
+                            obstacle_radii=[0.05])
 
 
 def e2_obstacle(robot) -> dict[str, ObstacleState]:
@@ -383,7 +385,7 @@ class OursOsqp:
     name = "ours:osqp"
 
     def __init__(self, robot, cfg: ControllerConfig, obstacles, limits):
-        self.ctrl = WholeBodyController(robot, ControllerConfig(**{**cfg.__dict__, "qp_solver": "osqp"}))
+        self.ctrl = WholeBodyController(robot, cfg.replace(qp_solver="osqp"))
         self.ctrl.report_active = False      # as the node runs it (runtime.py)
         self.obstacles, self.limits = obstacles, limits
         self.failures = 0

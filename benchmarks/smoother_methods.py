@@ -20,7 +20,8 @@ import time
 import numpy as np
 
 from constraint_smoother.conservativeness import force_violations, obstacle_violations, rate_and_jerk
-from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, run_force, run_obstacles
+from constraint_smoother.config import SmootherConfig
+from constraint_smoother.smoother import ConstraintSmoother, run_force, run_obstacles
 from smooth_constraint_control.contract.scenario import NS
 from smooth_constraint_control.contract.scenario_file import load_scenario
 from smooth_constraint_control.models.robot_model import load_robot_model

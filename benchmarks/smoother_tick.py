@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, preview_of
+from constraint_smoother.config import SmootherConfig
+from constraint_smoother.smoother import ConstraintSmoother, preview_of
 from smooth_constraint_control.contract.bounds import ForceLimitPreview, ObstaclePreview
 
 F_T = np.array([0.0, 1.2, 2.0, 3.1])
@@ -38,8 +39,8 @@ def run(N: int, force_form: str, solver: str, duration: float, method: str, rati
                          force_form=force_form, obstacle_solver=solver)
     s = ConstraintSmoother(cfg)
     tf, to, path, events = [], [], [], []
-    for k in range(int(round(duration / cfg.T))):
-        t = round(k * cfg.T, 9)
+    for k in range(int(round(duration / cfg.mpc_step))):
+        t = round(k * cfg.mpc_step, 9)
         ft, fv = preview_of(F_T, F_V, t, cfg.horizon)
         ot, oc = preview_of(O_T, O_C, t, cfg.horizon)
         s.set_force_preview(ForceLimitPreview(t, ("contact_normal",), ft, fv))

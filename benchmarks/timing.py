@@ -15,7 +15,6 @@ import sys
 import time
 import timeit
 
-import numpy as np
 
 from smooth_constraint_control.study.metrics import TimingStats
 

@@ -5,13 +5,15 @@
 # {relative_to: tool_tip, offset: [...]} are the tool_tip position at q0 (Pinocchio) + offset.
 name: e1_force
 duration: 11.0
-dt: 0.001
-mpc_step: 0.01
-preview_horizon: 1.5
+# timing: the paper's (dt 1 ms, mpc_step T 10 ms, preview_horizon N_T 1.5 s), the defaults of
+# contract/scenario.py; a scenario sets dt, mpc_step, preview_horizon only to differ
 robot:
   q0: [0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0]
   qd0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-controller:                    # whole_body_controller parameter overrides (names of its PARAMS; the run passes them as ROS parameters)
+# The obstacles (none here), the force bound "contact_normal" and the timing are the scenario's:
+# every node takes them from this file. The sections below set only what differs from a node's
+# defaults (docs/parameters.md); the launcher passes them as ROS parameters.
+controller:                    # whole_body_controller parameters
   task_mode: force             # push with force_reference along the contact normal, hold tangential position and orientation
   force_reference: 20.0        # n^T F_c on the robot [N]
   contact_frames: [tool_tip]
@@ -20,12 +22,6 @@ controller:                    # whole_body_controller parameter overrides (name
   min_jerk_weight: 0.001       # baseline W of W||qdd - qdd_prev||^2 (paper §IV.A)
   regularization: 1.0e-06      # R
   weight_force: 1.0            # Q = I
-  obstacle_ids: [""]           # E1 has no obstacle ([""] = none: a ROS parameter cannot be an empty list)
-  obstacle_radii: [0.0]
-smoother:                      # constraint_smoother parameter overrides
-  force_bound_ids: [contact_normal]
-  obstacle_ids: [""]           # no obstacle in E1 ([""] = none)
-  obstacle_radii: [0.0]
 world:
   box:                         # tip just touching at t = 0: top face at the tool_tip height, centred under it
     top_center: {relative_to: tool_tip, offset: [0.0, 0.0, 0.0]}

@@ -3,24 +3,20 @@
 # Layout and validation: smooth_constraint_control/contract/scenario.py.
 name: e2_floor
 duration: 8.0
-dt: 0.001
-mpc_step: 0.01
-preview_horizon: 1.5
+# timing: the paper's (dt 1 ms, mpc_step T 10 ms, preview_horizon N_T 1.5 s), the defaults of
+# contract/scenario.py; a scenario sets dt, mpc_step, preview_horizon only to differ
 robot:
   q0: [0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0]
   qd0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-controller:                    # whole_body_controller parameter overrides (names of its PARAMS; its defaults are this task)
+# The obstacle "obstacle_1" (world.obstacles) and the timing are the scenario's: every node takes
+# them from this file. The section below sets the E2 task (docs/parameters.md); the launcher
+# passes it as ROS parameters.
+controller:                    # whole_body_controller parameters
   task_mode: motion
   sinusoid_centre: {relative_to: tool_tip, offset: [0.0, 0.0, 0.0]}
   sinusoid_axis: [0.0, 1.0, 0.0]
   sinusoid_amplitude: 0.15
   sinusoid_frequency: 0.25
-  obstacle_ids: [obstacle_1]
-  obstacle_radii: [0.05]
-smoother:                      # constraint_smoother parameter overrides
-  obstacle_ids: [obstacle_1]
-  obstacle_radii: [0.05]
-  force_bound_ids: [""]        # no force limit in E2 ([""] = none)
 world:
   obstacles:
     obstacle_1: {radius: 0.05}

@@ -1,18 +1,31 @@
-# Parameters of the sim_bridge node. The node's built-in defaults equal these values (a test checks
-# it), so it starts with no arguments; pass this file to override:
-#   ros2 run smooth_constraint_control sim_bridge --ros-args --params-file config/sim_bridge.yaml
-# See docs/sim_bridge.md.
+# Parameters of the sim_bridge node, at their defaults. Generated from
+# sim_bridge.config.SimBridgeConfig by `python -m smooth_constraint_control.system.param_docs`:
+# edit the config class, not this file. Pass it (or a copy with your values) with
+#   ros2 run smooth_constraint_control sim_bridge --ros-args --params-file config/<this file>
+# See docs/parameters.md for ranges and docs/ for what each one does.
 /**:
   ros__parameters:
-    robot_description_file: ""         # URDF path; empty = the package's KUKA LWR 4+ (read-only)
-    scenario_file: "e2_obstacle.yaml"  # scenario: a name in config/ or a path (read-only)
-    mode: "lockstep"                   # lockstep | realtime (read-only)
-    command_timeout: 0.5               # wall s without a valid command -> watchdog safe hold
-    startup_timeout: 30.0              # wall s to wait for the peers before step 0 (lockstep: and the first command)
-    real_time_factor: 1.0              # realtime mode (and lockstep on the safe hold): sim s per wall s
-    joint_damping: 0.0                 # MuJoCo joint damping [N m s/rad] (read-only)
-    joint_friction: 0.0                # MuJoCo joint frictionloss [N m] (read-only)
-    hold_damping: 20.0                 # safe hold: tau = g(q) - hold_damping * M(q) qd [1/s]
-    diagnostics_period: 0.1            # sim s between diagnostics messages
-    duration: 0.0                      # run length [sim s] instead of the scenario's; 0 = the scenario's (read-only)
-    wait_subscribers: [""]             # start gate: own topics' matched subscriber counts, 'topic=N' (read-only)
+    # URDF path; empty = the package's KUKA LWR 4+
+    robot_description_file: ''
+    # scenario YAML: a name in the package's config/ or a path
+    scenario_file: e2_obstacle.yaml
+    # lockstep (wait for each step's command) or realtime (1/dt Hz wall clock); one of lockstep, realtime
+    mode: lockstep
+    # wall seconds without a valid command before the watchdog's safe hold engages; [0.001, 60]; live
+    command_timeout: 0.5
+    # wall seconds to wait for the peers before step 0 (and, lockstep, for the first command); [0, 3600]
+    startup_timeout: 30.0
+    # realtime mode (and lockstep on the safe hold): sim seconds per wall second; [0.01, 100]; live
+    real_time_factor: 1.0
+    # viscous damping of every joint in MuJoCo [N m s/rad]; [0, 100]
+    joint_damping: 0.0
+    # Coulomb friction (frictionloss) of every joint in MuJoCo [N m]; [0, 100]
+    joint_friction: 0.0
+    # safe hold damping rate D_h [1/s]: tau = g(q) - D_h M(q) qd; needs D_h dt < 1; [0, 10000]; live
+    hold_damping: 20.0
+    # sim seconds between diagnostics messages; [0.001, 10]; live
+    diagnostics_period: 0.1
+    # run length [sim s] instead of the scenario's; 0 = the scenario's; [0, 1e+06]
+    duration: 0.0
+    # before step 0 also wait until these own topics have at least N matched subscriptions, entries 'topic=N' (the launcher's start gate); [''] = none
+    wait_subscribers: ['']

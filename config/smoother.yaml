@@ -1,25 +1,40 @@
-# Parameters of the constraint_smoother node. The node's built-in defaults equal these values (a test checks
-# it), so it starts with no arguments; pass this file to override:
-#   ros2 run smooth_constraint_control constraint_smoother --ros-args --params-file config/smoother.yaml
-# See docs/smoother.md for the formulas (paper eq. 12-21) and the conservativeness argument.
+# Parameters of the constraint_smoother node, at their defaults. Generated from
+# constraint_smoother.config.SmootherConfig by `python -m smooth_constraint_control.system.param_docs`:
+# edit the config class, not this file. Pass it (or a copy with your values) with
+#   ros2 run smooth_constraint_control constraint_smoother --ros-args --params-file config/<this file>
+# See docs/parameters.md for ranges and docs/ for what each one does.
+# From the scenario (scenario_file), not set here: mpc_step, horizon, force_bound_ids, obstacle_ids, obstacle_radii.
 /**:
   ros__parameters:
-    robot_description_file: ""   # URDF path; empty = the package's KUKA LWR 4+
-    method: "mpc"                # none | mpc (eq. 14 / 19) | mpc_dynamic (eq. 14 / 20-21)
-    mpc_step: 0.01               # T [s]
-    horizon: 1.5                 # N_T [s], N = N_T / T = 150
-    alpha: 100000.0              # obstacle tracking weight (eq. 19); alpha/beta = 1e5 (paper)
-    beta: 1.0                    # obstacle jerk weight (eq. 19)
-    gamma: 0.1                   # force-limit rate weight [s^2] (eq. 14)
-    lambda_: 0.01                # eq. 21 regulation term [m]
-    force_bound_ids: ["contact_normal"]
-    coupling_matrix: [0.0]       # rows of C (row-major), C f_bar <= 0, e.g. [1.0, 1.0, -1.0] = f1 + f2 <= f3
-    coupling_shape: [1, 1]       # [rows, cols]; the 1x1 zero matrix = no coupling
-    obstacle_ids: ["obstacle_1"]
-    obstacle_radii: [0.05]       # [m], one per id
-    obstacle_sides: [-1, -1, 1]  # robot side along x, y, z per id (per_axis formulation)
-    obstacle_formulation: "per_axis"   # per_axis (eq. 19) | sphere (3-D, publishes smoothed radii)
-    overshoot_cap: true          # per_axis: no overshoot past the raw preview toward the robot (false = eq. 19 alone)
-    radius_rate_weight: 0.1      # sphere formulation: radius rate weight [s^2]
-    margin: 0.0                  # extra tightening of the force bounds in the QP [N]
-    free_running: false          # true: step on a sim-time timer every T from the latest previews
+    # scenario whose timing, obstacles and force bounds the smoother takes (a name in config/ or a path)
+    scenario_file: e2_obstacle.yaml
+    # smoothing method: none (the raw bound, the baseline), mpc (eq. 14 / 19), mpc_dynamic (eq. 14 / 20-21) or an alternative; one of none, mpc, mpc_dynamic, linear_ramp, quintic, ruckig, lowpass; live
+    method: mpc
+    # obstacle tracking weight alpha (eq. 19); [1e-12, 1e+12]; live
+    alpha: 100000.0
+    # obstacle jerk weight beta (eq. 19); [1e-12, 1e+12]; live
+    beta: 1.0
+    # force-limit rate weight gamma [s^2] (eq. 14); [1e-12, 1e+12]; live
+    gamma: 0.1
+    # regulation term lambda of the dynamic weights (eq. 21) [m]; [1e-12, 1000]; live
+    lambda_: 0.01
+    # coupling rows C (flattened, row-major): C f_bar <= 0; all-zero rows are ignored; [-1e+06, 1e+06]; live
+    coupling_matrix: [0.0]
+    # shape [rows, cols] of coupling_matrix; cols = number of force ids; [0, 1000]; live
+    coupling_shape: [1, 1]
+    # the robot's side (-1/+1) along x, y, z (per_axis formulation, eq. 19): 3 values for every obstacle, or 3 per obstacle id; [-1, 1]; live
+    obstacle_sides: [-1, -1, 1]
+    # per_axis (paper eq. 19) or sphere (3-D, publishes radii); one of per_axis, sphere; live
+    obstacle_formulation: per_axis
+    # per_axis formulation: cap the smoothed centre at the most robot-side raw centre of the preview (no overshoot toward the robot; false = the paper's eq. 19 alone); live
+    overshoot_cap: true
+    # sphere formulation: weight of the radius rate [s^2]; [1e-12, 1e+12]; live
+    radius_rate_weight: 0.1
+    # extra tightening of the force bounds in the QP [N] (the committed step is made exact anyway); [0, 0.01]; live
+    margin: 0.0
+    # form of the force-limit MPC: banded (box QP, banded active set), sparse or condensed (OSQP); benchmarks/smoother_tick.py; one of banded, sparse, condensed; live
+    force_form: banded
+    # QP solver of the per-axis obstacle MPC (solvers/obstacle_qp.py); one of banded, daqp, osqp_sparse, osqp_condensed; live
+    obstacle_solver: banded
+    # step on a sim-time timer every T instead of once per preview (real-time mode)
+    free_running: false

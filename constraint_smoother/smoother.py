@@ -14,7 +14,6 @@ are in :attr:`events`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,106 +21,14 @@ from smooth_constraint_control.contract.bounds import (ForceLimitPreview, Obstac
                                               SmoothedForceLimits, SmoothedObstacles)
 
 from .alternatives import ALTERNATIVES, UpperBoundAlternative
+from .config import SmootherConfig
 from .force_limit_mpc import ForceLimitMpc
-from .solvers.linear_mpc import FORMS
-
-FORCE_FORMS = ("banded",) + FORMS
-from .obstacle_mpc import FORMULATIONS, ObstacleMpc
-from .solvers.obstacle_qp import SOLVERS
+from .obstacle_mpc import ObstacleMpc
 from .sampling import interval_values
 
-METHODS = ("none", "mpc", "mpc_dynamic") + ALTERNATIVES
 FUTURE_TOL = 1.0     # [s] a preview stamped further ahead than this is refused
 # tuning of the alternatives on an obstacle axis (their force defaults are in alternatives.py)
 OBSTACLE_ALTERNATIVE = dict(ramp_rate=1.0, v_max=1.0, a_max=10.0, j_max=200.0)
-
-
-@dataclass
-class SmootherConfig:
-    method: str = "mpc"
-    T: float = 0.01
-    horizon: float = 1.5
-    alpha: float = 1e5
-    beta: float = 1.0
-    gamma: float = 0.1
-    lam: float = 0.01
-    force_bound_ids: tuple = ("contact_normal",)
-    coupling: np.ndarray | None = None
-    obstacle_ids: tuple = ("obstacle_1",)
-    obstacle_radii: tuple = (0.05,)
-    obstacle_sides: tuple = (-1.0, -1.0, 1.0)     # 3 per obstacle id
-    obstacle_formulation: str = "per_axis"
-    overshoot_cap: bool = True          # per_axis: s·x̄ ≤ the most robot-side raw value (obstacle_mpc.py)
-    radius_rate_weight: float = 0.1
-    margin: float = 0.0
-    force_form: str = "banded"          # form of the force-limit MPC (force_limit_mpc.py; benchmarks/smoother_tick.py)
-    obstacle_solver: str = "banded"     # QP solver of the per-axis obstacle MPC (obstacle_qp.py)
-
-    @property
-    def N(self) -> int:
-        return int(round(self.horizon / self.T))
-
-    def validate(self) -> str | None:
-        """None if usable, else the reason."""
-        if self.method not in METHODS:
-            return f"method must be one of {METHODS}, got {self.method!r}"
-        for name in ("T", "horizon", "alpha", "beta", "gamma", "lam", "radius_rate_weight"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                return f"{name} must be a finite number > 0, got {v}"
-        if abs(self.horizon / self.T - self.N) > 1e-6 or self.N < 4:
-            return f"horizon {self.horizon} s must be a multiple (>= 4) of T = {self.T} s"
-        if self.obstacle_formulation not in FORMULATIONS:
-            return f"obstacle_formulation must be one of {FORMULATIONS}"
-        if self.force_form not in FORCE_FORMS:
-            return f"force_form must be one of {FORCE_FORMS}"
-        if self.obstacle_solver not in SOLVERS:
-            return f"obstacle_solver must be one of {SOLVERS}"
-        if len(self.obstacle_radii) != len(self.obstacle_ids):
-            return "obstacle_radii needs one radius per obstacle id"
-        if any(not (np.isfinite(r) and r >= 0) for r in self.obstacle_radii):
-            return "obstacle radii must be finite and >= 0"
-        if len(self.obstacle_sides) != 3 * len(self.obstacle_ids):
-            return "obstacle_sides needs 3 values (x, y, z side: -1 or +1) per obstacle id"
-        if any(s not in (-1.0, 1.0) for s in self.obstacle_sides):
-            return "obstacle_sides must be -1 or +1"
-        if self.coupling is not None:
-            C = np.asarray(self.coupling, float)
-            if C.ndim != 2 or C.shape[1] != len(self.force_bound_ids) or not np.all(np.isfinite(C)):
-                return (f"coupling matrix must be finite with {len(self.force_bound_ids)} columns "
-                        f"(one per force bound id)")
-        return None
-
-
-def config_from_parameters(p: dict) -> SmootherConfig:
-    """SmootherConfig from the node's parameter values (config/smoother.yaml names); raises
-    ValueError with a reason. An id "" means none (a ROS parameter cannot be an empty list)."""
-    shape = list(p["coupling_shape"])
-    flat = np.asarray(p["coupling_matrix"], float)
-    if len(shape) != 2 or shape[0] * shape[1] != flat.size:
-        raise ValueError(f"coupling_matrix has {flat.size} values for shape {shape}")
-    C = flat.reshape(shape)
-    C = C[np.any(C != 0, axis=1)]
-    ids = tuple(i for i in p["force_bound_ids"] if i != "")
-    if C.shape[0] and C.shape[1] != len(ids):
-        raise ValueError(f"coupling_matrix has {C.shape[1]} columns for {len(ids)} force bound ids")
-    oids, radii, sides = list(p["obstacle_ids"]), list(p["obstacle_radii"]), list(p["obstacle_sides"])
-    if len(radii) != len(oids) or len(sides) != 3 * len(oids):
-        raise ValueError(f"obstacle_radii needs one value and obstacle_sides three per obstacle id "
-                         f"({len(oids)} ids, {len(radii)} radii, {len(sides)} sides)")
-    keep = [k for k, i in enumerate(oids) if i != ""]
-    cfg = SmootherConfig(
-        method=p["method"], T=p["mpc_step"], horizon=p["horizon"], alpha=p["alpha"],
-        beta=p["beta"], gamma=p["gamma"], lam=p["lambda_"], force_bound_ids=ids,
-        coupling=C if C.shape[0] else None, obstacle_ids=tuple(oids[k] for k in keep),
-        obstacle_radii=tuple(float(radii[k]) for k in keep),
-        obstacle_sides=tuple(float(sides[3 * k + a]) for k in keep for a in range(3)),
-        obstacle_formulation=p["obstacle_formulation"], overshoot_cap=bool(p["overshoot_cap"]),
-        radius_rate_weight=p["radius_rate_weight"], margin=p["margin"])
-    why = cfg.validate()
-    if why:
-        raise ValueError(why)
-    return cfg
 
 
 class ConstraintSmoother:
@@ -129,9 +36,6 @@ class ConstraintSmoother:
     (``step_force(t)``, ``step_obstacles(t)``, lockstep or free-running), events out."""
 
     def __init__(self, config: SmootherConfig):
-        why = config.validate()
-        if why:
-            raise ValueError(why)
         self.cfg = config
         self.force_preview: ForceLimitPreview | None = None
         self.obstacle_preview: ObstaclePreview | None = None
@@ -233,14 +137,14 @@ class ConstraintSmoother:
             out = SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], now[None, :],
                                       np.zeros((1, len(cols))))
         elif cfg.method in ALTERNATIVES:
-            w = interval_values(p.stamp + p.times, p.values[:, cols], t, cfg.T, cfg.N, np.minimum)
+            w = interval_values(p.stamp + p.times, p.values[:, cols], t, cfg.mpc_step, cfg.N, np.minimum)
             if self._force is None:
-                self._force = [UpperBoundAlternative(cfg.method, cfg.T, lower=0.0) for _ in cols]
+                self._force = [UpperBoundAlternative(cfg.method, cfg.mpc_step, lower=0.0) for _ in cols]
             vr = np.array([alt.step(w[:, i]) for i, alt in enumerate(self._force)]).reshape(-1, 2)
             out = SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], vr[None, :, 0], vr[None, :, 1])
         else:
             if self._force is None:
-                self._force = ForceLimitMpc(cfg.force_bound_ids, cfg.N, cfg.T, cfg.gamma,
+                self._force = ForceLimitMpc(cfg.force_bound_ids, cfg.N, cfg.mpc_step, cfg.gamma,
                                             cfg.coupling, form=cfg.force_form, margin=cfg.margin)
             out, rep = self._force.step(p, t)
             self.events.extend(rep.events)
@@ -261,12 +165,12 @@ class ConstraintSmoother:
     def _alternative_obstacles(self, p, cols, tabs, t):
         cfg, ids = self.cfg, self.cfg.obstacle_ids
         n = len(ids)
-        sides = np.asarray(cfg.obstacle_sides, float).reshape(n, 3)
+        sides = np.array([cfg.sides(k) for k in range(n)]).reshape(n, 3)
         pos, vel = np.zeros((1, n, 3)), np.zeros((1, n, 3))
         for k, oid in enumerate(ids):
             y = -sides[k] * p.positions[:, cols[k]]                         # upper bound y ≤ -s·c
-            w = interval_values(tabs, y, t, cfg.T, cfg.N, np.minimum)
-            alts = self._obst.setdefault(oid, [UpperBoundAlternative(cfg.method, cfg.T, **OBSTACLE_ALTERNATIVE)
+            w = interval_values(tabs, y, t, cfg.mpc_step, cfg.N, np.minimum)
+            alts = self._obst.setdefault(oid, [UpperBoundAlternative(cfg.method, cfg.mpc_step, **OBSTACLE_ALTERNATIVE)
                                                for _ in range(3)])
             for a in range(3):
                 y0, r0 = alts[a].step(w[:, a])
@@ -279,9 +183,9 @@ class ConstraintSmoother:
         for k, oid in enumerate(ids):
             if oid not in self._obst:
                 self._obst[oid] = ObstacleMpc(
-                    cfg.obstacle_radii[k], cfg.N, cfg.T, cfg.alpha, cfg.beta,
-                    cfg.obstacle_sides[3 * k:3 * k + 3], dynamic=cfg.method == "mpc_dynamic",
-                    lam=cfg.lam, formulation=cfg.obstacle_formulation,
+                    cfg.obstacle_radii[k], cfg.N, cfg.mpc_step, cfg.alpha, cfg.beta,
+                    cfg.sides(k), dynamic=cfg.method == "mpc_dynamic",
+                    lam=cfg.lambda_, formulation=cfg.obstacle_formulation,
                     overshoot_cap=cfg.overshoot_cap, radius_rate_weight=cfg.radius_rate_weight,
                     solver=cfg.obstacle_solver,
                     radius_form="sparse" if cfg.force_form == "banded" else cfg.force_form)
@@ -324,7 +228,7 @@ def run_force(smoother: ConstraintSmoother, ids, sched_t, sched_v, t_end: float,
     """Lockstep run on [t_start, t_end): a preview every T from the schedule (sched_v (K, n)) and
     one step; the outputs."""
     out = []
-    T = smoother.cfg.T
+    T = smoother.cfg.mpc_step
     for k in range(int(round(t_start / T)), int(round(t_end / T))):
         t = round(k * T, 9)
         times, vals = preview_of(sched_t, sched_v, t, smoother.cfg.horizon)
@@ -336,7 +240,7 @@ def run_force(smoother: ConstraintSmoother, ids, sched_t, sched_v, t_end: float,
 def run_obstacles(smoother: ConstraintSmoother, ids, sched_t, sched_c, t_end: float, t_start: float = 0.0):
     """Lockstep run for obstacles: sched_c (K, n, 3)."""
     out = []
-    T = smoother.cfg.T
+    T = smoother.cfg.mpc_step
     for k in range(int(round(t_start / T)), int(round(t_end / T))):
         t = round(k * T, 9)
         times, vals = preview_of(sched_t, sched_c, t, smoother.cfg.horizon)

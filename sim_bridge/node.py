@@ -1,6 +1,6 @@
 """The `sim_bridge` node: the scenario's MuJoCo world (sim_bridge/world.py) on ROS topics, sim time.
 
-Publishes (reliable, depth 100; stamps = sim time):
+Publishes (reliable, KEEP_LAST 1000; stamps = sim time; parameters: :class:`.config.SimBridgeConfig`):
 ``/clock`` (rosgraph_msgs/Clock), ``/joint_states`` (URDF joint names and order; position, velocity,
 effort applied during the last step), ``/contact_wrench`` (geometry_msgs/WrenchStamped, force on the
 robot, frame ``world``, torque about tool_tip), ``/constraints/force_limit_preview`` and
@@ -33,7 +33,6 @@ publishing the final state at t = duration) and on SIGINT.
 
 from __future__ import annotations
 
-import math
 import queue
 import sys
 import threading
@@ -42,7 +41,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -58,44 +56,15 @@ from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import (MessageError, force_preview_to_msg,
                                                   obstacle_preview_to_msg)
 from smooth_constraint_control.contract.command_msgs import command_from_msg
-from smooth_constraint_control.contract.errors import ConfigError, ModelError
-from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters, wait_for_acks
+from smooth_constraint_control.node_support.lifecycle import STARTUP_ERRORS, startup_failure, wait_for_acks
+from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.contract.scenario_file import load_scenario
 
+from .config import SimBridgeConfig
 from .messages import OK, WARN, clock_msg, diagnostics_msg, joint_state_msg, wrench_msg
 from .watchdog import Match, Watchdog, classify_stamp
 from .world import TOOL_FRAME, SimWorld, WorldSettings
-
-MODES = ("lockstep", "realtime")
-
-PARAMS = [
-    Param("robot_description_file", "", "URDF path; empty = the package's KUKA LWR 4+",
-          read_only=True),
-    Param("scenario_file", "e2_obstacle.yaml",
-          "scenario YAML: a name in the package's config/ or a path", read_only=True),
-    Param("mode", "lockstep", "lockstep (wait for each step's command) or realtime (1/dt Hz wall clock)",
-          read_only=True),
-    Param("command_timeout", 0.5,
-          "wall seconds without a valid command before the watchdog's safe hold engages", 1e-3, 60.0),
-    Param("startup_timeout", 30.0,
-          "wall seconds to wait for the peers before step 0 (and, lockstep, for the first command)",
-          0.0, 3600.0),
-    Param("real_time_factor", 1.0,
-          "realtime mode (and lockstep on the safe hold): sim seconds per wall second", 0.01, 100.0),
-    Param("joint_damping", 0.0, "viscous damping of every joint in MuJoCo [N m s/rad]", 0.0, 100.0,
-          read_only=True),
-    Param("joint_friction", 0.0, "Coulomb friction (frictionloss) of every joint in MuJoCo [N m]",
-          0.0, 100.0, read_only=True),
-    Param("hold_damping", 20.0,
-          "safe hold damping rate D_h [1/s]: tau = g(q) - D_h M(q) qd; needs D_h dt < 1", 0.0),
-    Param("diagnostics_period", 0.1, "sim seconds between diagnostics messages", 0.001, 10.0),
-    Param("duration", 0.0, "run length [sim s] instead of the scenario's; 0 = the scenario's",
-          0.0, 1e6, read_only=True),
-    Param("wait_subscribers", [""], "before step 0 also wait until these own topics have at least "
-          "N matched subscriptions, entries 'topic=N' (the launcher's start gate); [''] = none",
-          read_only=True),
-]
 
 COMMAND_TOPIC = topics.EFFORT_COMMANDS
 
@@ -105,41 +74,6 @@ def _qos() -> QoSProfile:
     that stalls on a loaded machine (docs/system.md)."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-
-
-def check_parameter(name: str, value, dt: float = 1e-3) -> str | None:
-    """Reason a parameter value is bad, or None (used at start and on run-time changes)."""
-    spec = {p.name: p for p in PARAMS}.get(name)
-    if spec is None:
-        return None
-    if isinstance(spec.default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            return f"{name} must be a finite number, got {value!r}"
-        if (spec.min is not None and value < spec.min) or (spec.max is not None and value > spec.max):
-            return f"{name} = {value} is outside [{spec.min}, {spec.max}]"
-    if name == "mode" and value not in MODES:
-        return f"mode must be one of {MODES}, got {value!r}"
-    if name == "wait_subscribers":
-        try:
-            parse_wait_subscribers(value)
-        except ValueError as exc:
-            return str(exc)
-    if name == "hold_damping" and value * dt >= 1.0:
-        return f"hold_damping = {value} 1/s is unstable at dt = {dt} s (needs D_h dt < 1)"
-    return None
-
-
-def parse_wait_subscribers(entries) -> dict[str, int]:
-    """``["/clock=3", "/joint_states=2"]`` -> {"/clock": 3, "/joint_states": 2}; ``[""]`` -> {}."""
-    out = {}
-    for entry in entries:
-        if entry == "":
-            continue
-        topic, sep, count = str(entry).rpartition("=")
-        if not sep or not topic.startswith("/") or not count.isdigit():
-            raise ValueError(f"wait_subscribers entry {entry!r}: expected '/topic=N'")
-        out[topic] = int(count)
-    return out
 
 
 @dataclass
@@ -155,50 +89,47 @@ class SimBridgeNode(Node):
 
     def __init__(self, **node_kwargs) -> None:
         super().__init__("sim_bridge", **node_kwargs)
-        self.params = declare_parameters(self, PARAMS)
-        for name, value in self.params.items():
-            why = check_parameter(name, value)
-            if why:
-                raise ConfigError(f"sim_bridge parameter {why}")
-        robot = load_robot_model(self.params["robot_description_file"] or None,
-                                 required_frames=[TOOL_FRAME])
-        scenario = load_scenario(self.params["scenario_file"], robot)
-        if self.params["duration"] > 0.0:
-            scenario = replace(scenario, duration=float(self.params["duration"]))
-        why = check_parameter("hold_damping", self.params["hold_damping"], scenario.dt)
-        if why:
-            raise ConfigError(f"sim_bridge parameter {why}")
+        self.parameters = ConfigParameters(self, SimBridgeConfig, self._apply)
+        cfg = self.parameters.config
+        robot = load_robot_model(cfg.robot_description_file or None, required_frames=[TOOL_FRAME])
+        scenario = load_scenario(cfg.scenario_file, robot)
+        if cfg.duration > 0.0:
+            scenario = replace(scenario, duration=cfg.duration)
+        cfg.check_step(scenario.dt)
         self.world = SimWorld(scenario, robot, WorldSettings(
-            joint_damping=self.params["joint_damping"], joint_friction=self.params["joint_friction"],
-            hold_damping=self.params["hold_damping"]))
+            joint_damping=cfg.joint_damping, joint_friction=cfg.joint_friction,
+            hold_damping=cfg.hold_damping))
         self.scenario = scenario
         self.player = self.world.player
         self.joint_names = list(robot.joint_names)
 
         qos = _qos()
-        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, qos)
-        self._js_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos)
-        self._wrench_pub = self.create_publisher(WrenchStamped, topics.CONTACT_WRENCH, qos)
-        self._force_pub = self.create_publisher(JointTrajectory, topics.FORCE_LIMIT_PREVIEW, qos)
-        self._obst_pub = self.create_publisher(MultiDOFJointTrajectory, topics.OBSTACLE_PREVIEW,
-                                               qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, topics.SIM_DIAGNOSTICS, qos)
-        self._cmd_sub = self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, qos)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        def pub(kind, topic):
+            return self.create_publisher(kind, topics.relative(topic), qos)
+
+        self._clock_pub = pub(Clock, topics.CLOCK)
+        self._js_pub = pub(JointState, topics.JOINT_STATES)
+        self._wrench_pub = pub(WrenchStamped, topics.CONTACT_WRENCH)
+        self._force_pub = pub(JointTrajectory, topics.FORCE_LIMIT_PREVIEW)
+        self._obst_pub = pub(MultiDOFJointTrajectory, topics.OBSTACLE_PREVIEW)
+        self._diag_pub = pub(DiagnosticArray, topics.SIM_DIAGNOSTICS)
+        self._cmd_sub = self.create_subscription(Float64MultiArray, topics.relative(COMMAND_TOPIC),
+                                                 self._on_command, qos)
 
         self.stale_commands = 0
         self.unexpected_commands = 0
         self.overruns = 0
         self.exit_code = 0
-        self.watchdog = Watchdog(self.params["command_timeout"], time.monotonic())
+        self.watchdog = Watchdog(cfg.command_timeout, time.monotonic())
         self._inbox: queue.Queue[_Command] = queue.Queue()
-        self._diag_every = max(1, round(self.params["diagnostics_period"] / scenario.dt))
+        self._diag_every = max(1, round(cfg.diagnostics_period / scenario.dt))
         self.finished = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="sim_bridge_loop", daemon=True)
         self.get_logger().info(
             f"scenario '{scenario.name}' ({scenario.path}): {scenario.n_steps} steps of "
-            f"{scenario.dt} s, mode {self.params['mode']}, obstacles {list(scenario.obstacle_ids)}, "
+            f"{scenario.dt} s, mode {self.config.mode}, obstacles {list(scenario.obstacle_ids)}, "
             f"force bounds {list(scenario.force_bound_ids)}")
         self._thread.start()
 
@@ -210,25 +141,21 @@ class SimBridgeNode(Node):
         except MessageError as exc:
             self._inbox.put(_Command(np.array(msg.data, dtype=float), None, False, str(exc)))
 
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        for p in params:
-            why = check_parameter(p.name, p.value, self.scenario.dt)
-            if why:
-                return SetParametersResult(successful=False, reason=why)
-        for p in params:
-            self.params[p.name] = p.value
-            if p.name == "command_timeout":
-                self.watchdog.timeout = float(p.value)
-            elif p.name == "hold_damping":
-                self.world.settings = replace(self.world.settings, hold_damping=float(p.value))
-            elif p.name == "diagnostics_period":
-                self._diag_every = max(1, round(p.value / self.scenario.dt))
-        return SetParametersResult(successful=True)
+    @property
+    def config(self) -> SimBridgeConfig:
+        return self.parameters.config
+
+    def _apply(self, config: SimBridgeConfig) -> None:
+        """A live parameter change (checked like at start-up by ConfigParameters)."""
+        config.check_step(self.scenario.dt)
+        self.watchdog.timeout = config.command_timeout
+        self.world.settings = replace(self.world.settings, hold_damping=config.hold_damping)
+        self._diag_every = max(1, round(config.diagnostics_period / self.scenario.dt))
 
     # -- the loop (own thread) -----------------------------------------------------------------------
     def _run(self) -> None:
         try:
-            if self.params["mode"] == "lockstep":
+            if self.config.mode == "lockstep":
                 self._run_lockstep()
             else:
                 self._run_realtime()
@@ -269,16 +196,15 @@ class SimBridgeNode(Node):
         if self.scenario.force_bound_ids:
             need[f"a subscriber on {topics.FORCE_LIMIT_PREVIEW}"] = \
                 lambda: self._force_pub.get_subscription_count() > 0
-        own = {topics.CLOCK: self._clock_pub, topics.JOINT_STATES: self._js_pub,
-               topics.CONTACT_WRENCH: self._wrench_pub, topics.FORCE_LIMIT_PREVIEW: self._force_pub,
-               topics.OBSTACLE_PREVIEW: self._obst_pub, topics.SIM_DIAGNOSTICS: self._diag_pub}
-        for topic, n in parse_wait_subscribers(self.params["wait_subscribers"]).items():
+        own = {p.topic_name: p for p in (self._clock_pub, self._js_pub, self._wrench_pub,
+                                         self._force_pub, self._obst_pub, self._diag_pub)}
+        for topic, n in self.config.subscriber_gate.items():
             if topic in own:
                 need[f"{n} matched subscribers on {topic}"] = \
                     lambda pub=own[topic], n=n: pub.get_subscription_count() >= n
             else:
                 self.get_logger().warning(f"wait_subscribers: {topic} is not published here; ignored")
-        deadline = time.monotonic() + self.params["startup_timeout"]
+        deadline = time.monotonic() + self.config.startup_timeout
         while not self._stop.is_set():
             missing = [what for what, ok in need.items() if not ok()]
             if not missing:
@@ -305,9 +231,9 @@ class SimBridgeNode(Node):
         t_k_ns = self.player.t_ns(k)
         wd = self.watchdog
         if wd.engaged:
-            wait = self.scenario.dt / self.params["real_time_factor"]
+            wait = self.scenario.dt / self.config.real_time_factor
         else:
-            wait = self.params["startup_timeout" if k == 0 else "command_timeout"]
+            wait = (self.config.startup_timeout if k == 0 else self.config.command_timeout)
         deadline = time.monotonic() + wait
         while not self._stop.is_set():
             remaining = deadline - time.monotonic()
@@ -327,7 +253,7 @@ class SimBridgeNode(Node):
                 self.stale_commands += 1
                 if wd.engaged:  # the controller is back: wait for its answer to this step
                     self._feed_watchdog()
-                    deadline = time.monotonic() + self.params["command_timeout"]
+                    deadline = time.monotonic() + self.config.command_timeout
             else:
                 self.unexpected_commands += 1
         if not self._stop.is_set() and wd.engage():
@@ -367,7 +293,7 @@ class SimBridgeNode(Node):
             tau = rejected if rejected is not None else (None if wd.engaged else latest)
             w.step(tau)
             self._after_step()
-            next_deadline += self.scenario.dt / self.params["real_time_factor"]
+            next_deadline += self.scenario.dt / self.config.real_time_factor
             now = time.monotonic()
             if now > next_deadline:
                 self.overruns += 1
@@ -382,7 +308,7 @@ class SimBridgeNode(Node):
     def _summary(self) -> dict:
         w, wd = self.world, self.watchdog
         c = w.contact_wrench()
-        return {"step": w.k, "sim_time": f"{w.t:.3f}", "mode": self.params["mode"],
+        return {"step": w.k, "sim_time": f"{w.t:.3f}", "mode": self.config.mode,
                 "watchdog": "engaged" if wd.engaged else "ok",
                 "watchdog_engagements": wd.engagements, "watchdog_releases": wd.releases,
                 "rejected_commands": w.rejected, "hold_steps": w.hold_steps,
@@ -416,9 +342,10 @@ def main(args=None) -> int:
         if not wait_for_acks(node):        # the last /clock, /joint_states reach the recorder
             node.get_logger().warning("not every subscriber acknowledged the last samples within "
                                       "the ack timeout: a recorder may miss the run's end")
-    except (ConfigError, ModelError) as exc:
-        print(f"sim_bridge: {exc}", file=sys.stderr)
-        code = 1
+    except STARTUP_ERRORS as exc:
+        if node is not None:
+            raise
+        code = startup_failure("sim_bridge", exc)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -8,8 +8,9 @@ import pinocchio as pin
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
 from smooth_constraint_control.models.robot_model import load_robot_model
 from whole_body_controller.bound_inputs import ObstacleState
-from whole_body_controller.controller import ControllerConfig, WholeBodyController
-from whole_body_controller.qp import OsqpSolver
+from whole_body_controller.config import ControllerConfig
+from whole_body_controller.controller import WholeBodyController
+from whole_body_controller.osqp_solver import OsqpSolver
 
 Q0 = np.array([0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0])  # agreed E1/E2 start
 DT = 1e-3
@@ -84,8 +85,15 @@ def row_violation(ctrl: WholeBodyController, constraint, x) -> np.ndarray:
     return np.maximum(np.maximum(pb.l[r] - ax, ax - pb.u[r]), 0.0)
 
 
+#: the E2 sphere (in a running system the scenario's): the default obstacle of these tests
+OBSTACLE_1 = dict(obstacle_ids=["obstacle_1"], obstacle_radii=[0.05])
+
+
 def tight(**kw) -> ControllerConfig:
-    """A config with tight solver tolerances (tests comparing with Pinocchio to 1e-8)."""
+    """A config with tight solver tolerances (tests comparing with Pinocchio to 1e-8), with
+    ``OBSTACLE_1`` unless obstacles are given."""
+    for k, v in OBSTACLE_1.items():
+        kw.setdefault(k, v)
     kw.setdefault("eps_abs", 1e-10)
     kw.setdefault("eps_rel", 1e-10)
     kw.setdefault("max_iter", 20000)

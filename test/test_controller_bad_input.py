@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller_helpers import Q0, force_limits, lwr, smoothed_obstacle_msg, tip_pose
+from controller_helpers import OBSTACLE_1, Q0, force_limits, lwr, smoothed_obstacle_msg, tip_pose
 from smooth_constraint_control.contract.bounds import SmoothedObstacles
 from whole_body_controller.bound_inputs import ERROR, WARN, ObstacleState
-from whole_body_controller.controller import ControllerConfig
+from whole_body_controller.config import ControllerConfig
 from whole_body_controller.runtime import ControllerRuntime
 
 
@@ -19,7 +19,7 @@ def robot():
 
 
 def _runtime(robot, **kw):
-    rt = ControllerRuntime(robot, ControllerConfig(**kw), bound_timeout=0.1)
+    rt = ControllerRuntime(robot, ControllerConfig(**{"bound_timeout": 0.1, **OBSTACLE_1, **kw}))
     centre = tip_pose(robot, Q0).translation + np.array([0.0, 0.4, 0.0])
     rt.set_obstacles(smoothed_obstacle_msg(0.0, ["obstacle_1"], [centre]))
     rt.set_force_limits(force_limits(0.0, ["contact_normal"], [50.0]))
@@ -134,7 +134,7 @@ def test_stale_obstacle_held_and_inflated(robot):
 
 
 def test_never_received_bounds(robot):
-    rt = ControllerRuntime(robot, ControllerConfig(task_mode="force"))
+    rt = ControllerRuntime(robot, ControllerConfig(task_mode="force", **OBSTACLE_1))
     res, issues = rt.tick(0.0, Q0, np.zeros(7))
     _ok_torque(robot, res)
     keys = {i.key for i in issues if i.level == ERROR}

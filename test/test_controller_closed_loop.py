@@ -13,8 +13,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller_helpers import DT, Q0, lwr, static_obstacle, tip_pose
-from whole_body_controller.controller import ControllerConfig, WholeBodyController
+from controller_helpers import DT, OBSTACLE_1, Q0, lwr, static_obstacle, tip_pose
+from whole_body_controller.config import ControllerConfig
+from whole_body_controller.controller import WholeBodyController
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +76,7 @@ def test_static_sphere_on_the_path_keeps_distance(robot):
     """E2 sinusoid (A = 0.15 m along y) with a sphere r = 5 cm 12 cm along the path: d ≥ 0."""
     c = tip_pose(robot, Q0).translation
     centre = c + np.array([0.0, 0.12, 0.0])
-    ctrl = WholeBodyController(robot, ControllerConfig())
+    ctrl = WholeBodyController(robot, ControllerConfig(**OBSTACLE_1))
     obs = {"obstacle_1": static_obstacle(centre, 0.05)}
     dist = _true_distance(robot, Q0, centre, 0.05)
     m = robot.model

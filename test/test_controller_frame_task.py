@@ -7,13 +7,16 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from whole_body_controller.config import ControllerConfig
 from whole_body_controller.tasks.frame_task import FrameReference, FrameTask
 
 KP, KD = 400.0, 40.0
 
 
 def _command(e_pos, e_max, v=np.zeros(3)):
-    task = FrameTask(None, "tool_tip", KP, KD, 100.0, 20.0, max_error=e_max)
+    task = FrameTask(None, "tool_tip")
+    task.configure(ControllerConfig(kp_position=KP, kd_position=KD, kp_orientation=100.0,
+                                    kd_orientation=20.0, max_position_error=e_max))
     fs = SimpleNamespace(position=np.zeros(3), rotation=np.eye(3),
                          velocity=np.concatenate([v, np.zeros(3)]))
     ref = FrameReference(np.asarray(e_pos, float), np.zeros(3), np.array([0.0, 0.0, 1.0]),

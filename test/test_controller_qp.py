@@ -9,7 +9,8 @@ import pytest
 
 from controller_helpers import Q0, lwr, panda, panda_frame, static_obstacle, tight, tip_pose
 from whole_body_controller.controller import WholeBodyController
-from whole_body_controller.qp import DaqpSolver, OsqpSolver
+from whole_body_controller.daqp_solver import DaqpSolver
+from whole_body_controller.osqp_solver import OsqpSolver
 
 
 def _aba_residual(robot, ctrl, res, q, qd):

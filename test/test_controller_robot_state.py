@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from controller_helpers import Q0, lwr, tip_pose
+from controller_helpers import OBSTACLE_1, Q0, lwr, tip_pose
 from whole_body_controller.robot_state import RobotState
 
 
@@ -68,8 +68,9 @@ def test_smoothed_sphere_containing_the_real_one_is_more_conservative():
     the signed distance the obstacle rows use, min over pairs of (‖p - c̄‖ - r̄), is never larger
     than the true robot-sphere distance (computed with a coal sphere of radius r)."""
     import coal
-    from whole_body_controller.controller import ControllerConfig, WholeBodyController
     from whole_body_controller.bound_inputs import ObstacleState
+    from whole_body_controller.config import ControllerConfig
+    from whole_body_controller.controller import WholeBodyController
     robot = lwr()
     m = robot.model
     rng = np.random.default_rng(5)
@@ -83,7 +84,7 @@ def test_smoothed_sphere_containing_the_real_one_is_more_conservative():
             gm.addCollisionPair(pin.CollisionPair(i, s))
     gd = pin.GeometryData(gm)
     d = m.createData()
-    ctrl = WholeBodyController(robot, ControllerConfig(obstacle_activation_distance=2.0))
+    ctrl = WholeBodyController(robot, ControllerConfig(**OBSTACLE_1, obstacle_activation_distance=2.0))
     for _ in range(20):
         c = tip + rng.uniform(-0.15, 0.15, 3) + np.array([0.0, 0.1, 0.0])
         c_bar = c + rng.uniform(-0.02, 0.02, 3)

@@ -20,7 +20,9 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory  # noqa
 from controller_helpers import Q0, lwr, smoothed_obstacle_msg, tip_pose  # noqa: E402
 from smooth_constraint_control.contract.bound_msgs import smoothed_obstacles_to_msg, time_to_msg  # noqa: E402
 from smooth_constraint_control.contract.command_msgs import command_from_msg  # noqa: E402
-from whole_body_controller.node import PARAMS, WholeBodyControllerNode, core_config  # noqa: E402
+from smooth_constraint_control.contract.errors import ConfigError  # noqa: E402
+from whole_body_controller.config import ControllerConfig  # noqa: E402
+from whole_body_controller.node import WholeBodyControllerNode  # noqa: E402
 from whole_body_controller.runtime import ControllerRuntime  # noqa: E402
 
 
@@ -93,9 +95,8 @@ def test_one_command_per_state_in_urdf_order(rig_factory):
     assert len(rig.commands) == 1
     tau, stamp = command_from_msg(rig.commands[0], 7)
     assert stamp == pytest.approx(0.25, abs=1e-9)
-    # an independent in-process run of the same core on the state in URDF order
-    defaults = {p.name: p.default for p in PARAMS}
-    expected, _ = ControllerRuntime(robot, core_config(defaults)).tick(0.25, q, np.zeros(7))
+    # an in-process run of the same core, with the node's config, on the state in URDF order
+    expected, _ = ControllerRuntime(robot, rig.node.config).tick(0.25, q, np.zeros(7))
     assert np.allclose(tau, expected.tau, atol=1e-9)
 
 
@@ -221,15 +222,20 @@ def test_lockstep_timeout_answers_with_error(rig_factory):
 
 def test_placeholders_mean_none():
     """ROS parameters cannot be empty lists: [''] obstacle ids / coupled ids and a 1-value
-    sinusoid centre mean 'none' / 'the first state's position'."""
-    values = {p.name: p.default for p in PARAMS}
-    values.update(obstacle_ids=[""], obstacle_radii=[0.0], task_mode="force")
-    cfg = core_config(values)
-    assert cfg.obstacle_ids == [] and cfg.obstacle_radii == []
-    assert cfg.coupled_bound_ids == [] and cfg.coupled_bound_matrix == [] and cfg.sinusoid_centre == []
-    values.update(obstacle_ids=["a", "", "b"], obstacle_radii=[0.1, 0.0, 0.2],
-                  coupled_bound_ids=["f3"], coupled_bound_matrix=[1.0], sinusoid_centre=[0.5, 0.0, 0.3])
-    cfg = core_config(values)
-    assert cfg.obstacle_ids == ["a", "b"] and cfg.obstacle_radii == [0.1, 0.2]
-    assert cfg.coupled_bound_ids == ["f3"] and cfg.sinusoid_centre == [0.5, 0.0, 0.3]
-    cfg.validate()
+    sinusoid centre mean 'none' / 'the first state's position'; an empty id among real ones is
+    refused, not dropped."""
+    cfg = ControllerConfig.from_parameters(dict(obstacle_ids=[""], obstacle_radii=[0.0],
+                                                task_mode="force"))
+    assert cfg.obstacle_ids == () and cfg.obstacle_radii == ()
+    assert cfg.coupled_bound_ids == () and cfg.coupled_bound_matrix == () and cfg.sinusoid_centre == ()
+    cfg = ControllerConfig.from_parameters(dict(obstacle_ids=["a", "b"], obstacle_radii=[0.1, 0.2],
+                                                coupled_bound_ids=["f3"], coupled_bound_matrix=[1.0],
+                                                sinusoid_centre=[0.5, 0.0, 0.3]))
+    assert cfg.obstacle_ids == ("a", "b") and cfg.obstacle_radii == (0.1, 0.2)
+    assert cfg.coupled_bound_ids == ("f3",) and cfg.sinusoid_centre == (0.5, 0.0, 0.3)
+    assert cfg.parameters()["coupled_bound_ids"] == ["f3"]
+    assert ControllerConfig().parameters()["obstacle_ids"] == [""]    # declared as the placeholder
+    with pytest.raises(ConfigError, match="obstacle ids"):
+        ControllerConfig(obstacle_ids=["a", "", "b"], obstacle_radii=[0.1, 0.0, 0.2])
+    with pytest.raises(ConfigError, match="sinusoid_centre"):
+        ControllerConfig(sinusoid_centre=[1.0, 2.0])

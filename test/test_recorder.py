@@ -127,9 +127,8 @@ def test_sigkill_leaves_a_clean_prefix_that_reindex_recovers(spawn, tmp_path):
 
 
 def test_default_topics_are_the_design_contract():
-    from smooth_constraint_control.recording.recorder_node import PARAMS
-    defaults = {p.name: p.default for p in PARAMS}
-    assert defaults["topics"] == list(contract.TOPIC_TYPES)
+    from smooth_constraint_control.recording.config import RecorderConfig
+    assert RecorderConfig.spec("topics").default == list(contract.TOPIC_TYPES)
     design = SHARED / "DESIGN.md"
     if not design.exists():
         pytest.skip("DESIGN.md not available")
@@ -153,7 +152,7 @@ def test_parameters_are_validated_at_start_and_at_run_time(tmp_path):
     rclpy.init(context=ctx)
     try:
         for name, value, match in [("compression", "gzip", "compression"),
-                                   ("storage_id", "sqlite3", "only 'mcap'"),
+                                   ("storage_id", "sqlite3", "storage_id = 'sqlite3': one of mcap"),
                                    ("qos_reliability", "sometimes", "qos_reliability"),
                                    ("topics", ["/a", "/a"], "duplicate")]:
             with pytest.raises(ConfigError, match=match):

@@ -14,7 +14,9 @@ from conftest import REPO
 from smooth_constraint_control.contract.bound_msgs import (force_preview_from_msg, force_preview_to_msg,
                                                   obstacle_preview_from_msg, obstacle_preview_to_msg)
 from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.contract.scenario import DT, PREVIEW_HORIZON
 from smooth_constraint_control.contract.scenario_file import load_scenario
+from whole_body_controller.config import ControllerConfig
 from smooth_constraint_control.contract.scenario_player import ScenarioPlayer
 
 Q0 = [0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0]  # the agreed start of E1 and E2
@@ -99,10 +101,10 @@ def test_previews_equal_the_yaml_schedule_at_every_mpc_step(lwr, tip, name):
     p = ScenarioPlayer(s)
     force = raw.get("schedules", {}).get("force_limits", {})
     obst = raw.get("schedules", {}).get("obstacles", {})
-    H = round(raw["preview_horizon"] * 1e9)
+    H = round(raw.get("preview_horizon", PREVIEW_HORIZON) * 1e9)   # the paper's unless set
     jumps_seen = 0
     for k in range(0, s.n_steps, s.mpc_every):
-        t0 = k * round(raw["dt"] * 1e9)
+        t0 = k * round(raw.get("dt", DT) * 1e9)
         fp, op = p.force_preview(k), p.obstacle_preview(k)
         assert fp.stamp == op.stamp == pytest.approx(t0 / 1e9, abs=1e-12)
         for prev, scheds in ((fp, force), (op, obst)):
@@ -267,7 +269,8 @@ def test_overrides_are_checked_against_the_node_parameters(lwr):
 @pytest.mark.parametrize("name", ["e1_force.yaml", "e2_obstacle.yaml", "e2_floor.yaml"])
 def test_controller_overrides_are_controller_parameters(lwr, name):
     """The shipped scenarios only override parameters whole_body_controller declares, with its types."""
-    params = {p.name: p.default for p in pytest.importorskip("whole_body_controller.node").PARAMS}
+    specs = {s.name: s for s in ControllerConfig.specs()}
     s = load_scenario(name, lwr)
-    for key, value in s.check_overrides("controller", params).items():
-        assert type(value) is type(params[key]), key
+    for key, value in s.check_overrides("controller", specs).items():
+        assert specs[key].scenario is None, f"{key} is the scenario's, not a section value"
+        specs[key].check(value)                     # a value of the parameter's type and range

@@ -10,9 +10,10 @@ from geometry_msgs.msg import Transform, Vector3
 from trajectory_msgs.msg import (JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory,
                                  MultiDOFJointTrajectoryPoint)
 
-from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig
+from constraint_smoother.smoother import ConstraintSmoother
+from smoother_helpers import smoother_config
 from smooth_constraint_control.contract.bound_msgs import (MessageError, force_preview_from_msg,
-                                                  obstacle_preview_from_msg)
+                                                           obstacle_preview_from_msg)
 from smooth_constraint_control.contract.bounds import ForceLimitPreview, ObstaclePreview
 
 T = 0.01
@@ -30,7 +31,7 @@ def good_obstacle(t):
 
 @pytest.fixture(params=["mpc", "mpc_dynamic", "none", "linear_ramp"])
 def smoother(request):
-    s = ConstraintSmoother(SmootherConfig(method=request.param, horizon=0.5))
+    s = ConstraintSmoother(smoother_config(method=request.param, horizon=0.5))
     for k in range(5):
         t = k * T
         assert s.set_force_preview(good_force(t), now=t) is None

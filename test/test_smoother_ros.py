@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
@@ -24,8 +25,9 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from conftest import stop_process, wait_for  # noqa: E402
 from system_support import ThreadedParticipant  # noqa: E402
-from constraint_smoother.smoother import ConstraintSmoother, SmootherConfig, preview_of  # noqa: E402
+from constraint_smoother.smoother import ConstraintSmoother, preview_of  # noqa: E402
 from smooth_constraint_control.contract import bound_msgs as bm  # noqa: E402
+from smoother_helpers import smoother_config
 from smooth_constraint_control.contract.bounds import ForceLimitPreview, ObstaclePreview  # noqa: E402
 
 SMOOTHER = str(Path(sys.executable).parent / "constraint_smoother")
@@ -96,16 +98,31 @@ def previews(t):
     return ForceLimitPreview(t, FIDS, ft, fv), ObstaclePreview(t, OIDS, ot, oc)
 
 
-def start(spawn, formulation, *extra):
-    return spawn([SMOOTHER, "--ros-args", "-p", "use_sim_time:=true", "-p", f"horizon:={HORIZON}",
+def scenario_file(directory: Path, force: bool = True) -> Path:
+    """A scenario with this test's horizon, obstacle and (if ``force``) force bound: the timing and
+    the ids are the scenario's, so the node takes them from its scenario_file."""
+    path = directory / f"smoother_test{'_force' if force else ''}.yaml"
+    doc = {"name": "smoother_test", "duration": 1.0, "preview_horizon": HORIZON,
+           "robot": {"q0": [0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0]},
+           "world": {"obstacles": {"obstacle_1": {"radius": 0.05}}},
+           "schedules": {"obstacles": {"obstacle_1": [{"t": 0.0, "position": [0.5, 0.3, 0.2]}]}}}
+    if force:
+        doc["schedules"]["force_limits"] = {"contact_normal": [{"t": 0.0, "value": 40.0}]}
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def start(spawn, tmp_path, formulation, *extra, force: bool = True):
+    return spawn([SMOOTHER, "--ros-args", "-p", "use_sim_time:=true",
+                  "-p", f"scenario_file:={scenario_file(tmp_path, force)}",
                   "-p", f"obstacle_formulation:={formulation}", "-p", "obstacle_sides:=[-1, -1, 1]",
                   *extra])
 
 
-def test_no_force_bound_configured_survives_force_previews(spawn, peer):
-    """force_bound_ids [""] (E2): force previews, empty or not, are taken without an MPC and
+def test_no_force_bound_configured_survives_force_previews(spawn, peer, tmp_path):
+    """A scenario without force bound (E2): force previews, empty or not, are taken without an MPC and
     nothing is published on the force topic; the obstacles are smoothed as usual."""
-    proc = start(spawn, "per_axis", "-p", 'force_bound_ids:=[""]')
+    proc = start(spawn, tmp_path, "per_axis", force=False)
     assert peer.connected(), "the node's topics and parameter service did not appear"
     for k in range(20):
         t = round(k * T, 9)
@@ -118,10 +135,10 @@ def test_no_force_bound_configured_survives_force_previews(spawn, peer):
     assert peer.force == {}
 
 
-def test_point0_equals_the_core_and_bad_input_is_survived(spawn, peer):
-    proc = start(spawn, "per_axis")
+def test_point0_equals_the_core_and_bad_input_is_survived(spawn, peer, tmp_path):
+    proc = start(spawn, tmp_path, "per_axis")
     assert peer.connected(), "the node's topics and parameter service did not appear"
-    core = ConstraintSmoother(SmootherConfig(method="mpc", horizon=HORIZON, obstacle_sides=(-1, -1, 1)))
+    core = ConstraintSmoother(smoother_config(method="mpc", horizon=HORIZON, obstacle_sides=(-1, -1, 1)))
     steps = 40
     for k in range(steps):
         t = round(k * T, 9)
@@ -172,9 +189,9 @@ def test_point0_equals_the_core_and_bad_input_is_survived(spawn, peer):
     res = peer.set("method", "mpc_dynamic")
     assert res.successful
     res = peer.set("method", "magic")
-    assert not res.successful and "method must be one of" in res.reason
-    res = peer.set("horizon", 0.305)
-    assert not res.successful and "multiple" in res.reason
+    assert not res.successful and "method = 'magic': one of" in res.reason
+    res = peer.set("horizon", 0.305)          # the scenario's: read-only
+    assert not res.successful and "read-only" in res.reason
     res = peer.set("alpha", -1.0)
     assert not res.successful and res.reason
     assert proc.poll() is None
@@ -184,10 +201,10 @@ def test_point0_equals_the_core_and_bad_input_is_survived(spawn, peer):
     assert "NaN or inf" in log and "2 joint_names" in log and "no points" in log
 
 
-def test_sphere_formulation_publishes_radii_and_markers(spawn, peer):
-    proc = start(spawn, "sphere")
+def test_sphere_formulation_publishes_radii_and_markers(spawn, peer, tmp_path):
+    proc = start(spawn, tmp_path, "sphere")
     assert peer.connected()
-    core = ConstraintSmoother(SmootherConfig(method="mpc", horizon=HORIZON, obstacle_formulation="sphere"))
+    core = ConstraintSmoother(smoother_config(method="mpc", horizon=HORIZON, obstacle_formulation="sphere"))
     for k in range(30):
         t = round(k * T, 9)
         _fp, op = previews(t)

@@ -51,11 +51,13 @@ def test_modes_set_the_three_nodes_consistently():
 
 
 def test_sim_start_gate_parameter():
-    from sim_bridge.node import check_parameter, parse_wait_subscribers
+    from sim_bridge.config import SimBridgeConfig, parse_wait_subscribers
+    from smooth_constraint_control.contract.errors import ConfigError
     assert parse_wait_subscribers([""]) == {}
     assert parse_wait_subscribers(["/clock=4", "/joint_states=2"]) == {"/clock": 4, "/joint_states": 2}
     for bad in (["clock=1"], ["/clock"], ["/clock=x"], ["/clock=-1"]):
-        assert check_parameter("wait_subscribers", bad) is not None, bad
+        with pytest.raises(ConfigError, match="wait_subscribers"):
+            SimBridgeConfig(wait_subscribers=bad)
 
 
 def _bag(path, counts):

@@ -205,11 +205,22 @@ def test_two_systems_on_different_domains_do_not_see_each_other(spawn, tmp_path)
 
 
 def test_launcher_exits_nonzero_when_a_node_fails(spawn, tmp_path):
-    """A node that cannot start (bad parameter) -> every process stopped, exit 1, the reason."""
+    """A node that cannot start (its URDF does not exist) -> every process stopped, exit 1, the
+    reason; a parameter the launcher can check itself (the scenario's dt) is refused before any
+    node starts."""
     logs = tmp_path / "logs"
     proc = spawn([*RUN, "--scenario", SCENARIO, "--duration", "0.1", "--logs", str(logs),
-                  "--set", "controller.dt=-1.0"], stdout=subprocess.PIPE)
+                  "--set", "controller.robot_description_file=/nonexistent.urdf"],
+                 stdout=subprocess.PIPE)
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 1, out
     assert "whole_body_controller exited" in out
     assert processes_mentioning(str(logs)) == []
+    log = (logs / "whole_body_controller.log").read_text()
+    assert "whole_body_controller: cannot start:" in log and "/nonexistent.urdf" in log, log
+    assert "Traceback" not in log, log
+    proc = spawn([*RUN, "--scenario", SCENARIO, "--duration", "0.1", "--logs", str(tmp_path / "l2"),
+                  "--set", "controller.dt=-1.0"], stdout=subprocess.PIPE)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "the scenario's dt" in out and len(out.strip().splitlines()) == 1, out
+    assert not (tmp_path / "l2" / "whole_body_controller.log").exists()

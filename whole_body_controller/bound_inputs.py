@@ -72,6 +72,12 @@ class BoundInputs:
         self.now: float | None = None  # latest tick time seen
         self._last_obstacle: dict[str, ObstacleState] = {}
 
+    def configure(self, cfg) -> None:
+        """The live values: bound_timeout, future_tolerance, stale_inflation."""
+        self.timeout = float(cfg.bound_timeout)
+        self.future_tolerance = float(cfg.future_tolerance)
+        self.stale_inflation = float(cfg.stale_inflation)
+
     # -- intake ------------------------------------------------------------------------------------
     def _check_stamp(self, what: str, stamp: float, held) -> Issue | None:
         if not np.isfinite(stamp):

@@ -23,117 +23,24 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.models.robot_model import RobotModel
 
 from .bound_inputs import ObstacleState
+from .config import ControllerConfig
 from .constraints import (ContactForceBound, CoupledForceBound, EquationOfMotion, JointPositionLimit,
                           JointVelocityLimit, ObstacleAvoidance, RigidContact, TorqueLimit)
-from .qp import DaqpSolver, OsqpSolver, QPStructure, Variables
+from .daqp_solver import DaqpSolver
+from .osqp_solver import OsqpSolver
+from .qp import QPStructure, Variables
 from .references import SinusoidReference, hold_reference
 from .robot_state import RobotState
 from .tasks import ContactForceTask, FrameTask, MinJerkTask, PostureTask, Regularization
-
-TASK_MODES = ("motion", "force")
-
-
-@dataclass
-class ControllerConfig:
-    """Everything the controller needs (the node's parameters without ROS)."""
-
-    task_mode: str = "motion"
-    task_frame: str = "tool_tip"
-    dt: float = 0.001
-    joint_limit_dt: float = 0.1          # δt_c of eq. 4-5
-    obstacle_dt: float = 0.05            # δt_c of eq. 8
-    joint_limit_margin: float = 0.04     # [rad], see joint_position_limit.py
-    kp_position: float = 400.0
-    kd_position: float = 40.0
-    max_position_error: float = 0.02     # [m] saturation of ‖x^ref - x‖ in the PD (0 = none)
-    kp_orientation: float = 400.0
-    kd_orientation: float = 40.0
-    weight_position: float = 1.0         # Q (eq. 10)
-    weight_orientation: float = 1.0
-    weight_force: float = 1.0
-    posture_kp: float = 10.0
-    posture_kd: float = 6.0
-    posture_weight: float = 1e-3
-    min_jerk_weight: float = 1e-3        # W of the min-jerk term (§IV.A)
-    regularization: float = 1e-6         # R (eq. 10)
-    sinusoid_centre: list = field(default_factory=list)   # [] = frame position at the first tick
-    sinusoid_amplitude: float = 0.15
-    sinusoid_frequency: float = 0.25
-    sinusoid_axis: list = field(default_factory=lambda: [0.0, 1.0, 0.0])
-    force_reference: float = 20.0        # F_ref [N] along the contact normal (force on the robot)
-    contact_frames: list = field(default_factory=lambda: ["tool_tip"])
-    contact_normals: list = field(default_factory=lambda: [0.0, 0.0, 1.0])  # 3 per contact
-    force_bound_ids: list = field(default_factory=lambda: ["contact_normal"])  # 1 per contact
-    contact_directions: str = "normal"
-    coupled_bound_matrix: list = field(default_factory=list)  # rows × contacts, flattened
-    coupled_bound_ids: list = field(default_factory=list)
-    obstacle_ids: list = field(default_factory=lambda: ["obstacle_1"])
-    obstacle_radii: list = field(default_factory=lambda: [0.05])
-    safety_distance: float = 0.01
-    obstacle_activation_distance: float = 0.2  # [m] broadphase, see robot_state.py
-    slack_weight: float = 1e6
-    safe_damping: float = 5.0            # D of the safe command [N m s/rad]
-    safe_torque_rate: float = 1000.0     # [N m/s]
-    qp_solver: str = "daqp"              # "daqp" | "osqp" (qp.py; benchmarks/controller_tick.py)
-    eps_abs: float = 1e-6
-    eps_rel: float = 1e-6
-    max_iter: int = 4000
-    polishing: bool = True
-
-    def validate(self, nv: int | None = None) -> None:
-        """ValueError naming the first bad field."""
-        def need(cond, msg):
-            if not cond:
-                raise ValueError(msg)
-        need(self.task_mode in TASK_MODES, f"task_mode must be one of {TASK_MODES}, not {self.task_mode!r}")
-        need(self.dt > 0, "dt must be > 0")
-        need(self.joint_limit_dt > self.dt, "joint_limit_dt (δt_c) must be larger than dt (§III.C)")
-        need(self.obstacle_dt > self.dt, "obstacle_dt (δt_c) must be larger than dt (§III.C)")
-        for name in ("joint_limit_margin", "kp_position", "kd_position", "max_position_error",
-                     "kp_orientation",
-                     "kd_orientation", "weight_position", "weight_orientation", "weight_force",
-                     "posture_kp", "posture_kd", "posture_weight", "min_jerk_weight",
-                     "regularization", "sinusoid_amplitude", "sinusoid_frequency",
-                     "safety_distance", "obstacle_activation_distance", "safe_damping", "eps_abs", "eps_rel"):
-            v = getattr(self, name)
-            need(np.isfinite(v) and v >= 0, f"{name} must be finite and >= 0, got {v}")
-        need(self.regularization > 0, "regularization (R) must be > 0 (strict convexity)")
-        need(self.slack_weight > 0 and self.safe_torque_rate > 0, "slack_weight, safe_torque_rate > 0")
-        need(self.max_iter > 0, "max_iter must be > 0")
-        need(self.qp_solver in ("osqp", "daqp"), f"qp_solver must be 'osqp' or 'daqp', got {self.qp_solver!r}")
-        need(np.isfinite(self.force_reference), "force_reference must be finite")
-        need(len(self.sinusoid_centre) in (0, 3), "sinusoid_centre must be [] or 3 values")
-        need(len(self.sinusoid_axis) == 3, "sinusoid_axis must have 3 values")
-        nc = len(self.contact_frames)
-        need(len(self.contact_normals) == 3 * nc, "contact_normals needs 3 values per contact frame")
-        need(all(np.linalg.norm(self.contact_normals[3 * i:3 * i + 3]) > 0 for i in range(nc)),
-             "contact_normals must be non-zero")
-        need(len(self.force_bound_ids) == nc, "force_bound_ids needs one id per contact frame")
-        need(len(self.coupled_bound_matrix) == len(self.coupled_bound_ids) * nc,
-             "coupled_bound_matrix must hold len(coupled_bound_ids) × len(contact_frames) values")
-        need(self.contact_directions in ("normal", "all"), "contact_directions: 'normal' or 'all'")
-        need(len(self.obstacle_ids) == len(self.obstacle_radii),
-             "obstacle_ids and obstacle_radii differ in length")
-        need(len(set(self.obstacle_ids)) == len(self.obstacle_ids), "duplicate obstacle ids")
-        need(all(r >= 0 for r in self.obstacle_radii), "obstacle_radii must be >= 0")
-        need(self.task_mode != "force" or nc > 0, "task_mode 'force' needs a contact frame")
-
-    @property
-    def in_contact(self) -> bool:
-        return self.task_mode == "force"
-
-    def normals(self) -> list[np.ndarray]:
-        return [np.asarray(self.contact_normals[3 * i:3 * i + 3], float)
-                for i in range(len(self.contact_frames))]
-
 
 @dataclass
 class TickContext:
@@ -177,9 +84,7 @@ class WholeBodyController:
 
     def __init__(self, robot: RobotModel, config: ControllerConfig | None = None):
         self.robot = robot
-        self.config = config or ControllerConfig()
-        self.config.validate()
-        cfg = self.config
+        self.config = cfg = config or ControllerConfig()
         nv = robot.nv
         lim = robot.limits
         self.var = Variables(nv, len(cfg.contact_frames))
@@ -187,25 +92,20 @@ class WholeBodyController:
         self.state = RobotState(robot, frames, cfg.obstacle_ids, cfg.obstacle_activation_distance)
         normals = cfg.normals()
         joints = robot.joint_names
-        self.frame_task = FrameTask(self.var, cfg.task_frame, cfg.kp_position, cfg.kd_position,
-                                    cfg.kp_orientation, cfg.kd_orientation,
-                                    cfg.weight_position, cfg.weight_orientation,
-                                    cfg.max_position_error)
-        self.posture_task = PostureTask(self.var, cfg.posture_kp, cfg.posture_kd, cfg.posture_weight)
-        self.force_task = ContactForceTask(self.var, normals, cfg.force_reference, cfg.weight_force)
-        self.min_jerk_task = MinJerkTask(self.var, cfg.min_jerk_weight)
-        self.regularization = Regularization(self.var, cfg.regularization, cfg.regularization,
-                                             cfg.regularization)
+        self.frame_task = FrameTask(self.var, cfg.task_frame)
+        self.posture_task = PostureTask(self.var)
+        self.force_task = ContactForceTask(self.var, normals)
+        self.min_jerk_task = MinJerkTask(self.var)
+        self.regularization = Regularization(self.var)
         self.tasks = [self.frame_task, self.posture_task, self.force_task, self.min_jerk_task,
                       self.regularization]
         self.eom = EquationOfMotion(self.var, cfg.contact_frames)
         self.rigid_contact = RigidContact(self.var, cfg.contact_frames, normals, cfg.contact_directions)
-        self.position_limit = JointPositionLimit(self.var, lim.q_min, lim.q_max, cfg.joint_limit_dt,
+        self.position_limit = JointPositionLimit(self.var, lim.q_min, lim.q_max,
                                                  cfg.joint_limit_margin, joints)
-        self.velocity_limit = JointVelocityLimit(self.var, lim.qd_max, cfg.joint_limit_dt, joints)
+        self.velocity_limit = JointVelocityLimit(self.var, lim.qd_max, joints)
         self.torque_limit = TorqueLimit(self.var, lim.tau_max, joints)
-        self.obstacle = ObstacleAvoidance(self.var, cfg.obstacle_ids, self.state.pair_names,
-                                          cfg.obstacle_dt, cfg.safety_distance)
+        self.obstacle = ObstacleAvoidance(self.var, cfg.obstacle_ids, self.state.pair_names)
         self.force_bound = ContactForceBound(self.var, cfg.contact_frames, normals, cfg.force_bound_ids)
         self.coupled_bound = CoupledForceBound(self.var, normals, cfg.coupled_bound_matrix,
                                                cfg.coupled_bound_ids)
@@ -219,11 +119,10 @@ class WholeBodyController:
         self.structure.freeze()
         self.problem = self.structure.new_problem()
         if cfg.qp_solver == "daqp":
-            self.solver = DaqpSolver(self.structure, cfg.slack_weight)
+            self.solver = DaqpSolver(self.structure)
         else:
-            self.solver = OsqpSolver(self.structure, cfg.slack_weight, eps_abs=cfg.eps_abs,
-                                     eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
-                                     polishing=cfg.polishing)
+            self.solver = OsqpSolver(self.structure, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel,
+                                     max_iter=cfg.max_iter, polishing=cfg.polishing)
         centre = np.asarray(cfg.sinusoid_centre, float) if len(cfg.sinusoid_centre) else None
         self.reference = SinusoidReference(centre, cfg.sinusoid_amplitude, cfg.sinusoid_frequency,
                                            np.asarray(cfg.sinusoid_axis, float))
@@ -244,30 +143,22 @@ class WholeBodyController:
         #: gives the last tick's set on demand (the node: only for the ticks it publishes)
         self.report_active = True
         self._last_solution = None
+        self._configure(cfg)
 
     # -- run-time tuning ---------------------------------------------------------------------------
-    def set_gains(self, **values) -> None:
-        """Change non-structural values (gains, weights, δt_c, F_ref, safety distance) at run time."""
-        cfg = self.config
-        trial = ControllerConfig(**{**cfg.__dict__, **values})
-        trial.validate()
-        self.config = trial
-        ft = self.frame_task
-        ft.kp_pos, ft.kd_pos = trial.kp_position, trial.kd_position
-        ft.max_error = trial.max_position_error
-        ft.kp_rot, ft.kd_rot = trial.kp_orientation, trial.kd_orientation
-        ft.weight_pos, ft.weight_rot = trial.weight_position, trial.weight_orientation
-        pt = self.posture_task
-        pt.kp, pt.kd, pt.weight = trial.posture_kp, trial.posture_kd, trial.posture_weight
-        self.force_task.f_ref, self.force_task.weight = trial.force_reference, trial.weight_force
-        self.min_jerk_task.weight = trial.min_jerk_weight
-        r = trial.regularization
-        self.regularization.r = (r, r, r)
-        self.position_limit.dt_c = self.velocity_limit.dt_c = trial.joint_limit_dt
-        self.obstacle.dt_c, self.obstacle.safety_distance = trial.obstacle_dt, trial.safety_distance
-        self.solver.slack_weight = trial.slack_weight
-        self.reference.amplitude = trial.sinusoid_amplitude
-        self.reference.frequency = trial.sinusoid_frequency
+    def _configure(self, cfg: ControllerConfig) -> None:
+        """Give every piece its live values (gains, weights, δt_c, d_safe, F_ref, ...)."""
+        for piece in (*self.tasks, *self.constraints, self.solver, self.reference):
+            piece.configure(cfg)
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Apply a new config on the running controller: only its ``live`` parameters may differ
+        (ConfigError naming the others, nothing changed); the pieces take their new values."""
+        fixed = [n for n in self.config.changed(config) if not ControllerConfig.spec(n).live]
+        if fixed:
+            raise ConfigError(f"{', '.join(fixed)}: fixed at start-up (not live)")
+        self.config = config
+        self._configure(config)
 
     # -- the tick ----------------------------------------------------------------------------------
     def valid_state(self, q, qd) -> str:

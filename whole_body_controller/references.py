@@ -28,6 +28,10 @@ class SinusoidReference:
         n = np.linalg.norm(a)
         self.axis = a / n if n > 0 else np.zeros(3)
 
+    def configure(self, cfg) -> None:
+        """The live values: amplitude and frequency (centre and axis are fixed at start-up)."""
+        self.amplitude, self.frequency = cfg.sinusoid_amplitude, cfg.sinusoid_frequency
+
     def initialise(self, position: np.ndarray, rotation: np.ndarray) -> None:
         if self.centre is None:
             self.centre = np.array(position, dtype=float)

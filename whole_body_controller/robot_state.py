@@ -130,7 +130,6 @@ class RobotState:
         self._bound_radius = np.array(rad)
         self._primitives_only = all(isinstance(gm.geometryObjects[i].geometry, _PRIMITIVES)
                                     for i in robot_geoms)
-        self._all_pairs = np.arange(len(robot_geoms))
         self._eye3 = np.eye(3)
         self._obstacle_geom = {}
         self._pairs = {}
@@ -249,28 +248,19 @@ class RobotState:
         present = {oid: np.asarray(c, float) for oid, c in centres.items() if oid in self._obstacle_geom}
         for oid, c in present.items():
             gd.oMg[self._obstacle_geom[oid]] = pin.SE3(self._eye3, c)
-        if self._primitives_only:
-            # a handful of primitive pairs: computing them all in one call is cheaper than any
-            # broadphase in Python; rows beyond the activation distance are made inactive below
-            pin.computeDistances(gm, gd)
-        else:
-            # bounding-sphere broadphase (mesh pairs are expensive): primitive centres from the
-            # joint placements
-            H = np.array([X.homogeneous for X in d.oMi])[self._pair_joint]
-            centres_g = H[:, :3, 3] + np.einsum("kij,kj->ki", H[:, :3, :3], self._geom_offset)
+        # bounding-sphere broadphase (mesh pairs are expensive): primitive centres from the
+        # joint placements
+        H = np.array([X.homogeneous for X in d.oMi])[self._pair_joint]
+        centres_g = H[:, :3, 3] + np.einsum("kij,kj->ki", H[:, :3, :3], self._geom_offset)
         Jw, dJw = d.J, d.dJ
         qd = self.qd
         P = len(self.pair_names)
         self.obstacles = {}
         for oid, c in present.items():
             first = self._pairs[oid].start
-            if self._primitives_only:
-                cand = self._all_pairs
-                res_k = self._results[oid]
-            else:
-                lower = np.linalg.norm(centres_g - c, axis=1) - self._bound_radius
-                cand = np.flatnonzero(lower < self.activation_distance + radii.get(oid, 0.0))
-                res_k = [pin.computeDistance(gm, gd, first + int(k)) for k in cand]
+            lower = np.linalg.norm(centres_g - c, axis=1) - self._bound_radius
+            cand = np.flatnonzero(lower < self.activation_distance + radii.get(oid, 0.0))
+            res_k = [pin.computeDistance(gm, gd, first + int(k)) for k in cand]
             dist = np.full(P, np.inf)
             nrm = np.zeros((P, 3))
             wit = np.zeros((P, 3))

@@ -1,40 +1,40 @@
-"""The controller with its bound inputs: what the node runs, and what an in-process loop runs.
+"""The controller with its bound inputs and its lockstep gate: what the node runs, and what the
+in-process loop (``system.closed_loop``) runs.
 
-:class:`ControllerRuntime` = :class:`~.controller.WholeBodyController` + :class:`~.bound_inputs.BoundInputs`:
-feed it the smoothed bounds as they arrive (core values of ``smooth_constraint_control.contract.bounds``),
-call :meth:`tick` with each state; it evaluates the bounds at the state's time and returns the
-tick result and the issues (stale/missing bounds, bad input). The node only converts messages
-and calls this, so a loop run in one process and the same loop over ROS give the same numbers.
+:class:`ControllerRuntime` = :class:`~.controller.WholeBodyController` +
+:class:`~.bound_inputs.BoundInputs` + :class:`~.lockstep.LockstepGate`: feed it the smoothed
+bounds as they arrive (core values of ``smooth_constraint_control.contract.bounds``) and the
+states (:meth:`receive`); :meth:`answers` gives the states the gate lets through, each with its
+tick result and issues (stale or missing bounds, bad input). The node only converts messages and
+calls this, so a loop run in one process and the same loop over ROS give the same numbers.
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
+from typing import Iterator
 
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
 from smooth_constraint_control.models.robot_model import RobotModel
 
-from .bound_inputs import OK, BoundInputs, Issue
-from .controller import ControllerConfig, TickResult, WholeBodyController
+from .bound_inputs import ERROR, OK, BoundInputs, Issue
+from .config import ControllerConfig
+from .controller import TickResult, WholeBodyController
+from .lockstep import LockstepGate, PendingState
 
-
-def config_from_mapping(values: dict) -> ControllerConfig:
-    """A ControllerConfig from a parameter mapping (unknown keys ignored, lists copied)."""
-    names = {f.name for f in fields(ControllerConfig)}
-    kwargs = {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in values.items()
-              if k in names}
-    return ControllerConfig(**kwargs)
+LATE = Issue(ERROR, "lockstep", "lockstep: smoothed bounds of this MPC step did not arrive in time; "
+                                "answered with what is held")
 
 
 class ControllerRuntime:
-    def __init__(self, robot: RobotModel, config: ControllerConfig, bound_timeout: float = 0.1,
-                 future_tolerance: float = 0.05, stale_inflation: float = 0.05):
+    def __init__(self, robot: RobotModel, config: ControllerConfig):
         self.controller = WholeBodyController(robot, config)
         self.controller.report_active = False    # the node asks for it when it publishes
         cfg = self.controller.config
         bound_ids = list(cfg.force_bound_ids) + list(cfg.coupled_bound_ids)
-        self.bounds = BoundInputs(cfg.obstacle_ids, cfg.obstacle_radii, bound_ids, bound_timeout,
-                                  future_tolerance, stale_inflation)
+        self.bounds = BoundInputs(cfg.obstacle_ids, cfg.obstacle_radii, bound_ids)
+        self.bounds.configure(cfg)
+        self.gate = LockstepGate(cfg.lockstep, cfg.mpc_step, self.uses_obstacles,
+                                 self.uses_force_limits, cfg.lockstep_wait_radii)
 
     @property
     def config(self) -> ControllerConfig:
@@ -48,14 +48,45 @@ class ControllerRuntime:
     def uses_force_limits(self) -> bool:
         return self.config.in_contact and bool(self.bounds.force_bound_ids)
 
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """A live parameter change (ConfigError if a fixed one differs; nothing applied then)."""
+        self.controller.reconfigure(config)
+        self.bounds.configure(config)
+
+    # -- inputs ------------------------------------------------------------------------------------
     def set_obstacles(self, s: SmoothedObstacles) -> list[Issue]:
-        return self.bounds.set_obstacles(s)
+        issues = self.bounds.set_obstacles(s)
+        if self.bounds.obstacles is s:
+            self.gate.received("obstacles", s.stamp)
+        return issues
 
     def set_radii(self, s: SmoothedForceLimits) -> list[Issue]:
-        return self.bounds.set_radii(s)
+        issues = self.bounds.set_radii(s)
+        if self.bounds.radii is s:
+            self.gate.received("radii", s.stamp)
+        return issues
 
     def set_force_limits(self, s: SmoothedForceLimits) -> list[Issue]:
-        return self.bounds.set_force_limits(s)
+        issues = self.bounds.set_force_limits(s)
+        if self.bounds.force is s:
+            self.gate.received("force", s.stamp)
+        return issues
+
+    def receive(self, state: PendingState) -> None:
+        """A state to answer (after the gate lets it through)."""
+        self.gate.push(state)
+
+    # -- answers -----------------------------------------------------------------------------------
+    def answers(self, force: bool = False) -> Iterator[tuple[PendingState, TickResult, list[Issue]]]:
+        """(state, result, issues) for every state the gate lets through now (``force``: every
+        waiting one, answered late with what is held), in arrival order."""
+        for state, late in self.gate.pop(force):
+            issues = list(state.issues) + ([LATE] if late else [])
+            if state.bad:
+                yield state, self.controller.safe_command(state.bad), issues
+                continue
+            result, tick_issues = self.tick(state.stamp, state.q, state.qd)
+            yield state, result, issues + tick_issues
 
     def tick(self, t: float, q, qd) -> tuple[TickResult, list[Issue]]:
         obstacles, limits, issues = self.bounds.evaluate(t)
@@ -73,30 +104,3 @@ class ControllerRuntime:
     @staticmethod
     def level(issues: list[Issue]) -> int:
         return max((i.level for i in issues), default=OK)
-
-
-# -- from node parameters (the node and the in-process loop build the runtime the same way) ------
-_NODE_ONLY = {"robot_description_file", "lockstep", "lockstep_wait_radii", "mpc_step",
-              "lockstep_timeout", "bound_timeout", "future_tolerance", "stale_inflation",
-              "diagnostics_every", "log_throttle"}
-
-
-def core_config(values: dict):
-    """ControllerConfig from the parameter values (placeholders [0.0] / [''] mean 'none')."""
-    v = dict(values)
-    if len(v["sinusoid_centre"]) != 3:
-        v["sinusoid_centre"] = []
-    oids, radii = list(v["obstacle_ids"]), list(v["obstacle_radii"])
-    if len(oids) == len(radii):  # [""] = no obstacle (a ROS parameter cannot be an empty list)
-        v["obstacle_radii"] = [r for i, r in zip(oids, radii) if i]
-        v["obstacle_ids"] = [i for i in oids if i]
-    ids = [i for i in v["coupled_bound_ids"] if i]
-    v["coupled_bound_ids"] = ids
-    v["coupled_bound_matrix"] = list(v["coupled_bound_matrix"]) if ids else []
-    return config_from_mapping({k: x for k, x in v.items() if k not in _NODE_ONLY})
-
-
-def runtime_from_parameters(robot: RobotModel, values: dict) -> "ControllerRuntime":
-    """The runtime the node builds from its parameter values (config/controller.yaml keys)."""
-    return ControllerRuntime(robot, core_config(values), values["bound_timeout"],
-                             values["future_tolerance"], values["stale_inflation"])

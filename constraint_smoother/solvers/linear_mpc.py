@@ -258,14 +258,6 @@ class LinearMpc:
     def reset(self) -> None:
         self._last = None
 
-    def simulate(self, x0, U) -> np.ndarray:
-        """Exact forward simulation x_{j+1} = A x_j + B u_j of a plan."""
-        X = np.empty((len(U) + 1, self.nx))
-        X[0] = x0
-        for j in range(len(U)):
-            X[j + 1] = self.A @ X[j] + self._B_user @ U[j]
-        return X
-
     def check_step(self, x0, u0, x1, lo, hi, tol: float = 1e-9) -> bool:
         """Exact check of the committed step against *unmargined* bounds lo, hi (2, m): every row
         of interval 0, and the rows of interval 1 that the next tick cannot change any more."""

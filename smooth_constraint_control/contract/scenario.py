@@ -67,8 +67,31 @@ def frozen_array(a) -> np.ndarray:
     return a
 
 
+class _Timing:
+    """The step counts of a run from its ``duration``, ``dt``, ``mpc_step``, ``preview_horizon``."""
+
+    @property
+    def dt_ns(self) -> int:
+        return to_ns(self.dt)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of simulation steps of the run (t = 0 … duration - dt)."""
+        return to_ns(self.duration) // self.dt_ns
+
+    @property
+    def mpc_every(self) -> int:
+        """MPC step T in simulation steps."""
+        return to_ns(self.mpc_step) // self.dt_ns
+
+    @property
+    def horizon_steps(self) -> int:
+        """N = N_T / T, the number of MPC steps in the preview horizon."""
+        return to_ns(self.preview_horizon) // to_ns(self.mpc_step)
+
+
 @dataclass(frozen=True)
-class ScenarioHeader:
+class ScenarioHeader(_Timing):
     """The values of a scenario that every node must agree on, readable without the robot model
     (``scenario_file.read_scenario_header``): the run length, the timing, the obstacles and the
     force bounds."""
@@ -151,7 +174,7 @@ class ObstacleSpec:
 
 
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(_Timing):
     """A validated scenario (see the module docstring for the file layout)."""
 
     path: Path
@@ -176,25 +199,6 @@ class Scenario:
                               self.force_bound_ids)
 
     @property
-    def dt_ns(self) -> int:
-        return to_ns(self.dt)
-
-    @property
-    def n_steps(self) -> int:
-        """Number of simulation steps of the run (t = 0 … duration - dt)."""
-        return to_ns(self.duration) // self.dt_ns
-
-    @property
-    def mpc_every(self) -> int:
-        """MPC step T in simulation steps."""
-        return to_ns(self.mpc_step) // self.dt_ns
-
-    @property
-    def horizon_steps(self) -> int:
-        """N = N_T / T, the number of MPC steps in the preview horizon."""
-        return to_ns(self.preview_horizon) // to_ns(self.mpc_step)
-
-    @property
     def obstacle_ids(self) -> tuple[str, ...]:
         return tuple(o.id for o in self.obstacles)
 
@@ -208,7 +212,7 @@ class Scenario:
 
     def check_overrides(self, section: str, known: Iterable[str]) -> dict[str, Any]:
         """The ``controller`` or ``smoother`` overrides, after checking every name is a parameter
-        the node declares (``known``, e.g. the names of its PARAMS table): a misspelt override
+        the node declares (``known``, e.g. the names of its config's parameters): a misspelt override
         would otherwise be ignored silently by the node. ConfigError naming file and key."""
         overrides = {"controller": self.controller, "smoother": self.smoother}.get(section)
         if overrides is None:

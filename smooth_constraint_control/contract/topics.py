@@ -3,7 +3,9 @@
 Imports no rclpy and no message package: the types are ROS interface names
 (``pkg/msg/Type``); :func:`message_class` imports the Python class when a node needs it. The
 recorder records :data:`RECORDED_TOPICS` by default, the player and the nodes look names and
-types up here instead of repeating string literals.
+types up here instead of repeating string literals. The names are the resolved defaults
+(``/joint_states``); a node creates its endpoints with :func:`relative` names, so that a
+namespace (``--ros-args -r __ns:=/arm``) moves them all.
 """
 
 from __future__ import annotations
@@ -43,6 +45,13 @@ TOPIC_TYPES: Mapping[str, str] = MappingProxyType({
 
 #: What the recorder subscribes to by default: the whole contract, in the table's order.
 RECORDED_TOPICS: tuple[str, ...] = tuple(TOPIC_TYPES)
+
+
+def relative(topic: str) -> str:
+    """The name a node creates its endpoint with: relative (``joint_states``), so that a node
+    started in a namespace uses ``/<ns>/joint_states``; without one it resolves to the contract's
+    name. ``/clock`` stays absolute (sim time is global, as in every ROS 2 node)."""
+    return topic if topic == CLOCK else topic.lstrip("/")
 
 
 def message_type(topic: str) -> str | None:

@@ -1,58 +1,30 @@
-"""What every node of the package shares: parameter declaration with descriptors, and main().
+"""How every node of the package starts and stops: ``main()`` (:func:`run_node`) and the delivery
+of a stopping node's last samples (:func:`wait_for_acks`).
 
-The only module of the shared package that imports rclpy; the node modules use it so that each
-node file only converts messages, calls its core and publishes (see ros2/demos).
+A start-up error (a bad parameter, a missing file, a scenario that disagrees) is one line on
+stderr and exit code 1, not a traceback.
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+
+from smooth_constraint_control.contract.errors import ConfigError, ModelError
+
+#: what a node's construction raises for bad input: reported in one line, exit code 1
+STARTUP_ERRORS = (ConfigError, ModelError, ParameterException, FileNotFoundError)
 
 #: [s] at most this long, in all, for the last samples of a stopping node to be acknowledged
 #: (a recorder on a loaded machine can lag by seconds; a caught-up one acknowledges at once)
 ACK_TIMEOUT = 10.0
-
-
-@dataclass(frozen=True)
-class Param:
-    """One ROS parameter: name, default (its type is the parameter's type), description, range."""
-
-    name: str
-    default: Any
-    description: str
-    min: float | None = None
-    max: float | None = None
-    read_only: bool = False
-
-    def descriptor(self) -> ParameterDescriptor:
-        d = ParameterDescriptor(description=self.description, read_only=self.read_only)
-        if self.min is not None or self.max is not None:
-            lo = self.min if self.min is not None else -sys.float_info.max
-            hi = self.max if self.max is not None else sys.float_info.max
-            if isinstance(self.default, bool):
-                pass
-            elif isinstance(self.default, int):
-                d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-            elif isinstance(self.default, float):
-                d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi))]
-        return d
-
-
-def declare_parameters(node: Node, params: Sequence[Param]) -> dict[str, Any]:
-    """Declare each parameter with its descriptor; return {name: value} (YAML overrides applied)."""
-    values = {}
-    for p in params:
-        values[p.name] = node.declare_parameter(p.name, p.default, p.descriptor()).value
-    return values
 
 
 def wait_for_acks(node: Node, timeout: float = ACK_TIMEOUT) -> bool:
@@ -75,17 +47,29 @@ def wait_for_acks(node: Node, timeout: float = ACK_TIMEOUT) -> bool:
     return done
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+def startup_failure(name: str, exc: BaseException) -> int:
+    """Print a start-up error as one line on stderr; the exit code (1)."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    print(f"{name}: cannot start: {text}", file=sys.stderr)
+    return 1
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, name: str = "node") -> int:
     """rclpy.init, build the node, spin until Ctrl-C / shutdown, clean up; return the exit code."""
     rclpy.init(args=args)
     node = None
+    code = 0
     try:
         node = factory()
         rclpy.spin(node)
+    except STARTUP_ERRORS as exc:
+        if node is not None:
+            raise
+        code = startup_failure(name, exc)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code

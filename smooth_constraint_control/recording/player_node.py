@@ -22,7 +22,6 @@ CDR bytes (``Publisher.publish(bytes)`` on a publisher of the recorded type): no
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
@@ -35,42 +34,21 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from . import metadata, readers
+from .config import PlayerConfig
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters
+from smooth_constraint_control.node_support.lifecycle import STARTUP_ERRORS, startup_failure
+from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.contract.topics import CLOCK, message_class
-
-CLOCK_MODES = ("auto", "generated", "recorded", "none")
-
-PARAMS = [
-    Param("bag", "", "Bag folder (with metadata.yaml) or .mcap file to play", read_only=True),
-    Param("topics", ["*"], "Topics to replay; [\"*\"] = every topic of the bag", read_only=True),
-    Param("rate", 1.0, "Replay speed factor (1.0 = recorded speed); 0.0 = as fast as possible",
-          min=0.0, max=1e6, read_only=True),
-    Param("clock", "auto", "/clock source: auto, generated, recorded or none", read_only=True),
-    Param("wait_for_subscribers", 0.0, "Max wait [s] for a subscriber on every replayed topic "
-          "before starting; 0 = start at once", min=0.0, max=3600.0, read_only=True),
-    Param("qos_depth", 1000, "Minimum history depth of each publisher (raised to the topic's "
-          "message count)", min=1, max=10000000, read_only=True),
-    Param("ack_timeout", 10.0, "Max wait [s] at the end for subscribers to acknowledge",
-          min=0.0, max=3600.0, read_only=True),
-]
-
 
 def _clock_msg(ns: int) -> Clock:
     return Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
 
 
-def validate(values: dict) -> None:
-    if not values["bag"]:
+def _check_bag(bag: str) -> None:
+    if not bag:
         raise ConfigError("bag: give the bag folder to play (-p bag:=<folder>)")
-    if not Path(values["bag"]).exists():
-        raise ConfigError(f"bag {values['bag']!r}: no such file or folder")
-    if values["clock"] not in CLOCK_MODES:
-        raise ConfigError(f"clock {values['clock']!r}: use one of {list(CLOCK_MODES)}")
-    if not math.isfinite(values["rate"]) or values["rate"] < 0:
-        raise ConfigError(f"rate {values['rate']!r}: must be finite and >= 0")
-    if not values["topics"] or not all(isinstance(t, str) and t for t in values["topics"]):
-        raise ConfigError(f"topics {values['topics']!r}: give topic names or [\"*\"]")
+    if not Path(bag).exists():
+        raise ConfigError(f"bag {bag!r}: no such file or folder")
 
 
 class BagPlayer(Node):
@@ -78,16 +56,16 @@ class BagPlayer(Node):
 
     def __init__(self, **kwargs):
         super().__init__("bag_player", **kwargs)
-        self._p = declare_parameters(self, PARAMS)
-        validate(self._p)
-        self._bag = Path(self._p["bag"])
+        self._p = ConfigParameters(self, PlayerConfig).config
+        _check_bag(self._p.bag)
+        self._bag = Path(self._p.bag)
         in_bag = readers.bag_topics(self._bag)
         counts = self._counts()
-        wanted = set(in_bag) if self._p["topics"] == ["*"] else set(self._p["topics"])
+        wanted = set(in_bag) if self._p.topics == ("*",) else set(self._p.topics)
         missing = sorted(wanted - set(in_bag))
         if missing:
             self.get_logger().warn(f"not in the bag, not replayed: {missing}")
-        mode = self._p["clock"]
+        mode = self._p.clock
         if mode == "auto":
             mode = "recorded" if CLOCK in in_bag and CLOCK in wanted else "generated"
         self._clock_mode = mode
@@ -96,15 +74,15 @@ class BagPlayer(Node):
         self._topics = sorted(wanted & set(in_bag))
         self._pubs = {}
         for topic in self._topics:
-            depth = max(self._p["qos_depth"], counts.get(topic, 0) + 1)
+            depth = max(self._p.qos_depth, counts.get(topic, 0) + 1)
             self._pubs[topic] = self.create_publisher(message_class(in_bag[topic]), topic,
                                                       self._qos(depth))
         self._clock_pub = None
         if mode == "generated":
             self._clock_pub = self.create_publisher(
-                Clock, CLOCK, self._qos(max(self._p["qos_depth"], sum(counts.values()) + 1)))
+                Clock, CLOCK, self._qos(max(self._p.qos_depth, sum(counts.values()) + 1)))
         self.get_logger().info(f"playing {self._bag}: {len(self._topics)} topics, rate "
-                               f"{self._p['rate']}, clock {mode}")
+                               f"{self._p.rate}, clock {mode}")
 
     @staticmethod
     def _qos(depth: int) -> QoSProfile:
@@ -143,9 +121,9 @@ class BagPlayer(Node):
 
     def play(self) -> int:
         """Publish everything; return the exit code (0: done or interrupted)."""
-        if self._p["wait_for_subscribers"] > 0:
-            self._wait_for_subscribers(self._p["wait_for_subscribers"])
-        rate = self._p["rate"]
+        if self._p.wait_for_subscribers > 0:
+            self._wait_for_subscribers(self._p.wait_for_subscribers)
+        rate = self._p.rate
         start_wall = time.monotonic()
         first = None
         last_clock = -1
@@ -164,7 +142,7 @@ class BagPlayer(Node):
             n += 1
         for pub in self._all_publishers():
             if self.context.ok() and not pub.wait_for_all_acked(
-                    Duration(seconds=self._p["ack_timeout"])):
+                    Duration(seconds=self._p.ack_timeout)):
                 self.get_logger().warn(f"{pub.topic_name}: not every subscriber acknowledged")
         self.get_logger().info(f"played {n} messages")
         return 0
@@ -174,7 +152,10 @@ def main(args=None) -> int:
     rclpy.init(args=args)
     node = None
     try:
-        node = BagPlayer()
+        try:
+            node = BagPlayer()
+        except (*STARTUP_ERRORS, metadata.BagError) as exc:
+            return startup_failure("bag_player", exc)
         return node.play()
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0

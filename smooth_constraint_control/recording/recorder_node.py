@@ -21,7 +21,6 @@ SIGKILL -> the .mcap keeps every chunk written so far (a chunk is written when i
 
 from __future__ import annotations
 
-import math
 import signal
 import sys
 import time
@@ -29,7 +28,6 @@ from functools import partial
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
@@ -37,34 +35,14 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from . import metadata, writer
-from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.node_support.lifecycle import Param, declare_parameters
-from smooth_constraint_control.contract.topics import RECORDED_TOPICS, message_class, message_type
+from smooth_constraint_control.contract.topics import message_class, message_type
+from smooth_constraint_control.node_support.lifecycle import STARTUP_ERRORS, startup_failure
+from smooth_constraint_control.node_support.parameters import ConfigParameters
+
+from .config import RecorderConfig
 
 RELIABILITIES = {"reliable": ReliabilityPolicy.RELIABLE,
                  "best_effort": ReliabilityPolicy.BEST_EFFORT}
-
-PARAMS = [
-    Param("output", "", "Bag folder to create (must not exist or be empty); empty = "
-          "./rosbag2_YYYY_MM_DD-HH_MM_SS like `ros2 bag record`", read_only=True),
-    Param("topics", list(RECORDED_TOPICS), "Topics to record; contract topics have known types, "
-          "others are subscribed when they appear in the graph", read_only=True),
-    Param("storage_id", metadata.STORAGE_ID, "Storage format; only 'mcap'", read_only=True),
-    Param("compression", "none", "MCAP chunk compression: none, zstd or lz4", read_only=True),
-    Param("chunk_size", 262144, "MCAP chunk size [bytes]; a chunk is written when it is full",
-          min=writer.MIN_CHUNK_SIZE, max=1 << 30, read_only=True),
-    Param("flush_period", 0.5, "Wall-clock period [s] at which the open chunk is written even if "
-          "not full (bounds what a SIGKILL loses); 0 = only full chunks", min=0.0, max=3600.0),
-    Param("qos_depth", 1000, "History depth of each subscription (reliable: nothing is dropped "
-          "while the recorder keeps up)", min=1, max=1000000, read_only=True),
-    Param("qos_reliability", "reliable", "Subscription reliability: reliable or best_effort "
-          "(a reliable subscription does not match best-effort publishers)", read_only=True),
-    Param("drain_timeout", 2.0, "After SIGINT/SIGTERM: max time [s] to keep writing messages "
-          "already received (stops earlier once the topics are quiet for 0.2 s)",
-          min=0.0, max=3600.0),
-    Param("discovery_period", 1.0, "Wall-clock period [s] of the graph look-up for listed "
-          "topics whose type is not in the contract", min=0.05, max=3600.0),
-]
 
 
 def _qos_of_endpoint(qos) -> metadata.QosProfile:
@@ -82,46 +60,23 @@ def _qos_of_endpoint(qos) -> metadata.QosProfile:
                              bool(qos.avoid_ros_namespace_conventions))
 
 
-def validate(values: dict) -> None:
-    """ConfigError naming the parameter for a value the recorder cannot use."""
-    if values["storage_id"] != metadata.STORAGE_ID:
-        raise ConfigError(f"storage_id {values['storage_id']!r}: only 'mcap' is supported")
-    if values["compression"] not in writer.COMPRESSIONS:
-        raise ConfigError(f"compression {values['compression']!r}: use one of "
-                          f"{sorted(writer.COMPRESSIONS)}")
-    if values["qos_reliability"] not in RELIABILITIES:
-        raise ConfigError(f"qos_reliability {values['qos_reliability']!r}: use one of "
-                          f"{sorted(RELIABILITIES)}")
-    topics = values["topics"]
-    if not topics or not all(isinstance(t, str) and t.strip() for t in topics):
-        raise ConfigError(f"topics {list(topics)!r}: give at least one non-empty topic name")
-    if len(set(topics)) != len(topics):
-        raise ConfigError(f"topics {list(topics)!r}: duplicate names")
-    for key in ("flush_period", "discovery_period", "drain_timeout"):
-        v = values[key]
-        if not math.isfinite(v) or v < 0 or (key == "discovery_period" and v == 0):
-            raise ConfigError(f"{key} {v!r}: must be finite and "
-                              f"{'>' if key == 'discovery_period' else '>='} 0")
-
-
 class Recorder(Node):
     """Records serialized messages of the listed topics into one bag until shut down."""
 
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
-        self._params = declare_parameters(self, PARAMS)
-        validate(self._params)
-        output = Path(self._params["output"] or writer.default_bag_name())
-        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._params["qos_depth"],
-                               reliability=RELIABILITIES[self._params["qos_reliability"]],
+        self.parameters = ConfigParameters(self, RecorderConfig, self._apply)
+        cfg = self.parameters.config
+        output = Path(cfg.output or writer.default_bag_name())
+        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=cfg.qos_depth,
+                               reliability=RELIABILITIES[cfg.qos_reliability],
                                durability=DurabilityPolicy.VOLATILE)
-        self._bag = writer.BagWriter(output, chunk_size=self._params["chunk_size"],
-                                     compression=self._params["compression"])
+        self._bag = writer.BagWriter(output, chunk_size=cfg.chunk_size, compression=cfg.compression)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._subs = {}
         self._last_message = time.monotonic()
         self._pending = []  # listed topics whose type is not known yet
-        for topic in self._params["topics"]:
+        for topic in cfg.topics:
             type_name = message_type(topic)
             if type_name is None:
                 self._pending.append(topic)
@@ -129,15 +84,14 @@ class Recorder(Node):
                 self._subscribe(topic, type_name)
         self._flush_timer = None
         self._discovery_timer = None
-        self._start_flush_timer(self._params["flush_period"])
+        self._start_flush_timer(cfg.flush_period)
         if self._pending:
-            self._discovery_timer = self.create_timer(self._params["discovery_period"],
-                                                      self._discover, clock=self._wall)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+            self._discovery_timer = self.create_timer(cfg.discovery_period, self._discover,
+                                                      clock=self._wall)
         self.get_logger().info(
             f"recording {len(self._subs)} topics (+{len(self._pending)} awaiting discovery) to "
-            f"{self._bag.path} (chunk {self._params['chunk_size']} B, flush every "
-            f"{self._params['flush_period']} s, use_sim_time="
+            f"{self._bag.path} (chunk {cfg.chunk_size} B, flush every "
+            f"{cfg.flush_period} s, use_sim_time="
             f"{self.get_parameter('use_sim_time').value})")
 
     # -- ROS plumbing --------------------------------------------------------------------------
@@ -188,29 +142,19 @@ class Recorder(Node):
         if period > 0:
             self._flush_timer = self.create_timer(period, self._flush, clock=self._wall)
 
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        values = dict(self._params)
-        for p in params:
-            if p.name in values:
-                values[p.name] = p.value
-        try:
-            validate(values)
-        except ConfigError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        for p in params:
-            if p.name == "flush_period" and p.value != self._params["flush_period"]:
-                self._start_flush_timer(p.value)
-            if p.name == "discovery_period" and self._discovery_timer is not None:
-                self.destroy_timer(self._discovery_timer)
-                self._discovery_timer = self.create_timer(p.value, self._discover,
-                                                          clock=self._wall)
-        self._params = values
-        return SetParametersResult(successful=True)
+    def _apply(self, config: RecorderConfig) -> None:
+        """A live parameter change (checked like at start-up by ConfigParameters)."""
+        if config.flush_period != self.parameters.config.flush_period:
+            self._start_flush_timer(config.flush_period)
+        if self._discovery_timer is not None:
+            self.destroy_timer(self._discovery_timer)
+            self._discovery_timer = self.create_timer(config.discovery_period, self._discover,
+                                                      clock=self._wall)
 
     def drain(self, executor, quiet: float = 0.2, stop=lambda: False) -> None:
         """Keep executing callbacks until no message came for ``quiet`` s, ``drain_timeout`` s
         passed or ``stop()`` is true: what DDS already delivered ends up in the bag."""
-        deadline = time.monotonic() + self._params["drain_timeout"]
+        deadline = time.monotonic() + self.parameters.config.drain_timeout
         self._last_message = time.monotonic()
         while (self.context.ok() and not stop() and time.monotonic() < deadline
                and time.monotonic() - self._last_message < quiet):
@@ -252,7 +196,10 @@ def main(args=None) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
-        node = Recorder()
+        try:
+            node = Recorder()
+        except (*STARTUP_ERRORS, metadata.BagError) as exc:
+            return startup_failure("recorder", exc)
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
         while not signals and node.context.ok():

@@ -121,9 +121,6 @@ class BagWriter:
     def message_count(self) -> int:
         return sum(t.message_count for t in self._topics.values())
 
-    def topic_counts(self) -> dict[str, int]:
-        return {name: t.message_count for name, t in self._topics.items()}
-
     def has_topic(self, topic: str) -> bool:
         return topic in self._channels
 

@@ -27,7 +27,7 @@ from smooth_constraint_control.models.obstacle_distance import RobotObstacleDist
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
 from whole_body_controller.references import SinusoidReference
-from whole_body_controller.runtime import core_config
+from whole_body_controller.config import ControllerConfig
 
 from . import metrics as M
 from .layout import quiet_worker
@@ -79,7 +79,7 @@ def load_series(record, root: Path) -> RunSeries:
 def task_geometry(series: RunSeries, params: dict, scenario) -> tuple[np.ndarray, np.ndarray]:
     """(tool positions, reference positions), each (K, 3): the reference is the E2 sinusoid
     x^ref(t) = c + A sin(2π f t) e, or the E1 hold at the tool position of q_0."""
-    cfg = core_config(params["whole_body_controller"])
+    cfg = ControllerConfig.from_parameters(params["whole_body_controller"])
     robot = load_robot_model(params["whole_body_controller"]["robot_description_file"] or None)
     data = robot.model.createData()
     fid = robot.frame_id(cfg.task_frame)
@@ -102,7 +102,7 @@ def task_geometry(series: RunSeries, params: dict, scenario) -> tuple[np.ndarray
 
 def tracking_error(x: np.ndarray, ref: np.ndarray, params: dict) -> np.ndarray:
     """(K, 3) task position error; in force mode its tangential part (the normal is the force task)."""
-    cfg = core_config(params["whole_body_controller"])
+    cfg = ControllerConfig.from_parameters(params["whole_body_controller"])
     e = x - ref
     if cfg.in_contact:
         n = np.asarray(cfg.contact_normals[:3], float)
@@ -125,7 +125,7 @@ def obstacle_distance(series: RunSeries, scenario, t_start: float = T_START) -> 
 
 def normal_force(series: RunSeries, params: dict) -> np.ndarray:
     """(K,) measured contact force along the first contact's normal n (on the robot) [N]."""
-    n = np.asarray(core_config(params["whole_body_controller"]).contact_normals[:3], float)
+    n = np.asarray(ControllerConfig.from_parameters(params["whole_body_controller"]).contact_normals[:3], float)
     return series.contact_force @ (n / np.linalg.norm(n))
 
 

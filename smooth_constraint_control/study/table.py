@@ -42,17 +42,9 @@ def _qp(m: dict) -> str:
     return f"{m['qp_failures']} / {m['slack_uses']} / {m['safe_commands']}"
 
 
-def render_table(an: dict[str, RunAnalysis], *, mode: str, quick: bool, durations: dict) -> str:
-    """``table.md``."""
-    how = "over ROS in lockstep, recorded to rosbag2/MCAP bags" if mode == "ros" else \
-        "in one process (closed_loop.run_in_process), same loop as over ROS"
-    lines = ["# Results", "",
-             f"Measured {how}; {'quick variant: ' if quick else ''}runs of "
-             + ", ".join(f"{k} {v:g} s" for k, v in sorted(durations.items()))
-             + f". Every metric is computed from the recorded series over t ≥ {T_START:g} s "
-             "(smooth_constraint_control/study/report.py). τ̇ = first difference of the commanded "
-             "torque / dt (dt = 1 ms).", ""]
-    failed = [a for a in an.values() if a.error]
+def _table_i(an: dict[str, RunAnalysis]) -> list[str]:
+    """Table I (E2) with the paper's numbers, the floor ratio, per joint."""
+    lines: list[str] = []
     e2 = ["e2_i", "e2_ii", "e2_iii", "e2_iv", "e2_floor"]
     have = [k for k in e2 if k in an and an[k].metrics]
     if have:
@@ -90,6 +82,12 @@ def render_table(an: dict[str, RunAnalysis], *, mode: str, quick: bool, duration
         lines += _table(["row", *(f"j{j + 1}" for j in range(n))],
                         [[_short(k), *(f"{v:.0f}" for v in an[k].metrics["max_abs_tau_dot_per_joint"])]
                          for k in have]) + [""]
+    return lines
+
+
+def _table_e1(an: dict[str, RunAnalysis]) -> list[str]:
+    """E1 (Fig. 9-10): baseline against MPC."""
+    lines: list[str] = []
     e1 = [k for k in ("e1_baseline", "e1_mpc") if k in an and an[k].metrics]
     if e1:
         lines += ["## E1: force limit (Fig. 9-10)", ""]
@@ -111,6 +109,12 @@ def render_table(an: dict[str, RunAnalysis], *, mode: str, quick: bool, duration
                                              for k in e1)],
         ]
         lines += _table(["", *(_short(k) for k in e1)], body) + [""]
+    return lines
+
+
+def _table_methods(an: dict[str, RunAnalysis]) -> list[str]:
+    """Every method's torque rate against its violation."""
+    lines: list[str] = []
     alt_rows = []
     for exp, ref_keys in (("E1", ("e1_baseline", "e1_mpc")), ("E2", ("e2_i", "e2_ii", "e2_iii", "e2_iv"))):
         for k in [*ref_keys, *(f"{exp.lower()}_{m}" for m in
@@ -130,6 +134,12 @@ def render_table(an: dict[str, RunAnalysis], *, mode: str, quick: bool, duration
                   "above); E2, the minimum signed distance to the real obstacle (< 0: penetration).", ""]
         lines += _table(["experiment", "method", "max |τ| [N m]", "max |τ̇| [N m/s]",
                          "violation", "RMS error [mm]"], alt_rows) + [""]
+    return lines
+
+
+def _notes(an: dict[str, RunAnalysis]) -> list[str]:
+    """The targets, lockstep misses, mixed code versions, failed runs."""
+    lines: list[str] = []
     lines += ["## Targets", ""]
     lines += _table(["target", "measured", "met"],
                     [[t.name, t.measured, {True: "yes", False: "**no**", None: "—"}[t.ok]]
@@ -144,6 +154,22 @@ def render_table(an: dict[str, RunAnalysis], *, mode: str, quick: bool, duration
     if len(codes) > 1:
         lines += [f"**The rows were made with {len(codes)} different versions of the code** (it "
                   "changed between runs): rerun them all for one consistent table.", ""]
+    failed = [a for a in an.values() if a.error]
     if failed:
         lines += ["## Failed runs", ""] + [f"- {a.key}: {a.error}" for a in failed] + [""]
+    return lines
+
+
+def render_table(an: dict[str, RunAnalysis], *, mode: str, quick: bool, durations: dict) -> str:
+    """``table.md``."""
+    how = "over ROS in lockstep, recorded to rosbag2/MCAP bags" if mode == "ros" else \
+        "in one process (closed_loop.run_in_process), same loop as over ROS"
+    lines = ["# Results", "",
+             f"Measured {how}; {'quick variant: ' if quick else ''}runs of "
+             + ", ".join(f"{k} {v:g} s" for k, v in sorted(durations.items()))
+             + f". Every metric is computed from the recorded series over t ≥ {T_START:g} s "
+             "(smooth_constraint_control/study/analysis.py). τ̇ = first difference of the commanded "
+             "torque / dt (dt = 1 ms).", ""]
+    for part in (_table_i, _table_e1, _table_methods, _notes):
+        lines += part(an)
     return "\n".join(lines)

@@ -9,7 +9,11 @@ messages), so the run over ROS and this run compute the same torques (the system
 max |Δτ| ≤ 1e-9):
 
   step k, t_k = k·dt:  if k is an MPC step: previews(t_k) → smoother → smoothed bounds(t_k) →
-  controller inputs;  controller.tick(t_k, q_k, q̇_k) → τ_k;  world.step(τ_k).
+  controller inputs;  the state (t_k, q_k, q̇_k) through the controller's lockstep gate (the
+  node's, :mod:`whole_body_controller.lockstep`) → τ_k;  world.step(τ_k).
+
+The cores are built from the same parameters as the nodes' (``run_config``), each node's core
+config made by ``from_parameters`` exactly as the node makes it.
 """
 
 from __future__ import annotations
@@ -20,12 +24,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
+from constraint_smoother.smoother import ConstraintSmoother
+from sim_bridge.world import SimWorld, WorldSettings
 from smooth_constraint_control.contract import bound_msgs as bm
+from smooth_constraint_control.contract.scenario import Scenario
 from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
 from smooth_constraint_control.models.robot_model import load_robot_model
-from .run_config import node_parameters, scenario_for_run
-from smooth_constraint_control.contract.scenario import Scenario
+from whole_body_controller.lockstep import PendingState
+from whole_body_controller.runtime import ControllerRuntime
+
+from .run_config import node_configs, node_parameters, scenario_for_run
 
 
 @dataclass
@@ -66,99 +76,113 @@ def _exact_time(t: float) -> float:
     return bm.time_from_msg(bm.time_to_msg(t))
 
 
-def build_cores(scenario: Scenario, params: dict[str, dict[str, Any]]):
-    """(world, smoother, controller runtime) for a scenario and the nodes' parameters."""
-    from constraint_smoother.smoother import ConstraintSmoother, config_from_parameters as smoother_config
-    from sim_bridge.world import SimWorld, WorldSettings
-    from whole_body_controller.runtime import runtime_from_parameters
-
-    sim_p = params["sim_bridge"]
-    robot = load_robot_model(sim_p["robot_description_file"] or None, required_frames=["tool_tip"])
-    world = SimWorld(scenario, robot, WorldSettings(joint_damping=sim_p["joint_damping"],
-                                                    joint_friction=sim_p["joint_friction"],
-                                                    hold_damping=sim_p["hold_damping"]))
-    smoother = ConstraintSmoother(smoother_config(params["constraint_smoother"]))
-    ctrl_p = params["whole_body_controller"]
-    ctrl_robot = load_robot_model(ctrl_p["robot_description_file"] or None)
-    runtime = runtime_from_parameters(ctrl_robot, ctrl_p)
+def build_cores(scenario: Scenario, configs: dict[str, Any]):
+    """(world, smoother, controller runtime) for a scenario and the nodes' core configs."""
+    sim = configs["sim_bridge"]
+    robot = load_robot_model(sim.robot_description_file or None, required_frames=["tool_tip"])
+    world = SimWorld(scenario, robot, WorldSettings(joint_damping=sim.joint_damping,
+                                                    joint_friction=sim.joint_friction,
+                                                    hold_damping=sim.hold_damping))
+    smoother = ConstraintSmoother(configs["constraint_smoother"])
+    ctrl = configs["whole_body_controller"]
+    runtime = ControllerRuntime(load_robot_model(ctrl.robot_description_file or None), ctrl)
     return world, smoother, runtime
 
 
-def run_in_process(scenario_file: str | Path, *, method: str | None = None,
+class _Smoothed:
+    """The smoothed bounds the controller holds, as it received them (for the record)."""
+
+    force = obstacles = radii = None
+
+
+def _mpc_step(k: int, t: float, scenario: Scenario, player, smoother: ConstraintSmoother,
+              runtime: ControllerRuntime, held: _Smoothed, rec: dict) -> None:
+    """The previews of step k into the smoother, its outputs into the controller (as received)."""
+    fp = bm.as_received(player.force_preview(k))
+    op = bm.as_received(player.obstacle_preview(k))
+    t0 = time.perf_counter()
+    sf = so = None
+    if scenario.force_limits:
+        smoother.set_force_preview(fp, now=t)
+        sf = smoother.step_force(t)
+    if scenario.obstacles:
+        smoother.set_obstacle_preview(op, now=t)
+        so = smoother.step_obstacles(t)
+    rec["smoother_solve_time"].append(time.perf_counter() - t0)
+    rec["smoother_events"].extend(f"t={t:.3f}: {e}" for e in smoother.pop_events())
+    if sf is not None:
+        held.force = bm.as_received(sf)
+        runtime.set_force_limits(held.force)
+    if so is not None:
+        radii = bm.radii_as_received(so)
+        if radii is not None:
+            held.radii = radii
+            runtime.set_radii(held.radii)
+        held.obstacles = bm.as_received(so)
+        runtime.set_obstacles(held.obstacles)
+
+
+def _answer(runtime: ControllerRuntime, t: float, q, qd):
+    """The controller's answer to the state at t, through its lockstep gate (which the MPC step
+    just before always opens: the in-process order is the lockstep order)."""
+    runtime.receive(PendingState(t, q, qd, time.monotonic()))
+    answers = list(runtime.answers())
+    if len(answers) != 1:
+        raise RuntimeError(f"t = {t:.3f}: the lockstep gate held the state back")
+    return answers[0][1]
+
+
+def _record(rec: dict, k: int, t: float, q, qd, result, world, player, held: _Smoothed,
+            radii_raw, metric_distance, n_force: int) -> None:
+    rec["t"].append(t)
+    rec["q"].append(q)
+    rec["qd"].append(qd)
+    rec["tau"].append(np.asarray(result.tau, float).copy())
+    rec["contact_force"].append(np.asarray(world.contact_wrench().force, float).copy())
+    rec["f_max"].append(player.force_limits(k))
+    rec["f_bar"].append(held.force.at(t)[0] if held.force is not None else np.full(n_force, np.nan))
+    real = player.obstacle_positions(k)
+    rec["obstacles"].append(real)
+    if held.obstacles is not None:
+        rec["obstacles_smoothed"].append(held.obstacles.at(t)[0])
+        rec["radii_smoothed"].append(held.radii.at(t)[0] if held.radii is not None
+                                     else held.obstacles.radius_at(t, radii_raw)[0])
+    else:
+        rec["obstacles_smoothed"].append(np.full_like(real, np.nan))
+        rec["radii_smoothed"].append(np.full(len(radii_raw), np.nan))
+    rec["distance"].append(metric_distance.closest(q, real, radii_raw) if metric_distance
+                           else np.inf)
+    err = result.task_error if result.task_error is not None else np.full(6, np.nan)
+    rec["task_error"].append(np.asarray(err, float))
+    rec["controller_status"].append(result.status)
+    rec["controller_fallback"].append(result.fallback)
+    rec["controller_solve_time"].append(result.solve_time)
+    rec["controller_slack"].append(result.slack_max)
+
+
+def run_in_process(scenario_file: str | Path | Scenario, *, method: str | None = None,
                    sets: dict[str, dict[str, Any]] | None = None, progress: bool = False,
                    duration: float | None = None) -> LoopRecord:
-    """Run a scenario in one process; same parameters as ``smooth_constraint_control.system.run``
+    """Run a scenario in one process; same parameters as the launcher's
     (``duration`` replaces the scenario's run length, as the run's ``--duration`` does)."""
     scenario = scenario_for_run(scenario_file, duration)
-    params = node_parameters(scenario, sets, method, duration=duration)
-    world, smoother, runtime = build_cores(scenario, params)
+    configs = node_configs(scenario, sets, method, duration=duration)
+    world, smoother, runtime = build_cores(scenario, configs)
     player = world.player
-    n_steps = scenario.n_steps
     metric_distance = RobotObstacleDistance(world.robot) if scenario.obstacles else None
     radii_raw = np.array(scenario.obstacle_radii)
-    ctrl_cfg = runtime.config
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=n_steps, unit="step", desc=f"{scenario.name} (in-process)")
-    rec: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__ if k not in ("meta",)}
-    smoothed_force = smoothed_obs = smoothed_radii = None
-    for k in range(n_steps):
+    bar = tqdm(total=scenario.n_steps, unit="step", desc=f"{scenario.name} (in-process)") \
+        if progress else None
+    rec: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__ if k != "meta"}
+    held = _Smoothed()
+    for k in range(scenario.n_steps):
         t = _exact_time(player.time(k))
         if player.is_mpc_step(k):
-            fp = bm.as_received(player.force_preview(k))
-            op = bm.as_received(player.obstacle_preview(k))
-            t0 = time.perf_counter()
-            if scenario.force_limits:
-                smoother.set_force_preview(fp, now=t)
-                sf = smoother.step_force(t)
-            else:
-                sf = None
-            if scenario.obstacles:
-                smoother.set_obstacle_preview(op, now=t)
-                so = smoother.step_obstacles(t)
-            else:
-                so = None
-            rec["smoother_solve_time"].append(time.perf_counter() - t0)
-            rec["smoother_events"].extend(f"t={t:.3f}: {e}" for e in smoother.pop_events())
-            if sf is not None:
-                smoothed_force = bm.as_received(sf)
-                runtime.set_force_limits(smoothed_force)
-            if so is not None:
-                radii = bm.radii_as_received(so)
-                if radii is not None:
-                    smoothed_radii = radii
-                    runtime.set_radii(smoothed_radii)
-                smoothed_obs = bm.as_received(so)
-                runtime.set_obstacles(smoothed_obs)
+            _mpc_step(k, t, scenario, player, smoother, runtime, held, rec)
         q, qd = world.q, world.qd
-        result, _issues = runtime.tick(t, q, qd)
-        wrench = world.contact_wrench()
-        rec["t"].append(t)
-        rec["q"].append(q)
-        rec["qd"].append(qd)
-        rec["tau"].append(np.asarray(result.tau, float).copy())
-        rec["contact_force"].append(np.asarray(wrench.force, float).copy())
-        rec["f_max"].append(player.force_limits(k))
-        rec["f_bar"].append(smoothed_force.at(t)[0] if smoothed_force is not None
-                            else np.full(len(scenario.force_limits), np.nan))
-        real = player.obstacle_positions(k)
-        rec["obstacles"].append(real)
-        if smoothed_obs is not None:
-            rec["obstacles_smoothed"].append(smoothed_obs.at(t)[0])
-            rec["radii_smoothed"].append(smoothed_radii.at(t)[0] if smoothed_radii is not None
-                                         else smoothed_obs.radius_at(t, radii_raw)[0])
-        else:
-            rec["obstacles_smoothed"].append(np.full_like(real, np.nan))
-            rec["radii_smoothed"].append(np.full(len(radii_raw), np.nan))
-        rec["distance"].append(metric_distance.closest(q, real, radii_raw) if metric_distance
-                               else np.inf)
-        err = result.task_error if result.task_error is not None else np.full(6, np.nan)
-        rec["task_error"].append(np.asarray(err, float))
-        rec["controller_status"].append(result.status)
-        rec["controller_fallback"].append(result.fallback)
-        rec["controller_solve_time"].append(result.solve_time)
-        rec["controller_slack"].append(result.slack_max)
+        result = _answer(runtime, t, q, qd)
+        _record(rec, k, t, q, qd, result, world, player, held, radii_raw, metric_distance,
+                len(scenario.force_limits))
         world.step(result.tau)
         if bar is not None:
             bar.update(1)
@@ -167,6 +191,8 @@ def run_in_process(scenario_file: str | Path, *, method: str | None = None,
     arrays = {k: (np.array(v) if k not in ("controller_status", "controller_fallback",
                                             "smoother_events") else v) for k, v in rec.items()}
     meta = {"scenario": scenario.name, "scenario_file": str(scenario.path), "dt": scenario.dt,
-            "method": params["constraint_smoother"].get("method"), "parameters": params,
-            "task_mode": ctrl_cfg.task_mode, "rejected": world.rejected, "hold_steps": world.hold_steps}
+            "method": configs["constraint_smoother"].method,
+            "parameters": node_parameters(scenario, sets, method, duration=duration),
+            "task_mode": runtime.config.task_mode, "rejected": world.rejected,
+            "hold_steps": world.hold_steps}
     return LoopRecord(**arrays, meta=meta)

@@ -1,13 +1,16 @@
 """The parameters each node runs with, for one scenario: the same for the run over ROS and the run
 in one process, so both compute the same numbers.
 
-For a node, in order: its ``config/<node>.yaml`` (which equals its built-in defaults, see
-``test/test_config_defaults.py``), the scenario's section (``controller:`` / ``smoother:``), the
-run's mode (``lockstep``: wall-clock timeouts raised so that CPU load cannot change the result;
-or ``realtime``: the sim free-running at its real-time factor, the smoother on its sim-time
-timer, the controller answering at once), the duration override, the
-smoother ``method`` if given, then ``--set SECTION.NAME=VALUE`` overrides. Every overridden name
-must be a parameter of the node: a misspelt override is an error, not silently ignored.
+For a node, in order: its core config's defaults (which ``config/<node>.yaml`` holds, generated
+from them), the scenario's file and its bound values (timing, obstacles, force bounds: written once
+in the scenario and handed to every node), the scenario's section (``controller:`` /
+``smoother:``), the run's mode (``lockstep``: wall-clock timeouts raised so that CPU load cannot
+change the result; or ``realtime``: the sim free-running at its real-time factor, the smoother on
+its sim-time timer, the controller answering at once), the duration override, the smoother
+``method`` if given, then ``--set SECTION.NAME=VALUE`` overrides. Every name must be a parameter
+of the node, every value must be one its config accepts, and a scenario-bound parameter cannot be
+set here (its value is the scenario's): each is a ConfigError naming what was wrong, before any
+node starts.
 """
 
 from __future__ import annotations
@@ -19,11 +22,14 @@ from typing import Any, Sequence
 
 import yaml
 
+from constraint_smoother.config import SmootherConfig
+from sim_bridge.config import SimBridgeConfig
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.contract.paths import config_path
+from smooth_constraint_control.contract.parameters import NodeConfig, scenario_values
 from smooth_constraint_control.contract.scenario import Scenario, to_ns
 from smooth_constraint_control.contract.scenario_file import load_scenario
 from smooth_constraint_control.models.robot_model import load_robot_model
+from whole_body_controller.config import ControllerConfig
 
 MODES = ("lockstep", "realtime")
 LOCKSTEP_COMMAND_TIMEOUT = 10.0   # [wall s] sim_bridge command_timeout in a lockstep run
@@ -31,18 +37,11 @@ LOCKSTEP_BOUNDS_TIMEOUT = 5.0     # [wall s] whole_body_controller lockstep_time
 
 NODE_CONFIG = {"whole_body_controller": "controller.yaml", "constraint_smoother": "smoother.yaml",
                "sim_bridge": "sim_bridge.yaml"}
+NODE_CLASS: dict[str, type[NodeConfig]] = {"whole_body_controller": ControllerConfig,
+                                           "constraint_smoother": SmootherConfig,
+                                           "sim_bridge": SimBridgeConfig}
 SECTION_NODE = {"controller": "whole_body_controller", "smoother": "constraint_smoother",
                 "sim": "sim_bridge"}
-
-
-def default_parameters(node: str) -> dict[str, Any]:
-    """The node's parameters as in its config/*.yaml."""
-    path = config_path(NODE_CONFIG[node])
-    doc = yaml.safe_load(path.read_text())
-    try:
-        return dict(doc["/**"]["ros__parameters"])
-    except (TypeError, KeyError):
-        raise ConfigError(f"{path}: expected '/**: ros__parameters:' mapping") from None
 
 
 def parse_sets(items: Sequence[str]) -> dict[str, dict[str, Any]]:
@@ -54,23 +53,17 @@ def parse_sets(items: Sequence[str]) -> dict[str, dict[str, Any]]:
         if not sep or not dot or section not in SECTION_NODE or not name:
             raise ConfigError(f"--set {item!r}: expected SECTION.NAME=VALUE with SECTION in "
                               f"{sorted(SECTION_NODE)}")
-        out.setdefault(section, {})[name] = yaml.safe_load(raw)
-    return out
-
-
-def _typed_like(default, value, where: str):
-    """Coerce ints written for float parameters (YAML ``1e5`` is a str in PyYAML, ``2`` an int)."""
-    if isinstance(default, float) and not isinstance(value, bool):
-        if isinstance(value, (int, float)):
-            return float(value)
-        if isinstance(value, str):
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"--set {item!r}: not a YAML value ({exc})") from None
+        if isinstance(value, str):   # PyYAML reads 1e5 as a string: take it as the number it is
             try:
-                return float(value)
+                value = float(value)
             except ValueError:
-                raise ConfigError(f"{where}: {value!r} is not a number") from None
-    if isinstance(default, list) and default and isinstance(default[0], float) and isinstance(value, list):
-        return [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v for v in value]
-    return value
+                pass
+        out.setdefault(section, {})[name] = value
+    return out
 
 
 def check_duration(duration: float | None, scenario: Scenario) -> float | None:
@@ -89,7 +82,8 @@ def check_duration(duration: float | None, scenario: Scenario) -> float | None:
 def scenario_for_run(scenario_file: str | Path | Scenario, duration: float | None = None) -> Scenario:
     """The scenario a run uses: the file's, with ``duration`` replaced if given (shorter or
     longer; schedules hold their last value). The sim node does the same with its ``duration``."""
-    scenario = scenario_file if isinstance(scenario_file, Scenario) else load_scenario(scenario_file, load_robot_model())
+    scenario = scenario_file if isinstance(scenario_file, Scenario) else \
+        load_scenario(scenario_file, load_robot_model())
     duration = check_duration(duration, scenario)
     return scenario if duration is None else dataclasses.replace(scenario, duration=duration)
 
@@ -108,39 +102,63 @@ def _mode_sections(mode: str) -> dict[str, dict[str, Any]]:
             "whole_body_controller": {"lockstep": False}}
 
 
+def _checked(node: str, values: dict[str, Any], where: str) -> dict[str, Any]:
+    """``values`` as the node's ROS parameters: every name known and not the scenario's, every
+    value one its config field accepts (ints for floats become floats, tuples lists)."""
+    cls = NODE_CLASS[node]
+    known = {s.name: s for s in cls.specs()}
+    out = {}
+    for name, value in values.items():
+        spec = known.get(name)
+        if spec is None:
+            raise ConfigError(f"{where}: {node} has no parameter {name!r} (known: {sorted(known)})")
+        if spec.scenario is not None:
+            raise ConfigError(f"{where}.{name}: the scenario's {spec.scenario}, written once in "
+                              f"the scenario file: not a {node} setting")
+        out[name] = spec.encode(spec.check(value, f"{where}: "))
+    return out
+
+
 def node_overrides(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = None,
                    method: str | None = None, *, duration: float | None = None,
                    mode: str = "lockstep") -> dict[str, dict[str, Any]]:
-    """{node: overrides} on top of the config files (what the ROS run writes to a params file)."""
+    """{node: overrides} on top of the defaults (what the ROS run writes to a params file)."""
     by_mode = _mode_sections(mode)
-    sim = {"scenario_file": str(scenario.path), **by_mode["sim_bridge"]}
     duration = check_duration(duration, scenario)
-    if duration is not None:
-        sim["duration"] = duration
     sections = {
         "whole_body_controller": ({**scenario.controller, **by_mode["whole_body_controller"]},
                                   f"{scenario.path}: controller"),
-        "constraint_smoother": ({**scenario.smoother, **by_mode["constraint_smoother"]},
+        "constraint_smoother": ({**scenario.smoother, **by_mode["constraint_smoother"],
+                                 **({"method": method} if method is not None else {})},
                                 f"{scenario.path}: smoother"),
-        "sim_bridge": (sim, "run"),
+        "sim_bridge": ({**by_mode["sim_bridge"], **({"duration": duration} if duration else {})},
+                       "run"),
     }
-    if method is not None:
-        sections["constraint_smoother"][0]["method"] = method
     for section, values in (sets or {}).items():
-        sections[SECTION_NODE[section]][0].update(values)
+        node = SECTION_NODE[section]
+        sections[node] = ({**sections[node][0], **values}, f"--set {section}")
     out = {}
     for node, (values, where) in sections.items():
-        defaults = default_parameters(node)
-        unknown = sorted(set(values) - set(defaults))
-        if unknown:
-            raise ConfigError(f"{where}: {node} has no parameter(s) {unknown}")
-        out[node] = {k: _typed_like(defaults[k], v, f"{where}.{k}") for k, v in values.items()}
+        cls = NODE_CLASS[node]
+        checked = _checked(node, values, where)
+        bound = scenario_values(cls, scenario.header)
+        out[node] = {"scenario_file": str(scenario.path), **bound, **checked}
+        config = cls.from_parameters(out[node], f"{where}: ")   # the checks across fields too
+        config.check_scenario(scenario.header, node)
     return out
 
 
 def node_parameters(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = None,
                     method: str | None = None, *, duration: float | None = None,
                     mode: str = "lockstep") -> dict[str, dict[str, Any]]:
-    """{node: full parameter mapping} = config file + overrides (what the in-process run uses)."""
+    """{node: full parameter mapping} = defaults + overrides (what the in-process run uses)."""
     over = node_overrides(scenario, sets, method, duration=duration, mode=mode)
-    return {node: {**default_parameters(node), **over[node]} for node in NODE_CONFIG}
+    return {node: {**cls().parameters(), **over[node]} for node, cls in NODE_CLASS.items()}
+
+
+def node_configs(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = None,
+                 method: str | None = None, *, duration: float | None = None,
+                 mode: str = "lockstep") -> dict[str, NodeConfig]:
+    """{node: its core config} for a run, as each node builds it from its parameters."""
+    params = node_parameters(scenario, sets, method, duration=duration, mode=mode)
+    return {node: NODE_CLASS[node].from_parameters(params[node]) for node in NODE_CLASS}

@@ -51,6 +51,9 @@ class Constraint(ABC):
     def _pattern(self, nrows: int) -> np.ndarray:
         return np.zeros((nrows, self.var.n), dtype=bool)
 
+    def configure(self, cfg) -> None:
+        """Take this constraint's live values (δt_c, d_safe) from the controller config."""
+
     @abstractmethod
     def declare(self, structure: QPStructure) -> RowBlock:
         """Reserve this constraint's rows."""

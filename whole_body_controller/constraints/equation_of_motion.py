@@ -21,8 +21,7 @@ class EquationOfMotion(Constraint):
 
     def __init__(self, var, contact_frames: list[str]):
         super().__init__(var)
-        self._eye = np.eye(var.nv)
-        self._minus_eye = -self._eye
+        self._minus_eye = -np.eye(var.nv)
         self.contact_frames = list(contact_frames)
 
     def declare(self, structure: QPStructure):

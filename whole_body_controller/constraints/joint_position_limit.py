@@ -22,16 +22,18 @@ from .base import Constraint
 class JointPositionLimit(Constraint):
     name = "joint_position_limit"
 
-    def __init__(self, var, q_min, q_max, dt_c: float, margin: float, joint_names: list[str]):
+    def __init__(self, var, q_min, q_max, margin: float, joint_names: list[str]):
         super().__init__(var)
         self._eye = np.eye(var.nv)
-        self._minus_eye = -self._eye
         self.q_min = np.asarray(q_min, float) + margin
         self.q_max = np.asarray(q_max, float) - margin
         if np.any(self.q_min >= self.q_max):
             raise ValueError("joint_position_limit: margin leaves an empty range")
-        self.dt_c = dt_c
+        self.dt_c = 0.0
         self.joint_names = list(joint_names)
+
+    def configure(self, cfg) -> None:
+        self.dt_c = cfg.joint_limit_dt
 
     def declare(self, structure: QPStructure):
         nv = self.var.nv

@@ -16,13 +16,15 @@ from .base import Constraint
 class JointVelocityLimit(Constraint):
     name = "joint_velocity_limit"
 
-    def __init__(self, var, qd_max, dt_c: float, joint_names: list[str]):
+    def __init__(self, var, qd_max, joint_names: list[str]):
         super().__init__(var)
         self._eye = np.eye(var.nv)
-        self._minus_eye = -self._eye
         self.qd_max = np.asarray(qd_max, float)
-        self.dt_c = dt_c
+        self.dt_c = 0.0
         self.joint_names = list(joint_names)
+
+    def configure(self, cfg) -> None:
+        self.dt_c = cfg.joint_limit_dt
 
     def declare(self, structure: QPStructure):
         nv = self.var.nv

@@ -24,14 +24,15 @@ from .base import Constraint
 class ObstacleAvoidance(Constraint):
     name = "obstacle_avoidance"
 
-    def __init__(self, var, obstacle_ids: list[str], pair_names: list[str], dt_c: float,
-                 safety_distance: float):
+    def __init__(self, var, obstacle_ids: list[str], pair_names: list[str]):
         super().__init__(var)
         self.obstacle_ids = list(obstacle_ids)
         self.pair_names = list(pair_names)
-        self.dt_c = dt_c
-        self.safety_distance = safety_distance
+        self.dt_c = self.safety_distance = 0.0
         self.last_distance: dict[str, np.ndarray] = {}  # signed d per pair, this tick
+
+    def configure(self, cfg) -> None:
+        self.dt_c, self.safety_distance = cfg.obstacle_dt, cfg.safety_distance
 
     def declare(self, structure: QPStructure):
         P = len(self.pair_names)

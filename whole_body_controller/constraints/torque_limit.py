@@ -15,7 +15,6 @@ class TorqueLimit(Constraint):
     def __init__(self, var, tau_max, joint_names: list[str]):
         super().__init__(var)
         self._eye = np.eye(var.nv)
-        self._minus_eye = -self._eye
         self.tau_max = np.asarray(tau_max, float)
         self.joint_names = list(joint_names)
 

@@ -40,6 +40,9 @@ class Task(ABC):
     def _bind(self, pb: QPProblem) -> None:
         """Take the views a subclass writes (called once per problem object)."""
 
+    def configure(self, cfg) -> None:
+        """Take this task's live values (gains, weights) from the controller config."""
+
     @abstractmethod
     def declare(self, structure: QPStructure) -> None:
         """Reserve the Hessian pattern this task writes."""
@@ -48,9 +51,3 @@ class Task(ABC):
     def add(self, state, ctx, pb: QPProblem) -> None:
         """Add this tick's term to pb.P and pb.q."""
 
-
-def add_least_squares(pb: QPProblem, cols: slice, E: np.ndarray, f: np.ndarray, W) -> None:
-    """P[cols, cols] += E^T W E, q[cols] -= E^T W f for the term ‖E x - f‖²_W (W scalar or matrix)."""
-    WE = W * E if np.ndim(W) == 0 else W @ E
-    pb.P[cols, cols] += E.T @ WE
-    pb.q[cols] -= WE.T @ f

@@ -16,10 +16,13 @@ from .base import Task
 class ContactForceTask(Task):
     name = "contact_force_task"
 
-    def __init__(self, var, normals: list[np.ndarray], f_ref: float, weight: float = 1.0):
+    def __init__(self, var, normals: list[np.ndarray]):
         super().__init__(var)
         self.normals = [np.asarray(n, float) / np.linalg.norm(n) for n in normals]
-        self.f_ref, self.weight = f_ref, weight
+        self.f_ref, self.weight = 0.0, 0.0
+
+    def configure(self, cfg) -> None:
+        self.f_ref, self.weight = cfg.force_reference, cfg.weight_force
 
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(self.var.force, dense=False)

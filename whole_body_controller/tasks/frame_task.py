@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..qp import QPProblem, QPStructure
-from .base import Task, add_least_squares
+from .base import Task
 
 
 @dataclass
@@ -42,17 +42,22 @@ class FrameReference:
 class FrameTask(Task):
     name = "frame_task"
 
-    def __init__(self, var, frame: str, kp_pos: float, kd_pos: float, kp_rot: float, kd_rot: float,
-                 weight_pos: float = 1.0, weight_rot: float = 1.0, max_error: float = 0.0):
+    def __init__(self, var, frame: str):
         super().__init__(var)
         self.frame = frame
-        self.kp_pos, self.kd_pos, self.kp_rot, self.kd_rot = kp_pos, kd_pos, kp_rot, kd_rot
-        self.weight_pos, self.weight_rot = weight_pos, weight_rot
-        self.max_error = max_error        # e_max of sat(e) [m], 0 = none
+        self.kp_pos = self.kd_pos = self.kp_rot = self.kd_rot = 0.0
+        self.weight_pos = self.weight_rot = 1.0
+        self.max_error = 0.0              # e_max of sat(e) [m], 0 = none
         self.position_weight = np.eye(3)  # set by the controller per tick (force mode: projector)
         self.last_error = np.zeros(6)     # [x^ref - x; log3(R^ref R^T)]
         self._gains_key = None
         self._W_key = None
+
+    def configure(self, cfg) -> None:
+        self.kp_pos, self.kd_pos = cfg.kp_position, cfg.kd_position
+        self.kp_rot, self.kd_rot = cfg.kp_orientation, cfg.kd_orientation
+        self.weight_pos, self.weight_rot = cfg.weight_position, cfg.weight_orientation
+        self.max_error = cfg.max_position_error
 
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(self.var.qdd)

@@ -8,8 +8,6 @@ Paper values for the force experiment: W = 1e-3, Q = I, R = 1e-6.
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..qp import QPProblem, QPStructure
 from .base import Task
 
@@ -17,11 +15,12 @@ from .base import Task
 class MinJerkTask(Task):
     name = "min_jerk_task"
 
-    def __init__(self, var, weight: float):
+    def __init__(self, var):
         super().__init__(var)
-        self._eye = np.eye(var.nv)
-        self._minus_eye = -self._eye
-        self.weight = weight
+        self.weight = 0.0
+
+    def configure(self, cfg) -> None:
+        self.weight = cfg.min_jerk_weight
 
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(self.var.qdd, dense=False)

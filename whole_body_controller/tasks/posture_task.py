@@ -15,12 +15,13 @@ from .base import Task
 class PostureTask(Task):
     name = "posture_task"
 
-    def __init__(self, var, kp: float, kd: float, weight: float, q_ref: np.ndarray | None = None):
+    def __init__(self, var, q_ref: np.ndarray | None = None):
         super().__init__(var)
-        self._eye = np.eye(var.nv)
-        self._minus_eye = -self._eye
-        self.kp, self.kd, self.weight = kp, kd, weight
+        self.kp = self.kd = self.weight = 0.0
         self.q_ref = None if q_ref is None else np.array(q_ref, dtype=float)
+
+    def configure(self, cfg) -> None:
+        self.kp, self.kd, self.weight = cfg.posture_kp, cfg.posture_kd, cfg.posture_weight
 
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(self.var.qdd, dense=False)

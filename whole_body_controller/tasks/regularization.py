@@ -15,9 +15,13 @@ from .base import Task
 class Regularization(Task):
     name = "regularization"
 
-    def __init__(self, var, r_qdd: float, r_tau: float, r_force: float):
+    def __init__(self, var, r_qdd: float = 0.0, r_tau: float = 0.0, r_force: float = 0.0):
         super().__init__(var)
         self.r = (r_qdd, r_tau, r_force)
+
+    def configure(self, cfg) -> None:
+        """The paper's one scalar R on every part of χ."""
+        self.r = (cfg.regularization,) * 3
 
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(slice(0, self.var.n), dense=False)

@@ -1,0 +1,81 @@
+"""DAQP (dual active set, exact) on the torque QP (``qp_solver: daqp``, the default): each
+solve starts from the previous tick's active set (:mod:`.qp` has the problem and the relaxation)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import daqp
+import numpy as np
+
+from smooth_constraint_control.qp_support import daqp_sense
+
+from .qp import QPProblem, QPStructure, SolveResult, finite_clipped_bounds, relaxed_problem
+
+class DaqpSolver:
+    """The same QP (and its relaxed form) by DAQP: a dual active-set method on the dense problem.
+
+    ``qp_solver: daqp``. The controller's QP is small and dense (17 variables, ~55 rows on the
+    LWR), so an exact active-set solve is cheaper than ADMM: no iteration count that grows when the
+    active set changes, no tolerance to set (``benchmarks/controller_tick.py`` times both on the
+    same ticks, and the solutions agree to ~1e-10). Rows with l = u are equalities (DAQP's
+    IMMUTABLE), the rest two-sided inequalities; each solve starts from the previous tick's active
+    set, and a solve that fails from it is retried once cold. H = P must be positive definite: R > 0
+    (eq. 10's regularisation, checked by the config) makes it so. Same result type and checks as
+    :class:`OsqpSolver`: a status other than optimal, or a non-finite x, is a failure."""
+
+    def __init__(self, structure: QPStructure, slack_weight: float = 1e6, *,
+                 iter_limit: int = 1000, primal_tol: float = 1e-9):
+        self._daqp = daqp
+        self.s = structure
+        self.slack_weight = float(slack_weight)
+        self.settings = dict(iter_limit=int(iter_limit), primal_tol=float(primal_tol))
+        self._relax_rows = np.flatnonzero(structure.relaxable)
+        self._last: np.ndarray | None = None     # sense flags of the last hard solution
+
+    def configure(self, cfg) -> None:
+        self.slack_weight = float(cfg.slack_weight)
+
+    def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
+        t0 = time.perf_counter()
+        lo, hi = finite_clipped_bounds(pb)
+        if lo is None:
+            return SolveResult("non_finite_problem", False, None, None, None, 0,
+                               time.perf_counter() - t0)
+        eq = lo == hi
+        base = np.where(eq, daqp_sense.EQUALITY, 0).astype(np.intc)
+        n = self.s.var.n
+        if relaxed:
+            H, A, f = relaxed_problem(pb, self._relax_rows, self.slack_weight)
+            starts = [base]
+        else:
+            H, A, f = np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A), np.ascontiguousarray(pb.q)
+            starts = [base] if self._last is None else [np.where(eq, base, self._last), base]
+        iters = 0
+        status = "not solved"
+        for sense in starts:
+            try:
+                x, _f, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, **self.settings)
+            except Exception as exc:  # noqa: BLE001 - a solver exception is a failed tick
+                self._last = None
+                return SolveResult(f"solver_error: {exc}", False, None, None, None, iters,
+                                   time.perf_counter() - t0)
+            iters += int(info["iterations"])
+            x = np.asarray(x, float)
+            status = "solved" if flag == daqp_sense.OPTIMAL else f"daqp exit flag {flag}"
+            if flag == daqp_sense.OPTIMAL and math.isfinite(float(x.sum())):
+                break
+        else:
+            if not relaxed:
+                self._last = None
+            return SolveResult(status, False, None, None, None, iters, time.perf_counter() - t0)
+        lam = np.asarray(info["lam"], float)   # > 0: upper bound active, < 0: lower (OSQP's y)
+        if not relaxed:
+            self._last = daqp_sense.active_set(lam)
+        elapsed = time.perf_counter() - t0
+        slack = None
+        if relaxed:
+            slack = np.zeros(pb.A.shape[0])
+            slack[self._relax_rows] = x[n:]
+        return SolveResult(status, True, x[:n].copy(), slack, lam, iters, elapsed)

@@ -1,0 +1,103 @@
+"""The controller's messages <-> core values (message packages only, no rclpy).
+
+``/joint_states`` in (:func:`state_from_msg`: names mapped to the URDF order, every problem
+named), ``/contact_wrench`` in (:func:`normal_force_from_msg`), ``/whole_body_controller/diagnostics``
+out (:func:`diagnostics_msg`). The smoothed bounds and the commands use the contract's
+conversions (``contract.bound_msgs``, ``contract.command_msgs``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+
+from smooth_constraint_control.contract.bound_msgs import WORLD_FRAME, time_from_msg
+
+from .bound_inputs import ERROR, OK, WARN, Issue
+from .lockstep import PendingState
+
+LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
+
+
+def state_from_msg(msg: JointState, joint_names: list[str], arrived: float) -> PendingState:
+    """The state of a ``/joint_states`` message in URDF joint order; ``bad`` says why it cannot
+    be used (missing names, wrong lengths, NaN/inf), extra and reordered names are WARN issues."""
+    stamp = time_from_msg(msg.header.stamp)
+    issues = []
+    names = list(msg.name)
+    n = len(names)
+
+    def bad(why: str) -> PendingState:
+        return PendingState(stamp, None, None, arrived,
+                            issues + [Issue(ERROR, "joint_states", why + "; safe command")], why)
+
+    if len(msg.position) != n or len(msg.velocity) != n or (len(msg.effort) not in (0, n)):
+        return bad(f"joint_states: {n} names, {len(msg.position)} positions, "
+                   f"{len(msg.velocity)} velocities, {len(msg.effort)} efforts")
+    if len(set(names)) != n:
+        return bad("joint_states: duplicate joint names")
+    missing = [j for j in joint_names if j not in names]
+    if missing:
+        return bad(f"joint_states: missing joints {missing}")
+    extra = [j for j in names if j not in joint_names]
+    if extra:
+        issues.append(Issue(WARN, "joint_states_extra", f"joint_states: extra joints {extra} ignored"))
+    idx = [names.index(j) for j in joint_names]
+    if idx != list(range(len(joint_names))):
+        issues.append(Issue(WARN, "joint_states_order", "joint_states: names not in URDF order; "
+                                                        "mapped by name"))
+    q = np.asarray(msg.position, float)[idx]
+    qd = np.asarray(msg.velocity, float)[idx]
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        return bad("joint_states: NaN or inf in position/velocity")
+    return PendingState(stamp, q, qd, arrived, issues)
+
+
+def normal_force_from_msg(msg: WrenchStamped, normal: np.ndarray) -> tuple[float | None, Issue | None]:
+    """The measured force along the contact normal (on the robot), or None and why not."""
+    f = msg.wrench.force
+    v = np.array([f.x, f.y, f.z])
+    if not np.all(np.isfinite(v)):
+        return None, Issue(WARN, "contact_wrench", "contact_wrench: NaN or inf; ignored")
+    if msg.header.frame_id not in (WORLD_FRAME, ""):
+        return None, Issue(WARN, "contact_wrench",
+                           f"contact_wrench: frame '{msg.header.frame_id}' is not '{WORLD_FRAME}'; ignored")
+    return float(v @ (normal / np.linalg.norm(normal))), None
+
+
+def diagnostics_msg(now, robot_name: str, level: int, message: str, values: dict) -> DiagnosticArray:
+    """One ``whole_body_controller`` status; ``now`` is the node clock's Time message."""
+    msg = DiagnosticArray()
+    msg.header.stamp = now
+    st = DiagnosticStatus(level=LEVEL_BYTES[level], name="whole_body_controller",
+                          hardware_id=robot_name, message=message)
+    st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+    msg.status = [st]
+    return msg
+
+
+def diagnostics_values(stamp: float, result, window: list, counters, active: list[str],
+                       measured_force: float) -> dict[str, str]:
+    """The key/values of a diagnostics message: this tick, the window since the last one, the
+    controller's counters."""
+    values = {
+        "stamp": f"{stamp:.6f}",
+        "status": result.status,
+        "fallback": result.fallback,
+        "solve_time_us": f"{result.solve_time * 1e6:.1f}",
+        "solve_time_max_us": f"{max(r.solve_time for r in window) * 1e6:.1f}",
+        "tick_time_max_us": f"{max(r.tick_time for r in window) * 1e6:.1f}",
+        "iterations": str(result.iterations),
+        "slack_max": f"{max(r.slack_max for r in window):.3e}",
+        "active": ",".join(active),
+        "ticks": str(counters.ticks), "hard_failures": str(counters.hard_failures),
+        "slack_used": str(counters.slack_used), "safe_commands": str(counters.safe_commands),
+        "measured_normal_force": f"{measured_force:.3f}",
+    }
+    for oid, d in result.min_distance.items():
+        values[f"min_distance[{oid}]"] = f"{d:.5f}"
+    if result.forces is not None and len(result.forces):
+        values["qp_contact_force"] = ",".join(f"{x:.3f}" for x in result.forces.ravel())
+    return values
