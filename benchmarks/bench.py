@@ -1,4 +1,4 @@
-"""Every benchmark of issue #8 in one run: results/bench.json and a markdown table (``make bench``).
+"""Every benchmark in one run: results/bench.json and a markdown table (``make bench``).
 
 Sections, each measured in this one run so that ratios compare like with like on this shared
 machine (the load average is recorded at the start and the end of each section):
@@ -12,7 +12,7 @@ machine (the load average is recorded at the start and the end of each section):
 - ``closed_loop_in_process``: ``run_in_process`` of E2 with MPC smoothing, real-time factor;
 - ``closed_loop_ros``: ``run_system`` of E2 over ROS in lockstep with the recorder; real-time
   factor, and skipped / late ticks from the sim's final summary and from the bag;
-- ``targets``: each target of the issue with the measured value and whether it is met.
+- ``targets``: each benchmark target with the measured value and whether it is met.
 
     .venv/bin/python benchmarks/bench.py [--quick] [--skip-ros] [--tsid-python PY]
 
@@ -290,7 +290,7 @@ def _get(d, *keys):
 
 
 def targets(r: dict) -> list[dict]:
-    """The targets of issue #8 with the measured value (None = not measured in this run)."""
+    """The benchmark targets (controller tick, smoother tick, real-time factors) with the measured value (None = not measured in this run)."""
     out = []
 
     def add(name, value, target, met):
@@ -454,7 +454,7 @@ def table(r: dict) -> str:
                   "| function | calls | cumulative | own |", "|---|---|---|---|"]
             L += [f"| `{x['function']}` | {x['calls']} | {100 * x['cumulative_fraction']:.0f} % | "
                   f"{100 * x['own_fraction']:.0f} % |" for x in rows]
-    L += ["", "| target (issue #8) | goal | measured | met |", "|---|---|---|---|"]
+    L += ["", "| benchmark target | goal | measured | met |", "|---|---|---|---|"]
     for t in r.get("targets", []):
         v = t["measured"]
         v = "not measured" if v is None else (f"{v:.3g}" if isinstance(v, float) else str(v))

@@ -114,7 +114,7 @@ def test_bench_quick_writes_json(tmp_path, capsys):
     assert any("TSID" in n for n in names) and any("over ROS" in n for n in names)
     text = capsys.readouterr().out
     for needle in ("controller tick E2", "mj_step alone", "qpsolvers:daqp", "in process",
-                   "target (issue #8)"):
+                   "benchmark target"):
         assert needle in text, needle
 
 

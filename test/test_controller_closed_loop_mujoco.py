@@ -19,7 +19,7 @@ from smooth_constraint_control.contract.paths import config_path
 def test_measured_contact_force_stays_below_the_smoothed_bound():
     """E1 until 6.5 s (the 50 → 12 N drop at 5 s, back to 16 N at 6 s): the force MuJoCo measures
     at tick k (the wrench over step k - 1) never exceeds f̄ at tick k - 1 by more than f̄'s own
-    change over one step, and never exceeds the raw f_max by more than 0.5 N (issue #7's target)."""
+    change over one step, and never exceeds the raw f_max by more than 0.5 N (the main job's E1 target)."""
     rec = run_in_process(config_path("e1_force.yaml"), method="mpc", duration=6.5)
     assert set(rec.controller_fallback) == {"none"}
     fn = np.abs(rec.contact_force[:, 2])   # the box's top face normal is +z

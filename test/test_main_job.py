@@ -1,4 +1,4 @@
-"""The main job (issue #7): ``python -m smooth_constraint_control.study.experiments``.
+"""The main job (the paper's experiments, make demo): ``python -m smooth_constraint_control.study.experiments``.
 
 Over ROS, ``--quick`` (E1 and E2 cut at 6.5 s, after the events that matter), E1 baseline and MPC,
 E2 (i)-(iv), two runs at a time (each in its own ROS domain), recorded to bags: the orderings and

@@ -1,4 +1,4 @@
-"""Each bad input of issue #4 at the core (and, for the lengths, at the message conversion): a
+"""Each bad input of the smoother's contract at the core (and, for the lengths, at the message conversion): a
 clear reason or a reported event, the last good preview kept, the next steps finite, no
 exception."""
 

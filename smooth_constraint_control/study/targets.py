@@ -37,7 +37,7 @@ def metric(an: dict[str, RunAnalysis], key: str, name: str):
 
 
 def targets(an: dict[str, RunAnalysis]) -> list[Target]:
-    """The main job's targets (issue: "Targets") from the measured metrics."""
+    """The main job's targets (README "Targets") from the measured metrics."""
     rate = {k: metric(an, k, "max_abs_tau_dot") for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv", "e2_floor")}
     out = []
     seq = [rate[k] for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv")]
