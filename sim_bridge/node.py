@@ -40,9 +40,8 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -56,7 +55,7 @@ from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import (MessageError, force_preview_to_msg,
                                                   obstacle_preview_to_msg)
 from smooth_constraint_control.contract.command_msgs import command_from_msg
-from smooth_constraint_control.node_support.lifecycle import STARTUP_ERRORS, startup_failure, wait_for_acks
+from smooth_constraint_control.node_support.lifecycle import run_node, wait_for_acks
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.contract.scenario_file import load_scenario
@@ -327,32 +326,21 @@ class SimBridgeNode(Node):
         return super().destroy_node()
 
 
+def _spin_until_finished(node: SimBridgeNode) -> int:
+    """Spin until the scenario's end; deliver the last samples; the loop's exit code."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    while node.context.ok() and not node.finished.is_set():
+        executor.spin_once(timeout_sec=0.1)
+    if not wait_for_acks(node):        # the last /clock, /joint_states reach the recorder
+        node.get_logger().warning("not every subscriber acknowledged the last samples within "
+                                  "the ack timeout: a recorder may miss the run's end")
+    return node.exit_code
+
+
 def main(args=None) -> int:
     """Run until the scenario ends (exit 0), SIGINT (exit 0) or a failure (exit 1)."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = SimBridgeNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.finished.is_set():
-            executor.spin_once(timeout_sec=0.1)
-        code = node.exit_code
-        if not wait_for_acks(node):        # the last /clock, /joint_states reach the recorder
-            node.get_logger().warning("not every subscriber acknowledged the last samples within "
-                                      "the ack timeout: a recorder may miss the run's end")
-    except STARTUP_ERRORS as exc:
-        if node is not None:
-            raise
-        code = startup_failure("sim_bridge", exc)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(SimBridgeNode, args, "sim_bridge", _spin_until_finished)
 
 
 if __name__ == "__main__":

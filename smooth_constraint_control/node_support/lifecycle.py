@@ -54,14 +54,21 @@ def startup_failure(name: str, exc: BaseException) -> int:
     return 1
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, name: str = "node") -> int:
-    """rclpy.init, build the node, spin until Ctrl-C / shutdown, clean up; return the exit code."""
+def _spin(node: Node) -> int:
+    rclpy.spin(node)
+    return 0
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, name: str = "node",
+             spin: Callable[[Node], int] = _spin) -> int:
+    """rclpy.init, build the node, ``spin`` it (default: until Ctrl-C / shutdown), clean up;
+    return the exit code (``spin``'s, 1 for a start-up error)."""
     rclpy.init(args=args)
     node = None
     code = 0
     try:
         node = factory()
-        rclpy.spin(node)
+        code = spin(node)
     except STARTUP_ERRORS as exc:
         if node is not None:
             raise
