@@ -96,8 +96,12 @@
     lockstep_timeout: 0.5
     # smoothed bounds older than this (sim time) are stale [s]; [0.0001, 10]; live
     bound_timeout: 0.1
-    # smoothed stamps later than the state by more are refused [s]; [0, 10]; live
-    future_tolerance: 0.05
+    # smoothed stamps later than the state by more are refused [s] (one MPC step: a message stamped ahead never blocks the next on-time one); [0, 10]; live
+    future_tolerance: 0.01
+    # a /joint_states velocity beyond (1 + this) x its URDF limit is not believed: safe command and ERROR; [0, 100]; live
+    state_velocity_margin: 0.5
+    # a /joint_states position beyond its URDF limits by more than this is not believed [rad]; [0, 10]; live
+    state_position_margin: 0.2
     # radius inflation of a stale obstacle [m]; [0, 1]; live
     stale_inflation: 0.05
     # publish diagnostics every N ticks (and on new issues); [1, 100000]; live

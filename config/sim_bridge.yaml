@@ -27,5 +27,7 @@
     diagnostics_period: 0.1
     # run length [sim s] instead of the scenario's; 0 = the scenario's; [0, 1e+06]
     duration: 0.0
+    # take commands without the joints@<stamp> label (a ros2_control-style forward command client); false: refused and counted, so no other participant drives the arm; live
+    accept_unlabelled_commands: false
     # before step 0 also wait until these own topics have at least N matched subscriptions, entries 'topic=N' (the launcher's start gate); [''] = none
     wait_subscribers: ['']

@@ -38,3 +38,15 @@
     obstacle_solver: banded
     # step on a sim-time timer every T instead of once per preview (real-time mode)
     free_running: false
+    # a preview stamped later than sim time by more is refused [s] (one MPC step: in lockstep /clock and the preview of a step may arrive in either order); [0, 1]; live
+    future_tolerance: 0.01
+    # a preview with more points is refused (each breakpoint is a point; the scenarios send 1-4); [1, 1e+06]; live
+    max_preview_points: 1000
+    # a preview message larger than this is refused before it is decoded [bytes]; [1000, 1e+09]; live
+    max_preview_bytes: 1000000
+    # a force-limit preview with a value above this is refused [N]; [0, 1e+09]; live
+    max_force_limit: 10000.0
+    # an obstacle preview with a centre farther from the robot's base is refused [m]; [0, 1e+06]; live
+    max_obstacle_distance: 100.0
+    # publish /constraint_smoother/diagnostics every N MPC steps (and on each refusal or event); [1, 100000]; live
+    diagnostics_every: 10

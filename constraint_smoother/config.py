@@ -75,6 +75,24 @@ class SmootherConfig(NodeConfig):
                                      "(solvers/obstacle_qp.py)", choices=SOLVERS, live=True)
     free_running: bool = parameter(False, "step on a sim-time timer every T instead of once per "
                                    "preview (real-time mode)")
+    future_tolerance: float = parameter(0.01, "a preview stamped later than sim time by more is "
+                                        "refused [s] (one MPC step: in lockstep /clock and the "
+                                        "preview of a step may arrive in either order)",
+                                        min=0.0, max=1.0, live=True)
+    max_preview_points: int = parameter(1000, "a preview with more points is refused (each "
+                                        "breakpoint is a point; the scenarios send 1-4)",
+                                        min=1, max=1_000_000, live=True)
+    max_preview_bytes: int = parameter(1_000_000, "a preview message larger than this is refused "
+                                       "before it is decoded [bytes]", min=1000,
+                                       max=1_000_000_000, live=True)
+    max_force_limit: float = parameter(1e4, "a force-limit preview with a value above this is "
+                                       "refused [N]", min=0.0, max=1e9, live=True)
+    max_obstacle_distance: float = parameter(100.0, "an obstacle preview with a centre farther "
+                                             "from the robot's base is refused [m]", min=0.0,
+                                             max=1e6, live=True)
+    diagnostics_every: int = parameter(10, "publish /constraint_smoother/diagnostics every N MPC "
+                                       "steps (and on each refusal or event)", min=1,
+                                       max=100_000, live=True)
 
     @property
     def N(self) -> int:

@@ -2,11 +2,13 @@
 
 The previews in and the smoothed bounds out use the contract's conversions
 (``contract.bound_msgs``); this module builds what is the smoother's own: the
-``/constraints/markers`` spheres of the real and the smoothed obstacles.
+``/constraints/markers`` spheres of the real and the smoothed obstacles, and its
+``/constraint_smoother/diagnostics``.
 """
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from visualization_msgs.msg import Marker, MarkerArray
 
 from smooth_constraint_control.contract.bound_msgs import WORLD_FRAME, time_to_msg
@@ -39,3 +41,17 @@ def markers_msg(s: SmoothedObstacles, preview: ObstaclePreview, radii) -> Marker
         arr.markers.append(_sphere(f"real/{oid}", k, s.stamp, raw[preview.ids.index(oid)], r, REAL_RGBA))
         arr.markers.append(_sphere(f"smoothed/{oid}", k, s.stamp, s.positions[0, k], rs, SMOOTHED_RGBA))
     return arr
+
+
+LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+
+
+def diagnostics_msg(stamp: float, level: int, message: str, values: dict) -> DiagnosticArray:
+    """One ``constraint_smoother`` status (level 0 OK, 1 WARN, 2 ERROR), stamped with sim time."""
+    msg = DiagnosticArray()
+    msg.header.stamp = time_to_msg(stamp)
+    st = DiagnosticStatus(level=LEVELS[level], name="constraint_smoother",
+                          hardware_id="constraint_smoother", message=message)
+    st.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    msg.status = [st]
+    return msg

@@ -4,9 +4,13 @@ A thin ROS adapter: it declares the parameters of :class:`~.config.SmootherConfi
 (``node_support.ConfigParameters``), converts messages (``contract.bound_msgs``,
 :mod:`.messages`), steps the core and publishes. Lockstep (docs/lockstep_protocol.md): for every
 preview stamped t_k, one MPC step, the smoothed topics stamped t_k. ``free_running: true``: a
-sim-time timer steps every T from the latest previews instead. Bad input is logged (throttled)
-and the last good preview kept. A live parameter change rebuilds the core from the new config,
-keeping the previews that still fit.
+sim-time timer steps every T from the latest previews instead. A live parameter change rebuilds
+the core from the new config, keeping the previews that still fit.
+
+Bad input is refused with one (throttled) log line naming the field and the value, counted in
+``/constraint_smoother/diagnostics``, and the last good preview kept (:mod:`.preview_check`); a
+preview larger than ``max_preview_bytes`` is refused before it is decoded (the subscriptions take
+the serialized message). A second publisher on a preview topic is reported as an ERROR.
 """
 
 from __future__ import annotations
@@ -16,8 +20,11 @@ import sys
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -27,16 +34,21 @@ from smooth_constraint_control.contract.bound_msgs import (MessageError, force_p
                                                            smoothed_force_to_msg,
                                                            smoothed_obstacles_to_msg,
                                                            smoothed_radii_to_msg, time_from_msg)
+from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 
 from .config import SmootherConfig
-from .messages import markers_msg
-from .smoother import FUTURE_TOL, ConstraintSmoother
+from .messages import diagnostics_msg, markers_msg
+from .smoother import ConstraintSmoother
 
 LOG_THROTTLE = 1.0   # [s] wall time between two logs of the same kind
+GRAPH_PERIOD = 1.0   # [s] wall time between two looks at who publishes the previews
 _QOS = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE,
                   history=QoSHistoryPolicy.KEEP_LAST)
+#: previews: one per MPC step, answered at once; a short queue bounds what a burst can hold
+_PREVIEW_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                          history=QoSHistoryPolicy.KEEP_LAST)
 
 
 class ConstraintSmootherNode(Node):
@@ -50,11 +62,19 @@ class ConstraintSmootherNode(Node):
         self.pub_obst = pub(MultiDOFJointTrajectory, topics.SMOOTHED_OBSTACLES)
         self.pub_radii = pub(JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII)
         self.pub_markers = pub(MarkerArray, topics.MARKERS, 10)
-        self.create_subscription(JointTrajectory, topics.relative(topics.FORCE_LIMIT_PREVIEW),
-                                 self._on_force, _QOS)
-        self.create_subscription(MultiDOFJointTrajectory, topics.relative(topics.OBSTACLE_PREVIEW),
-                                 self._on_obst, _QOS)
+        self.pub_diag = pub(DiagnosticArray, topics.SMOOTHER_DIAGNOSTICS)
+        subs = [self.create_subscription(kind, topics.relative(topic), callback, _PREVIEW_QOS,
+                                         raw=True)
+                for kind, topic, callback in (
+                    (JointTrajectory, topics.FORCE_LIMIT_PREVIEW, self._on_force),
+                    (MultiDOFJointTrajectory, topics.OBSTACLE_PREVIEW, self._on_obst))]
+        self._watch = PublisherWatch(self, subs)
+        self._conflicts: list[str] = []
+        self._counts = {"steps": 0, "refused": 0, "events": 0}
+        self._issues: list[tuple[int, str]] = []
+        self._step_times: list[float] = []
         cfg = self.core.cfg
+        self.create_timer(GRAPH_PERIOD, self._on_graph, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if cfg.free_running:
             self.create_timer(cfg.mpc_step, self._on_timer)
         self.get_logger().info(f"constraint_smoother started: method {cfg.method}, N = {cfg.N}, "
@@ -74,36 +94,68 @@ class ConstraintSmootherNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _warn(self, text: str) -> None:
+    def _warn(self, text: str, error: bool = False) -> None:
         """Log, throttled per kind of message (its text without the numbers): 1 s wall time."""
         key = re.sub(r"[-+]?\d[\d.e+-]*", "#", text)
         now = time.monotonic()
         if now - self._logged.get(key, -np.inf) >= LOG_THROTTLE:
             self._logged[key] = now
-            self.get_logger().warning(text)
+            (self.get_logger().error if error else self.get_logger().warning)(text)
 
-    def _on_force(self, msg: JointTrajectory) -> None:
-        self._on_preview(msg, force_preview_from_msg, self.core.set_force_preview, self._publish_force)
+    def _refused(self, why: str) -> None:
+        self._counts["refused"] += 1
+        self._issues.append((1, why))
+        self._warn(why)
 
-    def _on_obst(self, msg: MultiDOFJointTrajectory) -> None:
-        self._on_preview(msg, obstacle_preview_from_msg, self.core.set_obstacle_preview,
-                         self._publish_obstacles)
+    def _on_graph(self) -> None:
+        self._conflicts = self._watch.conflicts()
+        for text in self._conflicts:
+            self._warn(text, error=True)
 
-    def _on_preview(self, msg, from_msg, keep, publish) -> None:
-        """Convert, validate (a bad preview is logged and the last good one kept) and, in
-        lockstep, step at the message's stamp -- also after a refusal, from the last good
-        preview, so the controller waiting for this MPC step is answered."""
+    def _diagnostics(self, t: float) -> None:
+        """Every ``diagnostics_every`` steps, and at once after a refusal or an event."""
+        if self._counts["steps"] % self.core.cfg.diagnostics_every and not self._issues:
+            return
+        issues = self._issues + [(2, c) for c in self._conflicts]
+        level = max((lvl for lvl, _ in issues), default=0)
+        w = self._step_times
+        values = {"stamp": f"{t:.6f}", "method": self.core.cfg.method,
+                  "step_time_us": f"{w[-1] * 1e6:.1f}" if w else "",
+                  "step_time_max_us": f"{max(w) * 1e6:.1f}" if w else "",
+                  **{k: str(v) for k, v in self._counts.items()}}
+        message = "; ".join(dict.fromkeys(text for _, text in issues)) or "ok"
+        self.pub_diag.publish(diagnostics_msg(t, level, message, values))
+        self._issues, self._step_times = [], []
+
+    def _on_force(self, data: bytes) -> None:
+        self._on_preview(data, JointTrajectory, force_preview_from_msg, self.core.set_force_preview,
+                         self._publish_force, "force_limit_preview")
+
+    def _on_obst(self, data: bytes) -> None:
+        self._on_preview(data, MultiDOFJointTrajectory, obstacle_preview_from_msg,
+                         self.core.set_obstacle_preview, self._publish_obstacles, "obstacle_preview")
+
+    def _on_preview(self, data: bytes, kind, from_msg, keep, publish, what: str) -> None:
+        """Size-check, decode, validate (a bad preview is logged and the last good one kept)
+        and, in lockstep, step at the message's stamp -- also after a refusal, from the last
+        good preview, so the controller waiting for this MPC step is answered -- unless the
+        stamp is ahead of sim time by more than future_tolerance (not a step of this run)."""
+        cfg = self.core.cfg
+        if len(data) > cfg.max_preview_bytes:
+            self._refused(f"{what} refused: {len(data)} bytes, more than max_preview_bytes = "
+                          f"{cfg.max_preview_bytes}; not decoded, last good preview kept")
+            return
+        msg = deserialize_message(data, kind)
         now = self._now()
         stamp = time_from_msg(msg.header.stamp)
         try:
-            why = keep(from_msg(msg), now if now > 0 else None)
+            why = keep(from_msg(msg), now)
         except MessageError as e:
-            why = f"{e}; last good preview kept"
+            why = f"{what} refused: {e}; last good preview kept"
         if why:
-            self._warn(why)
-        if not self.core.cfg.free_running:
-            ok_stamp = now <= 0 or abs(stamp - now) <= FUTURE_TOL
-            publish(stamp if ok_stamp else now)
+            self._refused(why)
+        if not cfg.free_running and stamp <= now + cfg.future_tolerance + 1e-9:
+            publish(stamp)
 
     def _on_timer(self) -> None:
         t = self._now()
@@ -113,17 +165,22 @@ class ConstraintSmootherNode(Node):
     def _guarded(self, step, t: float, what: str):
         """``step(t)``, or None (logged, nothing published: the controller then holds the last
         bound and treats it as stale) if the core raises -- the node never stops on it."""
+        t0 = time.perf_counter()
         try:
             return step(t)
         except Exception as exc:  # noqa: BLE001 - reported; a smoother bug must not stop the node
-            self._warn(f"smoothing the {what} at t={t:.3f} failed ({exc!r}): nothing published")
+            self._issues.append((2, f"smoothing the {what} at t={t:.3f} failed ({exc!r})"))
+            self._warn(f"smoothing the {what} at t={t:.3f} failed ({exc!r}): nothing published",
+                       error=True)
             return None
+        finally:
+            self._step_times.append(time.perf_counter() - t0)
 
     def _publish_force(self, t: float) -> None:
         if not self.core.cfg.force_bound_ids:
             return                                     # no force bound: nothing to smooth
         s = self._guarded(self.core.step_force, t, "force limits")
-        self._log_events()
+        self._log_events(t)
         if s is not None and np.all(np.isfinite(s.values)) and np.all(np.isfinite(s.rates)):
             self.pub_force.publish(smoothed_force_to_msg(s))
 
@@ -131,7 +188,7 @@ class ConstraintSmootherNode(Node):
         if not self.core.cfg.obstacle_ids:
             return                                     # no obstacle: nothing to smooth
         s = self._guarded(self.core.step_obstacles, t, "obstacles")
-        self._log_events()
+        self._log_events(t)
         if s is None or not all(np.all(np.isfinite(a)) for a in (s.positions, s.velocities, s.accelerations)):
             return
         self.pub_obst.publish(smoothed_obstacles_to_msg(s))
@@ -140,10 +197,14 @@ class ConstraintSmootherNode(Node):
             self.pub_radii.publish(radii)
         self.pub_markers.publish(markers_msg(s, self.core.obstacle_preview, self.core.cfg.obstacle_radii))
 
-    def _log_events(self) -> None:
+    def _log_events(self, t: float) -> None:
         ev = self.core.pop_events()
+        self._counts["steps"] += 1
+        self._counts["events"] += len(ev)
+        self._issues.extend((1, e) for e in ev[-3:])
         for e in ev[-3:]:
             self._warn(e)
+        self._diagnostics(t)
 
 
 def main(args=None) -> int:

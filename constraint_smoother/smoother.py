@@ -24,9 +24,9 @@ from .alternatives import ALTERNATIVES, UpperBoundAlternative
 from .config import SmootherConfig
 from .force_limit_mpc import ForceLimitMpc
 from .obstacle_mpc import ObstacleMpc
+from .preview_check import force_preview_problem, obstacle_preview_problem
 from .sampling import interval_values
 
-FUTURE_TOL = 1.0     # [s] a preview stamped further ahead than this is refused
 # tuning of the alternatives on an obstacle axis (their force defaults are in alternatives.py)
 OBSTACLE_ALTERNATIVE = dict(ramp_rate=1.0, v_max=1.0, a_max=10.0, j_max=200.0)
 
@@ -46,52 +46,29 @@ class ConstraintSmoother:
 
     # -- inputs ----------------------------------------------------------------------------
     def set_force_preview(self, p: ForceLimitPreview, now: float | None = None) -> str | None:
-        """Keep ``p`` unless it is bad; return the reason when refused (the last good is kept)."""
-        why = self._check_common(p.stamp, p.times, p.values, now, self.force_preview)
-        if why is None and np.any(p.values < 0):
-            why = "negative force limit"
-        if why is None:
-            why = self._check_ids("force bound", self.cfg.force_bound_ids, p.ids, self.force_preview)
+        """Keep ``p`` unless it is bad (:mod:`.preview_check`; ``now`` = sim time, None: no time
+        checks); return the reason when refused (the last good preview is kept)."""
+        why = force_preview_problem(self.cfg, p, now, self.force_preview)
         if why:
             return f"force_limit_preview refused: {why}; last good preview kept"
+        self._note_ids("force bound", self.cfg.force_bound_ids, p.ids, self.force_preview)
         self.force_preview = p
         return None
 
     def set_obstacle_preview(self, p: ObstaclePreview, now: float | None = None) -> str | None:
-        """Keep ``p`` unless it is bad; return the reason when refused (the last good is kept)."""
-        why = self._check_common(p.stamp, p.times, p.positions, now, self.obstacle_preview)
-        if why is None:
-            why = self._check_ids("obstacle", self.cfg.obstacle_ids, p.ids, self.obstacle_preview)
+        """Keep ``p`` unless it is bad (:mod:`.preview_check`); return the reason when refused."""
+        why = obstacle_preview_problem(self.cfg, p, now, self.obstacle_preview)
         if why:
             return f"obstacle_preview refused: {why}; last good preview kept"
+        self._note_ids("obstacle", self.cfg.obstacle_ids, p.ids, self.obstacle_preview)
         self.obstacle_preview = p
         return None
 
-    def _check_common(self, stamp, times, values, now, last):
-        if len(times) == 0:
-            return "empty preview"
-        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values)) and np.isfinite(stamp)):
-            return "NaN or inf"
-        if np.any(np.diff(times) <= 0) or times[0] < 0:
-            return "time_from_start not increasing from >= 0"
-        if now is not None:
-            if stamp > now + FUTURE_TOL:
-                return f"stamp {stamp:.3f} s is in the far future (now {now:.3f} s)"
-            if stamp < now - self.cfg.horizon:
-                return f"stamp {stamp:.3f} s is in the past: it covers nothing of now ({now:.3f} s)"
-        if last is not None and stamp < last.stamp - 1e-9:
-            return f"stamp {stamp:.3f} s is older than the last good preview's ({last.stamp:.3f} s)"
-        return None
-
-    def _check_ids(self, what, wanted, ids, last):
-        missing = [i for i in wanted if i not in ids]
-        if missing:
-            return f"{what} ids {missing} missing from the preview (ids {list(ids)})"
+    def _note_ids(self, what, wanted, ids, last) -> None:
         if last is not None and set(ids) != set(last.ids):
             new, gone = sorted(set(ids) - set(last.ids)), sorted(set(last.ids) - set(ids))
             self.events.append(f"{what} preview ids changed (new {new}, gone {gone}); "
                                f"only the configured ids {list(wanted)} are smoothed")
-        return None
 
     # -- one MPC step -------------------------------------------------------------------------
     def _repeat(self, kind: str, t: float):
@@ -202,7 +179,9 @@ class ConstraintSmoother:
                                  stack("radius_rates") if sphere else None)
 
     def _note_extension(self, stamp, t, what):
-        if t > stamp + 1e-9:
+        """A preview used more than one MPC step after its stamp: it ends before the horizon.
+        (Free-running, the smoother steps up to T after the latest preview: expected, silent.)"""
+        if t > stamp + self.cfg.mpc_step + 1e-9:
             self.events.append(f"{what} stamped {stamp:.3f} s used at {t:.3f} s: it is shorter than "
                                f"the horizon by {t - stamp:.3f} s, extended with its last value")
 

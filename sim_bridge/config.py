@@ -56,6 +56,10 @@ class SimBridgeConfig(NodeConfig):
                                           min=0.001, max=10.0, live=True)
     duration: float = parameter(0.0, "run length [sim s] instead of the scenario's; 0 = the "
                                 "scenario's", min=0.0, max=1e6)
+    accept_unlabelled_commands: bool = parameter(False, "take commands without the joints@<stamp> "
+                                                 "label (a ros2_control-style forward command "
+                                                 "client); false: refused and counted, so no other "
+                                                 "participant drives the arm", live=True)
     wait_subscribers: tuple = parameter([""], "before step 0 also wait until these own topics "
                                         "have at least N matched subscriptions, entries "
                                         "'topic=N' (the launcher's start gate); [''] = none",

@@ -37,11 +37,11 @@ import queue
 import sys
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -54,15 +54,18 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import (MessageError, force_preview_to_msg,
                                                   obstacle_preview_to_msg)
-from smooth_constraint_control.contract.command_msgs import command_from_msg
-from smooth_constraint_control.node_support.lifecycle import run_node, wait_for_acks
+from smooth_constraint_control.contract.command_msgs import command_from_msg, command_label
+from smooth_constraint_control.node_support.graph import PublisherWatch
+from smooth_constraint_control.node_support.lifecycle import (StopSignals, run_node,
+                                                               spin_until_stopped, wait_for_acks)
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.contract.scenario_file import load_scenario
 
+from .command_intake import Command, CommandIntake, Verdict
 from .config import SimBridgeConfig
-from .messages import OK, WARN, clock_msg, diagnostics_msg, joint_state_msg, wrench_msg
-from .watchdog import Match, Watchdog, classify_stamp
+from .messages import ERROR, OK, WARN, clock_msg, diagnostics_msg, joint_state_msg, wrench_msg
+from .watchdog import Match, Watchdog
 from .world import TOOL_FRAME, SimWorld, WorldSettings
 
 COMMAND_TOPIC = topics.EFFORT_COMMANDS
@@ -73,14 +76,6 @@ def _qos() -> QoSProfile:
     that stalls on a loaded machine (docs/system.md)."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-
-
-@dataclass
-class _Command:
-    tau: np.ndarray      # as received (invalid ones too: the world rejects and counts them)
-    stamp: float | None
-    valid: bool
-    error: str = ""
 
 
 class SimBridgeNode(Node):
@@ -115,13 +110,15 @@ class SimBridgeNode(Node):
         self._diag_pub = pub(DiagnosticArray, topics.SIM_DIAGNOSTICS)
         self._cmd_sub = self.create_subscription(Float64MultiArray, topics.relative(COMMAND_TOPIC),
                                                  self._on_command, qos)
+        self._watch = PublisherWatch(self, [self._cmd_sub])
+        self._conflicts: list[str] = []
+        self.create_timer(1.0, self._on_graph, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        self.intake = CommandIntake(robot.limits.tau_max, cfg.accept_unlabelled_commands)
 
-        self.stale_commands = 0
-        self.unexpected_commands = 0
         self.overruns = 0
         self.exit_code = 0
         self.watchdog = Watchdog(cfg.command_timeout, time.monotonic())
-        self._inbox: queue.Queue[_Command] = queue.Queue()
+        self._inbox: queue.Queue[Command] = queue.Queue()
         self._diag_every = max(1, round(cfg.diagnostics_period / scenario.dt))
         self.finished = threading.Event()
         self._stop = threading.Event()
@@ -136,9 +133,15 @@ class SimBridgeNode(Node):
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:
             tau, stamp = command_from_msg(msg, len(self.joint_names))
-            self._inbox.put(_Command(tau, stamp, True))
+            self._inbox.put(Command(tau, stamp, True))
         except MessageError as exc:
-            self._inbox.put(_Command(np.array(msg.data, dtype=float), None, False, str(exc)))
+            self._inbox.put(Command(np.array(msg.data, dtype=float), command_label(msg), False,
+                                     str(exc)))
+
+    def _on_graph(self) -> None:
+        self._conflicts = self._watch.conflicts()
+        for text in self._conflicts:
+            self.get_logger().error(text, throttle_duration_sec=5.0)
 
     @property
     def config(self) -> SimBridgeConfig:
@@ -149,6 +152,7 @@ class SimBridgeNode(Node):
         config.check_step(self.scenario.dt)
         self.watchdog.timeout = config.command_timeout
         self.world.settings = replace(self.world.settings, hold_damping=config.hold_damping)
+        self.intake.accept_unlabelled = config.accept_unlabelled_commands
         self._diag_every = max(1, round(config.diagnostics_period / self.scenario.dt))
 
     # -- the loop (own thread) -----------------------------------------------------------------------
@@ -167,8 +171,9 @@ class SimBridgeNode(Node):
                 for pub in (self._clock_pub, self._js_pub, self._wrench_pub, self._diag_pub):
                     pub.wait_for_all_acked(Duration(seconds=1.0))  # deliver the final state
         except Exception as exc:  # noqa: BLE001 - reported, and the process exits non-zero
-            self.exit_code = 1
-            self.get_logger().error(f"simulation loop failed: {type(exc).__name__}: {exc}")
+            if not self._stop.is_set():   # stopping: the publishers may be gone already
+                self.exit_code = 1
+                self.get_logger().error(f"simulation loop failed: {type(exc).__name__}: {exc}")
         finally:
             self.finished.set()
 
@@ -181,7 +186,21 @@ class SimBridgeNode(Node):
         self._wrench_pub.publish(wrench_msg(t, w.contact_wrench()))
         self._js_pub.publish(joint_state_msg(t, self.joint_names, w.q, w.qd, w.applied_effort))
 
-    def _reject(self, cmd: _Command) -> np.ndarray:
+    def _skipped(self, why: str) -> None:
+        self.get_logger().warning(f"command not applied ({why}); counts {self.intake.counts()}",
+                                  throttle_duration_sec=1.0)
+
+    def _step(self, tau) -> None:
+        """One world step; a command beyond the effort limits is clamped by MuJoCo's actuator
+        range, and counted and reported here."""
+        clamped = self.intake.clamped(tau)
+        if clamped:
+            self.get_logger().warning(f"command clamped to the effort limits "
+                                      f"({self.intake.clamps} so far): {clamped}",
+                                      throttle_duration_sec=1.0)
+        self.world.step(tau)
+
+    def _reject(self, cmd: Command) -> np.ndarray:
         self.get_logger().error(f"command rejected, safe hold for this step: {cmd.error}",
                                 throttle_duration_sec=1.0)
         return cmd.tau  # SimWorld.step rejects it again, counts it and applies the hold
@@ -222,7 +241,7 @@ class SimBridgeNode(Node):
             tau = self._await_command(k)
             if self._stop.is_set():
                 return
-            w.step(tau)
+            self._step(tau)
             self._after_step()
 
     def _await_command(self, k: int):
@@ -242,19 +261,17 @@ class SimBridgeNode(Node):
                 cmd = self._inbox.get(timeout=min(remaining, 0.1))
             except queue.Empty:
                 continue
-            if not cmd.valid:
+            verdict, match, why = self.intake.lockstep(cmd, t_k_ns)
+            if verdict is Verdict.HOLD:        # the answer to this step is unusable
                 return self._reject(cmd)
-            match = classify_stamp(cmd.stamp, t_k_ns)
-            if match is Match.CURRENT:
+            if verdict is Verdict.APPLY:
                 self._feed_watchdog()
                 return cmd.tau
-            if match is Match.STALE:
-                self.stale_commands += 1
-                if wd.engaged:  # the controller is back: wait for its answer to this step
-                    self._feed_watchdog()
-                    deadline = time.monotonic() + self.config.command_timeout
-            else:
-                self.unexpected_commands += 1
+            if match is Match.STALE and wd.engaged:   # the controller is back: await this step
+                self._feed_watchdog()
+                deadline = time.monotonic() + self.config.command_timeout
+            elif match is not Match.STALE:
+                self._skipped(why)
         if not self._stop.is_set() and wd.engage():
             self.get_logger().warning(
                 f"watchdog: no command for t = {k * self.scenario.dt:.3f} s within {wait} s: safe hold")
@@ -280,17 +297,20 @@ class SimBridgeNode(Node):
                     cmd = self._inbox.get_nowait()
                 except queue.Empty:
                     break
-                if cmd.valid:
+                verdict, why = self.intake.realtime(cmd)
+                if verdict is Verdict.APPLY:
                     latest = cmd.tau
                     self._feed_watchdog()
-                else:
+                elif verdict is Verdict.HOLD:
                     rejected = self._reject(cmd)
+                else:
+                    self._skipped(why)
             if not wd.engaged and wd.check(time.monotonic()):
                 self.get_logger().warning(
                     f"watchdog: no valid command for {wd.timeout} s: safe hold", throttle_duration_sec=1.0)
                 self._publish_diagnostics("watchdog engaged: safe hold")
             tau = rejected if rejected is not None else (None if wd.engaged else latest)
-            w.step(tau)
+            self._step(tau)
             self._after_step()
             next_deadline += self.scenario.dt / self.config.real_time_factor
             now = time.monotonic()
@@ -311,11 +331,16 @@ class SimBridgeNode(Node):
                 "watchdog": "engaged" if wd.engaged else "ok",
                 "watchdog_engagements": wd.engagements, "watchdog_releases": wd.releases,
                 "rejected_commands": w.rejected, "hold_steps": w.hold_steps,
-                "stale_commands": self.stale_commands, "unexpected_commands": self.unexpected_commands,
+                **self.intake.counts(), "publisher_conflicts": "; ".join(self._conflicts),
                 "overruns": self.overruns, "tool_contacts": c.contacts, "other_contacts": c.other_contacts}
 
     def _publish_diagnostics(self, message: str) -> None:
-        level = WARN if self.watchdog.engaged or self.world.rejected else OK
+        c = self.intake
+        level = ERROR if self._conflicts else WARN if (
+            self.watchdog.engaged or self.world.rejected or c.clamps or c.unlabelled
+            or c.refused) else OK
+        if self._conflicts:
+            message = f"{message}; " + "; ".join(self._conflicts)
         self._diag_pub.publish(diagnostics_msg(self.world.t, "sim_bridge", level, message,
                                                self._summary()))
 
@@ -326,13 +351,11 @@ class SimBridgeNode(Node):
         return super().destroy_node()
 
 
-def _spin_until_finished(node: SimBridgeNode) -> int:
-    """Spin until the scenario's end; deliver the last samples; the loop's exit code."""
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    while node.context.ok() and not node.finished.is_set():
-        executor.spin_once(timeout_sec=0.1)
-    if not wait_for_acks(node):        # the last /clock, /joint_states reach the recorder
+def _spin_until_finished(node: SimBridgeNode, stop: StopSignals) -> int:
+    """Spin until the scenario's end (then deliver the last samples) or a stop signal; the
+    loop's exit code."""
+    spin_until_stopped(node, stop, until=node.finished.is_set)
+    if node.finished.is_set() and not stop.requested.is_set() and not wait_for_acks(node):
         node.get_logger().warning("not every subscriber acknowledged the last samples within "
                                   "the ack timeout: a recorder may miss the run's end")
     return node.exit_code

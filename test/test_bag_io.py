@@ -181,6 +181,12 @@ def test_truncated_file_gives_a_clean_prefix_and_reindex_repairs_it(tmp_path):
         assert got == ref[:len(got)]  # a prefix, no corrupt or partial message
         assert len(got) % 5 == 0  # whole rounds: each flushed chunk holds one round
         seen.append(len(got))
+        if not got:   # nothing to recover: refused, the file left as it is (not an empty bag)
+            with pytest.raises(metadata.BagError, match="nothing could be recovered"):
+                recovery.reindex(bag)
+            assert (bag / f"cut{i}_0.mcap").read_bytes() == data[:cut]
+            assert not (bag / "metadata.yaml").exists()
+            continue
         report = recovery.reindex(bag)
         assert report.rewritten and not report.was_complete and report.messages == len(got)
         assert (bag / f"cut{i}_0.mcap.truncated").read_bytes() == data[:cut]

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from conftest import wait_for
-from smooth_constraint_control.recording import readers
+from smooth_constraint_control.recording import metadata, readers
 from smooth_constraint_control.study import analysis, report, rows, runs
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.study.series import ControllerLog, RunSeries
@@ -78,7 +78,7 @@ def _read_mcap(bag: Path, topics) -> dict:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     out = {t: [] for t in topics}
-    for path in readers.mcap_files(bag):
+    for path in metadata.mcap_files(bag):
         with open(path, "rb") as f:
             for _, channel, message, decoded in make_reader(
                     f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=list(topics)):

@@ -137,7 +137,8 @@ def test_default_topics_are_the_design_contract():
     assert len(rows) >= 11
     for topic, type_name in rows:
         assert contract.TOPIC_TYPES[topic] == type_name
-    assert set(contract.TOPIC_TYPES) - {t for t, _ in rows} == {contract.SIM_DIAGNOSTICS}
+    assert set(contract.TOPIC_TYPES) - {t for t, _ in rows} == {contract.SIM_DIAGNOSTICS,
+                                                             contract.SMOOTHER_DIAGNOSTICS}
 
 
 def test_parameters_are_validated_at_start_and_at_run_time(tmp_path):

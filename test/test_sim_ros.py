@@ -198,7 +198,8 @@ def test_realtime_mode_runs_free_and_holds_without_commands(lwr, tmp_path, spawn
     they stop, the watchdog's hold takes over after the timeout; the run ends with exit 0."""
     steps = 500
     proc = spawn([SIM, "--ros-args", "-p", f"scenario_file:={_short_scenario(tmp_path, steps * DT)}",
-                  "-p", "mode:=realtime", "-p", "command_timeout:=0.05"])
+                  "-p", "mode:=realtime", "-p", "command_timeout:=0.05",
+                  "-p", "accept_unlabelled_commands:=true"])
     g = _gravity(lwr)
     answered = 0
     while proc.poll() is None:

@@ -55,7 +55,10 @@ BAD_FORCE = {
     "empty": (lambda t: ForceLimitPreview(t, FID, np.zeros(0), np.zeros((0, 1))), "empty"),
     "non-monotonic": (lambda t: ForceLimitPreview(t, FID, [0.0, 0.2, 0.1], [[20.0], [10.0], [5.0]]),
                       "not increasing"),
-    "far future": (lambda t: good_force(t + 5.0), "far future"),
+    "future": (lambda t: good_force(t + 0.9), "ahead of sim time"),
+    "huge": (lambda t: ForceLimitPreview(t, FID, [0.0, 0.1], [[20.0], [1e300]]), "above max_force_limit"),
+    "too many points": (lambda t: ForceLimitPreview(t, FID, np.arange(1001) * 1e-3, np.full((1001, 1), 20.0)),
+                        "more than max_preview_points"),
     "past": (lambda t: good_force(t - 3.0), "in the past"),
     "older than the last": (lambda t: good_force(t - 0.02), "older than the last good"),
     "id vanished": (lambda t: ForceLimitPreview(t, ("other",), [0.0], [[20.0]]), "missing"),
@@ -68,7 +71,8 @@ BAD_OBSTACLE = {
     "inf": (lambda t: ObstaclePreview(t, OID, [0.0], np.array([[[0, -np.inf, 0]]])), "NaN or inf"),
     "empty": (lambda t: ObstaclePreview(t, OID, np.zeros(0), np.zeros((0, 1, 3))), "empty"),
     "non-monotonic": (lambda t: ObstaclePreview(t, OID, [0.1, 0.1], np.array([[C], [C]])), "not increasing"),
-    "far future": (lambda t: ObstaclePreview(t + 5.0, OID, [0.0], np.array([[C]])), "far future"),
+    "future": (lambda t: ObstaclePreview(t + 0.9, OID, [0.0], np.array([[C]])), "ahead of sim time"),
+    "far away": (lambda t: ObstaclePreview(t, OID, [0.0], np.array([[[1e6, 0.0, 0.0]]])), "farther than"),
     "past": (lambda t: ObstaclePreview(t - 3.0, OID, [0.0], np.array([[C]])), "in the past"),
     "id vanished": (lambda t: ObstaclePreview(t, ("obstacle_2",), [0.0], np.array([[C]])), "missing"),
 }
@@ -88,6 +92,19 @@ def test_bad_preview_is_refused_and_the_last_good_kept(smoother, kind, case):
     assert reason is not None and why in reason and "last good preview kept" in reason
     assert getattr(smoother, attr) is last
     still_working(smoother, t)
+
+
+def test_a_preview_stamped_ahead_never_locks_the_on_time_ones_out(smoother):
+    """A rogue preview stamped 0.9 s ahead is refused (it would otherwise be the last good one
+    and every on-time preview "older"); one within the tolerance is taken, and the next on-time
+    one is taken as well: no message blocks the later ones for longer than one MPC step."""
+    t = 5 * T
+    assert "ahead of sim time" in smoother.set_obstacle_preview(good_obstacle(t + 0.9), now=t)
+    for k in range(1, 4):
+        assert smoother.set_obstacle_preview(good_obstacle(t + k * T), now=t + k * T) is None
+    t = 8 * T
+    assert smoother.set_obstacle_preview(good_obstacle(t + 0.005), now=t) is None
+    assert smoother.set_obstacle_preview(good_obstacle(t + T), now=t + T) is None
 
 
 def test_preview_shorter_than_the_horizon_is_extended_and_reported(smoother):

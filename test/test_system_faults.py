@@ -153,7 +153,7 @@ def _run_cmd(bag, logs, duration, *extra):
 
 def _assert_complete_bag(bag):
     info = metadata.read_metadata_yaml(bag)       # metadata.yaml written: a closed bag
-    assert recovery.scan_mcap(readers.mcap_files(bag)[0]).complete
+    assert recovery.scan_mcap(metadata.mcap_files(bag)[0]).complete
     by_mcap, by_rosbags = readers.read_mcap(bag), readers.read_rosbags(bag)
     assert readers.plain_by_topic(by_mcap) == readers.plain_by_topic(by_rosbags)
     assert info["message_count"] == sum(len(v) for v in by_mcap.values())
@@ -165,7 +165,7 @@ def test_launcher_stopped_mid_run_leaves_no_process_and_a_complete_bag(spawn, tm
     bag, logs = tmp_path / "run", tmp_path / "logs"
     proc = spawn(_run_cmd(bag, logs, 30.0))
     assert wait_for(lambda: (logs / "sim_bridge.log").exists() and bag.exists()
-                    and readers.mcap_files(bag) and readers.mcap_files(bag)[0].stat().st_size > 200_000,
+                    and metadata.mcap_files(bag) and metadata.mcap_files(bag)[0].stat().st_size > 200_000,
                     120.0), proc.stdout.read() if proc.poll() is not None else "no bag growing"
     os.kill(proc.pid, sig)   # the launcher only (a terminal's Ctrl-C reaches only it too)
     rc = proc.wait(60)

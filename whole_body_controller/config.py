@@ -124,8 +124,16 @@ class ControllerConfig(NodeConfig):
                                         live=True)
     bound_timeout: float = parameter(0.1, "smoothed bounds older than this (sim time) are stale "
                                      "[s]", min=1e-4, max=10.0, live=True)
-    future_tolerance: float = parameter(0.05, "smoothed stamps later than the state by more are "
-                                        "refused [s]", min=0.0, max=10.0, live=True)
+    future_tolerance: float = parameter(0.01, "smoothed stamps later than the state by more are "
+                                        "refused [s] (one MPC step: a message stamped ahead never "
+                                        "blocks the next on-time one)", min=0.0, max=10.0,
+                                        live=True)
+    state_velocity_margin: float = parameter(0.5, "a /joint_states velocity beyond (1 + this) x "
+                                             "its URDF limit is not believed: safe command and "
+                                             "ERROR", min=0.0, max=100.0, live=True)
+    state_position_margin: float = parameter(0.2, "a /joint_states position beyond its URDF "
+                                             "limits by more than this is not believed [rad]",
+                                             min=0.0, max=10.0, live=True)
     stale_inflation: float = parameter(0.05, "radius inflation of a stale obstacle [m]", min=0.0,
                                        max=1.0, live=True)
     diagnostics_every: int = parameter(10, "publish diagnostics every N ticks (and on new issues)",

@@ -21,9 +21,29 @@ from .lockstep import PendingState
 LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 
 
-def state_from_msg(msg: JointState, joint_names: list[str], arrived: float) -> PendingState:
+def implausible(q: np.ndarray, qd: np.ndarray, joint_names, limits, cfg) -> str:
+    """'' if the state is physically plausible, else why not: a velocity beyond (1 +
+    ``state_velocity_margin``) x its limit, a position beyond its limits by more than
+    ``state_position_margin`` (a finite but absurd state must not be believed)."""
+    v = np.abs(qd) / (limits.qd_max * (1.0 + cfg.state_velocity_margin))
+    if np.any(v > 1.0):
+        j = int(np.argmax(v))
+        return (f"joint_states: {joint_names[j]} velocity {qd[j]:.4g} rad/s beyond its limit "
+                f"{limits.qd_max[j]:g} rad/s (x {1 + cfg.state_velocity_margin:g})")
+    m = cfg.state_position_margin
+    out = np.maximum(limits.q_min - m - q, q - limits.q_max - m)
+    if np.any(out > 0.0):
+        j = int(np.argmax(out))
+        return (f"joint_states: {joint_names[j]} position {q[j]:.4g} rad beyond its limits "
+                f"[{limits.q_min[j]:g}, {limits.q_max[j]:g}] rad by more than {m:g} rad")
+    return ""
+
+
+def state_from_msg(msg: JointState, joint_names: list[str], arrived: float, limits=None,
+                   cfg=None) -> PendingState:
     """The state of a ``/joint_states`` message in URDF joint order; ``bad`` says why it cannot
-    be used (missing names, wrong lengths, NaN/inf), extra and reordered names are WARN issues."""
+    be used (missing names, wrong lengths, NaN/inf, implausible with ``limits`` and ``cfg``),
+    extra and reordered names are WARN issues."""
     stamp = time_from_msg(msg.header.stamp)
     issues = []
     names = list(msg.name)
@@ -52,6 +72,9 @@ def state_from_msg(msg: JointState, joint_names: list[str], arrived: float) -> P
     qd = np.asarray(msg.velocity, float)[idx]
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
         return bad("joint_states: NaN or inf in position/velocity")
+    why = implausible(q, qd, joint_names, limits, cfg) if limits is not None else ""
+    if why:
+        return bad(why)
     return PendingState(stamp, q, qd, arrived, issues)
 
 

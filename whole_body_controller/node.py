@@ -37,6 +37,7 @@ from smooth_constraint_control.contract.bound_msgs import (MessageError, smoothe
                                                            smoothed_obstacles_from_msg)
 from smooth_constraint_control.contract.command_msgs import command_to_msg
 from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 
@@ -44,6 +45,9 @@ from .bound_inputs import ERROR, OK, WARN, Issue
 from .config import ControllerConfig
 from .messages import diagnostics_msg, diagnostics_values, normal_force_from_msg, state_from_msg
 from .runtime import ControllerRuntime
+
+
+GRAPH_PERIOD = 1.0   # [s] wall time between two looks at who publishes what the controller consumes
 
 
 def _reliable(depth: int = 1000) -> QoSProfile:
@@ -74,15 +78,17 @@ class WholeBodyControllerNode(Node):
         self.pub_cmd = self.create_publisher(Float64MultiArray, topics.relative(topics.EFFORT_COMMANDS), qos)
         self.pub_diag = self.create_publisher(DiagnosticArray,
                                               topics.relative(topics.CONTROLLER_DIAGNOSTICS), qos)
-        self.create_subscription(JointState, topics.relative(topics.JOINT_STATES), self._on_joint_state, qos)
-        self.create_subscription(WrenchStamped, topics.relative(topics.CONTACT_WRENCH), self._on_wrench, qos)
-        self.create_subscription(MultiDOFJointTrajectory, topics.relative(topics.SMOOTHED_OBSTACLES),
-                                 self._on_obstacles, qos)
-        self.create_subscription(JointTrajectory, topics.relative(topics.SMOOTHED_OBSTACLE_RADII),
-                                 self._on_radii, qos)
-        self.create_subscription(JointTrajectory, topics.relative(topics.SMOOTHED_FORCE_LIMITS),
-                                 self._on_force_limits, qos)
-        self.create_timer(0.02, self._on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        subs = [self.create_subscription(kind, topics.relative(topic), callback, qos)
+                for kind, topic, callback in (
+                    (JointState, topics.JOINT_STATES, self._on_joint_state),
+                    (WrenchStamped, topics.CONTACT_WRENCH, self._on_wrench),
+                    (MultiDOFJointTrajectory, topics.SMOOTHED_OBSTACLES, self._on_obstacles),
+                    (JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII, self._on_radii),
+                    (JointTrajectory, topics.SMOOTHED_FORCE_LIMITS, self._on_force_limits))]
+        self._watch = PublisherWatch(self, subs)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.02, self._on_watchdog, clock=steady)
+        self.create_timer(GRAPH_PERIOD, self._on_graph, clock=steady)
         self.get_logger().info(
             f"whole_body_controller: {self.robot.name} ({len(self.joint_names)} joints), mode "
             f"{cfg.task_mode}, frame {cfg.task_frame}, obstacles {list(cfg.obstacle_ids)}, "
@@ -115,7 +121,8 @@ class WholeBodyControllerNode(Node):
 
     # -- inputs ------------------------------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
-        state = state_from_msg(msg, self.joint_names, time.monotonic())
+        state = state_from_msg(msg, self.joint_names, time.monotonic(), self.robot.limits,
+                               self.config)
         self._note(state.issues)
         self.runtime.receive(state)
         self._answer()
@@ -159,6 +166,10 @@ class WholeBodyControllerNode(Node):
             self.pub_cmd.publish(command_to_msg(tau, state.stamp))
             self._diagnostics(state.stamp, result, issues + self._msg_issues)
             self._msg_issues = []
+
+    def _on_graph(self) -> None:
+        """A second publisher on a topic the controller consumes: an ERROR in the diagnostics."""
+        self._note([Issue(ERROR, "publishers", text) for text in self._watch.conflicts()])
 
     def _on_watchdog(self) -> None:
         if self.runtime.gate.overdue(time.monotonic(), self.config.lockstep_timeout):

@@ -93,6 +93,10 @@ class ControllerRuntime:
         if not self.uses_force_limits:
             issues = [i for i in issues if i.key != "smoothed_force_limits"]
         result = self.controller.tick(t, q, qd, obstacles, limits)
+        inside = {oid: d for oid, d in result.min_distance.items() if d < 0.0}
+        if inside:   # the (smoothed) sphere overlaps a robot primitive: avoidance cannot hold
+            issues.append(Issue(ERROR, "obstacle_inside", "obstacle inside the robot: " + ", ".join(
+                f"'{oid}' at signed distance {d * 1000:.1f} mm" for oid, d in inside.items())))
         if result.fallback != "none":
             level = 2 if result.fallback == "safe" else 1
             issues.append(Issue(level, "qp", f"fallback '{result.fallback}': {result.reason or result.status}"))

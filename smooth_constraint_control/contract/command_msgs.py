@@ -4,7 +4,8 @@ convention) <-> (τ, stamp).
 Float64MultiArray has no header. So that a lockstep simulation can match a command to the state it
 answers, the controller labels the array's single dimension ``"joints@<sec>.<nanosec>"`` with the
 sim time of the ``/joint_states`` message it was computed from. A command without such a label
-(any other client, e.g. a ros2_control-style forward command) is accepted with stamp None.
+(any other client, e.g. a ros2_control-style forward command) has stamp None: the sim refuses it
+unless its ``accept_unlabelled_commands`` is set.
 """
 
 from __future__ import annotations
@@ -31,6 +32,15 @@ def command_to_msg(tau: np.ndarray, stamp: float | None) -> Float64MultiArray:
     return msg
 
 
+def command_label(msg: Float64MultiArray) -> float | None:
+    """The stamp of the state a command answers (its ``joints@<sec>.<nanosec>`` label), or None."""
+    if msg.layout.dim:
+        m = _LABEL.match(msg.layout.dim[0].label)
+        if m:
+            return time_from_msg(Time(sec=int(m.group(1)), nanosec=int(m.group(2))))
+    return None
+
+
 def command_from_msg(msg: Float64MultiArray, n: int) -> tuple[np.ndarray, float | None]:
     """(τ, stamp or None); MessageError on a wrong length or a NaN/inf value."""
     tau = np.array(msg.data, dtype=float)
@@ -38,9 +48,4 @@ def command_from_msg(msg: Float64MultiArray, n: int) -> tuple[np.ndarray, float 
         raise MessageError(f"effort command: {tau.size} values for {n} joints")
     if not np.all(np.isfinite(tau)):
         raise MessageError("effort command: NaN or inf value")
-    stamp = None
-    if msg.layout.dim:
-        m = _LABEL.match(msg.layout.dim[0].label)
-        if m:
-            stamp = time_from_msg(Time(sec=int(m.group(1)), nanosec=int(m.group(2))))
-    return tau, stamp
+    return tau, command_label(msg)

@@ -26,8 +26,9 @@ SMOOTHED_FORCE_LIMITS = "/constraints/smoothed_force_limits"
 MARKERS = "/constraints/markers"
 CONTROLLER_DIAGNOSTICS = "/whole_body_controller/diagnostics"
 SIM_DIAGNOSTICS = "/sim_bridge/diagnostics"
+SMOOTHER_DIAGNOSTICS = "/constraint_smoother/diagnostics"
 
-#: Every topic of the contract (and the sim's optional diagnostics) -> its ROS interface type.
+#: Every topic of the contract (and the sim's and the smoother's diagnostics) -> its ROS type.
 TOPIC_TYPES: Mapping[str, str] = MappingProxyType({
     CLOCK: "rosgraph_msgs/msg/Clock",
     JOINT_STATES: "sensor_msgs/msg/JointState",
@@ -41,6 +42,7 @@ TOPIC_TYPES: Mapping[str, str] = MappingProxyType({
     MARKERS: "visualization_msgs/msg/MarkerArray",
     CONTROLLER_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     SIM_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    SMOOTHER_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 })
 
 #: What the recorder subscribes to by default: the whole contract, in the table's order.

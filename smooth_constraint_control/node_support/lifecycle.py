@@ -1,21 +1,27 @@
-"""How every node of the package starts and stops: ``main()`` (:func:`run_node`) and the delivery
-of a stopping node's last samples (:func:`wait_for_acks`).
+"""How every node of the package starts and stops: ``main()`` (:func:`run_node`), the stop signals
+(:class:`StopSignals`) and the delivery of a stopping node's last samples (:func:`wait_for_acks`).
 
 A start-up error (a bad parameter, a missing file, a scenario that disagrees) is one line on
-stderr and exit code 1, not a traceback.
+stderr and exit code 1, not a traceback. SIGINT and SIGTERM ask the node to stop: it leaves its
+spin, destroys itself while its context is still valid (so no callback meets a dead context) and
+exits 0; a second signal (a terminal's Ctrl-C plus the one ``ros2 launch`` forwards arrive tens of
+milliseconds apart) is ignored, so the clean-up is never cut short by an exception.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 from typing import Callable, Sequence
 
 import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from smooth_constraint_control.contract.errors import ConfigError, ModelError
 
@@ -54,21 +60,58 @@ def startup_failure(name: str, exc: BaseException) -> int:
     return 1
 
 
-def _spin(node: Node) -> int:
-    rclpy.spin(node)
+class StopSignals:
+    """SIGINT and SIGTERM as a request to stop (installed in the main thread): the first sets
+    :attr:`requested`, every one is counted in :attr:`count`; none raises."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.requested = threading.Event()
+        self.count = 0
+        for s in self.SIGNALS:
+            signal.signal(s, self._on_signal)
+
+    def ignore(self) -> None:
+        """Ignore both from now on, at the OS level: Python's finalisation puts back the default
+        action of the signals it handles, so a late second signal would otherwise kill the
+        process during its exit."""
+        for s in self.SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.count += 1
+        self.requested.set()
+
+
+def spin_until_stopped(node: Node, stop: StopSignals, until: Callable[[], bool] = lambda: False) -> int:
+    """Execute the node's callbacks until a stop signal, the end of its context or ``until()``."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    while not stop.requested.is_set() and node.context.ok() and not until():
+        executor.spin_once(timeout_sec=0.1)
+    executor.remove_node(node)
     return 0
 
 
+def _destroy(node: Node, name: str) -> None:
+    try:
+        node.destroy_node()
+    except Exception as exc:  # noqa: BLE001 - reported; the process still exits cleanly
+        print(f"{name}: clean-up: {type(exc).__name__}: {exc}", file=sys.stderr)
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, name: str = "node",
-             spin: Callable[[Node], int] = _spin) -> int:
-    """rclpy.init, build the node, ``spin`` it (default: until Ctrl-C / shutdown), clean up;
-    return the exit code (``spin``'s, 1 for a start-up error)."""
-    rclpy.init(args=args)
+             spin: Callable[[Node, StopSignals], int] = spin_until_stopped) -> int:
+    """rclpy.init, build the node, ``spin`` it (default: until a stop signal), clean up; return
+    the exit code (``spin``'s; 0 after a stop signal; 1 for a start-up error)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals()
     node = None
     code = 0
     try:
         node = factory()
-        code = spin(node)
+        code = spin(node, stop)
     except STARTUP_ERRORS as exc:
         if node is not None:
             raise
@@ -77,6 +120,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, nam
         pass
     finally:
         if node is not None:
-            node.destroy_node()
+            _destroy(node, name)
         rclpy.try_shutdown()
+        stop.ignore()
     return code

@@ -20,6 +20,10 @@ from smooth_constraint_control.contract.parameters import NodeConfig, ParamSpec
 from smooth_constraint_control.contract.scenario_file import read_scenario_header
 
 
+#: the parameters rclpy declares on every node
+ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The ROS descriptor of one parameter: description, range, choices, read-only."""
     d = ParameterDescriptor(description=spec.description, read_only=not spec.live)
@@ -58,6 +62,12 @@ class ConfigParameters:
         self.config = cls.from_parameters(values)
         if header is not None:
             self.config.check_scenario(header, node.get_name())
+        unknown = sorted(n for n in getattr(node, "_parameter_overrides", {})
+                         if n not in values and n not in ROS_PARAMETERS
+                         and not n.startswith("qos_overrides."))
+        if unknown:   # a misspelt or misplaced parameter must not be dropped silently
+            raise ConfigError(f"unknown parameter(s) {unknown}: not parameters of {node.get_name()} "
+                              f"(docs/parameters.md)")
         self.values = values
         node.add_on_set_parameters_callback(self._on_set)
 

@@ -12,11 +12,16 @@ from pathlib import Path
 from typing import Sequence
 
 from .metadata import BagError, read_metadata_yaml
-from .recovery import reindex
+from .recovery import check_bag, recovery_hint, reindex
 
 def summary(bag_dir: Path | str) -> str:
-    """A short text like ``ros2 bag info``: files, duration, counts per topic and type."""
+    """A short text like ``ros2 bag info``: files, duration, counts per topic and type; BagError
+    if a file is empty, truncated or damaged, or holds fewer messages than the metadata says."""
     info = read_metadata_yaml(Path(bag_dir))
+    found = sum(len(s.messages) for s in check_bag(bag_dir))
+    if found != info["message_count"]:
+        raise BagError(f"{bag_dir}: metadata.yaml says {info['message_count']} messages, the MCAP "
+                       f"holds {found}; {recovery_hint(bag_dir)}")
     lines = [f"bag: {bag_dir}",
              f"version: {info['version']}  storage: {info['storage_identifier']}",
              f"files: {', '.join(info['relative_file_paths'])}",
@@ -43,7 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "reindex":
             r = reindex(args.bag, rewrite=not args.no_rewrite)
-            state = "complete" if r.was_complete else f"truncated ({r.error})"
+            state = "complete" if r.was_complete else f"truncated or damaged ({r.error})"
             print(f"{r.bag}: file was {state}; {r.messages} messages recovered"
                   f"{'; .mcap rewritten' if r.rewritten else ''}; metadata.yaml written")
         else:

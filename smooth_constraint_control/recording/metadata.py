@@ -142,3 +142,17 @@ def read_metadata_yaml(bag_dir: Path) -> dict:
         return yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
     except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
         raise BagError(f"{path}: not a rosbag2 metadata file ({exc})") from exc
+
+
+def mcap_files(bag_dir: Path | str) -> list[Path]:
+    """The bag's storage files: from ``metadata.yaml`` if present, else every ``*.mcap``."""
+    bag = Path(bag_dir)
+    if bag.is_file():
+        return [bag]
+    if (bag / "metadata.yaml").exists():
+        info = read_metadata_yaml(bag)
+        return [bag / p for p in info["relative_file_paths"]]
+    files = sorted(bag.glob("*.mcap"))
+    if not files:
+        raise BagError(f"{bag}: no metadata.yaml and no .mcap file")
+    return files

@@ -25,20 +25,20 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from . import metadata, readers
-from .config import PlayerConfig
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.node_support.lifecycle import STARTUP_ERRORS, startup_failure
-from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.contract.topics import CLOCK, message_class
+from smooth_constraint_control.node_support.lifecycle import StopSignals, run_node
+from smooth_constraint_control.node_support.parameters import ConfigParameters
+
+from . import metadata, readers
+from .recovery import check_bag
+from .config import PlayerConfig
 
 def _clock_msg(ns: int) -> Clock:
     return Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
@@ -59,7 +59,12 @@ class BagPlayer(Node):
         self._p = ConfigParameters(self, PlayerConfig).config
         _check_bag(self._p.bag)
         self._bag = Path(self._p.bag)
-        in_bag = readers.bag_topics(self._bag)
+        self._stop: StopSignals | None = None
+        try:
+            check_bag(self._bag)                   # damaged or truncated: not played at all
+            in_bag = readers.bag_topics(self._bag)
+        except metadata.BagError as exc:
+            raise ConfigError(f"bag: {exc}") from None
         counts = self._counts()
         wanted = set(in_bag) if self._p.topics == ("*",) else set(self._p.topics)
         missing = sorted(wanted - set(in_bag))
@@ -103,7 +108,7 @@ class BagPlayer(Node):
 
     def _wait_for_subscribers(self, timeout: float) -> None:
         deadline = time.monotonic() + timeout
-        while self.context.ok():
+        while self._running():
             lonely = [t for t, p in self._pubs.items() if p.get_subscription_count() == 0]
             if not lonely:
                 return
@@ -113,14 +118,18 @@ class BagPlayer(Node):
             time.sleep(0.02)
 
     def _sleep_until(self, target: float) -> None:
-        while self.context.ok():
+        while self._running():
             left = target - time.monotonic()
             if left <= 0:
                 return
             time.sleep(min(left, 0.05))
 
-    def play(self) -> int:
-        """Publish everything; return the exit code (0: done or interrupted)."""
+    def _running(self) -> bool:
+        return self.context.ok() and not (self._stop is not None and self._stop.requested.is_set())
+
+    def play(self, stop: StopSignals | None = None) -> int:
+        """Publish everything; return the exit code (0: done or interrupted by ``stop``)."""
+        self._stop = stop
         if self._p.wait_for_subscribers > 0:
             self._wait_for_subscribers(self._p.wait_for_subscribers)
         rate = self._p.rate
@@ -129,7 +138,7 @@ class BagPlayer(Node):
         last_clock = -1
         n = 0
         for msg in readers.iter_raw(self._bag, self._topics):
-            if not self.context.ok():
+            if not self._running():
                 return 0
             if first is None:
                 first = msg.log_time
@@ -141,7 +150,7 @@ class BagPlayer(Node):
             self._pubs[msg.topic].publish(msg.data)
             n += 1
         for pub in self._all_publishers():
-            if self.context.ok() and not pub.wait_for_all_acked(
+            if self._running() and not pub.wait_for_all_acked(
                     Duration(seconds=self._p.ack_timeout)):
                 self.get_logger().warn(f"{pub.topic_name}: not every subscriber acknowledged")
         self.get_logger().info(f"played {n} messages")
@@ -149,20 +158,8 @@ class BagPlayer(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = BagPlayer()
-        except (*STARTUP_ERRORS, metadata.BagError) as exc:
-            return startup_failure("bag_player", exc)
-        return node.play()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Play the bag once; exit 0 when done or stopped (1: cannot start)."""
+    return run_node(BagPlayer, args, "bag_player", lambda node, stop: node.play(stop))
 
 
 if __name__ == "__main__":

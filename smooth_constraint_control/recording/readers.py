@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import array
 import dataclasses
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping, Sequence
@@ -20,8 +21,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from .definitions import typestore
-from .metadata import BagError, read_metadata_yaml
-from .recovery import scan_mcap
+from .metadata import BagError, mcap_files
+from .recovery import recovery_hint, scan_mcap
 
 @dataclass(frozen=True)
 class RawMessage:
@@ -34,26 +35,25 @@ class RawMessage:
     data: bytes
 
 
-def mcap_files(bag_dir: Path | str) -> list[Path]:
-    """The bag's storage files: from ``metadata.yaml`` if present, else every ``*.mcap``."""
-    bag = Path(bag_dir)
-    if bag.is_file():
-        return [bag]
-    if (bag / "metadata.yaml").exists():
-        info = read_metadata_yaml(bag)
-        return [bag / p for p in info["relative_file_paths"]]
-    files = sorted(bag.glob("*.mcap"))
-    if not files:
-        raise BagError(f"{bag}: no metadata.yaml and no .mcap file")
-    return files
+@contextmanager
+def _reading(bag_dir: Path | str):
+    """A reader's own errors (mcap's, rosbags', struct's, a decoding error on a flipped byte) as
+    one BagError naming the bag and the recovery command."""
+    try:
+        yield
+    except BagError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - each library raises its own types for damage
+        raise BagError(f"{bag_dir}: cannot be read ({type(exc).__name__}: {exc}); "
+                       f"{recovery_hint(bag_dir)}") from exc
 
 
 def iter_raw(bag_dir: Path | str, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
     """Serialized messages of the bag in log-time order (ties: file order), optionally filtered."""
     wanted = None if topics is None else list(topics)
     for path in mcap_files(bag_dir):
-        with open(path, "rb") as f:
-            reader = make_reader(f)
+        with _reading(bag_dir), open(path, "rb") as f:
+            reader = make_reader(f, validate_crcs=True)
             for schema, channel, message in reader.iter_messages(topics=wanted,
                                                                  log_time_order=True):
                 yield RawMessage(channel.topic, schema.name if schema else "", message.log_time,
@@ -83,8 +83,8 @@ def read_mcap(bag_dir: Path | str, topics: Iterable[str] | None = None) -> dict[
     out: dict[str, list[tuple[int, Any]]] = {}
     wanted = None if topics is None else list(topics)
     for path in mcap_files(bag_dir):
-        with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        with _reading(bag_dir), open(path, "rb") as f:
+            reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
             for _, channel, message, decoded in reader.iter_decoded_messages(
                     topics=wanted, log_time_order=True):
                 out.setdefault(channel.topic, []).append((message.log_time, decoded))
@@ -97,7 +97,7 @@ def read_rosbags(bag_dir: Path | str, topics: Iterable[str] | None = None) -> di
     ``topics`` if given)."""
     out: dict[str, list[tuple[int, Any]]] = {}
     wanted = None if topics is None else set(topics)
-    with AnyReader([Path(bag_dir)], default_typestore=typestore()) as reader:
+    with _reading(bag_dir), AnyReader([Path(bag_dir)], default_typestore=typestore()) as reader:
         connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
         if not connections:  # rosbags reads every connection when given none
             return out

@@ -21,24 +21,22 @@ SIGKILL -> the .mcap keeps every chunk written so far (a chunk is written when i
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from functools import partial
 from pathlib import Path
 
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from . import metadata, writer
+from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.topics import message_class, message_type
-from smooth_constraint_control.node_support.lifecycle import STARTUP_ERRORS, startup_failure
+from smooth_constraint_control.node_support.lifecycle import StopSignals, run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 
+from . import metadata, writer
 from .config import RecorderConfig
 
 RELIABILITIES = {"reliable": ReliabilityPolicy.RELIABLE,
@@ -71,7 +69,11 @@ class Recorder(Node):
         self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=cfg.qos_depth,
                                reliability=RELIABILITIES[cfg.qos_reliability],
                                durability=DurabilityPolicy.VOLATILE)
-        self._bag = writer.BagWriter(output, chunk_size=cfg.chunk_size, compression=cfg.compression)
+        try:
+            self._bag = writer.BagWriter(output, chunk_size=cfg.chunk_size,
+                                         compression=cfg.compression)
+        except metadata.BagError as exc:
+            raise ConfigError(f"output: {exc}") from None
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._subs = {}
         self._last_message = time.monotonic()
@@ -178,42 +180,22 @@ class Recorder(Node):
         return super().destroy_node()
 
 
-def main(args=None) -> int:
-    """Spin until SIGINT/SIGTERM, then drain and close the bag; return the exit code.
-
-    Not :func:`~smooth_constraint_control.node_support.lifecycle.run_node`: rclpy's own signal handler
-    shuts the context down at once, which would lose the messages already received but not yet
-    taken from the subscriptions. Here the first signal only ends the spin; the recorder then
-    keeps taking messages until the topics are quiet (``drain_timeout``), closes the bag and
-    exits 0. A second signal skips the drain.
-    """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signals = []
-
-    def on_signal(signum, _frame):
-        signals.append(signum)
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    try:
-        try:
-            node = Recorder()
-        except (*STARTUP_ERRORS, metadata.BagError) as exc:
-            return startup_failure("recorder", exc)
-        executor = SingleThreadedExecutor(context=node.context)
-        executor.add_node(node)
-        while not signals and node.context.ok():
-            executor.spin_once(timeout_sec=0.1)
-        node.drain(executor, stop=lambda: len(signals) > 1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        rclpy.try_shutdown()
+def _record(node: Recorder, stop: StopSignals) -> int:
+    """Spin until SIGINT/SIGTERM, then drain: rclpy's own handler would shut the context down at
+    once and lose the messages received but not yet taken from the subscriptions. After the first
+    signal the recorder keeps taking messages until the topics are quiet (``drain_timeout``); a
+    second signal skips the drain. The bag is closed by ``destroy_node``."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    while not stop.requested.is_set() and node.context.ok():
+        executor.spin_once(timeout_sec=0.1)
+    node.drain(executor, stop=lambda: stop.count > 1)
     return 0
+
+
+def main(args=None) -> int:
+    """Record until SIGINT/SIGTERM, drain, close a complete bag; exit 0 (1: cannot start)."""
+    return run_node(Recorder, args, "recorder", _record)
 
 
 if __name__ == "__main__":

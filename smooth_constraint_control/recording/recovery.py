@@ -18,7 +18,8 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import Writer
 
 from .definitions import message_definition
-from .metadata import PROFILE, BagError, TopicRecord, build_metadata, qos_from_yaml, write_metadata_yaml
+from .metadata import (PROFILE, BagError, TopicRecord, build_metadata, mcap_files, qos_from_yaml,
+                       write_metadata_yaml)
 from .writer import COMPRESSIONS, LIBRARY, DirectFile
 
 @dataclass
@@ -32,20 +33,29 @@ class McapScan:
     data_end: bool = False  # the DataEnd record was reached (all messages present)
     complete: bool = False  # the footer and closing magic were read: nothing is missing
     error: str = ""  # why the scan stopped early ("" if it reached the end)
+    offset: int = 0  # [bytes] where the last whole record ended (where a damage starts)
+    damaged: list = field(default_factory=list)  # (byte offset, why) of each skipped chunk
 
 
 def scan_mcap(path: Path | str) -> McapScan:
     """Read an MCAP file front to back, record by record, stopping at the first record that is
-    truncated or damaged (chunk CRCs are checked). Each chunk is taken whole or not at all, so
-    the messages returned are exactly those of the complete chunks: no corrupt message."""
+    truncated or damaged (the chunk CRCs and the data section's CRC are checked). Each chunk is
+    taken whole or not at all, so the messages returned are exactly those of the complete chunks:
+    no corrupt message."""
     scan = McapScan()
     footer = False
     with open(path, "rb") as f:
-        reader = StreamReader(f, emit_chunks=True, validate_crcs=False)
+        reader = StreamReader(f, emit_chunks=True, validate_crcs=True)
         try:
             for record in reader.records:
+                start, scan.offset = scan.offset, f.tell()
                 if isinstance(record, Chunk):
-                    inner = breakup_chunk(record, validate_crc=True)
+                    try:
+                        inner = breakup_chunk(record, validate_crc=True)
+                    except Exception as exc:  # noqa: BLE001 - a damaged chunk (CRC, decompression):
+                        # its framing held, so it is skipped whole and the scan goes on
+                        scan.damaged.append((start, f"{type(exc).__name__}: {exc}"))
+                        continue
                     for r in inner:
                         _add_record(scan, r)
                 elif isinstance(record, DataEnd):
@@ -57,8 +67,34 @@ def scan_mcap(path: Path | str) -> McapScan:
         except Exception as exc:  # noqa: BLE001 - truncation shows up as EndOfFile, struct.error,
             # CRC or decompression errors (each library its own type): all mean "stop here"
             scan.error = f"{type(exc).__name__}: {exc}"
-    scan.complete = footer and not scan.error
+    scan.complete = footer and not scan.error and not scan.damaged
     return scan
+
+
+def recovery_hint(bag: Path | str) -> str:
+    return f"recover what is readable with: python -m smooth_constraint_control.recording.info reindex {bag}"
+
+
+def check_bag(bag_dir: Path | str) -> list[McapScan]:
+    """The scans of the bag's files; BagError naming the file, the byte offset and the recovery
+    command if one is empty, truncated or damaged (a flipped byte fails a CRC)."""
+    bag = Path(bag_dir)
+    scans = []
+    for path in mcap_files(bag):
+        if not path.is_file() or path.stat().st_size == 0:
+            raise BagError(f"{path}: missing or empty MCAP file; {recovery_hint(bag)}")
+        scan = scan_mcap(path)
+        if scan.damaged:
+            at, why = scan.damaged[0]
+            raise BagError(f"{path}: {len(scan.damaged)} damaged chunk(s), the first at byte {at} "
+                           f"({why}); {len(scan.messages)} messages readable in the others; "
+                           f"{recovery_hint(bag)}")
+        if not scan.complete:
+            raise BagError(f"{path}: truncated or damaged at byte {scan.offset} "
+                           f"({scan.error or 'no footer'}); {len(scan.messages)} messages readable "
+                           f"before it; {recovery_hint(bag)}")
+        scans.append(scan)
+    return scans
 
 
 def _add_record(scan: McapScan, record) -> None:
@@ -129,6 +165,10 @@ def reindex(bag_dir: Path | str, *, rewrite: bool = True, chunk_size: int = 256 
                     "custom_data") or {}
             except (yaml.YAMLError, AttributeError):
                 pass
+    if not scan.complete and not scan.messages:
+        why = scan.error or "no footer"
+        raise BagError(f"{path}: nothing could be recovered: no intact chunk ({why}; "
+                       f"{len(scan.damaged)} damaged chunk(s)); the files are left as they are")
     info = build_metadata(path.name, topics.values(), start or 0, end, custom_data=custom)
     rewritten = False
     if rewrite and not scan.complete:
@@ -142,7 +182,9 @@ def reindex(bag_dir: Path | str, *, rewrite: bool = True, chunk_size: int = 256 
     write_metadata_yaml(bag, info)
     return ReindexReport(bag, info["message_count"], {t.name: t.message_count
                                                       for t in topics.values()},
-                         scan.complete, rewritten, scan.error)
+                         scan.complete, rewritten,
+                         "; ".join(filter(None, [scan.error] + [f"chunk at byte {at} skipped ({why})"
+                                                                for at, why in scan.damaged[:3]])))
 
 
 def _rewrite(scan: McapScan, target: Path, chunk_size: int, compression: str,

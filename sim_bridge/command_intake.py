@@ -1,0 +1,89 @@
+"""Which received command drives the arm (no ROS): the sim's side of the lockstep protocol and its
+refusals (docs/lockstep_protocol.md, README "Reliability and security").
+
+- An unlabelled command (no ``joints@<stamp>`` label: not an answer of the controller) is refused
+  and counted unless ``accept_unlabelled_commands``: any participant of the domain can publish on
+  ``/effort_controller/commands``, and only the controller's answers may drive the arm.
+- Lockstep: the command for step k is the one labelled t_k (:func:`.watchdog.classify_stamp`); a
+  label before t_k is stale, after it unexpected (both dropped and counted). An invalid command
+  (wrong length, NaN/inf) labelled t_k is the step's answer and unusable: the safe hold for the
+  step; an invalid one that is not the answer is refused and counted, never applied.
+- Real time: the latest valid labelled command is applied; an invalid one gives the hold for the
+  step.
+- A command applied beyond the effort limits is clamped by MuJoCo's actuator range; every one is
+  counted (:meth:`CommandIntake.clamped`).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from .watchdog import Match, classify_stamp
+
+
+@dataclass
+class Command:
+    tau: np.ndarray      # as received (invalid ones too: the world rejects and counts them)
+    stamp: float | None  # the label's stamp, None = unlabelled
+    valid: bool
+    error: str = ""
+
+
+class Verdict(enum.Enum):
+    APPLY = "apply"       # the command drives this step
+    HOLD = "hold"         # the step's answer is unusable: safe hold for the step
+    SKIP = "skip"         # not for this step (stale, unexpected, refused): keep waiting
+
+
+class CommandIntake:
+    def __init__(self, tau_max: np.ndarray, accept_unlabelled: bool = False):
+        self.tau_max = np.asarray(tau_max, float)
+        self.accept_unlabelled = bool(accept_unlabelled)
+        self.stale = self.unexpected = self.unlabelled = self.refused = self.clamps = 0
+
+    def lockstep(self, cmd: Command, t_k_ns: int) -> tuple[Verdict, Match | None, str]:
+        """What to do with ``cmd`` while waiting for the answer to the step at t_k [ns]."""
+        if cmd.stamp is None and not self.accept_unlabelled:
+            self.unlabelled += 1
+            return Verdict.SKIP, None, "unlabelled"
+        match = classify_stamp(cmd.stamp, t_k_ns)
+        if not cmd.valid:
+            if match is Match.CURRENT:
+                return Verdict.HOLD, match, cmd.error
+            self.refused += 1
+            return Verdict.SKIP, match, f"not the answer to this step: {cmd.error}"
+        if match is Match.CURRENT:
+            return Verdict.APPLY, match, ""
+        if match is Match.STALE:
+            self.stale += 1
+        else:
+            self.unexpected += 1
+        return Verdict.SKIP, match, match.value
+
+    def realtime(self, cmd: Command) -> tuple[Verdict, str]:
+        """What to do with ``cmd`` in real time (the latest valid one is applied)."""
+        if cmd.stamp is None and not self.accept_unlabelled:
+            self.unlabelled += 1
+            return Verdict.SKIP, "unlabelled"
+        if not cmd.valid:
+            return Verdict.HOLD, cmd.error
+        return Verdict.APPLY, ""
+
+    def clamped(self, tau) -> str:
+        """'' if τ is within the effort limits, else what is clamped (and it is counted)."""
+        if tau is None:
+            return ""
+        a = np.asarray(tau, float)
+        if a.shape != self.tau_max.shape or not np.any(np.abs(a) > self.tau_max * (1 + 1e-9)):
+            return ""
+        self.clamps += 1
+        j = int(np.argmax(np.abs(a) / self.tau_max))
+        return f"joint {j + 1} = {a[j]:.4g} N m, limit {self.tau_max[j]:g} N m"
+
+    def counts(self) -> dict[str, int]:
+        return {"stale_commands": self.stale, "unexpected_commands": self.unexpected,
+                "unlabelled_commands": self.unlabelled, "refused_commands": self.refused,
+                "clamped_commands": self.clamps}
