@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import threading
 import time
-from pathlib import Path
 from typing import Sequence
 
 import rclpy
@@ -17,6 +16,7 @@ from rosgraph_msgs.msg import Clock
 
 from smooth_constraint_control.contract import topics
 
+from .dds import PROFILE_VARS
 from .processes import Process, RunError
 
 #: The endpoints each node creates at start-up (DESIGN.md topic table); the start gate waits
@@ -39,28 +39,6 @@ SIM_PUBLISHED = (topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
 #: participants to find each other (two lease announcements of DISCOVERY_PROFILE).
 DISCOVERY_SETTLE = 1.0
 
-#: Fast DDS participant profile for the run's processes (unless the user set one): the default
-#: announces a new participant 5 times at 0.1 s and then only every 3 s, so with five
-#: participants on one host two of them often find each other only after ~3.5 s (measured
-#: here); 20 initial announcements and one every 0.5 s bring it under ~0.5 s.
-DISCOVERY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="smooth_constraint_control_run" is_default_profile="true">
-    <rtps>
-      <builtin>
-        <discovery_config>
-          <initialAnnouncements>
-            <count>20</count>
-            <period><nanosec>100000000</nanosec></period>
-          </initialAnnouncements>
-          <leaseAnnouncement><nanosec>500000000</nanosec></leaseAnnouncement>
-        </discovery_config>
-      </builtin>
-    </rtps>
-  </participant>
-</profiles>
-"""
-PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 class Probe:
@@ -134,14 +112,3 @@ def check_alive(procs: list[Process], when: str, skip: Process | None = None) ->
     for p in procs:
         if p is not skip and not p.alive():
             raise RunError(f"{p.name} exited with {p.popen.returncode} {when} (log: {p.log})")
-
-
-def environment(logs: Path) -> dict:
-    env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("PYTHONUNBUFFERED", "1")
-    if not any(env.get(k) for k in PROFILE_VARS):
-        profile = logs / "fastdds_discovery.xml"
-        profile.write_text(DISCOVERY_PROFILE)
-        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
-    return env

@@ -29,6 +29,7 @@ interrupted.
 from __future__ import annotations
 
 import math
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -42,7 +43,8 @@ from smooth_constraint_control.contract.paths import config_path
 from smooth_constraint_control.contract.scenario import Scenario
 
 from .bag_check import bag_problems
-from .launch_probe import DISCOVERY_SETTLE, SIM_PUBLISHED, Probe, check_alive, environment, wait_endpoints
+from .dds import environment, remove_zombie_segments
+from .launch_probe import DISCOVERY_SETTLE, SIM_PUBLISHED, Probe, check_alive, wait_endpoints
 from .processes import Process, RunError, start_process
 from .run_config import NODE_CONFIG, node_overrides, scenario_for_run
 
@@ -94,6 +96,32 @@ class RunResult:
         return self.sim_time / self.wall_time if self.wall_time > 0 else math.nan
 
 
+@dataclass
+class RunFolders:
+    """Where a run writes: ``logs`` (the nodes' logs; the user's ``--logs`` folder is kept, a
+    temporary one only when the run failed) and ``generated`` (parameter files, gate, DDS
+    profile: removed at the end either way)."""
+
+    logs: Path
+    generated: Path
+    keep_logs: bool
+
+    @classmethod
+    def make(cls, log_dir: str | Path | None, name: str) -> "RunFolders":
+        logs = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"run_{name}_"))
+        generated = logs / "generated"
+        generated.mkdir(parents=True, exist_ok=True)
+        return cls(logs, generated, log_dir is not None)
+
+    def clean(self, ok: bool) -> bool:
+        """Remove what the run wrote for itself; True if the logs are still there."""
+        shutil.rmtree(self.generated, ignore_errors=True)
+        if ok and not self.keep_logs:
+            shutil.rmtree(self.logs, ignore_errors=True)
+            return False
+        return True
+
+
 def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str | Path | None = None,
                sets: dict[str, dict[str, Any]] | None = None, timeout: float | None = None,
                log_dir: str | Path | None = None, progress: bool = False,
@@ -103,22 +131,41 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
 
     ``duration`` replaces the scenario's run length (as ``run_in_process(duration=)``);
     ``mode`` is ``lockstep`` or ``realtime`` (run_config); ``recorder_params`` are extra
-    ``name:=value`` parameters of the recorder (e.g. ``compression:=zstd``).
+    ``name:=value`` parameters of the recorder (e.g. ``compression:=zstd``). What the run writes
+    for itself is removed at the end (:class:`RunFolders`), and so are the shared-memory files
+    of DDS participants that died without cleaning up (``dds.remove_zombie_segments``).
     """
     scenario = scenario_for_run(scenario_file, duration)
     overrides = node_overrides(scenario, sets or {}, method, duration=duration, mode=mode)
-    logs = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"run_{scenario.name}_"))
-    logs.mkdir(parents=True, exist_ok=True)
-    env = environment(logs)
-    param_files = param_files_for(overrides, logs)
-    procs: list[Process] = []
     bag_path = Path(bag).resolve() if bag else None
-    wall_timeout = timeout if timeout is not None else 60.0 + 30.0 * scenario.duration
+    if bag_path is not None and bag_path.exists():
+        raise RunError(f"{bag_path}: the bag folder exists already")
+    folders = RunFolders.make(log_dir, scenario.name)
+    remove_zombie_segments()
+    result = None
+    try:
+        wall_timeout = timeout if timeout is not None else 60.0 + 30.0 * scenario.duration
+        result = _run(scenario, overrides, folders, bag_path, wall_timeout, progress,
+                      recorder_params)
+        if bag_path is not None and mode == "lockstep" and result.returncodes.get("recorder") == 0:
+            result.problems.extend(bag_problems(bag_path, scenario))
+    finally:
+        kept = folders.clean(ok=result is not None and result.ok)
+        remove_zombie_segments()
+    if not kept:
+        result.logs = {}
+    return result
+
+
+def _run(scenario: Scenario, overrides, folders: RunFolders, bag_path: Path | None,
+         wall_timeout: float, progress: bool, recorder_params: Sequence[str]) -> RunResult:
+    """Start the nodes behind the start gate, wait for the scenario's end, stop them in order."""
+    logs, env = folders.logs, environment(folders.generated)
+    param_files = param_files_for(overrides, folders.generated)
+    procs: list[Process] = []
     probe = None
     try:
         if bag_path is not None:
-            if bag_path.exists():
-                raise RunError(f"{bag_path}: the bag folder exists already")
             bag_path.parent.mkdir(parents=True, exist_ok=True)
             extra = ["-p", f"output:={bag_path}", "-p", "use_sim_time:=true"]
             for prm in recorder_params:
@@ -130,7 +177,7 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
         wait_endpoints(probe, procs, [p.name for p in procs], timeout=60.0)
         time.sleep(DISCOVERY_SETTLE)
         counts = probe.subscriber_counts(SIM_PUBLISHED)
-        gate = write_params_file(logs, "sim_bridge", {
+        gate = write_params_file(folders.generated, "sim_bridge", {
             "wait_subscribers": [f"{t}={n}" for t, n in counts.items() if n > 0] or [""]}, "gate")
         sim = start_process("sim_bridge", param_files["sim_bridge"] + [gate], logs, env)
         procs.append(sim)
@@ -149,11 +196,8 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
         for p in procs:
             if p.name == name:
                 codes[name] = p.stop()
-    result = RunResult(codes, {p.name: p.log for p in procs}, bag_path, overrides,
-                       wall_time=wall, sim_time=scenario.duration)
-    if bag_path is not None and mode == "lockstep" and codes.get("recorder") == 0:
-        result.problems.extend(bag_problems(bag_path, scenario))
-    return result
+    return RunResult(codes, {p.name: p.log for p in procs}, bag_path, overrides,
+                     wall_time=wall, sim_time=scenario.duration)
 
 
 def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe: Probe,

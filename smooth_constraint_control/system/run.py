@@ -57,7 +57,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
     for name, rc in result.returncodes.items():
-        print(f"{name}: exit {rc} (log {result.logs[name]})")
+        log = result.logs.get(name)
+        print(f"{name}: exit {rc}" + (f" (log {log})" if log else ""))
     print(f"sim {result.sim_time:.3f} s in {result.wall_time:.1f} s wall: real-time factor "
           f"{result.real_time_factor:.3f}")
     for problem in result.problems:
