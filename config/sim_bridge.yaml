@@ -29,5 +29,7 @@
     duration: 0.0
     # take commands without the joints@<stamp> label (a ros2_control-style forward command client); false: refused and counted, so no other participant drives the arm; live
     accept_unlabelled_commands: false
+    # a joint faster than this fraction of its URDF velocity limit puts the arm on the safe hold until every joint is below it again (the robot's own safety controller; counted, ERROR); 0 = off; [0, 10]; live
+    velocity_guard: 1.2
     # before step 0 also wait until these own topics have at least N matched subscriptions, entries 'topic=N' (the launcher's start gate); [''] = none
     wait_subscribers: ['']

@@ -100,7 +100,10 @@ class ConstraintSmootherNode(Node):
         now = time.monotonic()
         if now - self._logged.get(key, -np.inf) >= LOG_THROTTLE:
             self._logged[key] = now
-            (self.get_logger().error if error else self.get_logger().warning)(text)
+            if error:     # two call sites: rclpy refuses two severities from one
+                self.get_logger().error(text)
+            else:
+                self.get_logger().warning(text)
 
     def _refused(self, why: str) -> None:
         self._counts["refused"] += 1

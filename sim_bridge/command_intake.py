@@ -12,6 +12,10 @@ refusals (docs/lockstep_protocol.md, README "Reliability and security").
   step.
 - A command applied beyond the effort limits is clamped by MuJoCo's actuator range; every one is
   counted (:meth:`CommandIntake.clamped`).
+- Velocity guard (:meth:`CommandIntake.over_speed`): while a joint is faster than
+  ``velocity_guard`` times its velocity limit, the safe hold replaces every command (a labelled
+  command from a participant that is not the controller, or a controller gone wrong, cannot keep
+  accelerating the arm); the steps are counted.
 """
 
 from __future__ import annotations
@@ -39,10 +43,14 @@ class Verdict(enum.Enum):
 
 
 class CommandIntake:
-    def __init__(self, tau_max: np.ndarray, accept_unlabelled: bool = False):
+    def __init__(self, tau_max: np.ndarray, qd_max: np.ndarray, accept_unlabelled: bool = False,
+                 velocity_guard: float = 1.2):
         self.tau_max = np.asarray(tau_max, float)
+        self.qd_max = np.asarray(qd_max, float)
         self.accept_unlabelled = bool(accept_unlabelled)
+        self.velocity_guard = float(velocity_guard)
         self.stale = self.unexpected = self.unlabelled = self.refused = self.clamps = 0
+        self.guard_steps = 0
 
     def lockstep(self, cmd: Command, t_k_ns: int) -> tuple[Verdict, Match | None, str]:
         """What to do with ``cmd`` while waiting for the answer to the step at t_k [ns]."""
@@ -83,7 +91,20 @@ class CommandIntake:
         j = int(np.argmax(np.abs(a) / self.tau_max))
         return f"joint {j + 1} = {a[j]:.4g} N m, limit {self.tau_max[j]:g} N m"
 
+    def over_speed(self, qd) -> str:
+        """'' if every joint is within ``velocity_guard`` of its limit (or the guard is off), else
+        the fastest one (and the step is counted: the safe hold replaces its command)."""
+        if self.velocity_guard <= 0.0:
+            return ""
+        ratio = np.abs(np.asarray(qd, float)) / self.qd_max
+        if not np.any(ratio > self.velocity_guard):
+            return ""
+        self.guard_steps += 1
+        j = int(np.argmax(ratio))
+        return (f"joint {j + 1} at {qd[j]:.3g} rad/s, beyond velocity_guard = "
+                f"{self.velocity_guard:g} x its limit {self.qd_max[j]:g} rad/s")
+
     def counts(self) -> dict[str, int]:
         return {"stale_commands": self.stale, "unexpected_commands": self.unexpected,
                 "unlabelled_commands": self.unlabelled, "refused_commands": self.refused,
-                "clamped_commands": self.clamps}
+                "clamped_commands": self.clamps, "velocity_guard_steps": self.guard_steps}

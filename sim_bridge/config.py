@@ -60,6 +60,11 @@ class SimBridgeConfig(NodeConfig):
                                                  "label (a ros2_control-style forward command "
                                                  "client); false: refused and counted, so no other "
                                                  "participant drives the arm", live=True)
+    velocity_guard: float = parameter(1.2, "a joint faster than this fraction of its URDF "
+                                      "velocity limit puts the arm on the safe hold until every "
+                                      "joint is below it again (the robot's own safety "
+                                      "controller; counted, ERROR); 0 = off", min=0.0, max=10.0,
+                                      live=True)
     wait_subscribers: tuple = parameter([""], "before step 0 also wait until these own topics "
                                         "have at least N matched subscriptions, entries "
                                         "'topic=N' (the launcher's start gate); [''] = none",

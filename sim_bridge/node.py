@@ -113,7 +113,9 @@ class SimBridgeNode(Node):
         self._watch = PublisherWatch(self, [self._cmd_sub])
         self._conflicts: list[str] = []
         self.create_timer(1.0, self._on_graph, clock=RosClock(clock_type=ClockType.STEADY_TIME))
-        self.intake = CommandIntake(robot.limits.tau_max, cfg.accept_unlabelled_commands)
+        self.intake = CommandIntake(robot.limits.tau_max, robot.limits.qd_max,
+                                    cfg.accept_unlabelled_commands, cfg.velocity_guard)
+        self._over_speed = ""
 
         self.overruns = 0
         self.exit_code = 0
@@ -153,6 +155,7 @@ class SimBridgeNode(Node):
         self.watchdog.timeout = config.command_timeout
         self.world.settings = replace(self.world.settings, hold_damping=config.hold_damping)
         self.intake.accept_unlabelled = config.accept_unlabelled_commands
+        self.intake.velocity_guard = config.velocity_guard
         self._diag_every = max(1, round(config.diagnostics_period / self.scenario.dt))
 
     # -- the loop (own thread) -----------------------------------------------------------------------
@@ -192,7 +195,14 @@ class SimBridgeNode(Node):
 
     def _step(self, tau) -> None:
         """One world step; a command beyond the effort limits is clamped by MuJoCo's actuator
-        range, and counted and reported here."""
+        range, and counted and reported here; a joint beyond the velocity guard gets the safe
+        hold instead of the command (command_intake)."""
+        self._over_speed = self.intake.over_speed(self.world.qd)
+        if self._over_speed:
+            self.get_logger().error(f"velocity guard: {self._over_speed}: safe hold "
+                                    f"({self.intake.guard_steps} steps so far)",
+                                    throttle_duration_sec=1.0)
+            tau = None
         clamped = self.intake.clamped(tau)
         if clamped:
             self.get_logger().warning(f"command clamped to the effort limits "
@@ -336,11 +346,12 @@ class SimBridgeNode(Node):
 
     def _publish_diagnostics(self, message: str) -> None:
         c = self.intake
-        level = ERROR if self._conflicts else WARN if (
+        level = ERROR if self._conflicts or self._over_speed else WARN if (
             self.watchdog.engaged or self.world.rejected or c.clamps or c.unlabelled
-            or c.refused) else OK
-        if self._conflicts:
-            message = f"{message}; " + "; ".join(self._conflicts)
+            or c.refused or c.guard_steps) else OK
+        for problem in ([f"velocity guard: {self._over_speed}"] if self._over_speed else []) \
+                + self._conflicts:
+            message = f"{message}; {problem}"
         self._diag_pub.publish(diagnostics_msg(self.world.t, "sim_bridge", level, message,
                                                self._summary()))
 

@@ -59,6 +59,19 @@ def commands_by_stamp(messages, n_joints: int = 7) -> dict[int, list[np.ndarray]
     return out
 
 
+def diagnostic(msg) -> dict:
+    """A DiagnosticArray's first status as {level, message, key: value, ...}."""
+    st = msg.status[0]
+    level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+    return {"level": level, "message": st.message, **{kv.key: kv.value for kv in st.values}}
+
+
+def sim_time(p: "Participant") -> float:
+    """The last /clock the participant received [s]; -1 before the first."""
+    clocks = p.got[contract.CLOCK]
+    return stamp_ns(clocks[-1].clock) / NS if clocks else -1.0
+
+
 def header_stamps(messages) -> list[int]:
     return [stamp_ns(m.header.stamp) for _, m in messages]
 

@@ -28,8 +28,8 @@ from conftest import stop_process, wait_for
 from smooth_constraint_control.recording import metadata, readers, recovery
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.command_msgs import command_from_msg
-from system_support import (NS, RUN, Participant, commands_by_stamp, header_stamps, node_cmd,
-                            processes_mentioning, stamp_ns)
+from system_support import (NS, RUN, Participant, commands_by_stamp, diagnostic, header_stamps,
+                            node_cmd, processes_mentioning, sim_time, stamp_ns)
 
 SCENARIO = "e2_obstacle.yaml"
 BOUND_TIMEOUT = 0.1  # whole_body_controller's default bound_timeout [sim s]
@@ -41,17 +41,6 @@ def participant():
     p = Participant("fault_observer")
     yield p
     p.close()
-
-
-def _diag(msg) -> dict:
-    st = msg.status[0]
-    level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
-    return {"level": level, "message": st.message, **{kv.key: kv.value for kv in st.values}}
-
-
-def _sim_time(p: Participant) -> float:
-    clocks = p.got[contract.CLOCK]
-    return stamp_ns(clocks[-1].clock) / NS if clocks else -1.0
 
 
 def _all_commands_finite(p: Participant) -> int:
@@ -73,21 +62,21 @@ def test_smoother_killed_then_restarted(spawn, tmp_path, participant):
     diags = p.got[contract.CONTROLLER_DIAGNOSTICS]
 
     def ok_since(t0):
-        return [d for d in map(_diag, diags) if float(d["stamp"]) > t0 and d["level"] == 0]
+        return [d for d in map(diagnostic, diags) if float(d["stamp"]) > t0 and d["level"] == 0]
 
     # normal control: fresh smoothed bounds, OK diagnostics
     # (and the observer has smoothed messages of its own: its subscriptions may match later)
-    assert p.wait(lambda: _sim_time(p) > 0.5 and ok_since(0.3) and p.got[contract.SMOOTHED_OBSTACLES],
-                  120.0), [_diag(d) for d in diags[-3:]]
+    assert p.wait(lambda: sim_time(p) > 0.5 and ok_since(0.3) and p.got[contract.SMOOTHED_OBSTACLES],
+                  120.0), [diagnostic(d) for d in diags[-3:]]
     stop_process(smoother, signal.SIGKILL)
-    t_kill = _sim_time(p)
+    t_kill = sim_time(p)
     last_smoothed = stamp_ns(p.got[contract.SMOOTHED_OBSTACLES][-1].header.stamp) / NS
 
     def stale():   # declared after the last bounds the smoother sent (under load the controller,
         # not waiting in this test, can also run ahead of a live smoother for a moment before)
-        return [d for d in map(_diag, diags) if "smoothed obstacles stale" in d["message"]
+        return [d for d in map(diagnostic, diags) if "smoothed obstacles stale" in d["message"]
                 and float(d["stamp"]) > last_smoothed]
-    assert p.wait(stale, 60.0), [_diag(d) for d in diags[-3:]]
+    assert p.wait(stale, 60.0), [diagnostic(d) for d in diags[-3:]]
     first = stale()[0]
     t_stale = float(first["stamp"])
     # declared within the timeout: at the first tick more than bound_timeout after the last bounds
@@ -97,15 +86,15 @@ def test_smoother_killed_then_restarted(spawn, tmp_path, participant):
     assert first["level"] == 2 and "held still" in first["message"] and "radius +0.05 m" in first["message"]
     assert first["status"] in ("solved", "solved_relaxed") or first["fallback"] != "none"
     # the sim goes on (the controller answers every state), still stale, commands finite
-    assert p.wait(lambda: _sim_time(p) > t_stale + 0.3, 60.0)
+    assert p.wait(lambda: sim_time(p) > t_stale + 0.3, 60.0)
     assert sim.poll() is None and _all_commands_finite(p) > 0
-    assert all(d["level"] == 2 for d in map(_diag, diags) if t_stale + 0.01 < float(d["stamp"]))
+    assert all(d["level"] == 2 for d in map(diagnostic, diags) if t_stale + 0.01 < float(d["stamp"]))
     assert t_kill < t_stale
 
     # restarted: new smoothed bounds, the controller back to OK
-    t_restart = _sim_time(p)
+    t_restart = sim_time(p)
     spawn(smoother_cmd)
-    assert p.wait(lambda: ok_since(t_restart), 120.0), [_diag(d) for d in diags[-3:]]
+    assert p.wait(lambda: ok_since(t_restart), 120.0), [diagnostic(d) for d in diags[-3:]]
     back = ok_since(t_restart)[0]
     assert back["message"] == "ok" and back["status"] == "solved"
     assert _all_commands_finite(p) > 0 and sim.poll() is None
@@ -120,12 +109,12 @@ def test_controller_killed_the_sim_holds_the_arm(spawn, tmp_path, participant):
     sim = spawn(node_cmd("sim_bridge", SCENARIO, tmp_path, duration=60.0,
                          params=["command_timeout:=0.3", "real_time_factor:=1.0"]))
     states = p.got[contract.JOINT_STATES]
-    assert p.wait(lambda: _sim_time(p) > 0.5, 120.0)
+    assert p.wait(lambda: sim_time(p) > 0.5, 120.0)
     stop_process(controller, signal.SIGKILL)
     sim_diags = p.got[contract.SIM_DIAGNOSTICS]
 
     def engaged():
-        return [d for d in map(_diag, sim_diags) if d["watchdog"] == "engaged"]
+        return [d for d in map(diagnostic, sim_diags) if d["watchdog"] == "engaged"]
     assert p.wait(engaged, 30.0)
     t_engaged = float(engaged()[0]["sim_time"])
     # the sim goes on, on the hold (waited for on /joint_states itself: its messages may arrive
@@ -142,7 +131,7 @@ def test_controller_killed_the_sim_holds_the_arm(spawn, tmp_path, participant):
     # hold: tau = g(q) - D_h M(q) qd, i.e. qdd = -D_h qd: the arm stops within ~1/D_h = 50 ms
     assert np.abs(q - at_engage[1]).max() < 0.05
     assert np.abs(later[-1][2]).max() < 1e-2 * max(1.0, np.abs(at_engage[2]).max())
-    last = _diag(sim_diags[-1])
+    last = diagnostic(sim_diags[-1])
     assert last["watchdog"] == "engaged" and int(last["hold_steps"]) > 0
 
 

@@ -36,9 +36,10 @@ class RecorderConfig(NodeConfig):
     qos_reliability: str = parameter("reliable", "Subscription reliability: reliable or best_effort "
                                      "(a reliable subscription does not match best-effort "
                                      "publishers)", choices=RELIABILITIES)
-    drain_timeout: float = parameter(2.0, "After SIGINT/SIGTERM: max time [s] to keep writing "
+    drain_timeout: float = parameter(1.0, "After SIGINT/SIGTERM: max time [s] to keep writing "
                                      "messages already received (stops earlier once the topics "
-                                     "are quiet for 0.2 s)", min=0.0, max=3600.0, live=True)
+                                     "are quiet for 0.2 s); with closing the bag the recorder "
+                                     "exits within 2 s", min=0.0, max=3600.0, live=True)
     discovery_period: float = parameter(1.0, "Wall-clock period [s] of the graph look-up for listed "
                                         "topics whose type is not in the contract", min=0.05,
                                         max=3600.0, live=True)

@@ -71,7 +71,10 @@ def scan_mcap(path: Path | str) -> McapScan:
     return scan
 
 
-def recovery_hint(bag: Path | str) -> str:
+def recovery_hint(bag: Path | str, readable: int = 1) -> str:
+    """What the user can do about a damaged bag that still holds ``readable`` messages."""
+    if readable == 0:
+        return "no message is readable: nothing to recover, record the run again"
     return f"recover what is readable with: python -m smooth_constraint_control.recording.info reindex {bag}"
 
 
@@ -82,17 +85,17 @@ def check_bag(bag_dir: Path | str) -> list[McapScan]:
     scans = []
     for path in mcap_files(bag):
         if not path.is_file() or path.stat().st_size == 0:
-            raise BagError(f"{path}: missing or empty MCAP file; {recovery_hint(bag)}")
+            raise BagError(f"{path}: missing or empty MCAP file; {recovery_hint(bag, 0)}")
         scan = scan_mcap(path)
         if scan.damaged:
             at, why = scan.damaged[0]
             raise BagError(f"{path}: {len(scan.damaged)} damaged chunk(s), the first at byte {at} "
                            f"({why}); {len(scan.messages)} messages readable in the others; "
-                           f"{recovery_hint(bag)}")
+                           f"{recovery_hint(bag, len(scan.messages))}")
         if not scan.complete:
             raise BagError(f"{path}: truncated or damaged at byte {scan.offset} "
                            f"({scan.error or 'no footer'}); {len(scan.messages)} messages readable "
-                           f"before it; {recovery_hint(bag)}")
+                           f"before it; {recovery_hint(bag, len(scan.messages))}")
         scans.append(scan)
     return scans
 
