@@ -217,3 +217,30 @@ def test_realtime_mode_runs_free_and_holds_without_commands(lwr, tmp_path, spawn
     assert last["watchdog_engagements"] == "1" and 0 < int(last["hold_steps"]) < steps
     assert "overruns" in last
     assert peer.clocks[-1] == pytest.approx(steps * DT, abs=1e-12)
+
+
+def test_labelled_commands_beyond_the_limits_are_clamped_counted_and_guarded(lwr, tmp_path, spawn,
+                                                                             peer):
+    """A commander that knows the labels and asks 10^6 N m: MuJoCo clamps every command to the
+    effort limits (counted, WARN), and once a joint is beyond velocity_guard x its limit the sim
+    holds the arm (counted, ERROR) until every joint is below it again."""
+    steps = 300
+    proc = spawn([SIM, "--ros-args", "-p", f"scenario_file:={_short_scenario(tmp_path, steps * DT)}",
+                  "-p", "command_timeout:=5.0", "-p", "diagnostics_period:=0.01"])
+    g = _gravity(lwr)
+    guard = 1.2
+    ratios = []
+    for k in range(steps):
+        state = peer.next_state()
+        ratios.append(np.max(np.abs(state.velocity) / lwr.limits.qd_max))
+        peer.answer(state, np.full(7, 1e6) if k < 5 else g(state))
+    assert proc.wait(timeout=30) == 0
+    log = proc.stdout.read()
+    last = peer.diags[-1]
+    # the first one applied clamped; after it joint 7 is far beyond the guard (one step of full
+    # effort), so the next four are replaced by the hold, never applied
+    assert last["clamped_commands"] == "1" and "command clamped to the effort limits" in log
+    assert int(last["velocity_guard_steps"]) > 0 and "velocity guard: joint" in log
+    # on the hold the arm comes back below the guard and the commands drive it again
+    assert ratios[1] > guard and ratios[-1] < guard
+    assert int(last["velocity_guard_steps"]) < steps - 5
