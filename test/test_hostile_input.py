@@ -122,12 +122,18 @@ def test_a_hostile_participant_in_a_lockstep_system(spawn, tmp_path, robot):
         for topic in (topics.CLOCK, topics.JOINT_STATES, topics.EFFORT_COMMANDS,
                       topics.SIM_DIAGNOSTICS, topics.CONTROLLER_DIAGNOSTICS):
             p.listen(topic)
+        for topic in (topics.OBSTACLE_PREVIEW, topics.JOINT_STATES, topics.SMOOTHED_OBSTACLES):
+            p.publisher(topic)
         smoother = spawn(node_cmd("constraint_smoother", SCENARIO, tmp_path))
         controller = spawn(node_cmd("whole_body_controller", SCENARIO, tmp_path))
         # the start gate as the launcher's: step 0 once both nodes (and the intruder) listen
         gate = "wait_subscribers:=[/joint_states=2, /clock=3, /constraints/obstacle_preview=1]"
         sim = spawn(node_cmd("sim_bridge", SCENARIO, tmp_path, duration=duration, params=[gate]))
         assert p.wait(lambda: sim_time(p) >= 0.2, 120.0), "the system did not start"
+        # the intruder commands the arm only once the controller does (its first command must
+        # reach the sim: the sim starts on any command publisher)
+        assert p.wait_matched({topics.EFFORT_COMMANDS: 1, topics.OBSTACLE_PREVIEW: 1,
+                               topics.SMOOTHED_OBSTACLES: 1, topics.JOINT_STATES: 1}, timeout=60.0)
 
         # a preview stamped 0.9 s ahead, the obstacle somewhere else: refused, and the sim's own
         # previews go on being taken (the run reaches its end)
