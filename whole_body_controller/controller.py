@@ -32,6 +32,7 @@ from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.models.robot_model import RobotModel
 
 from .bound_inputs import ObstacleState
+from .compiled_build import CompiledBuild, load_kernels
 from .config import ControllerConfig
 from .constraints import (ContactForceBound, CoupledForceBound, EquationOfMotion, JointPositionLimit,
                           JointVelocityLimit, ObstacleAvoidance, RigidContact, TorqueLimit)
@@ -82,14 +83,22 @@ class Counters:
 class WholeBodyController:
     """The QP (eq. 10) over χ = [q̈, τ, F_c] of one fixed-base robot."""
 
-    def __init__(self, robot: RobotModel, config: ControllerConfig | None = None):
+    def __init__(self, robot: RobotModel, config: ControllerConfig | None = None, *,
+                 compiled: bool | None = None):
+        """``compiled``: the compiled hot path (:mod:`.compiled`, numba) — None = when numba is
+        installed, True = required (ImportError without numba), False = the reference NumPy path.
+        Both compute the same τ (to ~1e-13 N m, test_controller_compiled.py)."""
         self.robot = robot
         self.config = cfg = config or ControllerConfig()
         nv = robot.nv
         lim = robot.limits
         self.var = Variables(nv, len(cfg.contact_frames))
         frames = [cfg.task_frame, *cfg.contact_frames]
-        self.state = RobotState(robot, frames, cfg.obstacle_ids, cfg.obstacle_activation_distance)
+        kernels = None if compiled is False else load_kernels()
+        if compiled and kernels is None:
+            raise ImportError("compiled=True needs numba (the compiled hot path)")
+        self.state = RobotState(robot, frames, cfg.obstacle_ids, cfg.obstacle_activation_distance,
+                                kernels=kernels)
         normals = cfg.normals()
         joints = robot.joint_names
         self.frame_task = FrameTask(self.var, cfg.task_frame)
@@ -119,7 +128,7 @@ class WholeBodyController:
         self.structure.freeze()
         self.problem = self.structure.new_problem()
         if cfg.qp_solver == "daqp":
-            self.solver = DaqpSolver(self.structure)
+            self.solver = DaqpSolver(self.structure, kernels=kernels)
         else:
             self.solver = OsqpSolver(self.structure, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel,
                                      max_iter=cfg.max_iter, polishing=cfg.polishing)
@@ -131,6 +140,8 @@ class WholeBodyController:
             ineq[c.block.rows] = False
         self._ineq = ineq  # rows of the inequality constraints (G χ ≤ h of eq. 3)
         self.tau_max = np.asarray(lim.tau_max, float)
+        self._neg_tau_max = -self.tau_max
+        self._slices = (self.var.qdd, self.var.tau, self.var.force)
         self.counters = Counters()
         self.tau_prev: np.ndarray | None = None
         self.qdd_prev: np.ndarray | None = None
@@ -143,6 +154,10 @@ class WholeBodyController:
         #: gives the last tick's set on demand (the node: only for the ticks it publishes)
         self.report_active = True
         self._last_solution = None
+        #: the compiled QP build (None: the pieces build every tick)
+        self.compiled = CompiledBuild(self, kernels) if kernels is not None else None
+        if self.compiled is not None and not CompiledBuild.supports(self):
+            self.compiled = None
         self._configure(cfg)
 
     # -- run-time tuning ---------------------------------------------------------------------------
@@ -150,6 +165,8 @@ class WholeBodyController:
         """Give every piece its live values (gains, weights, δt_c, d_safe, F_ref, ...)."""
         for piece in (*self.tasks, *self.constraints, self.solver, self.reference):
             piece.configure(cfg)
+        if self.compiled is not None:
+            self.compiled.configure()
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Apply a new config on the running controller: only its ``live`` parameters may differ
@@ -167,9 +184,9 @@ class WholeBodyController:
         q, qd = np.asarray(q, float), np.asarray(qd, float)
         if q.shape != (nv,) or qd.shape != (nv,):
             return f"state has {q.size} positions and {qd.size} velocities for {nv} joints"
-        # fast path: a finite sum means every entry is finite; else check each (a sum of finite
-        # values may overflow)
-        if not math.isfinite(float(q.sum() + qd.sum())) \
+        # fast path: a finite sum of squares means every entry is finite; else check each (it
+        # may overflow on finite values)
+        if not math.isfinite(float(q @ q + qd @ qd)) \
                 and not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             return "state contains NaN or inf"
         return ""
@@ -202,18 +219,15 @@ class WholeBodyController:
         fs = st.frames[cfg.task_frame]
         if not self.reference.initialised:
             self.reference.initialise(fs.position, fs.rotation)
-        if cfg.in_contact:
-            ref = hold_reference(self.reference.centre, self.reference.rotation)
-        else:
-            ref = self.reference.at(t)
         self.frame_task.position_weight = self._position_weight(cfg)
-        ctx = TickContext(t, cfg.in_contact, ref, obstacles, force_limits, self.qdd_prev)
         pb = self.problem
-        pb.reset_cost()
-        for task in self.tasks:
-            task.add(st, ctx, pb)
-        for c in self.constraints:
-            c.write(st, ctx, pb)
+        fast = self.compiled
+        if fast is not None and fast.ready(cfg.in_contact):
+            min_distance, task_error = fast.build(t, obstacles, force_limits, self.qdd_prev, pb)
+        else:
+            min_distance, task_error = self._build(t, cfg, obstacles, force_limits)
+            if fast is not None:
+                fast.prepare(cfg.in_contact)
         res = self.solver.solve(pb)
         solve_time, iters = res.solve_time, res.iterations
         fallback, status = "none", res.status
@@ -229,22 +243,40 @@ class WholeBodyController:
             fallback, status = "slack", f"{hard_status} -> relaxed {res.status}"
             self.counters.slack_used += 1
         x = res.x
-        tau = x[self.var.tau]
-        if not np.all(np.isfinite(tau)):
+        s_qdd, s_tau, s_force = self._slices
+        tau = x[s_tau]
+        if not math.isfinite(float(tau @ tau)) and not np.all(np.isfinite(tau)):
             return self.safe_command("non-finite torque from the QP", q, qd, t0=t0,
                                      solve_time=solve_time, status=status)
-        tau = np.clip(tau, -self.tau_max, self.tau_max)
+        tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)   # clip to ±τ_max
         self.tau_prev = tau.copy()
-        self.qdd_prev = x[self.var.qdd].copy()
+        self.qdd_prev = x[s_qdd].copy()
         self._last_solution = (x, res.slack)
         slack_max = float(np.max(np.abs(res.slack))) if res.slack is not None and res.slack.size else 0.0
         return TickResult(
-            tau=tau, qdd=x[self.var.qdd].copy(), forces=x[self.var.force].reshape(-1, 3).copy(),
+            tau=tau, qdd=x[s_qdd].copy(), forces=x[s_force].reshape(-1, 3).copy(),
             status=status, fallback=fallback, solve_time=solve_time,
             tick_time=time.perf_counter() - t0, iterations=iters, slack_max=slack_max,
             active=self.active_set(x, res.slack) if self.report_active else [],
-            min_distance={k: float(np.min(v)) for k, v in self.obstacle.last_distance.items()},
-            task_error=self.frame_task.last_error.copy())
+            min_distance=min_distance, task_error=task_error.copy())
+
+    def _build(self, t, cfg, obstacles, force_limits):
+        """The QP of this tick by the pieces (the reference path): each task adds its cost term,
+        each constraint writes its rows; returns ({obstacle id: min d}, task error)."""
+        st = self.state
+        if cfg.in_contact:
+            ref = hold_reference(self.reference.centre, self.reference.rotation)
+        else:
+            ref = self.reference.at(t)
+        ctx = TickContext(t, cfg.in_contact, ref, obstacles, force_limits, self.qdd_prev)
+        pb = self.problem
+        pb.reset_cost()
+        for task in self.tasks:
+            task.add(st, ctx, pb)
+        for c in self.constraints:
+            c.write(st, ctx, pb)
+        return ({k: float(np.min(v)) for k, v in self.obstacle.last_distance.items()},
+                self.frame_task.last_error)
 
     def _position_weight(self, cfg: ControllerConfig) -> np.ndarray:
         """The frame task's position weight: I, or I - n n^T in force mode (one array per mode)."""
@@ -327,10 +359,11 @@ class WholeBodyController:
 
 
 def _obstacle_finite(o: ObstacleState) -> bool:
-    """Every number of an obstacle state finite (fast path: a finite sum; else each checked)."""
+    """Every number of an obstacle state finite (fast path: a finite sum of squares; else each
+    checked)."""
     try:
-        total = float(o.centre.sum() + o.velocity.sum() + o.acceleration.sum()) + o.radius \
-            + o.radius_rate
+        c, v, a = o.centre, o.velocity, o.acceleration
+        total = float(c @ c + v @ v + a @ a) + o.radius + o.radius_rate
         if math.isfinite(total):
             return True
     except (AttributeError, TypeError, ValueError):  # not arrays: the general check below

@@ -26,32 +26,61 @@ class DaqpSolver:
     :class:`OsqpSolver`: a status other than optimal, or a non-finite x, is a failure."""
 
     def __init__(self, structure: QPStructure, slack_weight: float = 1e6, *,
-                 iter_limit: int = 1000, primal_tol: float = 1e-9):
+                 iter_limit: int = 1000, primal_tol: float = 1e-9, kernels=None):
         self._daqp = daqp
         self.s = structure
         self.slack_weight = float(slack_weight)
         self.settings = dict(iter_limit=int(iter_limit), primal_tol=float(primal_tol))
         self._relax_rows = np.flatnonzero(structure.relaxable)
+        m = structure.m
+        # preallocated inputs: clipped bounds [lo; hi], sense flags (warm, cold), last active set
+        self._lu_clip = np.empty((2, m))
+        self._sense, self._base = np.zeros(m, np.intc), np.zeros(m, np.intc)
+        self._last_buf = np.zeros(m, np.intc)
         self._last: np.ndarray | None = None     # sense flags of the last hard solution
+        #: compiled checks and sense flags (whole_body_controller.compiled), None = NumPy
+        self.kernels = kernels
 
     def configure(self, cfg) -> None:
         self.slack_weight = float(cfg.slack_weight)
 
-    def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
-        t0 = time.perf_counter()
-        lo, hi = finite_clipped_bounds(pb)
+    def _inputs(self, pb: QPProblem):
+        """(lo, hi, warm sense, cold sense) of the hard QP on the problem's own buffers, or None
+        for non-finite data. The warm sense is the last active set off the equality rows."""
+        k = self.kernels
+        if k is not None and pb._flat is not None and pb._lu is not None:
+            last = self._last
+            if not k.daqp_prepare(pb._flat, pb._lu, self._lu_clip, self._sense, self._base,
+                                  self._last_buf, last is not None):
+                return None
+            lu = self._lu_clip
+            return lu[0], lu[1], self._sense, self._base
+        lo, hi = finite_clipped_bounds(pb, out=self._lu_clip if pb._lu is not None else None)
         if lo is None:
-            return SolveResult("non_finite_problem", False, None, None, None, 0,
-                               time.perf_counter() - t0)
+            return None
         eq = lo == hi
         base = np.where(eq, daqp_sense.EQUALITY, 0).astype(np.intc)
+        warm = base if self._last is None else np.where(eq, base, self._last).astype(np.intc)
+        return lo, hi, warm, base
+
+    def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
+        t0 = time.perf_counter()
+        inputs = self._inputs(pb)
+        if inputs is None:
+            return SolveResult("non_finite_problem", False, None, None, None, 0,
+                               time.perf_counter() - t0)
+        lo, hi, warm, base = inputs
         n = self.s.var.n
         if relaxed:
             H, A, f = relaxed_problem(pb, self._relax_rows, self.slack_weight)
-            starts = [base]
+            starts = (base,)
         else:
-            H, A, f = np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A), np.ascontiguousarray(pb.q)
-            starts = [base] if self._last is None else [np.where(eq, base, self._last), base]
+            if pb._flat is not None:   # the problem's own C-contiguous buffers (new_problem)
+                H, A, f = pb.P, pb.A, pb.q
+            else:
+                H, A, f = (np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A),
+                           np.ascontiguousarray(pb.q))
+            starts = (base,) if self._last is None else (warm, base)
         iters = 0
         status = "not solved"
         for sense in starts:
@@ -62,20 +91,27 @@ class DaqpSolver:
                 return SolveResult(f"solver_error: {exc}", False, None, None, None, iters,
                                    time.perf_counter() - t0)
             iters += int(info["iterations"])
-            x = np.asarray(x, float)
             status = "solved" if flag == daqp_sense.OPTIMAL else f"daqp exit flag {flag}"
-            if flag == daqp_sense.OPTIMAL and math.isfinite(float(x.sum())):
+            if flag == daqp_sense.OPTIMAL and math.isfinite(x.sum()):
                 break
         else:
             if not relaxed:
                 self._last = None
             return SolveResult(status, False, None, None, None, iters, time.perf_counter() - t0)
-        lam = np.asarray(info["lam"], float)   # > 0: upper bound active, < 0: lower (OSQP's y)
+        lam = info["lam"]   # > 0: upper bound active, < 0: lower (OSQP's y)
         if not relaxed:
-            self._last = daqp_sense.active_set(lam)
+            self._store_active_set(lam)
         elapsed = time.perf_counter() - t0
-        slack = None
-        if relaxed:
-            slack = np.zeros(pb.A.shape[0])
-            slack[self._relax_rows] = x[n:]
+        if not relaxed:
+            return SolveResult(status, True, x, None, lam, iters, elapsed)
+        slack = np.zeros(pb.A.shape[0])
+        slack[self._relax_rows] = x[n:]
         return SolveResult(status, True, x[:n].copy(), slack, lam, iters, elapsed)
+
+    def _store_active_set(self, lam: np.ndarray) -> None:
+        """The next warm start: the solution's active set (daqp_sense.active_set), in place."""
+        if self.kernels is not None:
+            self.kernels.active_set(lam, self._last_buf)
+        else:
+            self._last_buf[:] = daqp_sense.active_set(lam)
+        self._last = self._last_buf

@@ -75,30 +75,42 @@ class RobotState:
     """Pinocchio model + data + geometry of one robot, refreshed once per control tick."""
 
     def __init__(self, robot: RobotModel, frames: list[str], obstacle_ids: list[str] = (),
-                 activation_distance: float = 0.2):
+                 activation_distance: float = 0.2, kernels=None):
         self.activation_distance = float(activation_distance)
         self.robot = robot
         self.model = robot.model
-        self.data = self.model.createData()
-        self.nv = self.model.nv
-        self._lower = np.tril_indices(self.nv, -1)
+        self.data = d = self.model.createData()
+        self.nv = nv = self.model.nv
         self.frame_names = list(dict.fromkeys(frames))
         self._frame_ids = {name: robot.frame_id(name) for name in self.frame_names}
-        self.frames: dict[str, FrameState] = {}
+        self._fids = list(self._frame_ids.values())
+        # per-frame quantities stacked (frame i of frame_names), rewritten in place each tick;
+        # self.frames[name] holds views of row i
+        F = len(self.frame_names)
+        self.frame_position, self.frame_rotation = np.zeros((F, 3)), np.zeros((F, 3, 3))
+        self.frame_jacobian, self.frame_velocity = np.zeros((F, 6, nv)), np.zeros((F, 6))
+        self.frame_bias = np.zeros((F, 6))
+        self.frames: dict[str, FrameState] = {
+            name: FrameState(self.frame_position[i], self.frame_rotation[i], self.frame_jacobian[i],
+                             self.frame_velocity[i], self.frame_bias[i])
+            for i, name in enumerate(self.frame_names)}
         self.q = pin.neutral(self.model)
-        self.qd = np.zeros(self.nv)
-        self.M = np.eye(self.nv)
-        self.h = np.zeros(self.nv)
-        self._zero = np.zeros(self.nv)
+        self.qd = np.zeros(nv)
+        # views of Pinocchio's own buffers (computeAllTerms writes them in place, never resizes)
+        self.M, self.h, self.J_world, self.dJ_world = d.M, d.nle, d.J, d.dJ
         self.obstacle_ids = list(obstacle_ids)
         self.obstacles: dict[str, ObstacleDistances] = {}
         self._setup_geometry()
+        #: the compiled eq. 8 kernel (whole_body_controller.compiled), None = NumPy (the reference)
+        self.kernels = kernels if self.obstacle_ids and self._primitives_only else None
 
     # -- set-up ------------------------------------------------------------------------------------
     def _setup_geometry(self) -> None:
         self.pair_names: list[str] = []
+        self._primitives_only = False
         if not self.obstacle_ids:
             self.geom_model = None
+            self._setup_pair_buffers()
             return
         gm = self.robot.collision_model.copy()
         robot_geoms = [i for i, g in enumerate(gm.geometryObjects) if g.parentJoint > 0]
@@ -130,7 +142,6 @@ class RobotState:
         self._bound_radius = np.array(rad)
         self._primitives_only = all(isinstance(gm.geometryObjects[i].geometry, _PRIMITIVES)
                                     for i in robot_geoms)
-        self._eye3 = np.eye(3)
         self._obstacle_geom = {}
         self._pairs = {}
         for oid in self.obstacle_ids:
@@ -150,6 +161,27 @@ class RobotState:
         self._results = {oid: results[r.start:r.stop] for oid, r in self._pairs.items()}
         self._nearest1 = {oid: [r.getNearestPoint1 for r in res] for oid, res in self._results.items()}
         self._support_f = supp.astype(float)
+        # the obstacle's own placement in geom_data.oMg (a reference: set in place each tick)
+        self._obstacle_oMg = {oid: self.geom_data.oMg[g] for oid, g in self._obstacle_geom.items()}
+        self._setup_pair_buffers()
+
+    def _setup_pair_buffers(self) -> None:
+        """Stacked eq. 8 buffers, obstacle k of obstacle_ids in row k (the compiled path writes
+        them in place; its ObstacleDistances hold views of row k)."""
+        K, P, nv = len(self.obstacle_ids), len(self.pair_names), self.nv
+        self.pair_distance, self.pair_witness = np.zeros((K, P)), np.zeros((K, P, 3))
+        self.pair_normal, self.pair_jacobian = np.zeros((K, P, 3)), np.zeros((K, P, nv))
+        self.pair_velocity, self.pair_bias = np.zeros((K, P)), np.zeros((K, P))
+        self.pair_active = np.zeros((K, P), dtype=bool)
+        self._pair_views = {oid: ObstacleDistances(
+            self.pair_distance[k], self.pair_normal[k], self.pair_witness[k], self.pair_jacobian[k],
+            self.pair_velocity[k], self.pair_bias[k], self.pair_active[k])
+            for k, oid in enumerate(self.obstacle_ids)}
+        self._scratch = np.zeros(12)
+        # per obstacle: its row of every buffer, for the kernel (views taken once)
+        self._pair_rows = {oid: (self.pair_distance[k], self.pair_witness[k], self.pair_normal[k],
+                                 self.pair_jacobian[k], self.pair_velocity[k], self.pair_bias[k],
+                                 self.pair_active[k]) for k, oid in enumerate(self.obstacle_ids)}
 
     # -- per tick ----------------------------------------------------------------------------------
     def update(self, q: np.ndarray, qd: np.ndarray,
@@ -168,17 +200,16 @@ class RobotState:
         m, d = self.model, self.data
         self.q = q = np.array(q, dtype=float)
         self.qd = qd = np.array(qd, dtype=float)
-        pin.computeAllTerms(m, d, q, qd)
-        self.M = d.M.copy()     # symmetric (computeAllTerms fills the lower triangle)
-        self.h = d.nle.copy()
-        for name, fid in self._frame_ids.items():
+        pin.computeAllTerms(m, d, q, qd)   # M (symmetric), nle, J, dJ, bias accelerations
+        pos, rot, jac = self.frame_position, self.frame_rotation, self.frame_jacobian
+        vel, acc = self.frame_velocity, self.frame_bias
+        for i, fid in enumerate(self._fids):
             oMf = pin.updateFramePlacement(m, d, fid)
-            self.frames[name] = FrameState(
-                position=oMf.translation.copy(), rotation=oMf.rotation.copy(),
-                jacobian=pin.getFrameJacobian(m, d, fid, _LWA),
-                velocity=pin.getFrameVelocity(m, d, fid, _LWA).vector,
-                bias_acceleration=pin.getFrameClassicalAcceleration(m, d, fid, _LWA).vector,
-            )
+            pos[i] = oMf.translation
+            rot[i] = oMf.rotation
+            jac[i] = pin.getFrameJacobian(m, d, fid, _LWA)
+            vel[i] = pin.getFrameVelocity(m, d, fid, _LWA).vector
+            acc[i] = pin.getFrameClassicalAcceleration(m, d, fid, _LWA).vector
         if self.geom_model is not None:
             if self._primitives_only:
                 self._update_distances_primitives(obstacle_centres or {}, obstacle_radii or {})
@@ -200,46 +231,71 @@ class RobotState:
         pin.updateGeometryPlacements(m, d, gm, gd)
         present = []
         for oid, c in centres.items():
-            g = self._obstacle_geom.get(oid)
-            if g is not None:
-                c = np.asarray(c, float)
-                gd.oMg[g] = pin.SE3(self._eye3, c)
+            placement = self._obstacle_oMg.get(oid)
+            if placement is not None:
+                placement.translation = c     # rotation: identity (updateGeometryPlacements)
                 present.append((oid, c))
         self.obstacles = {}
         if not present:
             return
         pin.computeDistances(gm, gd)
-        Jw, dJw = d.J, d.dJ
+        if self.kernels is not None:
+            self._pairs_compiled(present, radii)
+            return
         S = self._support_f
         U = S * self.qd                       # q̇ restricted to each primitive's chain
-        V = U @ Jw.T                          # (v at the world origin; ω) per primitive
-        Acc = U @ dJw.T                       # (a at the world origin; α) per primitive, q̈ = 0
-        w = V[:, 3:]
-        eps = _EPS
+        V = U @ d.J.T                         # (v at the world origin; ω) per primitive
+        Acc = U @ d.dJ.T                      # (a at the world origin; α) per primitive, q̈ = 0
         for oid, c in present:
             res_k = self._results[oid]
             dist = np.array([r.min_distance for r in res_k])
             p_ = np.array([f() for f in self._nearest1[oid]])
-            n_ = p_ - c
-            nn = np.sqrt(np.einsum("ij,ij->i", n_, n_))
-            if nn.min() < 1e-9:  # the centre is on/inside a primitive: coal's normal (robot -> obstacle)
-                for i in np.flatnonzero(nn < 1e-9):
-                    n_[i] = -np.asarray(res_k[i].normal)
-                    nn[i] = 1.0
-            n_ /= nn[:, None]
-            rows = np.empty((len(dist), 6))
-            rows[:, :3] = n_
-            np.einsum("ijk,pj,pk->pi", eps, p_, n_, out=rows[:, 3:])   # p x n = -(n x p)
-            jac = rows @ Jw
-            jac *= S                                                    # n^T J_p
-            vel = np.einsum("pi,pi->p", rows, V)                        # n^T J_p q̇
-            vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", eps, w, p_)      # witness point velocity
-            wxv = np.einsum("ijk,pj,pk->pi", eps, w, vp)
-            bias = np.einsum("pi,pi->p", rows, Acc) + np.einsum("pi,pi->p", n_, wxv)
-            active = dist - radii.get(oid, 0.0) < self.activation_distance
-            self.obstacles[oid] = ObstacleDistances(
-                distance=dist, normal=n_, witness=p_, jacobian=jac, velocity=vel, bias=bias,
-                active=active)
+            self.obstacles[oid] = self._pairs_numpy(np.asarray(c, float), dist, p_, res_k, V,
+                                                    Acc, radii.get(oid, 0.0))
+
+    def _pairs_numpy(self, c, dist, p_, res_k, V, Acc, radius) -> ObstacleDistances:
+        """The eq. 8 quantities of one obstacle's pairs with NumPy (the reference)."""
+        Jw, S, eps = self.data.J, self._support_f, _EPS
+        n_ = p_ - c
+        nn = np.sqrt(np.einsum("ij,ij->i", n_, n_))
+        if nn.min() < 1e-9:  # the centre is on/inside a primitive: coal's normal (robot -> obstacle)
+            for i in np.flatnonzero(nn < 1e-9):
+                n_[i] = -np.asarray(res_k[i].normal)
+                nn[i] = 1.0
+        n_ /= nn[:, None]
+        rows = np.empty((len(dist), 6))
+        rows[:, :3] = n_
+        np.einsum("ijk,pj,pk->pi", eps, p_, n_, out=rows[:, 3:])   # p x n = -(n x p)
+        jac = rows @ Jw
+        jac *= S                                                    # n^T J_p
+        vel = np.einsum("pi,pi->p", rows, V)                        # n^T J_p q̇
+        w = V[:, 3:]
+        vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", eps, w, p_)      # witness point velocity
+        wxv = np.einsum("ijk,pj,pk->pi", eps, w, vp)
+        bias = np.einsum("pi,pi->p", rows, Acc) + np.einsum("pi,pi->p", n_, wxv)
+        active = dist - radius < self.activation_distance
+        return ObstacleDistances(distance=dist, normal=n_, witness=p_, jacobian=jac, velocity=vel,
+                                 bias=bias, active=active)
+
+    def _pairs_compiled(self, present, radii) -> None:
+        """The same quantities by the compiled kernel, into the stacked buffers: coal's results
+        read once into them, one kernel call per obstacle."""
+        d, kernel = self.data, self.kernels.obstacle_pairs
+        S, qd, reach = self._support_f, self.qd, self.activation_distance
+        for oid, c in present:
+            res_k = self._results[oid]
+            dist, p_, nrm, jac, vel, bias, active = self._pair_rows[oid]
+            dist[:] = [r.min_distance for r in res_k]
+            p_[:] = [f() for f in self._nearest1[oid]]
+            radius = radii.get(oid, 0.0)
+            if not kernel(c, dist, p_, d.J, d.dJ, S, qd, radius, reach, nrm, jac, vel, bias, active,
+                          self._scratch):
+                U = S * qd
+                ref = self._pairs_numpy(np.asarray(c, float), dist.copy(), p_.copy(), res_k,
+                                        U @ d.J.T, U @ d.dJ.T, radius)
+                for name in ("normal", "jacobian", "velocity", "bias", "active"):
+                    np.copyto(getattr(self._pair_views[oid], name), getattr(ref, name))
+            self.obstacles[oid] = self._pair_views[oid]
 
     def _update_distances(self, centres: dict[str, np.ndarray], radii: dict[str, float]) -> None:
         """The mesh path (the Panda): bounding-sphere broadphase, then coal per candidate pair."""
@@ -247,7 +303,7 @@ class RobotState:
         pin.updateGeometryPlacements(m, d, gm, gd)
         present = {oid: np.asarray(c, float) for oid, c in centres.items() if oid in self._obstacle_geom}
         for oid, c in present.items():
-            gd.oMg[self._obstacle_geom[oid]] = pin.SE3(self._eye3, c)
+            self._obstacle_oMg[oid].translation = c
         # bounding-sphere broadphase (mesh pairs are expensive): primitive centres from the
         # joint placements
         H = np.array([X.homogeneous for X in d.oMi])[self._pair_joint]

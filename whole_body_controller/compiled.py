@@ -1,0 +1,296 @@
+"""The compiled hot path of the tick (numba, optional): the arithmetic of the reference pieces
+written as loops over preallocated buffers, so a tick calls four small kernels instead of ~150
+NumPy functions (each ~1 µs of Python overhead on a 7-joint arm, the whole gap to the floor:
+docs/bench.md, "Profile of one tick").
+
+Each kernel mirrors one reference implementation line for line, in the same order of operations
+(the sums of the small matrix products are sequential here where NumPy calls BLAS, so the
+results agree to ~1e-15 relative, not bit for bit; test/test_controller_compiled.py checks the
+torques of the closed loop to 1e-9 N m):
+
+- :func:`obstacle_pairs`: the eq. 8 quantities of every robot primitive for one obstacle
+  (``RobotState._update_distances_primitives``);
+- :func:`build_qp`: every task's cost term (eq. 10) and every constraint's per-tick rows
+  (eq. 2, 4-6, 8, 9/12 and the rigid contact) into the QPProblem's buffers (the pieces' ``add``
+  / ``write``; the constant entries stay as the pieces wrote them once);
+- :func:`daqp_prepare` / :func:`active_set`: the checks, clipped bounds and DAQP sense flags
+  around ``daqp.solve`` (``DaqpSolver.solve``).
+
+Numba is imported here only; :mod:`.compiled_build` loads this module when numba is installed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+# par: the pieces' live scalars (CompiledBuild.configure)
+KP_POS, KD_POS, KP_ROT, KD_ROT, MAX_ERR, POST_KP, POST_KD, POST_W, JERK_W, FORCE_W, F_REF, \
+    QLIM_DT, VLIM_DT, OBS_DT, D_SAFE, AMPLITUDE, FREQUENCY, N_PAR = range(18)
+# lay: dimensions and row offsets (CompiledBuild.__init__)
+NV, NC, NX, NROWS, R_EOM, R_RIGID, R_POS, R_VEL, R_OBS, R_FB, R_CB, NPAIR, NOBS, NCB, TASK_FRAME, \
+    IN_CONTACT, ON0, ON1, ON2, CONTACT_FRAMES = range(20)
+
+
+@_jit
+def obstacle_pairs(c, dist, p, Jw, dJw, S, qd, radius, reach, normal, jac, vel, bias, active,
+                   scr):
+    """n = (p - c)/‖p - c‖, n^T J_p = ([n; p x n]^T J) ∘ S, n^T J_p q̇ and
+    n^T J̇_p q̇ = [n; p x n]·(J̇ S q̇) + n·(ω x (v + ω x p)) per pair (eq. 8), active where
+    dist - radius < reach, into the buffers. False when the centre is on/inside a primitive
+    (coal's normal is needed: the reference computes that tick)."""
+    P, nv = S.shape
+    for k in range(P):
+        active[k] = dist[k] - radius < reach
+        n0, n1, n2 = p[k, 0] - c[0], p[k, 1] - c[1], p[k, 2] - c[2]
+        nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        if nn < 1e-9:
+            return False
+        n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
+        p0, p1, p2 = p[k, 0], p[k, 1], p[k, 2]
+        r = (n0, n1, n2, p1 * n2 - p2 * n1, p2 * n0 - p0 * n2, p0 * n1 - p1 * n0)
+        normal[k, 0], normal[k, 1], normal[k, 2] = n0, n1, n2
+        V, Acc = scr[:6], scr[6:12]
+        for i in range(6):
+            sv = 0.0
+            sa = 0.0
+            for j in range(nv):
+                u = S[k, j] * qd[j]
+                sv += u * Jw[i, j]
+                sa += u * dJw[i, j]
+            V[i] = sv
+            Acc[i] = sa
+        vl = 0.0
+        b = 0.0
+        for i in range(6):
+            vl += r[i] * V[i]
+            b += r[i] * Acc[i]
+        for j in range(nv):
+            s = 0.0
+            for i in range(6):
+                s += r[i] * Jw[i, j]
+            jac[k, j] = s * S[k, j]
+        w0, w1, w2 = V[3], V[4], V[5]
+        vp0 = V[0] + (w1 * p2 - w2 * p1)
+        vp1 = V[1] + (w2 * p0 - w0 * p2)
+        vp2 = V[2] + (w0 * p1 - w1 * p0)
+        b += n0 * (w1 * vp2 - w2 * vp1) + n1 * (w2 * vp0 - w0 * vp2) + n2 * (w0 * vp1 - w1 * vp0)
+        vel[k] = vl
+        bias[k] = b
+    return True
+
+
+@_jit
+def _frame_task(P, f, J, v, a, W, pos, e_rot, ref, par, err, WE, cmd):
+    """FrameTask.add (§II.A): a^cmd = a^ref + K_p sat(e) + K_d (v^ref - v) - J̇q̇,
+    P_qdd += J^T W J, f_qdd -= (W J)^T a^cmd; ``err`` = the unsaturated e."""
+    nv = J.shape[1]
+    for i in range(3):
+        err[i] = ref[0, i] - pos[i]
+        err[3 + i] = e_rot[i]
+    kp_pos, kd_pos, kp_rot, kd_rot, emax = (par[KP_POS], par[KD_POS], par[KP_ROT], par[KD_ROT],
+                                            par[MAX_ERR])
+    for i in range(6):
+        cmd[i] = (ref[2, i] if i < 3 else 0.0) + (kp_pos if i < 3 else kp_rot) * err[i]
+    if emax > 0.0:
+        n = math.sqrt(err[0] * err[0] + err[1] * err[1] + err[2] * err[2])
+        if n > emax:
+            s = kp_pos * (1.0 - emax / n)
+            for i in range(3):
+                cmd[i] -= s * err[i]
+    for i in range(6):
+        cmd[i] += ((ref[1, i] if i < 3 else 0.0) - v[i]) * (kd_pos if i < 3 else kd_rot)
+        cmd[i] -= a[i]
+    for i in range(6):
+        for j in range(nv):
+            s = 0.0
+            for k in range(6):
+                s += W[i, k] * J[k, j]
+            WE[i, j] = s
+    for r in range(nv):
+        for c in range(nv):
+            s = 0.0
+            for i in range(6):
+                s += J[i, r] * WE[i, c]
+            P[r, c] += s
+        s = 0.0
+        for i in range(6):
+            s += WE[i, r] * cmd[i]
+        f[r] -= s
+
+
+@_jit
+def _diagonal_tasks(P, f, q, qd, qdd_prev, vec, normals, par, lay, has_prev):
+    """PostureTask, ContactForceTask, MinJerkTask and Regularization (eq. 10), in that order."""
+    nv, nx = lay[NV], lay[NX]
+    w = par[POST_W]
+    if w > 0.0:
+        for j in range(nv):
+            cmd = par[POST_KP] * (vec[j] - q[j]) - par[POST_KD] * qd[j]
+            P[j, j] += w
+            f[j] -= w * cmd
+    w = par[FORCE_W]
+    if lay[IN_CONTACT] and w > 0.0:
+        wf = w * par[F_REF]
+        for i in range(lay[NC]):
+            for k in range(3):
+                c = 2 * nv + 3 * i + k
+                P[c, c] += w
+                f[c] -= wf * normals[i, k]
+    w = par[JERK_W]
+    if w > 0.0 and has_prev:
+        for j in range(nv):
+            P[j, j] += w
+            f[j] -= w * qdd_prev[j]
+    reg = 5 * nv
+    for j in range(nx):
+        P[j, j] += vec[reg + j]
+
+
+@_jit
+def _dynamics_rows(A, l, u, q, qd, M, h, Jf, Af, vec, bases, lay, par):
+    """EquationOfMotion (eq. 2), RigidContact, JointPositionLimit (eq. 5), JointVelocityLimit
+    (eq. 4): the entries that change per tick."""
+    nv, nc = lay[NV], lay[NC]
+    r0 = lay[R_EOM]
+    for i in range(nv):
+        for c in range(nv):
+            A[r0 + i, c] = M[i, c]
+        for k in range(nc):
+            J = Jf[lay[CONTACT_FRAMES + k]]
+            for j in range(3):
+                A[r0 + i, 2 * nv + 3 * k + j] = -J[j, i]
+        l[r0 + i] = -h[i]
+        u[r0 + i] = l[r0 + i]
+    if lay[IN_CONTACT] and (lay[ON0] or lay[ON1] or lay[ON2]):
+        for k in range(nc):
+            J, a, B = Jf[lay[CONTACT_FRAMES + k]], Af[lay[CONTACT_FRAMES + k]], bases[k]
+            for r in range(3):
+                row = lay[R_RIGID] + 6 * k + r
+                for c in range(nv):
+                    A[row, c] = B[r, 0] * J[0, c] + B[r, 1] * J[1, c] + B[r, 2] * J[2, c]
+                if lay[ON0 + r]:
+                    rhs = -B[r, 0] * a[0] + -B[r, 1] * a[1] + -B[r, 2] * a[2]
+                    l[row] = rhs
+                    u[row] = rhs
+    dt = par[QLIM_DT]
+    kk = 2.0 / (dt * dt)
+    dv = par[VLIM_DT]
+    for j in range(nv):
+        pred = qd[j] * dt + q[j]
+        l[lay[R_POS] + j] = (vec[nv + j] - pred) * kk
+        u[lay[R_POS] + j] = (vec[2 * nv + j] - pred) * kk
+        l[lay[R_VEL] + j] = (vec[4 * nv + j] - qd[j]) / dv
+        u[lay[R_VEL] + j] = (vec[3 * nv + j] - qd[j]) / dv
+
+
+@_jit
+def _obstacle_rows(A, l, obs, present, dist, normal, jac, vel, bias, active, lay, par, dmin,
+                   dsig):
+    """ObstacleAvoidance (eq. 8 divided by δt_c²/2): A = n^T J_p, l = (d_safe - d - ḋ δt_c)
+    (2/δt_c²) - (n^T J̇_p q̇ - n^T c̈) on the active pairs, -inf elsewhere; dsig = d per pair,
+    dmin = its minimum."""
+    nv, P = lay[NV], lay[NPAIR]
+    dt = par[OBS_DT]
+    k2 = 2.0 / (dt * dt)
+    for o in range(lay[NOBS]):
+        r0 = lay[R_OBS] + o * P
+        if not present[o]:
+            for p in range(P):
+                for c in range(nv):
+                    A[r0 + p, c] = 0.0
+                l[r0 + p] = -np.inf
+            continue
+        m = np.inf
+        for p in range(P):
+            n = normal[o, p]
+            d = dist[o, p] - obs[o, 9]
+            dsig[o, p] = d
+            m = min(m, d)
+            nc = n[0] * obs[o, 3] + n[1] * obs[o, 4] + n[2] * obs[o, 5]
+            na = n[0] * obs[o, 6] + n[1] * obs[o, 7] + n[2] * obs[o, 8]
+            d_dot = vel[o, p] - nc - obs[o, 10]
+            for c in range(nv):
+                A[r0 + p, c] = jac[o, p, c]
+            lo = (par[D_SAFE] - d - d_dot * dt) * k2 - (bias[o, p] - na)
+            l[r0 + p] = lo if active[o, p] else -np.inf
+        dmin[o] = m
+
+
+@_jit
+def _force_rows(l, u, limits, lay):
+    """ContactForceBound (eq. 9/12: 0 ≤ f_n ≤ f̄) and CoupledForceBound (Σ C f ≤ f̄)."""
+    inc = lay[IN_CONTACT]
+    for i in range(lay[NC]):
+        r = lay[R_FB] + i
+        l[r] = 0.0 if inc else -np.inf
+        u[r] = max(limits[i], 0.0) if inc else np.inf
+    for i in range(lay[NCB]):
+        u[lay[R_CB] + i] = limits[lay[NC] + i] if inc else np.inf
+
+
+@_jit
+def build_qp(lay, par, vec, normals, bases, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev,
+             has_prev, limits, obs, present, dist, normal, jac, vel, bias, active, P, f, A, l, u,
+             err, dmin, dsig, scr):
+    """The QP of eq. 10 for this tick: cost (P, f zeroed, then the tasks) and the rows."""
+    nv = lay[NV]
+    P[:, :] = 0.0
+    f[:] = 0.0
+    ref = scr[:9].reshape(3, 3)     # position, velocity, acceleration of the frame reference
+    ref[:, :] = 0.0
+    cmd, WE = scr[9:15], scr[15:15 + 6 * nv].reshape(6, nv)
+    cen, ax = vec[5 * nv + lay[NX]:], vec[5 * nv + lay[NX] + 3:]
+    if lay[IN_CONTACT]:
+        for i in range(3):
+            ref[0, i] = cen[i]
+    else:
+        amp, w = par[AMPLITUDE], 2.0 * np.pi * par[FREQUENCY]
+        s, c = math.sin(w * t), math.cos(w * t)
+        for i in range(3):
+            ref[0, i] = cen[i] + amp * s * ax[i]
+            ref[1, i] = amp * w * c * ax[i]
+            ref[2, i] = -amp * w * w * s * ax[i]
+    tf = lay[TASK_FRAME]
+    _frame_task(P, f, Jf[tf], Vf[tf], Af[tf], W, Rpos[tf], e_rot, ref, par, err, WE, cmd)
+    _diagonal_tasks(P, f, q, qd, qdd_prev, vec, normals, par, lay, has_prev)
+    _dynamics_rows(A, l, u, q, qd, M, h, Jf, Af, vec, bases, lay, par)
+    _obstacle_rows(A, l, obs, present, dist, normal, jac, vel, bias, active, lay, par, dmin, dsig)
+    _force_rows(l, u, limits, lay)
+
+
+@_jit
+def daqp_prepare(flat, lu, lu_clip, sense, base, last, has_last):
+    """DaqpSolver's checks and inputs: False if P, q, A hold a NaN/inf or l ≤ u fails (a NaN
+    bound); else the bounds clipped to ±1e30, base = EQUALITY (5) on the rows l = u, and
+    sense = base on those rows and the last active set elsewhere (a warm start)."""
+    total = 0.0
+    for i in range(flat.shape[0]):
+        total += flat[i]
+    if not math.isfinite(total):
+        return False
+    m = lu.shape[1]
+    for i in range(m):
+        lo, hi = lu[0, i], lu[1, i]
+        if math.isnan(lo) or math.isnan(hi):
+            return False
+        lo = min(max(lo, -1e30), 1e30)
+        hi = min(max(hi, -1e30), 1e30)
+        if not lo <= hi:
+            return False
+        lu_clip[0, i] = lo
+        lu_clip[1, i] = hi
+        base[i] = 5 if lo == hi else 0
+        sense[i] = base[i] if (lo == hi or not has_last) else last[i]
+    return True
+
+
+@_jit
+def active_set(lam, last):
+    """The sense flags of the solution's active set (daqp_sense.active_set), into ``last``."""
+    for i in range(lam.shape[0]):
+        last[i] = 3 if lam[i] < 0 else (1 if lam[i] > 0 else 0)

@@ -1,0 +1,148 @@
+"""The compiled QP build of a tick: the pieces' values packed once for
+:func:`whole_body_controller.compiled.build_qp`, which then writes what the tasks and constraints
+write every tick (eq. 2, 4-6, 8-10, 12) in one call.
+
+The constant entries (unit coefficients, the contact basis rows, infinite bounds) and the values
+fixed at the first tick (the posture target, the reference's centre and orientation) come from
+the pieces themselves: the first tick of a controller is built by the pieces (the reference),
+and :meth:`CompiledBuild.prepare` then takes over. Live values are re-packed by
+:meth:`CompiledBuild.configure` (the controller's ``reconfigure``). Used only when numba is
+installed (:func:`load_kernels`); test/test_controller_compiled.py checks the torques of both
+paths on the closed loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+
+def load_kernels():
+    """The module of compiled kernels, or None when numba is not installed."""
+    try:
+        from . import compiled  # lazy: numba is optional; without it every tick takes the reference path
+    except ImportError:
+        return None
+    return compiled
+
+
+class CompiledBuild:
+    """Buffers and packed values of ``compiled.build_qp`` for one controller."""
+
+    def __init__(self, ctrl, kernels):
+        self.k = k = kernels
+        self.ctrl = ctrl
+        var, st, cfg = ctrl.var, ctrl.state, ctrl.config
+        nv, nc, ncb = var.nv, var.n_contacts, len(ctrl.coupled_bound.bound_ids)
+        names = st.frame_names
+        lay = np.zeros(k.CONTACT_FRAMES + nc, np.int64)
+        rows = {c.name: c.block.rows.start for c in ctrl.constraints}
+        lay[[k.NV, k.NC, k.NX, k.NROWS, k.NPAIR, k.NOBS, k.NCB]] = (
+            nv, nc, var.n, ctrl.structure.m, len(st.pair_names), len(st.obstacle_ids), ncb)
+        for key, name in ((k.R_EOM, "equation_of_motion"), (k.R_RIGID, "rigid_contact"),
+                          (k.R_POS, "joint_position_limit"), (k.R_VEL, "joint_velocity_limit"),
+                          (k.R_OBS, "obstacle_avoidance"), (k.R_FB, "contact_force_bound"),
+                          (k.R_CB, "coupled_force_bound")):
+            lay[key] = rows[name]
+        lay[k.TASK_FRAME] = names.index(cfg.task_frame)
+        lay[k.CONTACT_FRAMES:] = [names.index(f) for f in cfg.contact_frames]
+        lay[[k.ON0, k.ON1, k.ON2]] = ctrl.rigid_contact.constrained
+        self.lay = lay
+        self.par = np.zeros(k.N_PAR)
+        self.vec = np.zeros(5 * nv + var.n + 6)
+        self.normals = np.array(ctrl.force_task.normals, float).reshape(nc, 3)
+        self.bases = np.array(ctrl.rigid_contact.bases, float).reshape(nc, 3, 3)
+        self._bound_ids = list(ctrl.force_bound.bound_ids) + list(ctrl.coupled_bound.bound_ids)
+        self.limits = np.zeros(nc + ncb)
+        K, P = len(st.obstacle_ids), len(st.pair_names)
+        self.obs, self.present = np.zeros((K, 11)), np.zeros(K, dtype=bool)
+        self.dmin, self.dsig = np.zeros(K), np.zeros((K, P))
+        self.err = np.zeros(6)
+        self.scr = np.zeros(15 + 6 * nv)
+        self._zeros = np.zeros(nv)
+        self._mode = None          # the contact mode whose constants the pieces wrote
+        self._packed = None        # (posture target, reference centre) packed into vec
+
+    @staticmethod
+    def supports(ctrl) -> bool:
+        """The compiled state (primitives only) is there for every obstacle."""
+        return not ctrl.state.obstacle_ids or ctrl.state.kernels is not None
+
+    def configure(self) -> None:
+        """Pack the pieces' live values (after their own ``configure``)."""
+        c, k = self.ctrl, self.k
+        ft, pt, ob = c.frame_task, c.posture_task, c.obstacle
+        par = self.par
+        par[[k.KP_POS, k.KD_POS, k.KP_ROT, k.KD_ROT, k.MAX_ERR]] = (
+            ft.kp_pos, ft.kd_pos, ft.kp_rot, ft.kd_rot, ft.max_error)
+        par[[k.POST_KP, k.POST_KD, k.POST_W]] = pt.kp, pt.kd, pt.weight
+        par[[k.JERK_W, k.FORCE_W, k.F_REF]] = (c.min_jerk_task.weight, c.force_task.weight,
+                                               c.force_task.f_ref)
+        par[[k.QLIM_DT, k.VLIM_DT, k.OBS_DT, k.D_SAFE]] = (
+            c.position_limit.dt_c, c.velocity_limit.dt_c, ob.dt_c, ob.safety_distance)
+        par[[k.AMPLITUDE, k.FREQUENCY]] = c.reference.amplitude, c.reference.frequency
+        nv = c.var.nv
+        v = self.vec
+        v[nv:2 * nv], v[2 * nv:3 * nv] = c.position_limit.q_min, c.position_limit.q_max
+        v[3 * nv:4 * nv] = c.velocity_limit.qd_max
+        v[4 * nv:5 * nv] = -c.velocity_limit.qd_max
+        v[5 * nv:5 * nv + c.var.n] = c.regularization._diag
+        v[-3:] = c.reference.axis
+        self._packed = None
+
+    def ready(self, in_contact: bool) -> bool:
+        return self._mode == in_contact
+
+    def prepare(self, in_contact: bool) -> None:
+        """After a tick built by the pieces: their constants are in place for this mode."""
+        self._mode = bool(in_contact)
+        self.lay[self.k.IN_CONTACT] = self._mode
+        self.configure()
+
+    def _pack_targets(self) -> None:
+        """The posture target and the reference centre, once set (first tick, or a live change)."""
+        c = self.ctrl
+        pt, ref = c.posture_task, c.reference
+        if pt.weight > 0.0 and pt.q_ref is None:
+            pt.q_ref = c.state.q.copy()          # as PostureTask.add: the first state it sees
+        key = (pt.q_ref, ref.centre)
+        if self._packed is None or key[0] is not self._packed[0] or key[1] is not self._packed[1]:
+            nv = c.var.nv
+            self.vec[:nv] = 0.0 if pt.q_ref is None else pt.q_ref
+            self.vec[5 * nv + c.var.n:5 * nv + c.var.n + 3] = ref.centre
+            self._packed = key
+
+    def build(self, t: float, obstacles: dict, force_limits: dict, qdd_prev, pb):
+        """Write this tick's QP into ``pb``; returns ({obstacle id: min d}, task error e)."""
+        c, st = self.ctrl, self.ctrl.state
+        self._pack_targets()
+        if self._mode:
+            lim = self.limits
+            for i, bid in enumerate(self._bound_ids):
+                lim[i] = force_limits.get(bid, 0.0)
+        present, obs = self.present, self.obs
+        for k, oid in enumerate(st.obstacle_ids):
+            o = obstacles.get(oid)
+            present[k] = on = o is not None and oid in st.obstacles
+            if on:
+                row = obs[k]
+                row[0:3], row[3:6], row[6:9] = o.centre, o.velocity, o.acceleration
+                row[9:11] = o.radius, o.radius_rate
+        fs = st.frames[c.config.task_frame]
+        e_rot = pin.log3(c.reference.rotation @ fs.rotation.T)
+        has_prev = qdd_prev is not None
+        self.k.build_qp(self.lay, self.par, self.vec, self.normals, self.bases, t, st.q, st.qd,
+                        st.M, st.h, st.frame_jacobian, st.frame_velocity, st.frame_bias,
+                        st.frame_position, c.frame_task.weight_matrix(), e_rot,
+                        qdd_prev if has_prev else self._zeros, has_prev, self.limits, obs,
+                        present, st.pair_distance, st.pair_normal, st.pair_jacobian,
+                        st.pair_velocity, st.pair_bias, st.pair_active, pb.P, pb.q, pb.A, pb.l,
+                        pb.u, self.err, self.dmin, self.dsig, self.scr)
+        c.frame_task.last_error = self.err
+        last = c.obstacle.last_distance
+        last.clear()
+        for k, oid in enumerate(st.obstacle_ids):
+            if present[k]:
+                last[oid] = self.dsig[k]
+        return {oid: float(self.dmin[k]) for k, oid in enumerate(st.obstacle_ids) if present[k]}, \
+            self.err
