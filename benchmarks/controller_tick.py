@@ -1,24 +1,30 @@
 """Time one whole_body_controller tick (model update, QP build, solve) with every constraint present.
 
-Two configurations on the KUKA LWR 4+ at the E1/E2 start q0, each with every constraint of the QP
-in its structure (equation of motion, rigid contact, torque, joint position and velocity limits,
-obstacle avoidance, contact force bound, a coupled force bound):
+Configurations (:data:`CONFIGS`) on the KUKA LWR 4+ from the E1/E2 start q0, each with every
+constraint of the QP in its structure (equation of motion, rigid contact, torque, joint position
+and velocity limits, obstacle avoidance, contact force bound, a coupled force bound):
 
 - ``E2``: motion mode, sinusoid tracking, the sphere obstacle 5 cm from the path (its rows active,
-  about 10 robot primitives inside the broadphase);
-- ``E1``: force mode, rigid contact and force bound active, the same obstacle nearby.
+  about 10 robot primitives inside the activation distance), the default path (compiled when
+  numba is installed), ``qp_solver: daqp``;
+- ``E2/numpy``: the same with the NumPy reference path (``compiled=False``): what the tick costs
+  with Python/NumPy alone, the benchmark that motivates the compiled path;
+- ``E1``: force mode, rigid contact and force bound active, the same obstacle nearby;
+- ``E2/osqp``: E2 with ``qp_solver: osqp``.
 
 The state follows a Pinocchio forward-dynamics closed loop (so warm starts are realistic). Prints
 the median and p99 of the tick (wall time, and the CPU time of the thread, which leaves out the
-time the process waits for a core on a loaded machine), of its parts (``RobotState.update``,
-tasks + constraints, the solve), and of its floors measured in the same loop right after each
-tick (benchmarks/floors.py): the Pinocchio/coal calls of ``RobotState.update`` alone
-(``floor_pinocchio``; ``floor_dynamics`` = ``computeAllTerms`` alone), OSQP alone on the tick's
-own QP (``floor_osqp``: update + solve through the extension; ``floor_osqp_c``: OSQP's C timers)
-and DAQP alone on it (``floor_daqp``), all wall time. Configurations (:data:`CONFIGS`): E2 and E1
-with the default ``qp_solver: daqp``, and E2 with ``qp_solver: osqp``. :func:`measure` returns the statistics (bench.py).
+time the process waits for a core on a loaded machine), of its stages timed again on the same
+state right after the tick (``model_update`` = ``RobotState.update``, ``qp_build`` =
+``WholeBodyController.build_qp``; ``solve`` = the tick's own solver time), and of its floors
+measured in the same loop (benchmarks/floors.py): the Pinocchio/coal calls of ``RobotState.update``
+alone (``floor_pinocchio``, coal's result reads included; ``floor_reads`` = those reads alone,
+``floor_dynamics`` = ``computeAllTerms`` alone), DAQP alone on the tick's own call
+(``floor_daqp``), OSQP alone on the tick's own QP (``floor_osqp``: update + solve through the
+extension; ``floor_osqp_c``: OSQP's C timers), all wall time. :func:`measure` returns the
+statistics (bench.py).
 
-    .venv/bin/python benchmarks/controller_tick.py [--repetitions 2000]
+    .venv/bin/python benchmarks/controller_tick.py [--repetitions 2000] [--config E2 ...]
 """
 
 from __future__ import annotations
@@ -41,9 +47,10 @@ from whole_body_controller.config import ControllerConfig  # noqa: E402
 from whole_body_controller.controller import TickContext, WholeBodyController  # noqa: E402
 
 PARTS = ("tick", "tick_cpu", "model_update", "qp_build", "solve", "floor_pinocchio",
-         "floor_dynamics", "floor_osqp", "floor_osqp_c", "floor_daqp")
-#: the configurations measured: name -> (task mode, qp_solver)
-CONFIGS = {"E2": ("motion", "daqp"), "E1": ("force", "daqp"), "E2/osqp": ("motion", "osqp")}
+         "floor_reads", "floor_dynamics", "floor_osqp", "floor_osqp_c", "floor_daqp")
+#: the configurations measured: name -> (task mode, qp_solver, compiled: None = if numba is there)
+CONFIGS = {"E2": ("motion", "daqp", None), "E2/numpy": ("motion", "daqp", False),
+           "E1": ("force", "daqp", None), "E2/osqp": ("motion", "osqp", None)}
 
 Q0 = np.array([0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0])
 
@@ -55,11 +62,11 @@ def _config(mode: str, solver: str = "daqp") -> ControllerConfig:
 
 
 def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
-        solver: str = "daqp") -> dict[str, np.ndarray]:
+        solver: str = "daqp", compiled: bool | None = None) -> dict[str, np.ndarray]:
     """Samples [µs] of every part of PARTS over ``repetitions`` ticks of the closed loop; the last
     tick's QPProblem is saved to ``save_qp`` if given (``QPProblem.save``)."""
     robot = load_robot_model(required_frames=["tool_tip"])
-    ctrl = WholeBodyController(robot, _config(mode, solver))
+    ctrl = WholeBodyController(robot, _config(mode, solver), compiled=compiled)
     ctrl.report_active = False     # as the node runs it (runtime.py): the set only when published
     pin_floor, osqp_floor = PinocchioFloor(ctrl.state), OsqpFloor(ctrl)
     daqp_floor = DaqpFloor(ctrl)
@@ -92,20 +99,15 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
         if save_qp is not None and k == repetitions - 1:
             Path(save_qp).parent.mkdir(parents=True, exist_ok=True)
             ctrl.problem.save(save_qp)
-        all_calls, dynamics = pin_floor.time(q, qd, centres)
+        all_calls, dynamics, reads = pin_floor.time(q, qd, centres)
         times["floor_pinocchio"].append(all_calls)
         times["floor_dynamics"].append(dynamics)
-        # parts: time the same steps separately on the same state (not counted in "tick")
+        times["floor_reads"].append(reads)
+        # stages: the same steps timed separately on the same state (not counted in "tick")
         t0 = time.perf_counter()
-        ctrl.state.update(q, qd, {"obstacle_1": obstacle["obstacle_1"].centre}, {"obstacle_1": 0.05})
+        ctrl.state.update(q, qd, centres, {"obstacle_1": 0.05})
         t1 = time.perf_counter()
-        ctx = TickContext(t, ctrl.config.in_contact, ctrl.reference.at(t), obstacle, limits,
-                          ctrl.qdd_prev)
-        ctrl.problem.reset_cost()
-        for task in ctrl.tasks:
-            task.add(ctrl.state, ctx, ctrl.problem)
-        for c in ctrl.constraints:
-            c.write(ctrl.state, ctx, ctrl.problem)
+        ctrl.build_qp(t, obstacle, limits)
         t2 = time.perf_counter()
         times["model_update"].append(t1 - t0)
         times["qp_build"].append(t2 - t1)
@@ -125,35 +127,42 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
     out["fallbacks"] = ctrl.counters.hard_failures
     out["floor_failures"] = floor_failures
     out["active_rows"] = len(ctrl.last_active_set())
+    out["compiled"] = ctrl.compiled is not None
     return out
 
 
 def measure(repetitions: int = 2000, save_qp: str | Path | None = None) -> dict:
     """{config: {part: stats, 'fallbacks', 'floor_failures', 'active_rows'}} for E2 and E1."""
     out = {}
-    for name, (mode, solver) in CONFIGS.items():
-        r = run(mode, repetitions, save_qp if name == "E2" else None, solver)
+    for name, (mode, solver, compiled) in CONFIGS.items():
+        r = run(mode, repetitions, save_qp if name == "E2" else None, solver, compiled)
         out[name] = {part: stats(r[part] * 1e-6) for part in PARTS}
         out[name].update(fallbacks=int(r["fallbacks"]), floor_failures=int(r["floor_failures"]),
-                         active_rows=int(r["active_rows"]))
+                         active_rows=int(r["active_rows"]), compiled=bool(r["compiled"]))
     return out
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repetitions", type=int, default=2000, help="ticks per configuration")
+    parser.add_argument("--config", nargs="*", default=list(CONFIGS), choices=list(CONFIGS),
+                        help="configurations to run (default: all)")
     args = parser.parse_args(argv)
     print(f"machine calibration: np.eye(7) takes {calibration_us():.2f} µs (a fraction of a µs on an "
           f"idle desktop; the tick scales with it)")
     print(f"whole_body_controller tick, {args.repetitions} ticks per configuration [µs]")
-    print(f"{'config':<8} {'part':<14} {'median':>9} {'p99':>9}")
-    for name, (mode, solver) in CONFIGS.items():
-        r = run(mode, args.repetitions, solver=solver)
+    print(f"{'config':<8} {'part':<15} {'median':>9} {'p99':>9}")
+    for name in args.config:
+        mode, solver, compiled = CONFIGS[name]
+        r = run(mode, args.repetitions, solver=solver, compiled=compiled)
         for part in PARTS:
             v = r[part]
-            print(f"{name:<8} {part:<14} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
-        print(f"{name:<8} hard QP failures {r['fallbacks']}, active rows at the end {r['active_rows']}, "
-              f"floor solver failures {r['floor_failures']}")
+            print(f"{name:<8} {part:<15} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
+        floor = np.median(r["floor_pinocchio"]) + np.median(r["floor_osqp" if solver == "osqp"
+                                                              else "floor_daqp"])
+        print(f"{name:<8} compiled {r['compiled']}, tick / floor (medians) "
+              f"{np.median(r['tick']) / floor:.2f}, hard QP failures {r['fallbacks']}, active rows "
+              f"at the end {r['active_rows']}, floor solver failures {r['floor_failures']}")
     return 0
 
 

@@ -3,8 +3,12 @@
 - :class:`PinocchioFloor`: exactly the Pinocchio/coal calls ``RobotState.update`` makes
   (``computeAllTerms``; per frame ``updateFramePlacement``, ``getFrameJacobian``,
   ``getFrameVelocity``, ``getFrameClassicalAcceleration``; ``updateGeometryPlacements``, the
-  obstacle placement, ``computeDistances``) on the RobotState's own model, data and geometry, with
-  none of its numpy processing; also ``computeAllTerms`` alone (the dynamics algorithms).
+  obstacle placement, ``computeDistances``, and the reads of coal's results: ``min_distance`` and
+  ``getNearestPoint1`` of every pair, which the obstacle rows need) on the RobotState's own model
+  and geometry, with none of its processing; also ``computeAllTerms`` alone (the dynamics
+  algorithms) and the reads alone.
+- :class:`DaqpFloor`: ``daqp.solve`` called exactly as the controller's DaqpSolver last called it
+  (same arrays, warm-start sense flags and settings): the solver floor of ``qp_solver: daqp``.
 - :class:`OsqpFloor`: a second OSQP instance set up on the controller's fixed pattern and settings,
   fed the controller's own QP values (``QPProblem``) of each tick in the same sequence (so its warm
   start is the controller's), timed for the value update + solve through the extension object,
@@ -38,18 +42,29 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class PinocchioFloor:
-    """The binding calls of ``RobotState.update`` on a RobotState's model, data and geometry."""
+    """The binding calls of ``RobotState.update`` on a RobotState's model, data and geometry:
+    ``computeAllTerms``; per frame ``updateFramePlacement``, ``getFrameJacobian``,
+    ``getFrameVelocity``, ``getFrameClassicalAcceleration``; ``updateGeometryPlacements``, the
+    obstacle's placement (set in place), ``computeDistances`` and the reads of coal's results the
+    obstacle rows need (``min_distance`` and ``getNearestPoint1`` of every pair), in a data of its
+    own, with none of the tick's processing."""
 
     def __init__(self, state):
         self.m, self.d = state.model, state.model.createData()
         self.fids = list(state._frame_ids.values())
         self.gm = state.geom_model
         self.gd = pin.GeometryData(self.gm) if self.gm is not None else None
-        self.obstacle_geom = dict(getattr(state, "_obstacle_geom", {}))
-        self.eye = np.eye(3)
+        self.placement, self.results, self.nearest = {}, {}, {}
+        if self.gm is not None:
+            results = list(self.gd.distanceResults)
+            for oid, g in state._obstacle_geom.items():
+                self.placement[oid] = self.gd.oMg[g]
+                r = state._pairs[oid]
+                self.results[oid] = results[r.start:r.stop]
+                self.nearest[oid] = [x.getNearestPoint1 for x in self.results[oid]]
 
-    def time(self, q, qd, centres: dict) -> tuple[float, float]:
-        """(all calls, computeAllTerms alone) [s] for one state."""
+    def time(self, q, qd, centres: dict) -> tuple[float, float, float]:
+        """(all calls, computeAllTerms alone, the reads of coal's results alone) [s]."""
         m, d = self.m, self.d
         t0 = time.perf_counter()
         pin.computeAllTerms(m, d, q, qd)
@@ -59,13 +74,19 @@ class PinocchioFloor:
             pin.getFrameJacobian(m, d, fid, _LWA)
             pin.getFrameVelocity(m, d, fid, _LWA)
             pin.getFrameClassicalAcceleration(m, d, fid, _LWA)
+        reads = 0.0
         if self.gm is not None:
             pin.updateGeometryPlacements(m, d, self.gm, self.gd)
             for oid, c in centres.items():
-                self.gd.oMg[self.obstacle_geom[oid]] = pin.SE3(self.eye, c)
+                self.placement[oid].translation = c
             pin.computeDistances(self.gm, self.gd)
-        t2 = time.perf_counter()
-        return t2 - t0, t1 - t0
+            t2 = time.perf_counter()
+            for oid in centres:
+                [r.min_distance for r in self.results[oid]]
+                [f() for f in self.nearest[oid]]
+            reads = time.perf_counter() - t2
+        t3 = time.perf_counter()
+        return t3 - t0, t1 - t0, reads
 
 
 def _csc(mask: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
@@ -118,21 +139,27 @@ class OsqpFloor:
 
 
 class DaqpFloor:
-    """DAQP alone on the controller's QPs (dense, cold: ``daqp.solve`` on the tick's own values;
-    equality rows l = u as DAQP equalities), the floor of ``qp_solver: daqp``."""
+    """DAQP alone on the controller's QPs: ``daqp.solve`` with the controller's own last call
+    (the same H, f, A, bounds and warm-start sense flags, the same settings), the floor of
+    ``qp_solver: daqp``."""
 
     def __init__(self, controller):
         import daqp
         self._solve = daqp.solve
+        self.solver = controller.solver
 
     def time(self, pb) -> tuple[float, bool]:
-        """(wall time of the solve, solved) [s]."""
-        lo = np.clip(pb.l, -1e30, 1e30)
-        hi = np.clip(pb.u, -1e30, 1e30)
-        sense = np.where(lo == hi, daqp_sense.EQUALITY, 0).astype(np.intc)
-        H, A, q = np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A), pb.q.copy()
+        """(wall time of the solve, solved) [s]; ``pb`` only for the signature of OsqpFloor."""
+        s = self.solver
+        if getattr(s, "last_call", None) is None:   # an OSQP controller: its QP, cold
+            lo, hi = np.clip(pb.l, -1e30, 1e30), np.clip(pb.u, -1e30, 1e30)
+            sense = np.where(lo == hi, daqp_sense.EQUALITY, 0).astype(np.intc)
+            args, settings = (np.ascontiguousarray(pb.P), pb.q.copy(), np.ascontiguousarray(pb.A),
+                              hi, lo, sense), {"primal_tol": 1e-9}
+        else:
+            args, settings = s.last_call, s.settings
         t0 = time.perf_counter()
-        _x, _f, flag, _info = self._solve(H, q, A, hi, lo, sense)
+        _x, _f, flag, _info = self._solve(*args, **settings)
         return time.perf_counter() - t0, flag == daqp_sense.OPTIMAL
 
 

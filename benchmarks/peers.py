@@ -379,21 +379,34 @@ def tsid_available(python: str | None = None) -> str:
     return ""
 
 
-class OursOsqp:
-    """Ours with ``qp_solver: osqp`` (the default is daqp): the same controller, the other solver."""
+class OursVariant:
+    """Ours with one change, on the same states: ``ours:osqp`` (``qp_solver: osqp``),
+    ``ours:numpy`` (the NumPy reference path, ``compiled=False``), ``ours:no_obstacle`` (no
+    obstacle rows: the E2 problem TSID's formulation solves)."""
 
-    name = "ours:osqp"
-
-    def __init__(self, robot, cfg: ControllerConfig, obstacles, limits):
-        self.ctrl = WholeBodyController(robot, cfg.replace(qp_solver="osqp"))
+    def __init__(self, name: str, robot, cfg: ControllerConfig, obstacles, limits,
+                 compiled: bool | None = None):
+        self.name = name
+        self.ctrl = WholeBodyController(robot, cfg, compiled=compiled)
         self.ctrl.report_active = False      # as the node runs it (runtime.py)
-        self.obstacles, self.limits = obstacles, limits
+        self.obstacles = obstacles if cfg.obstacle_ids else {}
+        self.limits = limits
         self.failures = 0
 
     def tick(self, t, q, qd, _obs):
         res = self.ctrl.tick(t, q, qd, self.obstacles, self.limits)
         self.failures += res.fallback != "none"
         return res.tau
+
+
+def our_variants(robot, cfg: ControllerConfig, obstacles, limits) -> list[OursVariant]:
+    """ours:osqp, ours:numpy (only when the default path is the compiled one), ours:no_obstacle."""
+    out = [OursVariant("ours:osqp", robot, cfg.replace(qp_solver="osqp"), obstacles, limits)]
+    if WholeBodyController(robot, cfg).compiled is not None:
+        out.append(OursVariant("ours:numpy", robot, cfg, obstacles, limits, compiled=False))
+    out.append(OursVariant("ours:no_obstacle", robot, cfg.replace(obstacle_ids=(), obstacle_radii=()),
+                           obstacles, limits))
+    return out
 
 
 def make_peers(robot, cfg, radius: float, with_tsid: bool) -> tuple[list, dict]:
@@ -444,7 +457,7 @@ def compare(repetitions: int = 3000, with_tsid: bool = True, warmup: int = 20,
     ours = WholeBodyController(robot, cfg)
     ours.report_active = False      # as the node runs it (runtime.py): no peer reports one either
     peers, missing = make_peers(robot, cfg, obs.radius, with_tsid)
-    peers.insert(0, OursOsqp(robot, cfg, obstacles, limits))
+    peers[:0] = our_variants(robot, cfg, obstacles, limits)
     names = ["ours"] + [p.name for p in peers]
     times = {n: [] for n in names}
     cpu = {n: [] for n in names}

@@ -40,6 +40,7 @@ state silently) raises :class:`SimulationError` instead of continuing from a res
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -67,6 +68,15 @@ SOLVER_TOLERANCE = 1e-10
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a × b for 3-vectors (np.cross costs ~50 µs per call in NumPy 2 on this machine)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _index(idx: np.ndarray):
+    """A slice for indices that form one ascending contiguous range (basic indexing, no gather:
+    the arm's joints are MuJoCo's first ones), else the index array itself."""
+    idx = np.asarray(idx, dtype=int)
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
 
 
 def obstacle_body_name(obstacle_id: str) -> str:
@@ -175,6 +185,13 @@ class SimWorld:
             for o in scenario.obstacles], dtype=int)
         self._pdata = self.robot.model.createData()
         self._f6 = np.zeros(6)
+        # views of MjData's own arrays (allocated once by MuJoCo, reset in place) and the
+        # arm's indices as slices: the per-step reads and writes without lookups or gathers
+        d = self.data
+        self._qpos, self._qvel, self._ctrl, self._force = d.qpos, d.qvel, d.ctrl, d.actuator_force
+        self._qa_i, self._va_i, self._act_i = _index(self._qa), _index(self._va), _index(self._act)
+        self._warnings = d.warning.number
+        self._divergence = [int(w) for w in _DIVERGENCE]
         self.reset()
 
     # -- state -------------------------------------------------------------------------------------
@@ -202,11 +219,11 @@ class SimWorld:
 
     @property
     def q(self) -> np.ndarray:
-        return self.data.qpos[self._qa].copy()
+        return self._qpos[self._qa_i].copy()
 
     @property
     def qd(self) -> np.ndarray:
-        return self.data.qvel[self._va].copy()
+        return self._qvel[self._va_i].copy()
 
     @property
     def applied_effort(self) -> np.ndarray:
@@ -233,7 +250,9 @@ class SimWorld:
         force, torque = np.zeros(3), np.zeros(3)
         tip = d.site_xpos[self._site]
         n_tool = n_other = 0
-        for i, (g1, g2) in enumerate(d.contact.geom.reshape(-1, 2).tolist()):
+        contact = d.contact
+        frames = pos = None
+        for i, (g1, g2) in enumerate(contact.geom.tolist()):
             if self._box not in (g1, g2):
                 continue
             other = g2 if g1 == self._box else g1
@@ -241,14 +260,15 @@ class SimWorld:
                 n_other += 1
                 continue
             n_tool += 1
+            if frames is None:   # every contact's frame and position, one read each
+                frames, pos = contact.frame, contact.pos
             mujoco.mj_contactForce(m, d, i, self._f6)
-            c = d.contact[i]
-            frame = c.frame.reshape(3, 3)  # rows: normal (from geom1 to geom2), two tangents
+            frame = frames[i].reshape(3, 3)  # rows: normal (from geom1 to geom2), two tangents
             # mj_contactForce: the force geom1 exerts on geom2, in the contact frame.
             sign = 1.0 if g2 == other else -1.0
             f = sign * (frame.T @ self._f6[:3])
             force += f
-            torque += _cross(c.pos - tip, f) + sign * (frame.T @ self._f6[3:])
+            torque += _cross(pos[i] - tip, f) + sign * (frame.T @ self._f6[3:])
         return ContactWrench(force, torque, n_tool, n_other)
 
     # -- torques -----------------------------------------------------------------------------------
@@ -275,7 +295,10 @@ class SimWorld:
             a = np.asarray(tau, dtype=float)
         except (TypeError, ValueError):
             return None
-        if a.shape != (self.n,) or not np.all(np.isfinite(a)):
+        if a.shape != (self.n,):
+            return None
+        # fast path: a finite sum of squares means every entry is finite (else each is checked)
+        if not math.isfinite(float(a @ a)) and not np.all(np.isfinite(a)):
             return None
         return a
 
@@ -293,12 +316,13 @@ class SimWorld:
         if not used:
             cmd = self.hold_torque()
             self.hold_steps += 1
-        self.data.ctrl[self._act] = cmd
+        self._ctrl[self._act_i] = cmd
         mujoco.mj_step(self.model, self.data)
-        if any(self.data.warning[w].number for w in _DIVERGENCE):
+        warnings = self._warnings
+        if any(warnings[w] for w in self._divergence):
             raise SimulationError(f"MuJoCo diverged at t = {self.t:.3f} s (bad qpos/qvel/qacc); "
                                   "the run is invalid")
-        self._applied = self.data.actuator_force[self._act].copy()
+        self._applied = self._force[self._act_i].copy()
         self._wrench = self._measure_wrench()
         self.k += 1
         self._place_obstacles()

@@ -197,7 +197,7 @@ class WholeBodyController:
         t0 = time.perf_counter()
         self.counters.ticks += 1
         why = self.valid_state(q, qd)
-        if why or not np.isfinite(t):
+        if why or not math.isfinite(t):
             return self.safe_command(why or "tick time is not finite", t0=t0)
         try:
             return self._tick(float(t), np.asarray(q, float), np.asarray(qd, float),
@@ -216,18 +216,8 @@ class WholeBodyController:
         st = self.state
         st.update(q, qd, {k: o.centre for k, o in obstacles.items()},
                   {k: o.radius for k, o in obstacles.items()})
-        fs = st.frames[cfg.task_frame]
-        if not self.reference.initialised:
-            self.reference.initialise(fs.position, fs.rotation)
-        self.frame_task.position_weight = self._position_weight(cfg)
+        min_distance, task_error = self.build_qp(t, obstacles, force_limits)
         pb = self.problem
-        fast = self.compiled
-        if fast is not None and fast.ready(cfg.in_contact):
-            min_distance, task_error = fast.build(t, obstacles, force_limits, self.qdd_prev, pb)
-        else:
-            min_distance, task_error = self._build(t, cfg, obstacles, force_limits)
-            if fast is not None:
-                fast.prepare(cfg.in_contact)
         res = self.solver.solve(pb)
         solve_time, iters = res.solve_time, res.iterations
         fallback, status = "none", res.status
@@ -259,6 +249,23 @@ class WholeBodyController:
             tick_time=time.perf_counter() - t0, iterations=iters, slack_max=slack_max,
             active=self.active_set(x, res.slack) if self.report_active else [],
             min_distance=min_distance, task_error=task_error.copy())
+
+    def build_qp(self, t: float, obstacles: dict, force_limits: dict):
+        """The QP of eq. 10 for the state just given to ``self.state`` (step 2 of the tick), into
+        ``self.problem``: by the compiled kernel once the pieces built a first tick (their
+        constants), else by the pieces. Returns ({obstacle id: min signed distance}, task error)."""
+        cfg = self.config
+        fs = self.state.frames[cfg.task_frame]
+        if not self.reference.initialised:
+            self.reference.initialise(fs.position, fs.rotation)
+        self.frame_task.position_weight = self._position_weight(cfg)
+        fast = self.compiled
+        if fast is not None and fast.ready(cfg.in_contact):
+            return fast.build(t, obstacles, force_limits, self.qdd_prev, self.problem)
+        out = self._build(t, cfg, obstacles, force_limits)
+        if fast is not None:
+            fast.prepare(cfg.in_contact)
+        return out
 
     def _build(self, t, cfg, obstacles, force_limits):
         """The QP of this tick by the pieces (the reference path): each task adds its cost term,

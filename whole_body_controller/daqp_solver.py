@@ -38,6 +38,7 @@ class DaqpSolver:
         self._sense, self._base = np.zeros(m, np.intc), np.zeros(m, np.intc)
         self._last_buf = np.zeros(m, np.intc)
         self._last: np.ndarray | None = None     # sense flags of the last hard solution
+        self.last_call = None
         #: compiled checks and sense flags (whole_body_controller.compiled), None = NumPy
         self.kernels = kernels
 
@@ -81,6 +82,7 @@ class DaqpSolver:
                 H, A, f = (np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A),
                            np.ascontiguousarray(pb.q))
             starts = (base,) if self._last is None else (warm, base)
+            self.last_call = (H, f, A, hi, lo, starts[0])   # the first solve's inputs (benchmarks)
         iters = 0
         status = "not solved"
         for sense in starts:
