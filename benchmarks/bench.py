@@ -298,16 +298,28 @@ def targets(r: dict) -> list[dict]:
                     "met": None if value is None or target == "(info)" else bool(met)})
 
     ours = _get(r, "peers", "ours")
+    e2 = _get(r, "controller", "E2")
+    f = floor_of(e2)
+    ratio = e2["tick"]["median_us"] / f if f else None
+    add("controller tick E2 / its floor (Pinocchio/coal calls + DAQP, medians, same run)", ratio,
+        "<= 1.5", ratio is not None and ratio <= 1.5)
+    p99 = _get(r, "controller", "E2", "tick", "p99_us")
+    add("controller tick p99 (E2, all constraints) [us]", p99, "<= 200", p99 is not None and p99 <= 200)
+    tf = _get(r, "peers", "peers", "tsid")
+    v = tf["ratio_ours_over_peer"]["median"] if tf else None
+    add("ours / TSID formulation (C++ end to end, no obstacle row), median", v, "<= 4",
+        v is not None and v <= 4)
+    v = tsid_ratio(r, "ours:no_obstacle")
+    add("ours without the obstacle rows / TSID formulation, median", v, "<= 4",
+        v is not None and v <= 4)
     ts = _get(r, "peers", "peers", "tsid_solver")
     ratio = ts["ratio_ours_over_peer"]["median"] if ts else None
     add("controller tick <= 1.0x the TSID(-solver) peer (median ratio)", ratio, "<= 1.0",
         ratio is not None and ratio <= 1.0)
-    tf = _get(r, "peers", "peers", "tsid")
-    add("controller tick / TSID formulation (C++, no obstacle row), median ratio",
-        tf["ratio_ours_over_peer"]["median"] if tf else None, "(info)", True)
-    p99 = _get(r, "controller", "E2", "tick", "p99_us")
-    add("controller tick p99 (E2, all constraints) [us]", p99, "<= 200", p99 is not None and p99 <= 200)
     add("controller tick median in the peer loop [us]", ours and ours["median_us"], "(info)", True)
+    sim = r.get("sim", {})
+    v = (sim["node_step"]["median_us"] / sim["mj_step"]["median_us"]) if "mj_step" in sim else None
+    add("sim node step / mj_step (medians)", v, "<= 3", v is not None and v <= 3)
     st = _get(r, "smoother", "smoother_tick", "default") or _get(r, "smoother", "smoother_tick")
     p99s = _find_smoother_p99(st, 150)
     add("smoother tick p99 at N = 150 [ms] (smoother_tick.py)", p99s, "<= 2",
@@ -325,6 +337,21 @@ def targets(r: dict) -> list[dict]:
     add("over ROS, lockstep, 3 nodes + recorder: real-time factor", rr, ">= 1", rr is not None and rr >= 1)
     add("over ROS: skipped ticks", sk, "0", sk is not None and sk == 0)
     return out
+
+
+def floor_of(c: dict | None):
+    """The floor of a controller_tick configuration [us]: Pinocchio/coal calls + the solver alone
+    (medians of the same run)."""
+    if not c or "floor_pinocchio" not in c:
+        return None
+    solver = c["floor_osqp"] if c.get("solver") == "osqp" else c["floor_daqp"]
+    return c["floor_pinocchio"]["median_us"] + solver["median_us"]
+
+
+def tsid_ratio(r: dict, name: str):
+    """Median of a peer row over the TSID formulation's median (same peer loop)."""
+    p, t = _get(r, "peers", "peers", name), _get(r, "peers", "peers", "tsid")
+    return p["median_us"] / t["median_us"] if p and t else None
 
 
 def _find_smoother_p99(st, n: int):
@@ -370,24 +397,26 @@ def table(r: dict) -> str:
          f"{r['machine_start']['np_eye7_us']:.2f} µs (an idle desktop: ≈ 0.5 µs).", "",
          "| what | median / p99 [µs] | floor (same run) | median / p99 [µs] | overhead over the floor |",
          "|---|---|---|---|---|"]
-    for cfg in ("E2", "E1", "E2/osqp"):
+    for cfg in ("E2", "E2/numpy", "E1", "E2/osqp"):
         c = _get(r, "controller", cfg)
         if not c or "tick" not in c:
             continue
         osqp_cfg = cfg.endswith("osqp")
         solver = "OSQP" if osqp_cfg else "DAQP"
         tick, pf = c["tick"], c["floor_pinocchio"]
-        of = c["floor_osqp"] if osqp_cfg else c.get("floor_daqp", c["floor_osqp"])
+        of = c["floor_osqp"] if osqp_cfg else c["floor_daqp"]
         floor = pf["median_us"] + of["median_us"]
-        L.append(f"| controller tick {cfg} (all constraints) | {fmt(tick)} | Pinocchio/coal calls "
+        path = "compiled" if c.get("compiled") else "NumPy"
+        L.append(f"| controller tick {cfg} ({path} path) | {fmt(tick)} | Pinocchio/coal calls "
                  f"+ {solver} alone | {pf['median_us']:.1f} + {of['median_us']:.1f} = {floor:.1f} | "
                  f"{tick['median_us'] / floor:.2f}× |")
         L.append(f"| ↳ model update (RobotState.update) {cfg} | {fmt(c['model_update'])} | Pinocchio/"
-                 f"coal calls of it | {fmt(pf)} (computeAllTerms {c['floor_dynamics']['median_us']:.1f}) "
+                 f"coal calls of it | {fmt(pf)} (computeAllTerms {c['floor_dynamics']['median_us']:.1f}, "
+                 f"coal result reads {c['floor_reads']['median_us']:.1f}) "
                  f"| {c['model_update']['median_us'] / pf['median_us']:.2f}× |")
-        L.append(f"| ↳ QP build {cfg} | {fmt(c['qp_build'])} | - | - | - |")
+        L.append(f"| ↳ QP build (build_qp) {cfg} | {fmt(c['qp_build'])} | - | - | - |")
         floor_what = (f"OSQP update + solve (C timers) | {fmt(of)} ({c['floor_osqp_c']['median_us']:.1f})"
-                      if osqp_cfg else f"daqp.solve on the same QP | {fmt(of)}")
+                      if osqp_cfg else f"daqp.solve, the same call | {fmt(of)}")
         L.append(f"| ↳ solve ({solver.capitalize()}Solver.solve) {cfg} | {fmt(c['solve'])} | {floor_what} | "
                  f"{c['solve']['median_us'] / of['median_us']:.2f}× |")
     sq = _get(r, "controller", "saved_qp")
@@ -396,8 +425,10 @@ def table(r: dict) -> str:
                  f"{fmt(sq['cold'])} | warm | {fmt(sq['warm'])} | - |")
     s = r.get("sim", {})
     if "mj_step" in s:
-        for k, label in (("node_step", "sim node step"), ("node_step_serialized",
-                                                           "sim node step + serialization")):
+        for k, label in (("world_step", "SimWorld.step"), ("node_step", "sim node step"),
+                         ("node_step_serialized", "sim node step + serialization")):
+            if k not in s:
+                continue
             L.append(f"| {label} ({s['scenario']}) | {fmt(s[k])} | mj_step alone | "
                      f"{fmt(s['mj_step'])} | {s[k]['median_us'] / s['mj_step']['median_us']:.1f}× |")
     p = r.get("peers", {})
@@ -405,6 +436,7 @@ def table(r: dict) -> str:
         L += ["", f"Peers, same problem (E2 tick), taking turns in blocks of 50 ticks on the same "
               f"{p['repetitions']} closed-loop states ({p.get('machine', {}).get('executable', 'this interpreter')}):",
               "", peers.table(p)]
+        L += ["", *side_by_side(r)]
     L += ["", "| closed loop (E2, MPC smoothing) | sim s | wall s | real-time factor | skipped / late ticks |",
           "|---|---|---|---|---|"]
     ip = r.get("closed_loop_in_process", {})
@@ -461,6 +493,30 @@ def table(r: dict) -> str:
         met = {True: "yes", False: "**no**", None: "-"}[t["met"]]
         L.append(f"| {t['target']} | {t['goal']} | {v} | {met} |")
     return "\n".join(L)
+
+
+def side_by_side(r: dict) -> list[str]:
+    """The E2 tick, its floor and TSID in one table: controller_tick's loop (floor, stages) and
+    the peer loop (ours, its variants, TSID on the same states)."""
+    L = ["| E2 tick, side by side | median / p99 [µs] | / its floor | / TSID formulation |",
+         "|---|---|---|---|"]
+    e2, tsid = _get(r, "controller", "E2"), _get(r, "peers", "peers", "tsid")
+    f = floor_of(e2)
+    if e2 and f:
+        L.append(f"| floor: Pinocchio/coal calls + daqp.solve (controller_tick loop) | {f:.1f} | 1 | "
+                 f"{f / tsid['median_us']:.2f} |" if tsid else f"| floor | {f:.1f} | 1 | - |")
+        for name in ("model_update", "qp_build", "solve"):
+            L.append(f"| ↳ stage {name} | {fmt(e2[name])} | - | - |")
+        L.append(f"| ours, controller_tick loop | {fmt(e2['tick'])} | {e2['tick']['median_us'] / f:.2f} | "
+                 + (f"{e2['tick']['median_us'] / tsid['median_us']:.2f} |" if tsid else "- |"))
+    rows = [("ours (peer loop)", _get(r, "peers", "ours"))] + [
+        (n, _get(r, "peers", "peers", n)) for n in ("ours:numpy", "ours:no_obstacle", "tsid_solver",
+                                                   "tsid")]
+    for name, v in rows:
+        if v:
+            L.append(f"| {name} | {v['median_us']:.1f} / {v['p99_us']:.1f} | - | "
+                     + (f"{v['median_us'] / tsid['median_us']:.2f} |" if tsid else "- |"))
+    return L
 
 
 def _load(r: dict) -> str:

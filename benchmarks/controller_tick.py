@@ -138,7 +138,8 @@ def measure(repetitions: int = 2000, save_qp: str | Path | None = None) -> dict:
         r = run(mode, repetitions, save_qp if name == "E2" else None, solver, compiled)
         out[name] = {part: stats(r[part] * 1e-6) for part in PARTS}
         out[name].update(fallbacks=int(r["fallbacks"]), floor_failures=int(r["floor_failures"]),
-                         active_rows=int(r["active_rows"]), compiled=bool(r["compiled"]))
+                         active_rows=int(r["active_rows"]), compiled=bool(r["compiled"]),
+                         solver=solver)
     return out
 
 

@@ -1,6 +1,8 @@
 """Time one simulation step of sim_bridge: ``mj_step`` alone, and the node's whole per-step work.
 
-"node step" = what the sim_bridge node does each step except ROS transport: build /clock,
+"world step" = ``SimWorld.step`` alone (sim_bridge/world.py: command check, ``mj_step``, the
+divergence check, applied torques, contact wrench, mocap obstacles); "node step" = what the
+sim_bridge node does each step except ROS transport: build /clock,
 /contact_wrench and /joint_states, the two previews on MPC steps (ScenarioPlayer + bound_msgs), then
 ``SimWorld.step`` (command validation, ``mj_step``, applied torques, contact wrench, mocap
 obstacles); "+ serialization" also CDR-serializes every message (rclpy.serialization, what a
@@ -31,7 +33,7 @@ from smooth_constraint_control.models.robot_model import load_robot_model
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import stats  # noqa: E402
 
-LABELS = {"mj_step alone": "mj_step", "node step": "node_step",
+LABELS = {"mj_step alone": "mj_step", "world step": "world_step", "node step": "node_step",
           "node step + serialization": "node_step_serialized"}
 
 
@@ -107,6 +109,18 @@ def step_samples(n: int, scenario_file: str = "e1_force.yaml") -> tuple[dict[str
             contacts.append(w.contact_wrench().contacts)
         results[label] = samples
 
+    w.reset()          # SimWorld.step alone (command check, mj_step, divergence check, wrench)
+    samples = []
+    for i in range(n + 200):
+        if w.done:
+            w.reset()
+        tau = controller()
+        t0 = time.perf_counter()
+        w.step(tau)
+        if i >= 200:
+            samples.append(time.perf_counter() - t0)
+    results["world step"] = samples
+
     w.reset()
     model, data = w.model, w.data
     samples = []
@@ -138,7 +152,7 @@ def main(argv=None) -> int:
     results, contacts, scenario = step_samples(args.repetitions, args.scenario)
     print(f"sim_bridge step, scenario '{scenario.name}', dt = {scenario.dt} s, "
           f"tool in contact in {contacts:.0f} % of the timed steps, MuJoCo {mujoco.__version__}")
-    for label in ("mj_step alone", "node step", "node step + serialization"):
+    for label in ("mj_step alone", "world step", "node step", "node step + serialization"):
         print(f"  {label:27s} {_stats(results[label])}")
     return 0
 

@@ -54,6 +54,9 @@ def test_peers_solve_the_same_problem():
         assert p["failures"] == 0
         # obstacle rows inactive at the start: the same QP up to OSQP's tolerance
         assert p["max_abs_dtau"] < 1e-3, (name, p)
+    if "ours:numpy" in res["peers"]:      # the compiled path is the default: its reference
+        assert res["peers"]["ours:numpy"]["max_abs_dtau"] < 1e-9
+    assert res["peers"]["ours:no_obstacle"]["failures"] == 0
     assert "| ours (whole_body_controller, daqp) |" in peers.table(res)
     assert "| ours:osqp |" in peers.table(res)
 

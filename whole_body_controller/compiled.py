@@ -31,9 +31,10 @@ _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 # par: the pieces' live scalars (CompiledBuild.configure)
 KP_POS, KD_POS, KP_ROT, KD_ROT, MAX_ERR, POST_KP, POST_KD, POST_W, JERK_W, FORCE_W, F_REF, \
     QLIM_DT, VLIM_DT, OBS_DT, D_SAFE, AMPLITUDE, FREQUENCY, N_PAR = range(18)
-# lay: dimensions and row offsets (CompiledBuild.__init__)
+# lay: dimensions, row offsets, the offsets of CompiledBuild's workspace (CompiledBuild.__init__)
 NV, NC, NX, NROWS, R_EOM, R_RIGID, R_POS, R_VEL, R_OBS, R_FB, R_CB, NPAIR, NOBS, NCB, TASK_FRAME, \
-    IN_CONTACT, ON0, ON1, ON2, CONTACT_FRAMES = range(20)
+    IN_CONTACT, ON0, ON1, ON2, W_PAR, W_VEC, W_NORMALS, W_BASES, W_LIMITS, W_OBS, W_PRESENT, \
+    W_ERR, W_DMIN, W_DSIG, W_SCR, W_END, DAQP, CONTACT_FRAMES = range(33)
 
 
 @_jit
@@ -234,17 +235,27 @@ def _force_rows(l, u, limits, lay):
 
 
 @_jit
-def build_qp(lay, par, vec, normals, bases, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev,
-             has_prev, limits, obs, present, dist, normal, jac, vel, bias, active, P, f, A, l, u,
-             err, dmin, dsig, scr):
-    """The QP of eq. 10 for this tick: cost (P, f zeroed, then the tasks) and the rows."""
-    nv = lay[NV]
+def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev, has_prev, dist,
+             normal, jac, vel, bias, active, flat, lu, lu_clip, sense, base, last, has_last):
+    """The QP of eq. 10 for this tick into the problem's buffers (``flat`` = [P, q, A], ``lu`` =
+    [l; u]): the cost (zeroed, then the tasks) and the rows; then, for DAQP (lay[DAQP]), its
+    inputs (:func:`daqp_prepare`, whose result is returned; True otherwise)."""
+    nv, nc, nx, m = lay[NV], lay[NC], lay[NX], lay[NROWS]
+    P, f = flat[:nx * nx].reshape(nx, nx), flat[nx * nx:nx * nx + nx]
+    A, l, u = flat[nx * nx + nx:].reshape(m, nx), lu[0], lu[1]
+    par, vec = ws[lay[W_PAR]:lay[W_VEC]], ws[lay[W_VEC]:lay[W_NORMALS]]
+    normals = ws[lay[W_NORMALS]:lay[W_BASES]].reshape(nc, 3)
+    bases = ws[lay[W_BASES]:lay[W_LIMITS]].reshape(nc, 3, 3)
+    limits, obs = ws[lay[W_LIMITS]:lay[W_OBS]], ws[lay[W_OBS]:lay[W_PRESENT]].reshape(-1, 11)
+    present, err, dmin = ws[lay[W_PRESENT]:lay[W_ERR]], ws[lay[W_ERR]:lay[W_DMIN]], \
+        ws[lay[W_DMIN]:lay[W_DSIG]]
+    dsig, scr = ws[lay[W_DSIG]:lay[W_SCR]].reshape(-1, lay[NPAIR]), ws[lay[W_SCR]:lay[W_END]]
     P[:, :] = 0.0
     f[:] = 0.0
     ref = scr[:9].reshape(3, 3)     # position, velocity, acceleration of the frame reference
     ref[:, :] = 0.0
     cmd, WE = scr[9:15], scr[15:15 + 6 * nv].reshape(6, nv)
-    cen, ax = vec[5 * nv + lay[NX]:], vec[5 * nv + lay[NX] + 3:]
+    cen, ax = vec[5 * nv + nx:], vec[5 * nv + nx + 3:]
     if lay[IN_CONTACT]:
         for i in range(3):
             ref[0, i] = cen[i]
@@ -261,6 +272,9 @@ def build_qp(lay, par, vec, normals, bases, t, q, qd, M, h, Jf, Vf, Af, Rpos, W,
     _dynamics_rows(A, l, u, q, qd, M, h, Jf, Af, vec, bases, lay, par)
     _obstacle_rows(A, l, obs, present, dist, normal, jac, vel, bias, active, lay, par, dmin, dsig)
     _force_rows(l, u, limits, lay)
+    if lay[DAQP]:
+        return daqp_prepare(flat, lu, lu_clip, sense, base, last, has_last)
+    return True
 
 
 @_jit

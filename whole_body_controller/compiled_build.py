@@ -47,21 +47,40 @@ class CompiledBuild:
         lay[k.TASK_FRAME] = names.index(cfg.task_frame)
         lay[k.CONTACT_FRAMES:] = [names.index(f) for f in cfg.contact_frames]
         lay[[k.ON0, k.ON1, k.ON2]] = ctrl.rigid_contact.constrained
-        self.lay = lay
-        self.par = np.zeros(k.N_PAR)
-        self.vec = np.zeros(5 * nv + var.n + 6)
-        self.normals = np.array(ctrl.force_task.normals, float).reshape(nc, 3)
-        self.bases = np.array(ctrl.rigid_contact.bases, float).reshape(nc, 3, 3)
-        self._bound_ids = list(ctrl.force_bound.bound_ids) + list(ctrl.coupled_bound.bound_ids)
-        self.limits = np.zeros(nc + ncb)
         K, P = len(st.obstacle_ids), len(st.pair_names)
-        self.obs, self.present = np.zeros((K, 11)), np.zeros(K, dtype=bool)
-        self.dmin, self.dsig = np.zeros(K), np.zeros((K, P))
-        self.err = np.zeros(6)
-        self.scr = np.zeros(15 + 6 * nv)
+        # one workspace for the kernel's own arrays (one argument instead of eleven), offsets in lay
+        sizes = ((k.W_PAR, k.N_PAR), (k.W_VEC, 5 * nv + var.n + 6), (k.W_NORMALS, 3 * nc),
+                 (k.W_BASES, 9 * nc), (k.W_LIMITS, nc + ncb), (k.W_OBS, 11 * K), (k.W_PRESENT, K),
+                 (k.W_ERR, 6), (k.W_DMIN, K), (k.W_DSIG, K * P), (k.W_SCR, 15 + 6 * nv))
+        offset = 0
+        for key, size in sizes:
+            lay[key] = offset
+            offset += size
+        lay[k.W_END] = offset
+        self.ws = ws = np.zeros(offset)
+
+        def view(key, nxt, shape=None):
+            v = ws[lay[key]:lay[nxt]]
+            return v if shape is None else v.reshape(shape)
+
+        self.par, self.vec = view(k.W_PAR, k.W_VEC), view(k.W_VEC, k.W_NORMALS)
+        self.normals = view(k.W_NORMALS, k.W_BASES, (nc, 3))
+        self.bases = view(k.W_BASES, k.W_LIMITS, (nc, 3, 3))
+        self.normals[:] = np.array(ctrl.force_task.normals, float).reshape(nc, 3)
+        self.bases[:] = np.array(ctrl.rigid_contact.bases, float).reshape(nc, 3, 3)
+        self.limits, self.obs = view(k.W_LIMITS, k.W_OBS), view(k.W_OBS, k.W_PRESENT, (K, 11))
+        self.present, self.err = view(k.W_PRESENT, k.W_ERR), view(k.W_ERR, k.W_DMIN)
+        self.dmin, self.dsig = view(k.W_DMIN, k.W_DSIG), view(k.W_DSIG, k.W_SCR, (K, P))
+        self._bound_ids = list(ctrl.force_bound.bound_ids) + list(ctrl.coupled_bound.bound_ids)
         self._zeros = np.zeros(nv)
         self._mode = None          # the contact mode whose constants the pieces wrote
         self._packed = None        # (posture target, reference centre) packed into vec
+        # DAQP's inputs prepared by the same kernel call (DaqpSolver.take_prepared)
+        self.solver = ctrl.solver if getattr(ctrl.solver, "kernels", None) is not None else None
+        lay[k.DAQP] = self.solver is not None
+        self.lay = lay
+        self._no_solver = (np.zeros((2, 0)), np.zeros(0, np.intc), np.zeros(0, np.intc),
+                           np.zeros(0, np.intc), False)
 
     @staticmethod
     def supports(ctrl) -> bool:
@@ -131,18 +150,25 @@ class CompiledBuild:
         fs = st.frames[c.config.task_frame]
         e_rot = pin.log3(c.reference.rotation @ fs.rotation.T)
         has_prev = qdd_prev is not None
-        self.k.build_qp(self.lay, self.par, self.vec, self.normals, self.bases, t, st.q, st.qd,
-                        st.M, st.h, st.frame_jacobian, st.frame_velocity, st.frame_bias,
-                        st.frame_position, c.frame_task.weight_matrix(), e_rot,
-                        qdd_prev if has_prev else self._zeros, has_prev, self.limits, obs,
-                        present, st.pair_distance, st.pair_normal, st.pair_jacobian,
-                        st.pair_velocity, st.pair_bias, st.pair_active, pb.P, pb.q, pb.A, pb.l,
-                        pb.u, self.err, self.dmin, self.dsig, self.scr)
+        s = self.solver
+        if s is not None:
+            lu_clip, sense, base, last, has_last = s.prepare_buffers()
+        else:
+            lu_clip, sense, base, last, has_last = self._no_solver
+        ok = self.k.build_qp(self.lay, self.ws, t, st.q, st.qd, st.M, st.h, st.frame_jacobian,
+                             st.frame_velocity, st.frame_bias, st.frame_position,
+                             c.frame_task.weight_matrix(), e_rot,
+                             qdd_prev if has_prev else self._zeros, has_prev, st.pair_distance,
+                             st.pair_normal, st.pair_jacobian, st.pair_velocity, st.pair_bias,
+                             st.pair_active, pb._flat, pb._lu, lu_clip, sense, base, last, has_last)
+        if s is not None:
+            s.prepared(pb, ok)
         c.frame_task.last_error = self.err
-        last = c.obstacle.last_distance
-        last.clear()
+        last_d = c.obstacle.last_distance
+        last_d.clear()
+        out = {}
         for k, oid in enumerate(st.obstacle_ids):
             if present[k]:
-                last[oid] = self.dsig[k]
-        return {oid: float(self.dmin[k]) for k, oid in enumerate(st.obstacle_ids) if present[k]}, \
-            self.err
+                last_d[oid] = self.dsig[k]
+                out[oid] = float(self.dmin[k])
+        return out, self.err

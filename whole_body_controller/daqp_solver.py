@@ -39,15 +39,32 @@ class DaqpSolver:
         self._last_buf = np.zeros(m, np.intc)
         self._last: np.ndarray | None = None     # sense flags of the last hard solution
         self.last_call = None
+        self._prepared = None
         #: compiled checks and sense flags (whole_body_controller.compiled), None = NumPy
         self.kernels = kernels
 
     def configure(self, cfg) -> None:
         self.slack_weight = float(cfg.slack_weight)
 
+    def prepare_buffers(self):
+        """(clipped bounds, warm sense, cold sense, last active set, has one): the buffers the
+        compiled QP build fills with :func:`.compiled.daqp_prepare` (CompiledBuild.build)."""
+        return self._lu_clip, self._sense, self._base, self._last_buf, self._last is not None
+
+    def prepared(self, pb: QPProblem, ok: bool) -> None:
+        """The compiled build just filled the buffers for ``pb`` (``ok``: the data is finite);
+        the next :meth:`solve` of ``pb`` uses them instead of preparing again."""
+        self._prepared = (pb, ok)
+
     def _inputs(self, pb: QPProblem):
         """(lo, hi, warm sense, cold sense) of the hard QP on the problem's own buffers, or None
         for non-finite data. The warm sense is the last active set off the equality rows."""
+        prepared, self._prepared = self._prepared, None
+        if prepared is not None and prepared[0] is pb:
+            if not prepared[1]:
+                return None
+            lu = self._lu_clip
+            return lu[0], lu[1], self._sense, self._base
         k = self.kernels
         if k is not None and pb._flat is not None and pb._lu is not None:
             last = self._last
@@ -94,7 +111,7 @@ class DaqpSolver:
                                    time.perf_counter() - t0)
             iters += int(info["iterations"])
             status = "solved" if flag == daqp_sense.OPTIMAL else f"daqp exit flag {flag}"
-            if flag == daqp_sense.OPTIMAL and math.isfinite(x.sum()):
+            if flag == daqp_sense.OPTIMAL and (math.isfinite(x @ x) or np.all(np.isfinite(x))):
                 break
         else:
             if not relaxed:
