@@ -161,9 +161,10 @@ def main(argv=None) -> int:
             print(f"{name:<8} {part:<15} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
         floor = np.median(r["floor_pinocchio"]) + np.median(r["floor_osqp" if solver == "osqp"
                                                               else "floor_daqp"])
-        print(f"{name:<8} compiled {r['compiled']}, tick / floor (medians) "
-              f"{np.median(r['tick']) / floor:.2f}, hard QP failures {r['fallbacks']}, active rows "
-              f"at the end {r['active_rows']}, floor solver failures {r['floor_failures']}")
+        print(f"{name:<8} compiled path {r['compiled']}, tick / floor (medians) "
+              f"{np.median(r['tick']) / floor:.2f}")
+        print(f"{name:<8} hard QP failures {r['fallbacks']}, active rows at the end "
+              f"{r['active_rows']}, floor solver failures {r['floor_failures']}")
     return 0
 
 
