@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .bound_inputs import ObstacleState
+
 
 def load_kernels():
     """The module of compiled kernels, or None when numba is not installed."""
@@ -26,8 +28,41 @@ def load_kernels():
     return compiled
 
 
+_WARM_UP: list[bool] = []   # the result of this process's warm-up, once
+
+
+def warm_up(controller_class, robot, cfg) -> bool:
+    """Compile the kernels (or load them from numba's cache: ≈ 7 s the first time in a fresh
+    clone, ≈ 0.5 s after) before the first real tick, by two ticks of a throwaway controller
+    (``controller_class``) at the neutral configuration with one far obstacle (every kernel): a
+    node pays it at start-up, not in its first answer. False if those ticks did not run the
+    compiled path cleanly."""
+    if _WARM_UP:
+        return _WARM_UP[0]
+    _WARM_UP.append(True)
+    nv, far = robot.nv, np.full(3, 1e3)
+    cfg = cfg.replace(obstacle_ids=("warm_up",), obstacle_radii=(0.05,))
+    obstacles = {"warm_up": ObstacleState(far, np.zeros(3), np.zeros(3), 0.05, 0.0)}
+    ctrl = controller_class(robot, cfg, compiled=True)
+    q = pin.neutral(robot.model)
+    ok = ctrl.compiled is not None
+    for k in range(2):
+        res = ctrl.tick(k * cfg.dt, q, np.zeros(nv), obstacles, {})
+        ok = ok and res.fallback != "safe"
+    _WARM_UP[0] = ok
+    return ok
+
+
 class CompiledBuild:
     """Buffers and packed values of ``compiled.build_qp`` for one controller."""
+
+    @classmethod
+    def create(cls, ctrl, kernels):
+        """The compiled build of ``ctrl``, or None (no kernels, or a state the kernels do not
+        cover: obstacles on a robot with meshes)."""
+        if kernels is None or not cls.supports(ctrl):
+            return None
+        return cls(ctrl, kernels)
 
     def __init__(self, ctrl, kernels):
         self.k = k = kernels

@@ -32,7 +32,7 @@ from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.models.robot_model import RobotModel
 
 from .bound_inputs import ObstacleState
-from .compiled_build import CompiledBuild, load_kernels
+from .compiled_build import CompiledBuild, load_kernels, warm_up
 from .config import ControllerConfig
 from .constraints import (ContactForceBound, CoupledForceBound, EquationOfMotion, JointPositionLimit,
                           JointVelocityLimit, ObstacleAvoidance, RigidContact, TorqueLimit)
@@ -155,16 +155,12 @@ class WholeBodyController:
         self.report_active = True
         self._last_solution = None
         #: the compiled QP build (None: the pieces build every tick)
-        self.compiled = CompiledBuild(self, kernels) if kernels is not None else None
-        if self.compiled is not None and not CompiledBuild.supports(self):
-            self.compiled = None
+        self.compiled = CompiledBuild.create(self, kernels)
         self._configure(cfg)
-        if kernels is not None and not _warm_up(robot, cfg):
+        if kernels is not None and not warm_up(type(self), robot, cfg):
             if compiled:
                 raise RuntimeError("the compiled hot path failed its warm-up tick")
-            self.compiled = self.state.kernels = None     # the reference path
-            if isinstance(self.solver, DaqpSolver):
-                self.solver.kernels = None
+            self.compiled = self.state.kernels = self.solver.kernels = None  # the reference path
 
     # -- run-time tuning ---------------------------------------------------------------------------
     def _configure(self, cfg: ControllerConfig) -> None:
@@ -369,30 +365,6 @@ class WholeBodyController:
         return TickResult(tau=tau, qdd=None, forces=None, status=status, fallback="safe",
                           solve_time=solve_time, tick_time=time.perf_counter() - t0, iterations=0,
                           slack_max=0.0, active=[], min_distance={}, task_error=None, reason=reason)
-
-
-_WARM_UP: list[bool] = []   # the result of this process's warm-up (compiled kernels), once
-
-
-def _warm_up(robot: RobotModel, cfg: ControllerConfig) -> bool:
-    """Compile the kernels (or load them from numba's cache: ≈ 7 s the first time in a fresh
-    clone, ≈ 0.4 s after) before the first real tick, by two ticks of a throwaway controller at
-    the neutral configuration (obstacles far away): a node pays it at start-up, not in its first
-    answer. False if those ticks did not run the compiled path cleanly."""
-    if _WARM_UP:
-        return _WARM_UP[0]
-    _WARM_UP.append(True)
-    nv, far = robot.nv, np.full(3, 1e3)
-    cfg = cfg.replace(obstacle_ids=("warm_up",), obstacle_radii=(0.05,))   # every kernel
-    obstacles = {"warm_up": ObstacleState(far, np.zeros(3), np.zeros(3), 0.05, 0.0)}
-    ctrl = WholeBodyController(robot, cfg, compiled=True)
-    q = pin.neutral(robot.model)
-    ok = ctrl.compiled is not None
-    for k in range(2):
-        res = ctrl.tick(k * cfg.dt, q, np.zeros(nv), obstacles, {})
-        ok = ok and res.fallback != "safe"
-    _WARM_UP[0] = ok
-    return ok
 
 
 def _obstacle_finite(o: ObstacleState) -> bool:
