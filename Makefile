@@ -1,16 +1,26 @@
 # Two commands (README): `make demo` runs the main job, `make test` runs the tests.
-# Each creates .venv with Python 3.11 and installs the pinned requirements first.
-PYTHON ?= python3
+# Each creates .venv with Python 3.11 and installs the pinned requirements first (`make venv`:
+# ros, runtime and test requirements; the benchmark-only ones, requirements/bench.txt, come with
+# `make bench` and `make test`, whose benchmark smoke tests run the qpsolvers peers).
+# PYTHON: the interpreter the venv is made from; it must be Python 3.11 (checked).
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || echo python3)
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
-REQ    := requirements/ros.txt requirements/runtime.txt requirements/test.txt requirements/bench.txt
+REQ    := requirements/ros.txt requirements/runtime.txt requirements/test.txt
 STAMP  := $(VENV)/.installed
+BENCH_STAMP := $(VENV)/.bench-installed
 
-.PHONY: venv demo test bench bench-tsid clean
+.PHONY: venv demo sweep test bench bench-tsid clean check-python
 
 venv: $(STAMP)
 
+check-python:
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' 2>/dev/null || { \
+	  echo "error: $(PYTHON) is not Python 3.11 (found: $$($(PYTHON) --version 2>&1)); the pinned" \
+	       "requirements are for 3.11: make PYTHON=/path/to/python3.11 ..." >&2; exit 1; }
+
 $(STAMP): $(REQ) requirements/constraints.txt setup.py setup.cfg package.xml
+	@$(MAKE) --no-print-directory check-python PYTHON="$(PYTHON)"
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet $(addprefix -r ,$(REQ)) -c requirements/constraints.txt
@@ -24,7 +34,14 @@ DEMO_ARGS ?=
 demo: $(STAMP)
 	$(PY) -m smooth_constraint_control.study.experiments $(DEMO_ARGS)
 
-test: $(STAMP)
+# `make sweep`: the alpha/beta x N_T map of the obstacle MPC on Table I's E2, in process (the same
+# loop as over ROS) -> results/sweep.json, results/fig_sweep.png. SWEEP_ARGS: e.g. "--jobs 1",
+# "--resume" (keep the points already made by the same code).
+SWEEP_ARGS ?=
+sweep: $(STAMP)
+	$(PY) -m smooth_constraint_control.study.sweep $(SWEEP_ARGS)
+
+test: $(BENCH_STAMP)
 	$(PY) -m pytest test -ra
 
 # `make bench`: every benchmark in one run (benchmarks/bench.py) -> results/bench.json, the table
@@ -32,7 +49,6 @@ test: $(STAMP)
 # never runtime ones) are installed into the venv first. The TSID peers run in a separate venv,
 # built once by `make bench-tsid` (a source build, 10-25 min); without it they are reported as
 # not run, with the reason.
-BENCH_STAMP := $(VENV)/.bench-installed
 TSID_VENV   ?= benchmarks/.venv-tsid
 
 $(BENCH_STAMP): $(STAMP) requirements/bench.txt

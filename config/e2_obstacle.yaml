@@ -1,7 +1,10 @@
-# Scenario E2 (paper §IV.B, Table I): tool_tip tracks x_ref(t) = c + A sin(2 pi f t) e_y with
+# Scenario E2, "late approach" (the main job's second E2 table; Table I itself is
+# e2_onto_tool.yaml): tool_tip tracks x_ref(t) = c + A sin(2 pi f t) e_y with
 # c = tool_tip at q0, A = 0.15 m, f = 0.25 Hz, orientation held (tool down). The sphere
 # "obstacle_1" (r = 0.05 m) sits 0.40 m beside the path centre, jumps onto the path (0.05 m) at
-# 3.8 s and back at 5.8 s. Layout and validation: smooth_constraint_control/contract/scenario.py.
+# 3.8 s and back at 5.8 s. The tool, elsewhere on the sinusoid at 3.8 s, meets the sphere 33 ms
+# later, when the smoothed one has arrived in every row: the approach does not load the arm, the
+# release does (docs/study.md). Layout and validation: smooth_constraint_control/contract/scenario.py.
 name: e2_obstacle
 duration: 8.0
 # timing: the paper's (dt 1 ms, mpc_step T 10 ms, preview_horizon N_T 1.5 s), the defaults of

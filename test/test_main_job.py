@@ -117,19 +117,26 @@ def test_metrics_match_the_bag_read_independently():
 
 
 def test_e2_torque_rate_ordering():
-    """Table I: (i) > (ii) ≥ (iii) > (iv) in max |τ̇|. (ii) and (iii) may tie: their peak is at
-    the release after the jump away (5.8 s), where the preview is flat, eq. 21 gives a_j = 1 and
-    eq. 20 is eq. 19 -- both start it from the same state (held on the bound until 5.8 s)."""
+    """Table I on its E2 (the sphere lands on the tool at 3.8 s), over ROS: (i) > (ii) > (iii) >
+    (iv) in max |τ̇|, each at least 5 % below the one before; (i) / (iv) ≥ 95; (iv) ≤ 1000 N m/s;
+    the peaks at the approach (from the smoothed sphere's arrival to the raw jump), not at the
+    release at 5.8 s; and the report's targets say the same."""
     _, doc = _quick()
-    i, ii, iii, iv = (_rate(doc, k) for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv"))
-    assert i > ii and iii > iv and ii >= iii * (1 - 1e-6), (i, ii, iii, iv)
-    assert i >= 20 * iv and iv <= analysis.TAU_DOT_YARDSTICK, (i, iv)
+    i, ii, iii, iv = (_rate(doc, k) for k in rows.TABLE_I.keys[:4])
+    assert ii <= 0.95 * i and iii <= 0.95 * ii and iv <= 0.95 * iii, (i, ii, iii, iv)
+    assert i >= 95 * iv and iv <= analysis.TAU_DOT_YARDSTICK, (i, iv)
+    for key in rows.TABLE_I.keys[:4]:
+        assert 2.3 <= doc["rows"][key]["metrics"]["peak_tau_dot_time"] <= 3.8 + 1e-9, key
+    met = {t["name"]: t["ok"] for t in doc["targets"]}
+    assert all(ok for name, ok in met.items() if name.startswith("E2:")), doc["targets"]
 
 
 @pytest.mark.parametrize("key", ["e2_i", "e2_ii", "e2_iii", "e2_iv"])
 def test_e2_never_touches_the_real_obstacle(key):
     _, doc = _quick()
-    assert doc["rows"][key]["metrics"]["min_obstacle_distance"] >= 0.0
+    m = doc["rows"][key]["metrics"]
+    assert m["min_obstacle_distance"] >= 0.0
+    assert m["qp_failures"] == m["slack_uses"] == m["safe_commands"] == 0
 
 
 def test_e1_force_limit_and_torque_rate():
@@ -199,14 +206,19 @@ def test_rows_are_the_papers():
         assert s["method"] == method and s["horizon"] == 1.5
         assert s["alpha"] / s["beta"] == pytest.approx(ratio)
     assert params("e2_i")["constraint_smoother"]["method"] == "none"
-    floor = rows.ROW_BY_KEY["e2_floor"]
-    sc = scenario_for_run(floor.scenario)
-    assert len(set(map(tuple, sc.obstacles[0].schedule.values))) == 1   # never moves
-    # every E2 row runs the same controller, every E1 row too
-    for exp in ("E1", "E2"):
-        ctrl = [params(r.key)["whole_body_controller"] for r in rows.ROWS if r.experiment == exp
-                and r.scenario != "e2_floor.yaml"]
-        assert all(c == ctrl[0] for c in ctrl)
+    for table in rows.E2_TABLES:
+        floor = rows.ROW_BY_KEY[table.keys[-1]]
+        sc = scenario_for_run(floor.scenario)
+        assert len(set(map(tuple, sc.obstacles[0].schedule.values))) == 1   # never moves
+        # the floor row is its table's task: the same controller and obstacle, never moving
+        base = scenario_for_run(table.scenario)
+        assert sc.controller == base.controller and sc.smoother == base.smoother
+        assert sc.obstacles[0].schedule.values[0] == pytest.approx(base.obstacles[0].schedule.values[0])
+    # every row of one scenario (E1; each E2 table with its floor) runs the same controller
+    for family in [{"e1_force.yaml"}, *({t.scenario, t.floor_scenario} for t in rows.E2_TABLES)]:
+        ctrl = [{k: v for k, v in params(r.key)["whole_body_controller"].items()
+                 if k != "scenario_file"} for r in rows.ROWS if r.scenario in family]
+        assert len(ctrl) >= 5 and all(c == ctrl[0] for c in ctrl), family
     methods = {r.method for r in rows.ROWS if r.role == "alternative"}
     assert methods == {"linear_ramp", "quintic", "ruckig", "lowpass"}
 
@@ -272,5 +284,31 @@ def test_readme_shows_the_committed_results(tmp_path):
     assert report.sync_readme(table, copy) is False, \
         "README's results section differs from results/table.md: " \
         "python -m smooth_constraint_control.study.report --readme results"
-    for name in ("fig09_10_e1_force.png", "fig11_e2_path.png", "fig12_e2_rows.png", "fig_methods.png"):
+    for name in ("fig09_10_e1_force.png", "fig11_e2_path.png", "fig12_e2_rows.png", "fig_methods.png",
+                 "fig_sweep.png"):
         assert f"(results/{name})" in readme.read_text() and (REPO / "results" / name).is_file(), name
+
+
+def test_readme_counts_the_runs():
+    """README's main-job section gives the number of runs and their sim seconds as the rows are."""
+    from conftest import REPO
+    total = sum(rows.scenario_duration(r, quick=False) for r in rows.ROWS)
+    assert f"The {len(rows.ROWS)} runs are {total:g} sim s" in (REPO / "README.md").read_text()
+
+
+def test_a_rerun_writes_the_same_table_and_metrics(tmp_path):
+    """Two runs of the same row differ in wall-clock values only: table.md, metrics.json and the
+    README section made from them are the same files; the wall-clock values go to timing.json."""
+    texts = []
+    for n in range(2):
+        out = tmp_path / f"run{n}"
+        records, _ = runs.run_rows([rows.ROW_BY_KEY["e2_iv"]], out, in_process=True,
+                                   duration=1.2, progress=False)
+        report.write_report(out, records)
+        texts.append(((out / "table.md").read_bytes(), (out / "metrics.json").read_bytes()))
+        timing = json.loads((out / "timing.json").read_text())["e2_iv"]
+        assert timing["wall_time"] > 0 and timing["controller_solve"]["count"] > 0
+    assert texts[0] == texts[1]
+    doc = json.loads(texts[0][1])
+    assert "controller_solve" not in doc["rows"]["e2_iv"]["metrics"]
+    assert "wall_time" not in doc["rows"]["e2_iv"]

@@ -1,7 +1,9 @@
 """Per-run analysis of the main job: the series of a finished run, its geometry and its metrics.
 
 Per run, over the metrics window t ≥ :data:`T_START` (DESIGN.md, "Metrics"; :mod:`.metrics`):
-max |τ| and max |τ̇| (first difference of the commanded torque / dt), overall and per joint; the
+max |τ| and max |τ̇| (first difference of the commanded torque / dt), overall and per joint;
+max |τ − g(q)| (Pinocchio's generalized gravity at the recorded q), overall and per joint; how far
+the smoothed bound stays from the raw one (mean, max); the
 minimum signed distance between the robot's collision primitives and the *real* obstacle
 (:class:`~smooth_constraint_control.models.obstacle_distance.RobotObstacleDistance` on the
 recorded joint positions and the recorded raw obstacle positions); the maximum measured normal
@@ -123,16 +125,43 @@ def obstacle_distance(series: RunSeries, scenario, t_start: float = T_START) -> 
     return out
 
 
+def gravity_torques(series: RunSeries, params: dict) -> np.ndarray:
+    """(K, n) g(q_k): the gravity torques of the recorded poses (Pinocchio, the controller's model)."""
+    robot = load_robot_model(params["whole_body_controller"]["robot_description_file"] or None)
+    data = robot.model.createData()
+    return np.array([pin.computeGeneralizedGravity(robot.model, data, np.asarray(q, float)).copy()
+                     for q in series.q])
+
+
+def bound_gaps(series: RunSeries, scenario) -> dict:
+    """How far the smoothed bound stays from the raw one over the window: ``obstacle_gap_mean``,
+    ``obstacle_gap_max`` [m] (:func:`.metrics.obstacle_gap`) and ``force_gap_mean``,
+    ``force_gap_max`` [N] (f_max − f̄); None where the run has no such bound."""
+    out = {f"{kind}_gap_{s}": None for kind in ("obstacle", "force") for s in ("mean", "max")}
+    if series.obstacle_ids:
+        gap = M.obstacle_gap(series.obstacles, series.obstacles_smoothed,
+                             np.array(scenario.obstacle_radii, float), series.radii_smoothed)
+        out.update({f"obstacle_gap_{s}": v for s, v in M.bound_gap(series.t, gap).items()})
+    if series.f_max.shape[1]:
+        out.update({f"force_gap_{s}": v
+                    for s, v in M.bound_gap(series.t, series.f_max - series.f_bar).items()})
+    return out
+
+
 def normal_force(series: RunSeries, params: dict) -> np.ndarray:
     """(K,) measured contact force along the first contact's normal n (on the robot) [N]."""
     n = np.asarray(ControllerConfig.from_parameters(params["whole_body_controller"]).contact_normals[:3], float)
     return series.contact_force @ (n / np.linalg.norm(n))
 
 
-def run_metrics(series: RunSeries, params: dict, distance, error, t_start: float = T_START) -> dict:
-    """Every metric of one run (see the module docstring)."""
+def run_metrics(series: RunSeries, params: dict, distance, error, t_start: float = T_START, *,
+                gravity: np.ndarray | None = None, gaps: dict | None = None) -> dict:
+    """Every metric of one run (see the module docstring); ``gravity`` = g(q_k) (K, n), ``gaps``
+    = :func:`bound_gaps` (both optional: left out of the metrics when not given)."""
     t = series.t
     tm = M.torque_metrics(t, series.tau, series.dt, t_start)
+    tg = M.torque_metrics(t, series.tau - gravity, series.dt, t_start) if gravity is not None \
+        else None
     force_excess = None
     if series.f_max.shape[1]:
         fn = normal_force(series, params)
@@ -163,8 +192,19 @@ def run_metrics(series: RunSeries, params: dict, distance, error, t_start: float
         "window": [float(t_start), float(t[-1])],
         "source": series.source,
         "max_slack": float(np.nanmax(log.slack_max[w])) if np.any(w) else 0.0,
+        "max_abs_tau_minus_g": tg["max_abs_tau"] if tg else None,
+        "max_abs_tau_minus_g_per_joint": tg["max_abs_tau_per_joint"] if tg else None,
+        **(gaps or {}),
+        "peak_tau_dot_time": _peak_time(t, series.tau, t_start),
     })
     return out
+
+
+def _peak_time(t, tau, t_start: float) -> float | None:
+    """Time of the max |τ̇| sample in the window (the later sample of the difference) [s]."""
+    rate = np.abs(np.diff(np.asarray(tau, float), axis=0)).max(axis=1)
+    w = np.asarray(t, float)[1:] >= t_start - 1e-12
+    return float(np.asarray(t)[1:][w][int(np.argmax(rate[w]))]) if np.any(w) else None
 
 
 def analyse(record, root: str | Path) -> RunAnalysis:
@@ -178,7 +218,8 @@ def analyse(record, root: str | Path) -> RunAnalysis:
         x, ref = task_geometry(series, params, scenario)
         dist = obstacle_distance(series, scenario)
         err = tracking_error(x, ref, params)
-        m = run_metrics(series, params, dist, err)
+        m = run_metrics(series, params, dist, err, gravity=gravity_torques(series, params),
+                        gaps=bound_gaps(series, scenario))
     except Exception as exc:  # noqa: BLE001 - a damaged or incomplete bag (SeriesError, the
         # readers' own errors, OSError): the row is reported as failed with the reason
         return RunAnalysis(record.key, record, None, error=f"{type(exc).__name__}: {exc}")

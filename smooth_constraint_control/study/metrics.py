@@ -3,13 +3,17 @@ both feed it, so the table is the same however a run was made).
 
 All metrics are taken over the metrics window t ≥ ``t_start`` (1 s by default, DESIGN.md):
 
-- max |τ| [N m] over all joints, and per joint;
+- max |τ| [N m] over all joints, and per joint; the same of τ − g(q), the torque beyond the
+  gravity load of the recorded pose (what moves, stops and pushes the arm);
 - max |τ̇| [N m/s]: τ̇ is the first difference of the *commanded* torque divided by dt
   (τ̇_k = (τ_k − τ_{k−1}) / dt), overall and per joint; a difference counts when its later sample
   is in the window;
 - min signed distance robot – real obstacle [m] (must stay ≥ 0);
 - max measured contact force above the original (raw) f_max [N] (≤ 0 means never above);
 - RMS task tracking error [m];
+- how far the smoothed bound stays from the raw one (mean and max over the window): for an
+  obstacle ‖c̄ − c‖ + (r̄ − r) [m] (centre offset plus radius growth; the per-axis formulation
+  keeps r̄ = r), for a force limit f_max − f̄ [N];
 - count of QP infeasibilities / slack use;
 - solve-time statistics (median, p99) [s].
 """
@@ -61,6 +65,27 @@ def torque_metrics(t, tau, dt: float, t_start: float = 1.0) -> dict:
         "max_abs_tau_dot": float(per_joint_rate.max()),
         "max_abs_tau_dot_per_joint": per_joint_rate.tolist(),
     }
+
+
+def bound_gap(t, gap, t_start: float = 1.0) -> dict:
+    """{"mean", "max"} of a (K,) or (K, m) gap series over the window (the max over its columns
+    at each instant; NaN samples, where no smoothed bound was held yet, are left out)."""
+    g = np.asarray(gap, dtype=float)
+    if g.ndim == 2:
+        g = np.max(g, axis=1) if g.shape[1] else np.full(g.shape[0], np.nan)
+    g = g[_window(t, t_start)]
+    g = g[np.isfinite(g)]
+    if not g.size:
+        return {"mean": None, "max": None}
+    return {"mean": float(g.mean()), "max": float(g.max())}
+
+
+def obstacle_gap(real, smoothed, radii_raw, radii_smoothed) -> np.ndarray:
+    """(K, no) ‖c̄ − c‖ + (r̄ − r): how much farther the smoothed sphere reaches than the real one
+    at each instant (its centre offset plus its radius growth) [m]."""
+    real = np.asarray(real, float)
+    off = np.linalg.norm(np.asarray(smoothed, float) - real, axis=-1)
+    return off + (np.asarray(radii_smoothed, float) - np.asarray(radii_raw, float)[None, :])
 
 
 def min_over_window(t, values, t_start: float = 1.0) -> float:

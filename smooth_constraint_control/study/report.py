@@ -6,6 +6,7 @@ row, the ratio to the floor row and the 1000 N m/s per-joint yardstick; E1; the 
 the targets of the main job, each with its measured value) and ``metrics.json``.
 
     python -m smooth_constraint_control.study.report --readme results
+    python -m smooth_constraint_control.study.report --check results   # made by this code?
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ import numpy as np
 
 from smooth_constraint_control.contract.paths import SOURCE_ROOT
 
+from .layout import code_hash
 from .analysis import T_START, TAU_DOT_YARDSTICK, RunAnalysis, analyse_all
 from .rows import PAPER_TABLE_I
-from .table import render_table
+from .table import render_table, render_timing
 from .targets import targets
 
 def write_report(results: str | Path, records: Sequence, *, quick: bool = False,
@@ -36,18 +38,27 @@ def write_report(results: str | Path, records: Sequence, *, quick: bool = False,
         durations[r.row.scenario.removesuffix(".yaml")] = r.duration
     (root / "table.md").write_text(render_table(an, mode=modes[0], quick=quick, durations=durations)
                                    + "\n")
+    (root / "timing.md").write_text(render_timing(an))
+    timing = {k: {"wall_time": a.record.wall_time,
+                  **{n: a.metrics.get(n) for n in WALL_CLOCK}} for k, a in an.items()}
+    (root / "timing.json").write_text(json.dumps(timing, indent=1, default=_json_default) + "\n")
     doc = {"mode": modes[0], "quick": quick, "t_start": T_START,
            "yardstick_tau_dot": TAU_DOT_YARDSTICK,
            "paper_table_i": {k: {"max_abs_tau": v[0], "max_abs_tau_dot": v[1]}
                              for k, v in PAPER_TABLE_I.items()},
            "rows": {k: {"spec": a.record.spec, "mode": a.record.mode, "duration": a.record.duration,
-                        "code": a.record.code,
-                        "status": a.record.status, "data": a.record.data,
-                        "wall_time": a.record.wall_time, "error": a.error, "metrics": a.metrics}
+                        "code": a.record.code, "status": a.record.status, "data": a.record.data,
+                        "error": a.error,
+                        "metrics": {n: v for n, v in a.metrics.items() if n not in WALL_CLOCK}}
                     for k, a in an.items()},
            "targets": [t.to_dict() for t in targets(an)]}
     (root / "metrics.json").write_text(json.dumps(doc, indent=1, default=_json_default) + "\n")
     return an
+
+
+#: Metrics that depend on the machine, not on the loop's numbers: written to ``timing.json`` (not
+#: committed), so that ``metrics.json`` of a rerun with the same code is the same file.
+WALL_CLOCK = ("controller_solve", "smoother_solve", "controller_solve_sampled")
 
 
 def _json_default(v):
@@ -81,11 +92,28 @@ def sync_readme(table: str | Path, readme: str | Path) -> bool:
     return False
 
 
+def stale_rows(metrics_json: str | Path) -> dict[str, str]:
+    """{row: its code hash} of the rows of ``metrics.json`` not made by the code as it is now
+    (``layout.code_hash``: the sources of the four packages and the URDF, the study left out)."""
+    doc = json.loads(Path(metrics_json).read_text())
+    now = code_hash()
+    return {k: r.get("code", "") for k, r in doc["rows"].items() if r.get("code", "") != now}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Results table tools of the main job")
     parser.add_argument("--readme", metavar="RESULTS", default=None,
                         help="copy RESULTS/table.md into README.md's results section")
+    parser.add_argument("--check", metavar="RESULTS", default=None,
+                        help="exit 1 if a row of RESULTS/metrics.json was made by other code")
     args = parser.parse_args(argv)
+    if args.check:
+        stale = stale_rows(Path(args.check) / "metrics.json")
+        if stale:
+            print(f"{len(stale)} row(s) of {args.check}/metrics.json made by other code than "
+                  f"this checkout's ({code_hash()[:12]}): {', '.join(sorted(stale))}; rerun make demo")
+            return 1
+        print(f"every row of {args.check}/metrics.json was made by this code ({code_hash()[:12]})")
     if args.readme:
         changed = sync_readme(Path(args.readme) / "table.md", SOURCE_ROOT / "README.md")
         print("README.md results section " + ("updated" if changed else "already up to date"))

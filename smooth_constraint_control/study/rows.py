@@ -3,9 +3,12 @@
 Rows (DESIGN.md, "Experiments"): E1 baseline (method ``none``; the controller's min-jerk term
 W‖q̈ − q̈_prev‖², W = 1e-3, Q = I, R = 1e-6, in every E1 row: ``config/e1_force.yaml``) and E1
 with the MPC of eq. 14; E2 (i) ``none``, (ii) eq. 19 with N_T = 1.5 s and α/β = 1e5, (iii) eq.
-20-21 with the same, (iv) eq. 20-21 with α/β = 1e3, the floor row (``e2_floor.yaml``: the
-obstacle never moves); the alternatives ``linear_ramp``, ``quintic``, ``ruckig``, ``lowpass`` on
-E1 and E2. Every row of one experiment runs the same controller; only the smoother differs.
+20-21 with the same, (iv) eq. 20-21 with α/β = 1e3 and the floor row (the obstacle never
+moves), on two scenarios (:data:`E2_TABLES`): Table I itself (``e2_onto_tool.yaml``: the sphere
+lands on the tool at 3.8 s) and the "late approach" (``e2_obstacle.yaml``: it lands on the path
+ahead of the tool); the alternatives ``linear_ramp``, ``quintic``, ``ruckig``, ``lowpass`` on E1
+and on Table I's E2. Every row of one experiment and scenario runs the same controller; only the
+smoother differs.
 """
 
 from __future__ import annotations
@@ -24,7 +27,35 @@ ALTERNATIVE_METHODS = ("linear_ramp", "quintic", "ruckig", "lowpass")
 
 
 #: Run length of each scenario with --quick [s]: past the last event that matters.
-QUICK_DURATION = {"e1_force.yaml": 6.5, "e2_obstacle.yaml": 6.5, "e2_floor.yaml": 6.5}
+QUICK_DURATION = {"e1_force.yaml": 6.5, "e2_obstacle.yaml": 6.5, "e2_floor.yaml": 6.5,
+                  "e2_onto_tool.yaml": 6.5, "e2_onto_tool_floor.yaml": 6.5}
+
+#: The roman numerals of Table I's rows, in the paper's order.
+ROMAN = ("i", "ii", "iii", "iv")
+
+
+@dataclass(frozen=True)
+class E2Table:
+    """One E2 scenario run with Table I's rows (i)-(iv) and its floor row."""
+
+    prefix: str         # row keys: <prefix>_i ... <prefix>_iv, <prefix>_floor
+    title: str
+    scenario: str
+    floor_scenario: str
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """(i), (ii), (iii), (iv), floor."""
+        return (*(f"{self.prefix}_{r}" for r in ROMAN), f"{self.prefix}_floor")
+
+
+E2_TABLES = (
+    E2Table("e2", "Table I: E2, the sphere jumps onto the tool", "e2_onto_tool.yaml",
+            "e2_onto_tool_floor.yaml"),
+    E2Table("e2late", "E2, late approach: the sphere jumps onto the path ahead of the tool",
+            "e2_obstacle.yaml", "e2_floor.yaml"),
+)
+TABLE_I = E2_TABLES[0]
 
 
 @dataclass(frozen=True)
@@ -52,7 +83,7 @@ def _e1(key, label, method, role="paper"):
     return Row(key, "E1", label, "e1_force.yaml", method, {}, role)
 
 
-def _e2(key, label, method, smoother=None, role="paper", scenario="e2_obstacle.yaml"):
+def _e2(key, label, method, smoother=None, role="paper", scenario=TABLE_I.scenario):
     return Row(key, "E2", label, scenario, method, {"smoother": dict(smoother)} if smoother else {},
                role)
 
@@ -60,16 +91,28 @@ def _e2(key, label, method, smoother=None, role="paper", scenario="e2_obstacle.y
 #: eq. 19 / 20 weights of the obstacle MPC (β = 1; N_T = 1.5 s is the scenario's horizon)
 _EQ19 = {"alpha": 1e5, "beta": 1.0}
 
+
+def _table_rows(table: E2Table) -> tuple[Row, ...]:
+    """Table I's rows (i)-(iv) and the floor row on one E2 scenario."""
+    i, ii, iii, iv, floor = table.keys
+    return (
+        _e2(i, "(i) raw bound", "none", role="baseline", scenario=table.scenario),
+        _e2(ii, "(ii) eq. 19, α/β = 1e5", "mpc", _EQ19, scenario=table.scenario),
+        _e2(iii, "(iii) eq. 20-21, α/β = 1e5", "mpc_dynamic", _EQ19, scenario=table.scenario),
+        _e2(iv, "(iv) eq. 20-21, α/β = 1e3", "mpc_dynamic", {**_EQ19, "alpha": 1e3},
+            scenario=table.scenario),
+        _e2(floor, "floor: obstacle never moves", "none", role="floor",
+            scenario=table.floor_scenario),
+    )
+
+
 ROWS: tuple[Row, ...] = (
     _e1("e1_baseline", "baseline: raw bound + min-jerk term", "none", "baseline"),
     _e1("e1_mpc", "MPC smoothing (eq. 14)", "mpc"),
-    _e2("e2_i", "(i) raw bound", "none", role="baseline"),
-    _e2("e2_ii", "(ii) eq. 19, α/β = 1e5", "mpc", _EQ19),
-    _e2("e2_iii", "(iii) eq. 20-21, α/β = 1e5", "mpc_dynamic", _EQ19),
-    _e2("e2_iv", "(iv) eq. 20-21, α/β = 1e3", "mpc_dynamic", {**_EQ19, "alpha": 1e3}),
-    _e2("e2_floor", "floor: obstacle never moves", "none", role="floor", scenario="e2_floor.yaml"),
+    *_table_rows(TABLE_I),
     *(_e1(f"e1_{m}", m, m, "alternative") for m in ALTERNATIVE_METHODS),
     *(_e2(f"e2_{m}", m, m, role="alternative") for m in ALTERNATIVE_METHODS),
+    *(r for table in E2_TABLES[1:] for r in _table_rows(table)),
 )
 ROW_BY_KEY = {r.key: r for r in ROWS}
 

@@ -142,6 +142,11 @@ def _cache_series(record: RunRecord, root: str) -> str:
     return ""
 
 
+def _announce(n: int, total: int, row: Row, bar=None) -> None:
+    """'run k of N: <row> (<label>; <scenario>, <method>)' above the progress bars."""
+    _say(f"run {n} of {total}: {row.key} ({row.label}; {row.scenario}, method {row.method})", bar)
+
+
 def run_ros_rows(rows: Sequence[tuple[Row, float]], layout: Layout, jobs: int = 1,
                  progress: bool = True) -> list[RunRecord]:
     """Run rows over ROS, ``jobs`` at a time (each in its own ROS domain); each finished bag is
@@ -157,14 +162,17 @@ def run_ros_rows(rows: Sequence[tuple[Row, float]], layout: Layout, jobs: int = 
     reader = ProcessPoolExecutor(max_workers=1, initializer=quiet_worker)
     reading = []
     bar = None
+    total, started = len(rows), 0
     if progress and not per_run_bars:
-        bar = tqdm(total=round(sum(d for _, d in rows), 3), unit="sim s", desc="runs",
+        bar = tqdm(total=round(sum(d for _, d in rows), 3), unit="sim s", desc=f"runs 0/{total} done",
                    bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} sim s "
                               "[{elapsed}<{remaining}]")
     try:
         while pending or running:
             while pending and free:
                 row, duration = pending.pop(0)
+                started += 1
+                _announce(started, total, row, bar)
                 domain = free.pop(0)
                 r = _start_ros(row, layout, duration, domain, per_run_bars)
                 slot_of[id(r)] = domain
@@ -179,6 +187,7 @@ def run_ros_rows(rows: Sequence[tuple[Row, float]], layout: Layout, jobs: int = 
                     reading.append(reader.submit(_cache_series, rec, str(layout.root)))
                 if bar is not None:
                     bar.update(r.duration)
+                    bar.set_description_str(f"runs {len(done)}/{total} done")
                 _say(f"{rec.key}: {rec.status} ({rec.wall_time:.0f} s wall)"
                      + (f": {'; '.join(rec.problems)}" if rec.problems else ""), bar)
         for f in reading:
@@ -224,7 +233,8 @@ def run_rows(rows: Sequence[Row], results: str | Path, *, in_process: bool = Fal
     interrupted = False
     try:
         if in_process:
-            for row, duration in todo:
+            for n, (row, duration) in enumerate(todo, 1):
+                _announce(n, len(todo), row)
                 rec = run_in_process_row(row, layout, duration, progress)
                 records[row.key] = rec
                 _say(f"{rec.key}: {rec.status} ({rec.wall_time:.0f} s wall)")

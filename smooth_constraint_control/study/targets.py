@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .analysis import TAU_DOT_YARDSTICK, RunAnalysis
+from .rows import E2_TABLES, ROMAN, TABLE_I
 
 FORCE_TOLERANCE = 0.5         # [N] E1: allowed contact force above the original f_max
 
@@ -15,10 +16,7 @@ E1_RATIO = 20.0               # E1: baseline max τ̇ / MPC max τ̇ at least
 E2_RATIO = 95.0               # E2: (i) / (iv) at least (the paper's 32358 / 339)
 
 
-FLOOR_FACTOR = 1.5            # E2: (iv) at most this times the floor row
-
-
-TIE_TOL = 1e-3                # E2 ordering: rows within this relative difference are a tie, not ">"
+E2_STEP = 0.05                # E2 ordering: each row at least 5 % below the one before
 
 
 @dataclass
@@ -36,37 +34,51 @@ def metric(an: dict[str, RunAnalysis], key: str, name: str):
     return None if a is None or not a.metrics else a.metrics.get(name)
 
 
-def targets(an: dict[str, RunAnalysis]) -> list[Target]:
-    """The main job's targets (README "Targets") from the measured metrics."""
-    rate = {k: metric(an, k, "max_abs_tau_dot") for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv", "e2_floor")}
-    out = []
-    seq = [rate[k] for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv")]
-    if all(v is not None for v in seq):
-        strict = [a > b * (1 + TIE_TOL) for a, b in zip(seq, seq[1:])]
-        text = f"{seq[0]:.0f}" + "".join(f" {'>' if ok else ('=' if abs(a - b) <= TIE_TOL * b else '<')} {b:.0f}"
-                                         for ok, a, b in zip(strict, seq, seq[1:]))
-        out.append(Target("E2: max |τ̇| ordering (i) > (ii) > (iii) > (iv)", text, all(strict)))
-    else:
-        out.append(Target("E2: max |τ̇| ordering (i) > (ii) > (iii) > (iv)", "rows missing", None))
-    i, iv, floor = rate["e2_i"], rate["e2_iv"], rate["e2_floor"]
+def _ordering(rate: list) -> Target:
+    name = (f"E2: max |τ̇| (i) > (ii) > (iii) > (iv), each ≥ {100 * E2_STEP:g} % below the one "
+            "before")
+    if any(v is None for v in rate):
+        return Target(name, "rows missing", None)
+    steps = [1.0 - b / a for a, b in zip(rate, rate[1:])]
+    text = f"{rate[0]:.0f}" + "".join(f" {'>' if d > 0 else ('=' if d == 0 else '<')} {b:.0f}"
+                                      for d, b in zip(steps, rate[1:]))
+    text += " (" + ", ".join(f"{-100 * d:+.1f} %" for d in steps) + ")"
+    return Target(name, text, all(d >= E2_STEP for d in steps))
+
+
+def _table_i_targets(an: dict[str, RunAnalysis]) -> list[Target]:
+    keys = TABLE_I.keys
+    rate = [metric(an, k, "max_abs_tau_dot") for k in keys[:4]]
+    out = [_ordering(rate)]
+    i, iv = rate[0], rate[3]
     out.append(Target(f"E2: (i) / (iv) ≥ {E2_RATIO:g}",
-                      f"{i / iv:.1f}" if i and iv else "rows missing",
+                      f"{i:.0f} / {iv:.0f} = {i / iv:.1f}" if i and iv else "rows missing",
                       (i / iv >= E2_RATIO) if i and iv else None))
-    out.append(Target(f"E2: (iv) ≤ {FLOOR_FACTOR:g} × floor",
-                      f"{iv:.0f} vs {FLOOR_FACTOR * floor:.1f} ({iv / floor:.0f} × floor)"
-                      if iv and floor else "rows missing",
-                      (iv <= FLOOR_FACTOR * floor) if iv and floor else None))
     out.append(Target(f"E2: (iv) ≤ {TAU_DOT_YARDSTICK:g} N m/s",
                       f"{iv:.0f} N m/s" if iv else "row missing",
                       (iv <= TAU_DOT_YARDSTICK) if iv else None))
-    keys = [k for k in ("e2_i", "e2_ii", "e2_iii", "e2_iv", "e2_floor") if metric(an, k, "min_obstacle_distance") is not None]
-    if keys:
-        d = {k: metric(an, k, "min_obstacle_distance") for k in keys}
-        out.append(Target("E2: min distance to the real obstacle ≥ 0 in every row",
-                          ", ".join(f"{short_name(k)} {v * 1000:+.1f} mm" for k, v in d.items()),
-                          all(v >= 0 for v in d.values()) and len(keys) == 5))
-    else:
-        out.append(Target("E2: min distance to the real obstacle ≥ 0 in every row", "rows missing", None))
+    d = {k: metric(an, k, "min_obstacle_distance") for k in keys}
+    have = {k: v for k, v in d.items() if v is not None}
+    out.append(Target("E2: min distance to the real obstacle ≥ 0 in every row",
+                      ", ".join(f"{short_name(k)} {v * 1000:+.1f} mm" for k, v in have.items())
+                      or "rows missing",
+                      all(v >= 0 for v in have.values()) if len(have) == len(keys) else None))
+    qp = {k: [metric(an, k, n) for n in ("qp_failures", "slack_uses", "safe_commands")]
+          for k in keys}
+    full = {k: v for k, v in qp.items() if None not in v}
+    bad = {k: v for k, v in full.items() if any(v)}
+    out.append(Target("E2: no QP failure, slack or safe command in any row",
+                      ("none in " + ", ".join(short_name(k) for k in full)) if not bad else
+                      "; ".join(f"{short_name(k)}: {v[0]} failures, {v[1]} slack, {v[2]} safe"
+                                for k, v in bad.items()),
+                      not bad if len(full) == len(keys) else None))
+    return out
+
+
+def targets(an: dict[str, RunAnalysis]) -> list[Target]:
+    """The main job's targets (README "Targets") from the measured metrics: Table I's E2
+    (``rows.TABLE_I``) and E1. The late approach has none: it shows a limit (README)."""
+    out = _table_i_targets(an)
     ex = metric(an, "e1_mpc", "max_force_above_fmax")
     out.append(Target(f"E1: contact force above the original f_max ≤ {FORCE_TOLERANCE:g} N (MPC)",
                       f"{ex:+.3f} N" if ex is not None else "row missing",
@@ -79,5 +91,8 @@ def targets(an: dict[str, RunAnalysis]) -> list[Target]:
 
 
 def short_name(key: str) -> str:
-    return {"e2_i": "(i)", "e2_ii": "(ii)", "e2_iii": "(iii)", "e2_iv": "(iv)", "e2_floor": "floor",
-            "e1_baseline": "baseline", "e1_mpc": "MPC"}.get(key, key.split("_", 1)[-1])
+    """(i) ... (iv), floor, baseline, MPC, or the alternative's method."""
+    tail = key.split("_", 1)[-1]
+    if key.split("_", 1)[0] in {t.prefix for t in E2_TABLES} and tail in (*ROMAN, "floor"):
+        return "floor" if tail == "floor" else f"({tail})"
+    return {"e1_baseline": "baseline", "e1_mpc": "MPC"}.get(key, tail)

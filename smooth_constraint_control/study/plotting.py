@@ -1,0 +1,68 @@
+"""What every figure of the main job shares (matplotlib, Agg, PNG): the style, sized for the
+README (figures 11-12 in wide at 100 dpi, so 10-11 pt text reads at about 8-9 pt in a ~900 px
+column), the marks of the jump instants and of the metrics window, the row styles of Table I."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt  # noqa: E402 - after the backend choice
+
+from .analysis import T_START  # noqa: E402
+
+DPI = 100
+FONT = {"font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10, "legend.fontsize": 9.5,
+        "xtick.labelsize": 9, "ytick.labelsize": 9, "figure.titlesize": 12}
+#: joint colours: the tab10 cycle without orange and red, which mark the spheres
+JOINT_COLOURS = ["C0", "C2", "C4", "C5", "C6", "C8", "C9"]
+
+#: Table I's rows told apart by colour, line style and marker (rows (ii) and (iii) included).
+ROW_STYLE = {"i": dict(color="C3", ls="-", marker="o"), "ii": dict(color="C0", ls="--", marker="^"),
+             "iii": dict(color="C2", ls="-.", marker="v"), "iv": dict(color="C4", ls=":", marker="D"),
+             "floor": dict(color="0.45", ls="-", marker="s")}
+ROW_TITLE = {"i": "(i) raw bound", "ii": "(ii) eq. 19, α/β = 1e5", "iii": "(iii) eq. 20-21, α/β = 1e5",
+             "iv": "(iv) eq. 20-21, α/β = 1e3", "floor": "floor: obstacle never moves"}
+PANEL = {"i": "(a)", "ii": "(b)", "iii": "(c)", "iv": "(d)", "floor": "(e)"}
+
+
+def row_tail(key: str) -> str:
+    """'i' ... 'iv', 'floor' of a Table I row key (any E2 table), else the key's tail."""
+    return key.split("_", 1)[-1]
+
+
+def style() -> None:
+    plt.rcParams.update(FONT)
+
+
+def jump_times(t: np.ndarray, values: np.ndarray) -> list[float]:
+    """Times at which a recorded raw bound changes (first sample with the new value)."""
+    v = np.asarray(values, float).reshape(len(t), -1)
+    ok = np.all(np.isfinite(v), axis=1)
+    change = np.any(np.abs(np.diff(v, axis=0)) > 1e-12, axis=1) & ok[1:] & ok[:-1]
+    return [float(x) for x in t[1:][change]]
+
+
+def mark(ax, jumps: Sequence[float], t0: float, window: bool = True) -> None:
+    """Dotted lines at the jumps; grey band before the metrics window; a light grid."""
+    for tj in jumps:
+        ax.axvline(tj, color="k", ls=":", lw=1.0, zorder=0)
+    if window:
+        ax.axvspan(t0, T_START, color="0.9", zorder=-1, lw=0)
+    ax.grid(True, lw=0.3, alpha=0.5)
+
+
+def rate(series) -> tuple[np.ndarray, np.ndarray]:
+    """(t_k, τ̇_k = (τ_k − τ_{k−1}) / dt) for k ≥ 1."""
+    return series.t[1:], np.diff(series.tau, axis=0) / series.dt
+
+
+def save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
