@@ -34,7 +34,7 @@ from smooth_constraint_control.system.run_config import node_parameters, scenari
 SETTINGS = [(-0.225, -0.35, 0.03),
             (-0.2175, -0.35, 0.03), (-0.23, -0.35, 0.03),      # where it lands
             (-0.225, -0.40, 0.03), (-0.225, -0.55, 0.03),      # how far it jumps
-            (-0.215, -0.35, 0.02), (-0.2175, -0.35, 0.01),     # d_safe, landing as close
+            (-0.22, -0.35, 0.02), (-0.2175, -0.35, 0.01),      # d_safe, landing as close
             (-0.215, -0.55, 0.01)]
 
 

@@ -8,21 +8,24 @@ Each row of :data:`ROWS` is one run: over ROS in lockstep (``smooth_constraint_c
 the three nodes and the recorder) recorded to ``DIR/bags/<row>/`` (rosbag2, MCAP), or with
 ``--in-process`` the same loop in one process (:func:`~.closed_loop.run_in_process`), its series
 kept in ``DIR/series/<row>.npz``. Then :mod:`.report` computes every metric from the recorded
-series (``DIR/table.md``, ``DIR/metrics.json``) and :mod:`.figures` draws Fig. 9-12 and the
+series (``DIR/table.md``, ``DIR/metrics.json``; the wall-clock values, which change from run to
+run, in ``DIR/timing.md`` and ``DIR/timing.json``) and :mod:`.figures` draws Fig. 9-12 and the
 methods comparison (``DIR/*.png``).
 
-Rows (DESIGN.md, "Experiments"): E1 baseline (method ``none``; the controller's min-jerk term
-W‖q̈ − q̈_prev‖², W = 1e-3, Q = I, R = 1e-6, in every E1 row) and E1 with the MPC of eq. 14;
-E2 (i) ``none``, (ii) eq. 19 with N_T = 1.5 s and α/β = 1e5, (iii) eq. 20-21 with the same,
-(iv) eq. 20-21 with α/β = 1e3, the floor row (``e2_floor.yaml``: the obstacle never moves);
-the alternatives ``linear_ramp``, ``quintic``, ``ruckig``, ``lowpass`` on E1 and E2. Every row
-of one experiment runs the same controller; only the smoother differs.
+Rows (:mod:`.rows`; DESIGN.md, "Experiments"): E1 baseline (method ``none``; the controller's
+min-jerk term W‖q̈ − q̈_prev‖², W = 1e-3, Q = I, R = 1e-6, in every E1 row) and E1 with the MPC
+of eq. 14; E2 (i) ``none``, (ii) eq. 19 with N_T = 1.5 s and α/β = 1e5, (iii) eq. 20-21 with the
+same, (iv) eq. 20-21 with α/β = 1e3 and the floor row (the obstacle never moves), on Table I's
+scenario (``e2_onto_tool.yaml``) and on the late approach (``e2_obstacle.yaml``); the
+alternatives ``linear_ramp``, ``quintic``, ``ruckig``, ``lowpass`` on E1 and Table I's E2. Every
+row of one scenario runs the same controller; only the smoother differs.
 
 ``--quick``: the same rows cut at :data:`QUICK_DURATION` (after the events that matter: E1's
 drops at 5 s and 6 s, E2's jumps at 3.8 s and 5.8 s), into ``DIR`` = ``results/quick`` by default.
 
-A progress bar per run in sim seconds; ``--jobs N`` runs N ROS runs at once, each in its own
-ROS domain (then one bar over all runs). Ctrl-C stops the running runs cleanly (every process
+Before each run a line ``run k of N: <row> (<label>; <scenario>, method <m>)``, then a progress
+bar per run in sim seconds; ``--jobs N`` runs N ROS runs at once, each in its own ROS domain
+(then one bar over all runs, ``runs k/N done``). Ctrl-C stops the running runs cleanly (every process
 stopped, their partial bags removed) and keeps what finished: the table and figures are made
 from the finished rows; ``--resume`` reuses the finished rows of an earlier invocation made with
 the same rows, run length, configuration files and code (a hash of them is kept with each run;

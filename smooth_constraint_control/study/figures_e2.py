@@ -76,7 +76,7 @@ def _spheres(ax, a0: RunAnalysis, jumps: list[float], label: bool) -> None:
     for c, when in seen.items():
         ax.add_patch(Circle((c[1], c[2]), r, fc="C3", ec="C3", alpha=0.18, lw=1.0))
         if label:
-            ax.annotate("real sphere\n" + ",\n".join(when), (c[1], c[2]), fontsize=9,
+            ax.annotate("real sphere\n" + ",\n".join(when), (c[1], c[2]), fontsize=10,
                         ha="center", va="center")
 
 
@@ -134,14 +134,17 @@ def _zoom(ax, an: dict[str, RunAnalysis], keys: list[str], jumps: list[float]) -
         ax.add_patch(Circle((part[0][1], part[0][2]), part[1], fc="0.6", ec="k", alpha=0.5, lw=0.8))
         ax.annotate(f"robot part nearest the\nsphere at {first:g} s, row (i)",
                     (part[0][1], part[0][2] + part[1]), xytext=(0, 8), textcoords="offset points",
-                    ha="center", va="bottom", fontsize=9)
+                    ha="center", va="bottom", fontsize=10)
     _paths(ax, an, keys, jumps)
     y0, z0 = a0.tool[j, 1], a0.tool[j, 2]
     c = a0.series.obstacles[j, 0]
-    ax.set_xlim(c[1] + np.sign(y0 - c[1]) * (r - 0.02) if y0 < c[1] else c[1] + r - 0.02,
-                y0 + 0.04)
-    ax.set_ylim(z0 - 0.035, z0 + 0.06)
-    ax.set_title("(b) the contact, to scale (circles: each smoothed\nsphere at its row's max |τ̇|)",
+    near = c[1] - r if c[1] > y0 else c[1] + r          # the sphere's surface facing the tool
+    lo, hi = min(y0, near), max(y0, near)
+    ax.set_xlim(lo - 0.025, hi + 0.025)
+    inside = (a0.tool[:, 1] >= lo - 0.025) & (a0.tool[:, 1] <= hi + 0.025)
+    top = max(float(np.max(an[k].tool[inside, 2])) if np.any(inside) else z0 for k in keys)
+    ax.set_ylim(z0 - 0.035, max(z0 + 0.06, top + 0.01))
+    ax.set_title("(b) the contact, to scale (circles: the\nsmoothed spheres at each row's peak)",
                  loc="left")
 
 
@@ -151,7 +154,7 @@ def _scene(ax, an: dict[str, RunAnalysis], keys: list[str]) -> list[float]:
     jumps = jump_times(s0.t, s0.obstacles.reshape(len(s0.t), -1))
     _spheres(ax, an[keys[0]], jumps, label=True)
     _paths(ax, an, keys, jumps)
-    ax.set_title("(a) the y–z plane, where the sphere jumps and the tool is stopped (to scale)",
+    ax.set_title("(a) the y–z plane, where the sphere jumps and the tool avoids it (to scale)",
                  loc="left")
     return jumps
 
@@ -224,7 +227,7 @@ def _position(ax, a: RunAnalysis, jumps) -> None:
 def _distance(ax, a: RunAnalysis, jumps, d_safe: float) -> None:
     s = a.series
     if a.distance is not None:
-        ax.plot(s.t, 1000 * a.distance, color="C4", lw=1.2)
+        ax.plot(s.t, 1000 * a.distance, color="k", lw=1.2)
     ax.set_yscale("symlog", linthresh=10.0)
     ax.set_ylim(-20.0, 1000.0)
     ax.axhline(0.0, color="C3", lw=0.8)
@@ -291,7 +294,7 @@ def fig_e2_rows(an: dict[str, RunAnalysis], table: E2Table, path: Path) -> Path 
         for ax in axes:
             ax.set_xlim(s.t[0], s.t[-1])
             ax.set_xlabel("t [s]" if k == keys[-1] else "")
-        sub.suptitle(_row_title(a, k), x=0.01, ha="left", fontsize=10)
+        sub.suptitle(_row_title(a, k), x=0.01, ha="left", fontsize=10.5)
         sub.subplots_adjust(left=0.06, right=0.99, wspace=0.32, top=0.84, bottom=0.2)
     _legend(header)
     header.suptitle(f"Fig. 12: {table.title} ({table.scenario}); dotted: the jumps; grey: before "

@@ -1,6 +1,7 @@
 """``fig_sweep.png``: the α/β × N_T map of :mod:`.sweep` as heat maps, one row per method (eq. 19,
 eq. 20-21), one column per quantity (max |τ̇|, min distance to the real obstacle, mean and max of
-how far the smoothed sphere stays from the real one); the paper's rows (ii)-(iv) boxed."""
+how far the smoothed sphere stays from the real one; a quantity equal at every point is given in
+the title instead of a column); the paper's rows (ii)-(iv) boxed."""
 
 from __future__ import annotations
 
@@ -45,13 +46,22 @@ def _heat(ax, values: np.ndarray, doc: dict, fmt: str, log: bool, vmin, vmax):
     return im
 
 
+def _constant(doc: dict, name: str) -> float | None:
+    """The value of a metric if it is the same (to 1e-9) at every smoothed point, else None."""
+    vals = [p[name] for p in doc["points"] if p["method"] != "none" and p.get(name) is not None]
+    return vals[0] if vals and max(vals) - min(vals) <= 1e-9 else None
+
+
 def fig_sweep(doc: dict, path: Path) -> Path:
     style()
     methods = doc["methods"]
-    fig, axes = plt.subplots(len(methods), len(COLUMNS), figsize=(16, 3.3 * len(methods) + 1.2),
-                             squeeze=False)
+    columns = [c for c in COLUMNS if _constant(doc, c[0]) is None]
+    same = [f"{c[2].split(' [')[0]} = {c[3].format(_constant(doc, c[0]) * c[1])} "
+            f"{c[2].split('[')[-1].rstrip(']')} at every point" for c in COLUMNS if c not in columns]
+    fig, axes = plt.subplots(len(methods), len(columns), figsize=(4.1 * len(columns) + 0.6,
+                             3.4 * len(methods) + 1.3), squeeze=False)
     raw = next((p for p in doc["points"] if p["method"] == "none"), None)
-    for c, (name, scale, title, fmt, log) in enumerate(COLUMNS):
+    for c, (name, scale, title, fmt, log) in enumerate(columns):
         data = [grid(doc, m, name) * scale for m in methods]
         finite = np.concatenate([d[np.isfinite(d)] for d in data]) if data else np.zeros(0)
         if not finite.size:
@@ -69,15 +79,17 @@ def fig_sweep(doc: dict, path: Path) -> Path:
                     ax.add_patch(Rectangle((doc["ratios"].index(ratio) - 0.5,
                                             doc["horizons"].index(horizon) - 0.5), 1, 1, fill=False,
                                            ec="red", lw=2.0))
-                    ax.text(doc["ratios"].index(ratio), doc["horizons"].index(horizon) + 0.36,
-                            f"({key})", ha="center", va="center", fontsize=8, color="red")
-            ax.set_title(f"{METHOD_TITLE.get(m, m)}: {title}", fontsize=9.5, loc="left")
+                    ax.text(doc["ratios"].index(ratio) - 0.45, doc["horizons"].index(horizon) + 0.45,
+                            f"({key})", ha="left", va="top", fontsize=8, color="red",
+                            fontweight="bold")
+            if r == 0:
+                ax.set_title(title, loc="left")
             ax.set_xlabel("α/β (β = 1)")
-            ax.set_ylabel("N_T [s]")
+            ax.set_ylabel(f"{METHOD_TITLE.get(m, m)}\nN_T [s]" if c == 0 else "N_T [s]")
             fig.colorbar(im, ax=ax, fraction=0.05, pad=0.02)
-    ref = (f"; raw bound (i): max |τ̇| = {raw['max_abs_tau_dot']:.0f} N m/s, min distance "
+    ref = (f"raw bound (i): max |τ̇| = {raw['max_abs_tau_dot']:.0f} N m/s, min distance "
            f"{1000 * raw['min_obstacle_distance']:+.1f} mm" if raw else "")
-    fig.suptitle(f"α/β × N_T on {doc['scenario']} (in process, t ≥ {doc['t_start']:g} s; red boxes: "
-                 f"the paper's rows){ref}")
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.suptitle(f"α/β × N_T on {doc['scenario']} (in process, t ≥ {doc['t_start']:g} s; red "
+                 f"boxes: the paper's rows (ii)-(iv))\n" + "; ".join([ref, *same]))
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     return save(fig, path)

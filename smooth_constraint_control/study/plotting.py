@@ -1,6 +1,6 @@
 """What every figure of the main job shares (matplotlib, Agg, PNG): the style, sized for the
-README (figures 11-12 in wide at 100 dpi, so 10-11 pt text reads at about 8-9 pt in a ~900 px
-column), the marks of the jump instants and of the metrics window, the row styles of Table I."""
+README (figures 11.5 in wide at 100 dpi, so 10-11 pt text reads at about 9 pt in GitHub's
+~980 px column), the marks of the jump instants and of the metrics window, the row styles of Table I."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402 - after the backend choice
 from .analysis import T_START  # noqa: E402
 
 DPI = 100
-FONT = {"font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10, "legend.fontsize": 9.5,
-        "xtick.labelsize": 9, "ytick.labelsize": 9, "figure.titlesize": 12}
+FONT = {"font.size": 11, "axes.titlesize": 11, "axes.labelsize": 11, "legend.fontsize": 10.5,
+        "xtick.labelsize": 10, "ytick.labelsize": 10, "figure.titlesize": 12.5}
 #: joint colours: the tab10 cycle without orange and red, which mark the spheres
 JOINT_COLOURS = ["C0", "C2", "C4", "C5", "C6", "C8", "C9"]
 
