@@ -127,8 +127,12 @@ def test_e2_torque_rate_ordering():
     assert i >= 95 * iv and iv <= analysis.TAU_DOT_YARDSTICK, (i, iv)
     for key in rows.TABLE_I.keys[:4]:
         assert 2.3 <= doc["rows"][key]["metrics"]["peak_tau_dot_time"] <= 3.8 + 1e-9, key
-    met = {t["name"]: t["ok"] for t in doc["targets"]}
-    assert all(ok for name, ok in met.items() if name.startswith("E2:")), doc["targets"]
+    met = {t["name"]: t["ok"] for t in doc["targets"] if t["name"].startswith("E2:")}
+    # the distance and QP targets need the floor row too, which the quick job does not run
+    # (test_e2_never_touches_the_real_obstacle checks them on (i)-(iv))
+    assert [ok for name, ok in met.items() if "distance" not in name and "QP" not in name] \
+        == [True, True, True], doc["targets"]
+    assert all(ok is not False for ok in met.values()), doc["targets"]
 
 
 @pytest.mark.parametrize("key", ["e2_i", "e2_ii", "e2_iii", "e2_iv"])

@@ -49,7 +49,7 @@ def _heat(ax, values: np.ndarray, doc: dict, fmt: str, log: bool, vmin, vmax):
 def _constant(doc: dict, name: str) -> float | None:
     """The value of a metric if it is the same (to 1e-9) at every smoothed point, else None."""
     vals = [p[name] for p in doc["points"] if p["method"] != "none" and p.get(name) is not None]
-    return vals[0] if vals and max(vals) - min(vals) <= 1e-9 else None
+    return vals[0] if len(vals) > 1 and max(vals) - min(vals) <= 1e-9 else None
 
 
 def fig_sweep(doc: dict, path: Path) -> Path:
