@@ -31,5 +31,5 @@
     accept_unlabelled_commands: false
     # a joint faster than this fraction of its URDF velocity limit puts the arm on the safe hold until every joint is below it again (the robot's own safety controller; counted, ERROR); 0 = off; [0, 10]; live
     velocity_guard: 1.2
-    # before step 0 also wait until these own topics have at least N matched subscriptions, entries 'topic=N' (the launcher's start gate); [''] = none
-    wait_subscribers: ['']
+    # before step 0 wait until, for each entry 'topic=N', the topic has N matched subscriptions (publishers for the command topic), or for 'topic=node+node' these nodes' endpoints are in the graph and every one there is matched (system.description writes it); not met within startup_timeout: exit 1. [''] = the default peers (a command publisher, /joint_states and preview subscribers), started without after startup_timeout
+    start_gate: ['']

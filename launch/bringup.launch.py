@@ -1,28 +1,38 @@
-"""Bring up the simulated system on a ROS 2 Jazzy install: sim_bridge, constraint_smoother,
-whole_body_controller and (with ``bag:=``) the recorder, each with its config/*.yaml, the
-scenario's overrides and use_sim_time; the launch ends when the scenario ends.
+"""Bring up the simulated system on a ROS 2 Jazzy install: the nodes of
+``smooth_constraint_control.system.description.describe`` (the pip launcher's, the same
+parameters and the same start gate), the run's Fast DDS profile (loopback only) unless one is
+set; the launch ends when the scenario ends, and with exit code 1 when a node fails.
 
     ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml \\
-        method:=mpc_dynamic bag:=results/e2_iv [duration:=4.3] [mode:=realtime]
+        method:=mpc_dynamic bag:=results/e2_iv [duration:=4.3] [mode:=realtime] \\
+        [set:="smoother.alpha=1e5 sim.real_time_factor=0.5"] [record_params:="compression:=zstd"]
 
-The same processes and parameters as the pip path's ``python -m smooth_constraint_control.system.run``
-(the overrides come from the same ``run_config.node_overrides``); docs/system.md. One
-difference: run.py also gates the sim's step 0 on every subscriber being matched
-(``wait_subscribers``), which a launch file cannot count before the nodes exist; here the sim
-waits for its default peers (a command publisher, a /joint_states and a preview subscriber).
+docs/system.md describes the system; ``python -m smooth_constraint_control.system.run`` is the
+same without a ROS install.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler,
+                            SetEnvironmentVariable)
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 PACKAGE = "smooth_constraint_control"
+ARGUMENTS = {   # name: (default, description)
+    "scenario": ("e2_obstacle.yaml", "scenario YAML: a name in config/ or a path"),
+    "method": ("", "constraint_smoother method; empty = the scenario's or config/smoother.yaml's"),
+    "bag": ("", "record to this rosbag2 folder (must not exist); empty = no recorder"),
+    "duration": ("", "run length [sim s]; empty = the scenario's"),
+    "mode": ("lockstep", "lockstep (deterministic) or realtime (free-running at real_time_factor)"),
+    "set": ("", "space-separated SECTION.NAME=VALUE overrides, SECTION in controller, smoother, "
+                "sim (docs/parameters.md)"),
+    "record_params": ("", "space-separated NAME:=VALUE parameters of the recorder"),
+}
 
 
 def _plain(value):
@@ -32,50 +42,46 @@ def _plain(value):
     return list(value) if isinstance(value, tuple) else value
 
 
-def _nodes(context):
-    from smooth_constraint_control.system.run_config import NODE_CONFIG, node_overrides, scenario_for_run
+class NodeFailed(RuntimeError):
+    """A node exited non-zero: raised in the launch, which then shuts down with exit code 1."""
+
+
+def _on_exit(name, sim):
+    def handler(event, context):
+        if event.returncode != 0:
+            raise NodeFailed(f"{name} exited with {event.returncode}")
+        if name == sim:      # the scenario's end: stop the others (the recorder closes its bag)
+            return [EmitEvent(event=Shutdown(reason="scenario finished"))]
+        return None
+    return handler
+
+
+def _system(context):
+    from smooth_constraint_control.system.dds import profile_settings
+    from smooth_constraint_control.system.description import SIM, describe
+    from smooth_constraint_control.system.run_config import parse_sets
 
     def arg(name):
-        return LaunchConfiguration(name).perform(context)
+        return LaunchConfiguration(name).perform(context).strip()
 
+    system = describe(arg("scenario"), method=arg("method") or None,
+                      sets=parse_sets(arg("set").split()),
+                      duration=float(arg("duration")) if arg("duration") else None,
+                      mode=arg("mode"), bag=os.path.abspath(arg("bag")) if arg("bag") else None,
+                      recorder_params=arg("record_params").split())
     share = get_package_share_directory(PACKAGE)
-    duration = float(arg("duration")) if arg("duration") else None
-    scenario = scenario_for_run(arg("scenario"), duration)
-    overrides = node_overrides(scenario, {}, arg("method") or None, duration=duration,
-                               mode=arg("mode"))
-    actions = []
-    if arg("bag"):
-        actions.append(Node(package=PACKAGE, executable="recorder", name="recorder",
-                            output="screen",
-                            parameters=[{"output": arg("bag"), "use_sim_time": True}]))
-    sim = None
-    for executable, config in NODE_CONFIG.items():
-        params = [os.path.join(share, "config", config),
-                  {k: _plain(v) for k, v in overrides[executable].items()}]
-        if executable != "sim_bridge":
-            params.append({"use_sim_time": True})
-        node = Node(package=PACKAGE, executable=executable, name=executable, output="screen",
+    actions = [SetEnvironmentVariable(k, v) for k, v in profile_settings(os.environ).items()]
+    for spec in system.nodes:
+        params = [os.path.join(share, "config", spec.config)] if spec.config else []
+        params.append({k: _plain(v) for k, v in spec.parameters.items()})
+        node = Node(package=PACKAGE, executable=spec.name, name=spec.name, output="screen",
                     parameters=params)
-        if executable == "sim_bridge":
-            sim = node
-        actions.append(node)
-    # the sim exits at the scenario's end: stop the others (the recorder closes its bag on SIGINT)
-    actions.append(RegisterEventHandler(OnProcessExit(
-        target_action=sim, on_exit=[EmitEvent(event=Shutdown(reason="scenario finished"))])))
+        actions += [node, RegisterEventHandler(OnProcessExit(target_action=node,
+                                                             on_exit=_on_exit(spec.name, SIM)))]
     return actions
 
 
 def generate_launch_description():
-    return LaunchDescription([
-        DeclareLaunchArgument("scenario", default_value="e2_obstacle.yaml",
-                              description="scenario YAML: a name in config/ or a path"),
-        DeclareLaunchArgument("method", default_value="",
-                              description="constraint_smoother method; empty = config/smoother.yaml's"),
-        DeclareLaunchArgument("bag", default_value="",
-                              description="record to this rosbag2 folder; empty = no recorder"),
-        DeclareLaunchArgument("duration", default_value="",
-                              description="run length [sim s]; empty = the scenario's"),
-        DeclareLaunchArgument("mode", default_value="lockstep",
-                              description="lockstep (deterministic) or realtime (free-running)"),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=text)
+         for name, (default, text) in ARGUMENTS.items()] + [OpaqueFunction(function=_system)])

@@ -7,6 +7,7 @@ The node's ROS parameters, ``config/sim_bridge.yaml`` and ``docs/parameters.md``
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 from smooth_constraint_control.contract.errors import ConfigError
@@ -16,16 +17,23 @@ from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO
 MODES = ("lockstep", "realtime")
 
 
-def parse_wait_subscribers(entries) -> dict[str, int]:
-    """``["/clock=3", "/joint_states=2"]`` -> {"/clock": 3, "/joint_states": 2}; ``[""]`` -> {}."""
-    out = {}
+NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def parse_start_gate(entries) -> dict[str, int | tuple[str, ...]]:
+    """``["clock=3", "joint_states=recorder+whole_body_controller"]`` -> {"clock": 3,
+    "joint_states": ("recorder", "whole_body_controller")}; ``[""]`` -> {}."""
+    out: dict[str, int | tuple[str, ...]] = {}
     for entry in entries:
         if entry == "":
             continue
-        topic, sep, count = str(entry).rpartition("=")
-        if not sep or not topic.startswith("/") or not count.isdigit():
-            raise ConfigError(f"wait_subscribers entry {entry!r}: expected '/topic=N'")
-        out[topic] = int(count)
+        topic, sep, want = str(entry).rpartition("=")
+        names = tuple(want.split("+"))
+        if not sep or not topic.strip("/") or not (
+                want.isdigit() or all(NODE_NAME.match(n) for n in names)):
+            raise ConfigError(f"start_gate entry {entry!r}: expected 'topic=N' or "
+                              "'topic=node+node'")
+        out[topic] = int(want) if want.isdigit() else names
     return out
 
 
@@ -65,13 +73,17 @@ class SimBridgeConfig(NodeConfig):
                                       "joint is below it again (the robot's own safety "
                                       "controller; counted, ERROR); 0 = off", min=0.0, max=10.0,
                                       live=True)
-    wait_subscribers: tuple = parameter([""], "before step 0 also wait until these own topics "
-                                        "have at least N matched subscriptions, entries "
-                                        "'topic=N' (the launcher's start gate); [''] = none",
-                                        none=True)
+    start_gate: tuple = parameter([""], "before step 0 wait until, for each entry 'topic=N', "
+                                  "the topic has N matched subscriptions (publishers for the "
+                                  "command topic), or for 'topic=node+node' these nodes' "
+                                  "endpoints are in the graph and every one there is matched "
+                                  "(system.description writes it); not met within "
+                                  "startup_timeout: exit 1. [''] = the default peers (a "
+                                  "command publisher, /joint_states and preview subscribers), "
+                                  "started without after startup_timeout", none=True)
 
     def check(self) -> None:
-        parse_wait_subscribers(self.wait_subscribers)
+        parse_start_gate(self.start_gate)
 
     def check_step(self, dt: float) -> None:
         """The checks that need the scenario's control step dt."""
@@ -80,5 +92,5 @@ class SimBridgeConfig(NodeConfig):
                               "(needs D_h dt < 1)")
 
     @property
-    def subscriber_gate(self) -> dict[str, int]:
-        return parse_wait_subscribers(self.wait_subscribers)
+    def gate(self) -> dict[str, int | tuple[str, ...]]:
+        return parse_start_gate(self.start_gate)

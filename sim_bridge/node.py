@@ -13,8 +13,8 @@ Modes (parameter ``mode``):
 
 - ``lockstep`` (tests, experiments; docs/lockstep_protocol.md): before step 0 it waits (up to
   ``startup_timeout``) until the command topic has a publisher and ``/joint_states`` (and each
-  preview with ids) a subscriber, and each ``wait_subscribers`` topic its N matched subscribers
-  (the launcher's start gate). Each step k publishes /clock, the previews on MPC steps,
+  preview with ids) a subscriber, or, with ``start_gate`` (system.description writes it), until
+  the named nodes' endpoints are in the graph and matched (node_support.start_gate). Each step k publishes /clock, the previews on MPC steps,
   /contact_wrench and /joint_states stamped t_k, then waits for the command labelled t_k (or an
   unlabelled one; stale labels are dropped and counted) before ``mj_step``. The result depends on
   the command sequence only, not on CPU speed. No command within ``command_timeout`` (the first
@@ -59,6 +59,7 @@ from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import (StopSignals, run_node,
                                                                spin_until_stopped, wait_for_acks)
 from smooth_constraint_control.node_support.parameters import ConfigParameters
+from smooth_constraint_control.node_support.start_gate import StartGate
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.contract.scenario_file import load_scenario
 
@@ -113,6 +114,7 @@ class SimBridgeNode(Node):
         self._watch = PublisherWatch(self, [self._cmd_sub])
         self._conflicts: list[str] = []
         self.create_timer(1.0, self._on_graph, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        self._gate = self._start_gate()
         self.intake = CommandIntake(robot.limits.tau_max, robot.limits.qd_max,
                                     cfg.accept_unlabelled_commands, cfg.velocity_guard)
         self._over_speed = ""
@@ -215,30 +217,36 @@ class SimBridgeNode(Node):
                                 throttle_duration_sec=1.0)
         return cmd.tau  # SimWorld.step rejects it again, counts it and applies the hold
 
-    def _wait_for_peers(self) -> None:
-        need = {f"a publisher on {COMMAND_TOPIC}": lambda: self._cmd_sub.get_publisher_count() > 0,
-                f"a subscriber on {topics.JOINT_STATES}": lambda: self._js_pub.get_subscription_count() > 0}
+    def _start_gate(self) -> StartGate:
+        """``start_gate``, or without one the default peers (a command publisher, a /joint_states
+        subscriber, a subscriber of each preview with ids)."""
+        if self.config.gate:
+            return StartGate(self, [self._clock_pub, self._js_pub, self._wrench_pub,
+                                    self._force_pub, self._obst_pub, self._diag_pub],
+                             [self._cmd_sub], self.config.gate)
+        defaults = {COMMAND_TOPIC: 1, topics.JOINT_STATES: 1}
         if self.scenario.obstacle_ids:
-            need[f"a subscriber on {topics.OBSTACLE_PREVIEW}"] = \
-                lambda: self._obst_pub.get_subscription_count() > 0
+            defaults[topics.OBSTACLE_PREVIEW] = 1
         if self.scenario.force_bound_ids:
-            need[f"a subscriber on {topics.FORCE_LIMIT_PREVIEW}"] = \
-                lambda: self._force_pub.get_subscription_count() > 0
-        own = {p.topic_name: p for p in (self._clock_pub, self._js_pub, self._wrench_pub,
-                                         self._force_pub, self._obst_pub, self._diag_pub)}
-        for topic, n in self.config.subscriber_gate.items():
-            if topic in own:
-                need[f"{n} matched subscribers on {topic}"] = \
-                    lambda pub=own[topic], n=n: pub.get_subscription_count() >= n
-            else:
-                self.get_logger().warning(f"wait_subscribers: {topic} is not published here; ignored")
+            defaults[topics.FORCE_LIMIT_PREVIEW] = 1
+        return StartGate(self, [self._js_pub, self._force_pub, self._obst_pub], [self._cmd_sub],
+                         {topics.relative(t): n for t, n in defaults.items()})
+
+    def _wait_for_peers(self) -> None:
+        """Until the start gate is open; an explicit one not met within ``startup_timeout`` is
+        an error, the default one a warning and a start without the peers."""
+        explicit, gate = bool(self.config.gate), self._gate
         deadline = time.monotonic() + self.config.startup_timeout
         while not self._stop.is_set():
-            missing = [what for what, ok in need.items() if not ok()]
+            missing = gate.missing()
             if not missing:
                 return
             if time.monotonic() > deadline:
-                self.get_logger().warning(f"lockstep: starting without {', '.join(missing)}")
+                if explicit:
+                    raise RuntimeError(f"start gate not met within startup_timeout = "
+                                       f"{self.config.startup_timeout:g} s: waiting for "
+                                       f"{'; '.join(missing)}")
+                self.get_logger().warning(f"starting without {'; '.join(missing)}")
                 return
             time.sleep(0.01)
 

@@ -18,9 +18,9 @@ import yaml
 from conftest import REPO
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.command_msgs import command_from_msg
-from smooth_constraint_control.system.launcher import param_files_for
+from smooth_constraint_control.system.description import describe
+from smooth_constraint_control.system.launcher import param_files
 from smooth_constraint_control.system.processes import node_command
-from smooth_constraint_control.system.run_config import node_overrides, scenario_for_run
 
 PY = sys.executable
 RUN = [PY, "-m", "smooth_constraint_control.system.run"]
@@ -34,15 +34,14 @@ def golden_manifest() -> dict:
 
 def node_cmd(node: str, scenario_file, directory: Path, *, method=None, duration=None,
              mode="lockstep", sets=None, params=()) -> list[str]:
-    """The command line run.py would use for ``node`` in this scenario, plus ``-p`` ``params``."""
-    scenario = scenario_for_run(scenario_file, duration)
-    over = node_overrides(scenario, sets or {}, method, duration=duration, mode=mode)
+    """The command line run.py would use for ``node`` in this scenario (the system without a
+    recorder: the sim's start gate waits for the smoother and the controller), plus ``-p``
+    ``params``."""
+    system = describe(scenario_file, method=method, sets=sets, duration=duration, mode=mode)
     extra = []
     for prm in params:
         extra += ["-p", prm]
-    if node != "sim_bridge":
-        extra += ["-p", "use_sim_time:=true"]
-    return node_command(node, param_files_for(over, directory)[node], extra)
+    return node_command(node, param_files(system, directory)[node], extra)
 
 
 def stamp_ns(stamp) -> int:

@@ -126,9 +126,7 @@ def test_a_hostile_participant_in_a_lockstep_system(spawn, tmp_path, robot):
             p.publisher(topic)
         smoother = spawn(node_cmd("constraint_smoother", SCENARIO, tmp_path))
         controller = spawn(node_cmd("whole_body_controller", SCENARIO, tmp_path))
-        # the start gate as the launcher's: step 0 once both nodes (and the intruder) listen
-        gate = "wait_subscribers:=[/joint_states=2, /clock=3, /constraints/obstacle_preview=1]"
-        sim = spawn(node_cmd("sim_bridge", SCENARIO, tmp_path, duration=duration, params=[gate]))
+        sim = spawn(node_cmd("sim_bridge", SCENARIO, tmp_path, duration=duration))
         assert p.wait(lambda: sim_time(p) >= 0.2, 120.0), "the system did not start"
         # the intruder commands the arm only once the controller does (its first command must
         # reach the sim: the sim starts on any command publisher)

@@ -51,13 +51,36 @@ def test_modes_set_the_three_nodes_consistently():
 
 
 def test_sim_start_gate_parameter():
-    from sim_bridge.config import SimBridgeConfig, parse_wait_subscribers
+    from sim_bridge.config import SimBridgeConfig, parse_start_gate
     from smooth_constraint_control.contract.errors import ConfigError
-    assert parse_wait_subscribers([""]) == {}
-    assert parse_wait_subscribers(["/clock=4", "/joint_states=2"]) == {"/clock": 4, "/joint_states": 2}
-    for bad in (["clock=1"], ["/clock"], ["/clock=x"], ["/clock=-1"]):
-        with pytest.raises(ConfigError, match="wait_subscribers"):
-            SimBridgeConfig(wait_subscribers=bad)
+    assert parse_start_gate([""]) == {}
+    assert parse_start_gate(["/clock=4", "joint_states=recorder+whole_body_controller"]) == {
+        "/clock": 4, "joint_states": ("recorder", "whole_body_controller")}
+    for bad in (["/clock"], ["/clock=x-y"], ["/clock=-1"], ["=2"], ["clock=a++b"]):
+        with pytest.raises(ConfigError, match="start_gate"):
+            SimBridgeConfig(start_gate=bad)
+
+
+def test_the_start_gate_names_each_node_on_each_topic_it_takes_from_the_sim(tmp_path):
+    """The gate as written by hand from DESIGN.md's topic table: who subscribes to what the sim
+    publishes, and who commands it; the recorder only when there is a bag."""
+    from smooth_constraint_control.system.description import describe
+    both = "constraint_smoother+whole_body_controller"
+    without = describe("e2_obstacle.yaml").node("sim_bridge").parameters["start_gate"]
+    assert without == [f"/clock={both}", "joint_states=whole_body_controller",
+                       "contact_wrench=whole_body_controller",
+                       "constraints/force_limit_preview=constraint_smoother",
+                       "constraints/obstacle_preview=constraint_smoother",
+                       "effort_controller/commands=whole_body_controller"]
+    system = describe("e2_obstacle.yaml", bag=tmp_path / "bag", recorder_params=["compression:=zstd"])
+    assert system.names == ["recorder", "constraint_smoother", "whole_body_controller", "sim_bridge"]
+    gate = system.node("sim_bridge").parameters["start_gate"]
+    assert gate[0] == "/clock=constraint_smoother+recorder+whole_body_controller"
+    assert "sim_bridge/diagnostics=recorder" in gate
+    assert system.node("recorder").parameters == {"output": str(tmp_path / "bag"),
+                                                 "use_sim_time": True, "compression": "zstd"}
+    with pytest.raises(ConfigError, match="recorder parameter"):
+        describe("e2_obstacle.yaml", bag=tmp_path / "b", recorder_params=["output:=/x"])
 
 
 def _bag(path, counts):

@@ -79,21 +79,23 @@ def _receive_sockets(env: dict) -> set[tuple[str, int]]:
     return {(ip, port) for ip, port in sockets if base <= port < base + 250}
 
 
-def test_the_profile_receives_on_the_loopback_only(tmp_path):
+def test_the_profile_receives_on_the_loopback_only():
     """With the run's profile every receive socket is bound to 127.0.0.1; with the builtin
     transports (no profile) the same participant receives on every interface (0.0.0.0)."""
-    env = dds.environment(tmp_path)
+    builtin = {k: v for k, v in os.environ.items() if k not in dds.PROFILE_VARS}
+    env = {**builtin, **dds.profile_settings(builtin)}
     ours = _receive_sockets(env)
     assert ours and {ip for ip, _ in ours} == {"127.0.0.1"}, ours
-    builtin = {k: v for k, v in env.items() if k not in dds.PROFILE_VARS}
     assert "0.0.0.0" in {ip for ip, _ in _receive_sockets(builtin)}
 
 
-def test_the_user_profile_is_used_unchanged(tmp_path, monkeypatch):
+def test_the_user_profile_is_used_unchanged(monkeypatch):
+    monkeypatch.delenv("FASTDDS_DEFAULT_PROFILES_FILE", raising=False)
+    monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE", raising=False)
+    assert dds.environment()["FASTRTPS_DEFAULT_PROFILES_FILE"].endswith("fastdds_run_profile.xml")
     monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", "/some/where.xml")
-    env = dds.environment(tmp_path)
-    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/some/where.xml"
-    assert not (tmp_path / "fastdds_profile.xml").exists()
+    assert dds.environment()["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/some/where.xml"
+    assert "FASTRTPS_DEFAULT_PROFILES_FILE" not in dds.profile_settings(dict(os.environ))
 
 
 def test_run_folders_keep_only_what_the_user_asked_for(tmp_path):

@@ -1,7 +1,7 @@
 """The DDS side of a run: the Fast DDS profile its processes get, and the shared-memory files that
 killed processes leave behind.
 
-The profile (unless the user gave one with ``FASTRTPS_DEFAULT_PROFILES_FILE`` /
+The profile ``config/fastdds_run_profile.xml`` (unless the user gave one with ``FASTRTPS_DEFAULT_PROFILES_FILE`` /
 ``FASTDDS_DEFAULT_PROFILES_FILE``): shared memory and UDP on the loopback interface only (the
 builtin transports would bind UDP on every interface although discovery is LOCALHOST), and a
 discovery that pairs five participants on one host within ~0.5 s (the default announces a new
@@ -19,54 +19,33 @@ from __future__ import annotations
 import fcntl
 import os
 from pathlib import Path
+from typing import Mapping
+
+from smooth_constraint_control.contract.paths import config_path
 
 SHM_DIR = Path("/dev/shm")
 PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
-DISCOVERY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>scc_shm</transport_id>
-      <type>SHM</type>
-    </transport_descriptor>
-    <transport_descriptor>
-      <transport_id>scc_udp_loopback</transport_id>
-      <type>UDPv4</type>
-      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
-    </transport_descriptor>
-  </transport_descriptors>
-  <participant profile_name="smooth_constraint_control_run" is_default_profile="true">
-    <rtps>
-      <userTransports>
-        <transport_id>scc_shm</transport_id>
-        <transport_id>scc_udp_loopback</transport_id>
-      </userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
-      <builtin>
-        <discovery_config>
-          <initialAnnouncements>
-            <count>20</count>
-            <period><nanosec>100000000</nanosec></period>
-          </initialAnnouncements>
-          <leaseAnnouncement><nanosec>500000000</nanosec></leaseAnnouncement>
-        </discovery_config>
-      </builtin>
-    </rtps>
-  </participant>
-</profiles>
-"""
+PROFILE_FILE = "fastdds_run_profile.xml"   # in config/
 
 
-def environment(generated: Path) -> dict:
-    """The environment of the run's processes: LOCALHOST discovery, unbuffered output, and the
-    profile above (written into ``generated``) unless the user set one."""
-    env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("PYTHONUNBUFFERED", "1")
+def profile_settings(env: Mapping[str, str]) -> dict[str, str]:
+    """The variables a run sets on top of ``env``: LOCALHOST discovery and the package's profile
+    (``config/fastdds_run_profile.xml``), each unless the user set it. The launch file sets the
+    same."""
+    out = {}
+    if not env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if not any(env.get(k) for k in PROFILE_VARS):
-        profile = generated / "fastdds_profile.xml"
-        profile.write_text(DISCOVERY_PROFILE)
-        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+        out["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(config_path(PROFILE_FILE))
+    return out
+
+
+def environment() -> dict:
+    """The environment of the run's processes: ``os.environ``, :func:`profile_settings` and
+    unbuffered output."""
+    env = dict(os.environ)
+    env.update(profile_settings(env))
+    env.setdefault("PYTHONUNBUFFERED", "1")
     return env
 
 

@@ -11,11 +11,11 @@ line's ``--set`` (checked against the node's parameter table, so a misspelt name
 not silently ignored). The simulation runs in lockstep (docs/lockstep_protocol.md) unless
 ``--mode realtime``. docs/system.md describes the whole procedure.
 
-Order: recorder, smoother, controller start first; the launcher's probe (its own ROS context)
-waits until it sees every endpoint of theirs, gives DDS discovery ``DISCOVERY_SETTLE`` s to pair
-them up, counts the subscribers of each topic the simulation publishes and starts sim_bridge
-with those counts as its start gate (``wait_subscribers``: step 0 only once every one of them is
-matched, so neither the controller, the smoother nor the bag misses step 0). The run ends when
+The nodes and their parameters are ``description.describe``'s, the same as the launch file's;
+they start together (the recorder first), and the sim's step 0 waits for its start gate (each
+node of the system matched on each topic it takes from the sim, the controller's commands
+matched: ``description.start_gate``), so neither the controller, the smoother nor the bag
+misses step 0. The launcher's probe (its own ROS context) follows /clock. The run ends when
 sim_bridge exits at the scenario's end; the others are then stopped with SIGINT (the recorder
 last, so it closes a complete bag). A recorded lockstep run is checked for completeness (one
 /clock, /joint_states, /contact_wrench per step, one preview and smoothed message per MPC step).
@@ -44,9 +44,9 @@ from smooth_constraint_control.contract.scenario import Scenario
 
 from .bag_check import bag_problems
 from .dds import environment, remove_zombie_segments
-from .launch_probe import DISCOVERY_SETTLE, SIM_PUBLISHED, Probe, check_alive, wait_endpoints
+from .description import SIM, SystemDescription, describe
+from .launch_probe import Probe, check_alive
 from .processes import Process, RunError, start_process
-from .run_config import NODE_CONFIG, node_overrides, scenario_for_run
 
 #: [s] after the sim's end, before the others are stopped: a recorder that lags behind still gets
 #: the controller's and the smoother's last samples (a DDS writer stopped with samples not yet
@@ -70,10 +70,10 @@ def write_params_file(directory: Path, node: str, values: dict[str, Any], kind: 
     return path
 
 
-def param_files_for(overrides: dict[str, dict[str, Any]], directory: Path) -> dict[str, list[Path]]:
-    """{node: [its config/*.yaml, the generated overrides file]} (later files win)."""
-    return {node: [config_path(cfg), write_params_file(directory, node, overrides[node])]
-            for node, cfg in NODE_CONFIG.items()}
+def param_files(description: SystemDescription, directory: Path) -> dict[str, list[Path]]:
+    """{node: [its config/*.yaml, the generated file of its parameters]} (later files win)."""
+    return {n.name: ([config_path(n.config)] if n.config else [])
+            + [write_params_file(directory, n.name, n.parameters)] for n in description.nodes}
 
 
 @dataclass
@@ -135,18 +135,18 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
     for itself is removed at the end (:class:`RunFolders`), and so are the shared-memory files
     of DDS participants that died without cleaning up (``dds.remove_zombie_segments``).
     """
-    scenario = scenario_for_run(scenario_file, duration)
-    overrides = node_overrides(scenario, sets or {}, method, duration=duration, mode=mode)
     bag_path = Path(bag).resolve() if bag else None
     if bag_path is not None and bag_path.exists():
         raise RunError(f"{bag_path}: the bag folder exists already")
+    system = describe(scenario_file, method=method, sets=sets, duration=duration, mode=mode,
+                      bag=bag_path, recorder_params=recorder_params)
+    scenario = system.scenario
     folders = RunFolders.make(log_dir, scenario.name)
     remove_zombie_segments()
     result = None
     try:
         wall_timeout = timeout if timeout is not None else 60.0 + 30.0 * scenario.duration
-        result = _run(scenario, overrides, folders, bag_path, wall_timeout, progress,
-                      recorder_params)
+        result = _run(system, folders, wall_timeout, progress)
         if bag_path is not None and mode == "lockstep" and result.returncodes.get("recorder") == 0:
             result.problems.extend(bag_problems(bag_path, scenario))
     finally:
@@ -157,31 +157,23 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
     return result
 
 
-def _run(scenario: Scenario, overrides, folders: RunFolders, bag_path: Path | None,
-         wall_timeout: float, progress: bool, recorder_params: Sequence[str]) -> RunResult:
-    """Start the nodes behind the start gate, wait for the scenario's end, stop them in order."""
-    logs, env = folders.logs, environment(folders.generated)
-    param_files = param_files_for(overrides, folders.generated)
+def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
+         progress: bool) -> RunResult:
+    """Start the nodes (the sim's start gate orders step 0), wait for the scenario's end, stop
+    them in order."""
+    logs, env = folders.logs, environment()
+    files = param_files(system, folders.generated)
     procs: list[Process] = []
     probe = None
     try:
-        if bag_path is not None:
-            bag_path.parent.mkdir(parents=True, exist_ok=True)
-            extra = ["-p", f"output:={bag_path}", "-p", "use_sim_time:=true"]
-            for prm in recorder_params:
-                extra += ["-p", prm]
-            procs.append(start_process("recorder", [], logs, env, extra))
-        for node in ("constraint_smoother", "whole_body_controller"):
-            procs.append(start_process(node, param_files[node], logs, env, ["-p", "use_sim_time:=true"]))
+        bag = system.bag
+        if bag is not None:
+            bag.parent.mkdir(parents=True, exist_ok=True)
+        for node in system.nodes:
+            procs.append(start_process(node.name, files[node.name], logs, env))
+        sim = procs[-1]
         probe = Probe(env)
-        wait_endpoints(probe, procs, [p.name for p in procs], timeout=60.0)
-        time.sleep(DISCOVERY_SETTLE)
-        counts = probe.subscriber_counts(SIM_PUBLISHED)
-        gate = write_params_file(folders.generated, "sim_bridge", {
-            "wait_subscribers": [f"{t}={n}" for t, n in counts.items() if n > 0] or [""]}, "gate")
-        sim = start_process("sim_bridge", param_files["sim_bridge"] + [gate], logs, env)
-        procs.append(sim)
-        wall = _wait_for_sim(sim, procs, scenario, probe, wall_timeout, progress)
+        wall = _wait_for_sim(sim, procs, system.scenario, probe, wall_timeout, progress)
     except BaseException:
         for p in reversed(procs):
             p.stop()
@@ -189,15 +181,15 @@ def _run(scenario: Scenario, overrides, folders: RunFolders, bag_path: Path | No
     finally:
         if probe is not None:
             probe.close()
-    codes = {"sim_bridge": sim.popen.returncode}
-    if bag_path is not None:
+    codes = {SIM: sim.popen.returncode}
+    if bag is not None:
         time.sleep(END_SETTLE)
     for name in ("whole_body_controller", "constraint_smoother", "recorder"):
         for p in procs:
             if p.name == name:
                 codes[name] = p.stop()
-    return RunResult(codes, {p.name: p.log for p in procs}, bag_path, overrides,
-                     wall_time=wall, sim_time=scenario.duration)
+    return RunResult(codes, {p.name: p.log for p in procs}, bag, system.overrides,
+                     wall_time=wall, sim_time=system.scenario.duration)
 
 
 def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe: Probe,

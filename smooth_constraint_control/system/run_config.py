@@ -44,6 +44,20 @@ SECTION_NODE = {"controller": "whole_body_controller", "smoother": "constraint_s
                 "sim": "sim_bridge"}
 
 
+def parse_value(raw: str, what: str) -> Any:
+    """A command-line value as YAML (``1e5`` a number, ``[a, b]`` a list, ``true`` a bool)."""
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{what}: not a YAML value ({exc})") from None
+    if isinstance(value, str):   # PyYAML reads 1e5 as a string: take it as the number it is
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    return value
+
+
 def parse_sets(items: Sequence[str]) -> dict[str, dict[str, Any]]:
     """``["smoother.alpha=1e5", ...]`` -> {"smoother": {"alpha": 100000.0}} (YAML-typed values)."""
     out: dict[str, dict[str, Any]] = {}
@@ -53,16 +67,7 @@ def parse_sets(items: Sequence[str]) -> dict[str, dict[str, Any]]:
         if not sep or not dot or section not in SECTION_NODE or not name:
             raise ConfigError(f"--set {item!r}: expected SECTION.NAME=VALUE with SECTION in "
                               f"{sorted(SECTION_NODE)}")
-        try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"--set {item!r}: not a YAML value ({exc})") from None
-        if isinstance(value, str):   # PyYAML reads 1e5 as a string: take it as the number it is
-            try:
-                value = float(value)
-            except ValueError:
-                pass
-        out.setdefault(section, {})[name] = value
+        out.setdefault(section, {})[name] = parse_value(raw, f"--set {item!r}")
     return out
 
 

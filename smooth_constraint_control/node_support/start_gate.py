@@ -1,0 +1,62 @@
+"""A node's start gate: what must be matched in the graph before it starts (the sim's step 0).
+
+An entry names a topic of one of the node's own publishers (or subscriptions) and either a count
+N (at least N matched subscriptions, resp. publishers) or node names (each of them has an
+endpoint on the topic in the graph, and every endpoint there is matched: messages sent now reach
+all of them). Named entries are what ``system.description`` writes: a count could be met by a
+foreign ``ros2 topic echo`` while the controller is not matched yet.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+from rclpy.node import Node
+
+from smooth_constraint_control.contract.errors import ConfigError
+
+
+class StartGate:
+    """``missing()``: the conditions not met yet, as text (empty: open)."""
+
+    def __init__(self, node: Node, publishers: Sequence, subscriptions: Sequence,
+                 entries: Mapping[str, int | tuple[str, ...]]):
+        self._node = node
+        own = {p.topic_name: ("pub", p) for p in publishers}
+        own.update({s.topic_name: ("sub", s) for s in subscriptions})
+        self._checks = []
+        unknown = []
+        for topic, want in entries.items():
+            resolved = node.resolve_topic_name(topic)
+            if resolved not in own:
+                unknown.append(topic)
+                continue
+            kind, endpoint = own[resolved]
+            self._checks.append((resolved, kind, endpoint, want))
+        if unknown:
+            raise ConfigError(f"start_gate: {unknown} are not topics of {node.get_name()} "
+                             f"(its topics: {sorted(own)})")
+
+    def _peers(self, topic: str, kind: str) -> list:
+        if kind == "pub":    # our publisher: the subscriptions in the graph
+            return self._node.get_subscriptions_info_by_topic(topic)
+        return self._node.get_publishers_info_by_topic(topic)
+
+    def missing(self) -> list[str]:
+        out = []
+        ns = self._node.get_namespace()
+        for topic, kind, endpoint, want in self._checks:
+            matched = (endpoint.get_subscription_count() if kind == "pub"
+                       else endpoint.get_publisher_count())
+            role = "subscriptions" if kind == "pub" else "publishers"
+            if isinstance(want, int):
+                if matched < want:
+                    out.append(f"{want} matched {role} on {topic} ({matched})")
+                continue
+            peers = self._peers(topic, kind)
+            absent = sorted(set(want) - {i.node_name for i in peers if i.node_namespace == ns})
+            if absent:
+                out.append(f"{'/'.join(absent)} on {topic}")
+            elif matched < len(peers):
+                out.append(f"{len(peers) - matched} of the {role} on {topic} to be matched")
+        return out

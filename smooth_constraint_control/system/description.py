@@ -1,0 +1,129 @@
+"""The system a run brings up, described once: its nodes, each one's parameters and the sim's
+start gate. The pip launcher (``launcher.py``) starts it as processes, ``launch/bringup.launch.py``
+as launch_ros ``Node`` actions; both from :func:`describe`, so they cannot drift apart
+(``test/test_launch_file.py`` runs the launch file against the launcher's description).
+
+The start gate (sim_bridge ``start_gate``): for every topic the sim publishes, the nodes of this
+system that subscribe to it, and for its command topic the node that publishes it; the sim's
+step 0 waits until each of them is in the graph and every subscription (publisher) there is
+matched. It is written from :data:`SUBSCRIBES` (what each node subscribes to, DESIGN.md's topic
+table), so it needs no look at the graph before the sim starts: a launch file can pass it too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from smooth_constraint_control.contract import topics
+from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.contract.scenario import Scenario
+from smooth_constraint_control.recording.config import RecorderConfig
+
+from .processes import NODE_MODULE
+from .run_config import NODE_CONFIG, node_overrides, parse_value, scenario_for_run
+
+SIM = "sim_bridge"
+RECORDER = "recorder"
+#: The topics each node subscribes to (use_sim_time adds /clock).
+SUBSCRIBES = {
+    RECORDER: frozenset(topics.RECORDED_TOPICS),
+    "constraint_smoother": frozenset({topics.CLOCK, topics.FORCE_LIMIT_PREVIEW,
+                                      topics.OBSTACLE_PREVIEW}),
+    "whole_body_controller": frozenset({topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
+                                        topics.SMOOTHED_OBSTACLES, topics.SMOOTHED_OBSTACLE_RADII,
+                                        topics.SMOOTHED_FORCE_LIMITS}),
+}
+#: What the sim publishes, and the topic whose publisher drives it.
+SIM_PUBLISHES = (topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
+                 topics.FORCE_LIMIT_PREVIEW, topics.OBSTACLE_PREVIEW, topics.SIM_DIAGNOSTICS)
+COMMANDER = {topics.EFFORT_COMMANDS: "whole_body_controller"}
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the system: ``python -m module`` (or the console script ``name``) with
+    ``--params-file`` of ``config/<config>`` (if any) and then ``parameters``."""
+
+    name: str
+    config: str | None
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def module(self) -> str:
+        return NODE_MODULE[self.name]
+
+
+@dataclass(frozen=True)
+class SystemDescription:
+    scenario: Scenario
+    mode: str
+    nodes: tuple[NodeSpec, ...]     # in start order, the sim last
+
+    @property
+    def bag(self) -> Path | None:
+        names = self.names
+        return Path(self.node(RECORDER).parameters["output"]) if RECORDER in names else None
+
+    def node(self, name: str) -> NodeSpec:
+        return next(n for n in self.nodes if n.name == name)
+
+    @property
+    def names(self) -> list[str]:
+        return [n.name for n in self.nodes]
+
+    @property
+    def overrides(self) -> dict[str, dict[str, Any]]:
+        """{node: parameters} of the three nodes of run_config (the recorder's aside)."""
+        return {n.name: n.parameters for n in self.nodes if n.name in NODE_CONFIG}
+
+
+def start_gate(nodes: Sequence[str]) -> list[str]:
+    """The sim's ``start_gate`` entries for a system of ``nodes``: 'topic=node+node' (topics
+    relative, so a namespace moves them)."""
+    entries = []
+    for topic in SIM_PUBLISHES:
+        wanted = sorted(n for n in nodes if topic in SUBSCRIBES.get(n, ()))
+        if wanted:
+            entries.append(f"{topics.relative(topic)}={'+'.join(wanted)}")
+    for topic, node in COMMANDER.items():
+        if node in nodes:
+            entries.append(f"{topics.relative(topic)}={node}")
+    return entries
+
+
+def recorder_parameters(bag: str | Path, params: Sequence[str] = ()) -> dict[str, Any]:
+    """The recorder's parameters: ``output``, sim time, and ``name:=value`` items (checked
+    against its config; ``output`` is the bag's)."""
+    out: dict[str, Any] = {}
+    known = {s.name: s for s in RecorderConfig.specs()}
+    for item in params:
+        name, sep, raw = item.partition(":=")
+        spec = known.get(name)
+        if not sep or spec is None or name == "output":
+            raise ConfigError(f"recorder parameter {item!r}: expected NAME:=VALUE with NAME one "
+                              f"of {sorted(set(known) - {'output'})}")
+        out[name] = spec.encode(spec.check(parse_value(raw, f"recorder parameter {item!r}"),
+                                           "recorder: "))
+    return {"output": str(bag), "use_sim_time": True, **out}
+
+
+def describe(scenario_file: str | Path | Scenario, *, method: str | None = None,
+             sets: dict[str, dict[str, Any]] | None = None, duration: float | None = None,
+             mode: str = "lockstep", bag: str | Path | None = None,
+             recorder_params: Sequence[str] = ()) -> SystemDescription:
+    """The nodes of one run: the recorder (with ``bag``), the smoother, the controller and the
+    sim, each with its config file and the run's overrides (run_config), the sim with the gate."""
+    scenario = scenario_for_run(scenario_file, duration)
+    over = node_overrides(scenario, sets or {}, method, duration=duration, mode=mode)
+    nodes = []
+    if bag:
+        nodes.append(NodeSpec(RECORDER, None, recorder_parameters(bag, recorder_params)))
+    elif recorder_params:
+        raise ConfigError("recorder parameters without a bag: there is no recorder")
+    for name in ("constraint_smoother", "whole_body_controller"):
+        nodes.append(NodeSpec(name, NODE_CONFIG[name], {**over[name], "use_sim_time": True}))
+    gate = start_gate([n.name for n in nodes] + [SIM])
+    nodes.append(NodeSpec(SIM, NODE_CONFIG[SIM], {**over[SIM], "start_gate": gate}))
+    return SystemDescription(scenario, mode, tuple(nodes))

@@ -1,0 +1,145 @@
+"""launch/bringup.launch.py builds the launcher's system: the same nodes, the same parameters and
+the same start gate (``system.description``), the run's DDS settings, a node failure ending the
+launch with exit code 1 and the sim's end shutting it down.
+
+``launch`` and ``launch_ros`` are not on the registries: the launch file runs here against stand-ins
+of the few classes it uses, which record what it builds (the real ``ros2 launch`` of the file was
+checked by hand, README "Two ways to run it"). The stand-ins follow launch_ros' signatures
+(``Node(package=, executable=, name=, output=, parameters=)``, ``OnProcessExit(target_action=,
+on_exit=)``, ``LaunchConfiguration(name).perform(context)``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+import types
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import REPO
+from smooth_constraint_control.contract.paths import config_path
+from smooth_constraint_control.system.description import describe
+from smooth_constraint_control.system.launcher import param_files
+from smooth_constraint_control.system.run_config import parse_sets
+
+LAUNCH_FILE = REPO / "launch" / "bringup.launch.py"
+
+
+class Recorded:
+    """An action or event of the stand-in launch API: its arguments."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+class Configuration:
+    def __init__(self, name):
+        self.name = name
+
+    def perform(self, context):
+        return context.arguments[self.name]
+
+
+def _stand_ins() -> dict[str, types.ModuleType]:
+    mods = {}
+
+    def module(name, **attrs):
+        mods[name] = types.ModuleType(name)
+        mods[name].__dict__.update(attrs)
+
+    kinds = {k: type(k, (Recorded,), {}) for k in (
+        "LaunchDescription", "DeclareLaunchArgument", "EmitEvent", "OpaqueFunction",
+        "RegisterEventHandler", "SetEnvironmentVariable", "OnProcessExit", "Shutdown", "Node")}
+    module("launch", LaunchDescription=kinds["LaunchDescription"])
+    module("launch.actions", **{k: kinds[k] for k in (
+        "DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler",
+        "SetEnvironmentVariable")})
+    module("launch.event_handlers", OnProcessExit=kinds["OnProcessExit"])
+    module("launch.events", Shutdown=kinds["Shutdown"])
+    module("launch.substitutions", LaunchConfiguration=Configuration)
+    module("launch_ros")
+    module("launch_ros.actions", Node=kinds["Node"])
+    module("ament_index_python")
+    module("ament_index_python.packages", get_package_share_directory=lambda pkg: str(REPO))
+    return mods
+
+
+def _launch(monkeypatch, **arguments):
+    """The entities the launch file builds with these launch arguments (defaults otherwise)."""
+    for name, mod in _stand_ins().items():
+        monkeypatch.setitem(sys.modules, name, mod)
+    spec = importlib.util.spec_from_file_location("bringup_launch", LAUNCH_FILE)
+    launch_file = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launch_file)
+    description = launch_file.generate_launch_description()
+    entities = description.args[0]
+    declared = {e.args[0]: e.kwargs["default_value"] for e in entities[:-1]}
+    context = types.SimpleNamespace(arguments={**declared, **arguments})
+    return launch_file, entities[-1].kwargs["function"](context)
+
+
+def _files_as_parameters(files) -> dict:
+    out = {}
+    for f in files:
+        for section in yaml.safe_load(Path(f).read_text()).values():
+            out.update(section["ros__parameters"])
+    return out
+
+
+@pytest.mark.parametrize("arguments, launcher", [
+    ({}, {}),
+    ({"bag": "/tmp/x/bag", "method": "mpc_dynamic", "duration": "0.5", "mode": "realtime",
+      "set": "smoother.alpha=1e4 sim.real_time_factor=0.5", "record_params": "compression:=zstd"},
+     {"bag": "/tmp/x/bag", "method": "mpc_dynamic", "duration": 0.5, "mode": "realtime",
+      "sets": parse_sets(["smoother.alpha=1e4", "sim.real_time_factor=0.5"]),
+      "recorder_params": ["compression:=zstd"]}),
+])
+def test_the_launch_file_builds_the_launchers_system(monkeypatch, tmp_path, arguments, launcher):
+    _, actions = _launch(monkeypatch, **arguments)
+    nodes = [a for a in actions if type(a).__name__ == "Node"]
+    system = describe("e2_obstacle.yaml", **launcher)
+    assert [n.kwargs["name"] for n in nodes] == system.names
+    files = param_files(system, tmp_path)          # what the pip launcher starts each node with
+    for node in nodes:
+        kw = node.kwargs
+        assert kw["package"] == "smooth_constraint_control" and kw["executable"] == kw["name"]
+        *config, values = kw["parameters"]
+        assert [Path(c) for c in config] == [p for p in files[kw["name"]] if p.parent != tmp_path]
+        assert [Path(c) == config_path(Path(c).name) for c in config] == [True] * len(config)
+        assert values == _files_as_parameters(files[kw["name"]][len(config):])
+    gate = nodes[-1].kwargs["parameters"][-1]["start_gate"]
+    assert gate[-1] == "effort_controller/commands=whole_body_controller"
+    assert ("recorder" in gate[0]) == ("bag" in arguments)
+
+
+def test_a_node_failure_ends_the_launch_and_the_sims_end_shuts_it_down(monkeypatch):
+    launch_file, actions = _launch(monkeypatch, bag="/tmp/x/bag")
+    handlers = {a.args[0].kwargs["target_action"].kwargs["name"]: a.args[0].kwargs["on_exit"]
+                for a in actions if type(a).__name__ == "RegisterEventHandler"}
+    assert sorted(handlers) == sorted(["recorder", "constraint_smoother", "whole_body_controller",
+                                       "sim_bridge"])
+    exited = types.SimpleNamespace
+    for name, handler in handlers.items():
+        with pytest.raises(launch_file.NodeFailed, match=f"{name} exited with -9"):
+            handler(exited(returncode=-9), None)
+    [shutdown] = handlers["sim_bridge"](exited(returncode=0), None)
+    assert shutdown.kwargs["event"].kwargs["reason"] == "scenario finished"
+    assert handlers["recorder"](exited(returncode=0), None) is None
+
+
+def test_the_launch_sets_the_runs_dds_profile_unless_one_is_set(monkeypatch):
+    for var in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE",
+                "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.delenv(var, raising=False)
+    _, actions = _launch(monkeypatch)
+    env = {a.args[0]: a.args[1] for a in actions if type(a).__name__ == "SetEnvironmentVariable"}
+    assert env == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                   "FASTRTPS_DEFAULT_PROFILES_FILE": str(config_path("fastdds_run_profile.xml"))}
+    assert "<address>127.0.0.1</address>" in Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text()
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", "/mine.xml")
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+    _, actions = _launch(monkeypatch)
+    assert not [a for a in actions if type(a).__name__ == "SetEnvironmentVariable"]
