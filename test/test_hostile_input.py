@@ -43,7 +43,8 @@ from smooth_constraint_control.contract.bounds import (ForceLimitPreview,  # noq
                                                        ObstaclePreview, SmoothedObstacles)
 from smooth_constraint_control.contract.command_msgs import command_label, command_to_msg  # noqa: E402
 from smooth_constraint_control.models.robot_model import load_robot_model  # noqa: E402
-from system_support import GOLDEN, Participant, diagnostic, node_cmd, sim_time  # noqa: E402
+from system_support import (GOLDEN, NS, Participant, diagnostic, node_cmd, sim_time,  # noqa: E402
+                            stamp_ns)
 
 SCENARIO = "e2_obstacle.yaml"
 BIN = Path(sys.executable).parent
@@ -130,8 +131,10 @@ def test_a_hostile_participant_in_a_lockstep_system(spawn, tmp_path, robot):
         assert p.wait(lambda: sim_time(p) >= 0.2, 120.0), "the system did not start"
         # the intruder commands the arm only once the controller does (its first command must
         # reach the sim: the sim starts on any command publisher)
+        # (and hears the sim and the controller: its own publishers count too)
         assert p.wait_matched({topics.EFFORT_COMMANDS: 1, topics.OBSTACLE_PREVIEW: 1,
-                               topics.SMOOTHED_OBSTACLES: 1, topics.JOINT_STATES: 1}, timeout=60.0)
+                               topics.SMOOTHED_OBSTACLES: 1, topics.JOINT_STATES: 1},
+                              {topics.EFFORT_COMMANDS: 2, topics.JOINT_STATES: 2}, timeout=60.0)
 
         # a preview stamped 0.9 s ahead, the obstacle somewhere else: refused, and the sim's own
         # previews go on being taken (the run reaches its end)
@@ -175,10 +178,15 @@ def test_a_hostile_participant_in_a_lockstep_system(spawn, tmp_path, robot):
         assert errors_mentioning(p, topics.CONTROLLER_DIAGNOSTICS, "velocity 1e+06 rad/s beyond")
         assert errors_mentioning(p, topics.CONTROLLER_DIAGNOSTICS,
                                  f"publishers on {topics.SMOOTHED_OBSTACLES}")
-        assert assert_commands_safe(p, robot) >= duration / 0.001
-        sim_states = [m for m in list(p.got[topics.JOINT_STATES]) if max(m.velocity) < 1e5]
+        # every command and state from the start of the attack on (all heard: matched before)
+        attack = [m for m in list(p.got[topics.EFFORT_COMMANDS])
+                  if (command_label(m) or -1.0) >= now]
+        assert len(attack) >= (duration - now) / 0.001 - 1
+        assert assert_commands_safe(p, robot) >= len(attack)
+        sim_states = [m for m in list(p.got[topics.JOINT_STATES]) if max(m.velocity) < 1e5
+                      and stamp_ns(m.header.stamp) >= now * NS - 1]
         qd = np.abs([m.velocity for m in sim_states])
-        assert len(sim_states) >= duration / 0.001 and np.all(qd <= robot.limits.qd_max)
+        assert len(sim_states) >= (duration - now) / 0.001 and np.all(qd <= robot.limits.qd_max)
 
 
 def test_the_controller_alone_refuses_absurd_input_and_bad_live_parameters(spawn, tmp_path, robot):
