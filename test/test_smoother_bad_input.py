@@ -119,6 +119,19 @@ def test_preview_shorter_than_the_horizon_is_extended_and_reported(smoother):
     assert sum("shorter than the horizon" in e and "extended with its last value" in e for e in ev) == 2
 
 
+def test_a_preview_one_mpc_step_old_is_normal_running_and_not_reported(smoother):
+    """In real time the smoother steps on its sim-time timer, up to one MPC step T after the
+    preview's stamp: that is normal running (issue: a WARN every second buried real ones)."""
+    t = 5 * T
+    smoother.set_force_preview(good_force(t), now=t)
+    smoother.set_obstacle_preview(good_obstacle(t), now=t)
+    smoother.pop_events()
+    still_working(smoother, t + T)
+    assert not [e for e in smoother.pop_events() if "shorter than the horizon" in e]
+    still_working(smoother, t + 2 * T)
+    assert [e for e in smoother.pop_events() if "shorter than the horizon" in e]
+
+
 def test_ids_appearing_are_reported_and_ignored(smoother):
     t = 5 * T
     p = ObstaclePreview(t, OID + ("obstacle_9",), [0.0], np.array([[C, C + 1.0]]))
