@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from sensor_msgs.msg import JointState
 
+from smooth_constraint_control.contract.bound_msgs import time_to_msg
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
 from smooth_constraint_control.models.robot_model import load_robot_model
 from whole_body_controller.bound_inputs import ObstacleState
@@ -98,3 +100,13 @@ def tight(**kw) -> ControllerConfig:
     kw.setdefault("eps_rel", 1e-10)
     kw.setdefault("max_iter", 20000)
     return ControllerConfig(**kw)
+
+
+def joint_state(t: float, names, q, qd):
+    """A sensor_msgs/JointState stamped t (sim time) with these names, positions, velocities."""
+    msg = JointState()
+    msg.header.stamp = time_to_msg(t)
+    msg.name = list(names)
+    msg.position = [float(x) for x in q]
+    msg.velocity = [float(x) for x in qd]
+    return msg

@@ -17,8 +17,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory  # noqa: E402
 
-from controller_helpers import Q0, lwr, smoothed_obstacle_msg, tip_pose  # noqa: E402
-from smooth_constraint_control.contract.bound_msgs import smoothed_obstacles_to_msg, time_to_msg  # noqa: E402
+from controller_helpers import Q0, joint_state, lwr, smoothed_obstacle_msg, tip_pose  # noqa: E402
+from smooth_constraint_control.contract.bound_msgs import smoothed_obstacles_to_msg  # noqa: E402
 from smooth_constraint_control.contract.command_msgs import command_from_msg  # noqa: E402
 from smooth_constraint_control.contract.errors import ConfigError  # noqa: E402
 from whole_body_controller.config import ControllerConfig  # noqa: E402
@@ -72,15 +72,6 @@ def rig_factory():
     yield make
     for r in rigs:
         r.close()
-
-
-def joint_state(t, names, q, qd):
-    msg = JointState()
-    msg.header.stamp = time_to_msg(t)
-    msg.name = list(names)
-    msg.position = [float(x) for x in q]
-    msg.velocity = [float(x) for x in qd]
-    return msg
 
 
 def test_one_command_per_state_in_urdf_order(rig_factory):

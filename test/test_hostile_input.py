@@ -32,13 +32,13 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters  # noqa: E402
 from rclpy.parameter import Parameter, parameter_value_to_python  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
 
 from conftest import stop_process, wait_for  # noqa: E402
+from controller_helpers import joint_state  # noqa: E402
 from smooth_constraint_control.contract import topics  # noqa: E402
 from smooth_constraint_control.contract.bound_msgs import (force_preview_to_msg,  # noqa: E402
                                                            obstacle_preview_to_msg,
-                                                           smoothed_obstacles_to_msg, time_to_msg)
+                                                           smoothed_obstacles_to_msg)
 from smooth_constraint_control.contract.bounds import (ForceLimitPreview,  # noqa: E402
                                                        ObstaclePreview, SmoothedObstacles)
 from smooth_constraint_control.contract.command_msgs import command_label, command_to_msg  # noqa: E402
@@ -82,15 +82,6 @@ class Intruder(Participant):
     def describe(self, node: str, name: str):
         return self.call(node, DescribeParameters, "describe_parameters",
                          DescribeParameters.Request(names=[name])).descriptors[0]
-
-
-def joint_state(t: float, names, q, qd) -> JointState:
-    msg = JointState()
-    msg.header.stamp = time_to_msg(t)
-    msg.name = list(names)
-    msg.position = [float(x) for x in q]
-    msg.velocity = [float(x) for x in qd]
-    return msg
 
 
 def diagnostics(p: Participant, topic: str) -> list[dict]:
