@@ -8,7 +8,7 @@
   ros__parameters:
     # URDF path; empty = the package's KUKA LWR 4+
     robot_description_file: ''
-    # scenario YAML (a name in config/ or a path): the timing and obstacles the node takes from it
+    # scenario whose timing and obstacles the controller takes (a name in config/ or a path)
     scenario_file: e2_obstacle.yaml
     # 'motion' (E2: the frame tracks the sinusoid) or 'force' (E1: push with force_reference along the contact normal, hold the tangential position); one of motion, force
     task_mode: motion

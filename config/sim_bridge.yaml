@@ -7,7 +7,7 @@
   ros__parameters:
     # URDF path; empty = the package's KUKA LWR 4+
     robot_description_file: ''
-    # scenario YAML (a name in config/ or a path): the world, schedules and timing the node takes from it
+    # scenario YAML: a name in the package's config/ or a path
     scenario_file: e2_obstacle.yaml
     # lockstep (wait for each step's command) or realtime (1/dt Hz wall clock); one of lockstep, realtime
     mode: lockstep

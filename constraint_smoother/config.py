@@ -13,8 +13,8 @@ from functools import cached_property
 import numpy as np
 
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.contract.parameters import NodeConfig, parameter, scenario_file
-from smooth_constraint_control.contract.scenario import MPC_STEP, PREVIEW_HORIZON
+from smooth_constraint_control.contract.parameters import NodeConfig, parameter
+from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO, MPC_STEP, PREVIEW_HORIZON
 
 from .alternatives import ALTERNATIVES
 from .obstacle_mpc import FORMULATIONS
@@ -29,7 +29,8 @@ FORCE_FORMS = ("banded",) + FORMS
 class SmootherConfig(NodeConfig):
     """The constraint_smoother's parameters (the MPCs of eq. 14 and eq. 19-21)."""
 
-    scenario_file: str = scenario_file("timing, obstacles and force bounds")
+    scenario_file: str = parameter(DEFAULT_SCENARIO, "scenario whose timing, obstacles and force "
+                                   "bounds the smoother takes (a name in config/ or a path)")
     method: str = parameter("mpc", "smoothing method: none (the raw bound, the baseline), mpc "
                             "(eq. 14 / 19), mpc_dynamic (eq. 14 / 20-21) or an alternative",
                             choices=METHODS, live=True)

@@ -11,8 +11,8 @@ import re
 from dataclasses import dataclass
 
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.contract.parameters import (NodeConfig, parameter,
-                                                           robot_description_file, scenario_file)
+from smooth_constraint_control.contract.parameters import NodeConfig, parameter
+from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO
 
 MODES = ("lockstep", "realtime")
 
@@ -41,8 +41,9 @@ def parse_start_gate(entries) -> dict[str, int | tuple[str, ...]]:
 class SimBridgeConfig(NodeConfig):
     """The sim_bridge's parameters (the MuJoCo world, its pace, its watchdog, its start gate)."""
 
-    robot_description_file: str = robot_description_file()
-    scenario_file: str = scenario_file("world, schedules and timing")
+    robot_description_file: str = parameter("", "URDF path; empty = the package's KUKA LWR 4+")
+    scenario_file: str = parameter(DEFAULT_SCENARIO, "scenario YAML: a name in the package's "
+                                   "config/ or a path")
     mode: str = parameter("lockstep", "lockstep (wait for each step's command) or realtime "
                           "(1/dt Hz wall clock)", choices=MODES)
     command_timeout: float = parameter(0.5, "wall seconds without a valid command before the "

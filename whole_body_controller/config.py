@@ -14,9 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.contract.parameters import (NodeConfig, parameter,
-                                                           robot_description_file, scenario_file)
-from smooth_constraint_control.contract.scenario import DT, MPC_STEP
+from smooth_constraint_control.contract.parameters import NodeConfig, parameter
+from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO, DT, MPC_STEP
 
 TASK_MODES = ("motion", "force")
 QP_SOLVERS = ("daqp", "osqp")
@@ -26,8 +25,9 @@ QP_SOLVERS = ("daqp", "osqp")
 class ControllerConfig(NodeConfig):
     """The whole_body_controller's parameters (QP of eq. 10, its inputs and the node's timing)."""
 
-    robot_description_file: str = robot_description_file()
-    scenario_file: str = scenario_file("timing and obstacles")
+    robot_description_file: str = parameter("", "URDF path; empty = the package's KUKA LWR 4+")
+    scenario_file: str = parameter(DEFAULT_SCENARIO, "scenario whose timing and obstacles the "
+                                   "controller takes (a name in config/ or a path)")
     task_mode: str = parameter("motion", "'motion' (E2: the frame tracks the sinusoid) or 'force' "
                                "(E1: push with force_reference along the contact normal, hold the "
                                "tangential position)", choices=TASK_MODES)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from .errors import ConfigError
-from .scenario import DEFAULT_SCENARIO, SCENARIO_KEYS, ScenarioHeader
+from .scenario import SCENARIO_KEYS, ScenarioHeader
 
 _ZERO = {str: "", float: 0.0, int: 0, bool: False}
 
@@ -143,17 +143,6 @@ def parameter(default, description: str, *, min: float | None = None, max: float
         value = tuple(default)
         return dataclasses.field(default=value, metadata={"parameter": (list(default), meta)})
     return dataclasses.field(default=default, metadata={"parameter": (default, meta)})
-
-
-def robot_description_file() -> Any:
-    """The URDF parameter of every node that loads the robot (one declaration for all)."""
-    return parameter("", "URDF path; empty = the package's KUKA LWR 4+")
-
-
-def scenario_file(takes: str) -> Any:
-    """The scenario parameter of a node: what it ``takes`` from the scenario."""
-    return parameter(DEFAULT_SCENARIO, f"scenario YAML (a name in config/ or a path): the "
-                     f"{takes} the node takes from it")
 
 
 class NodeConfig:
