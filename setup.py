@@ -38,6 +38,7 @@ setup(
             "whole_body_controller = whole_body_controller.node:main",
             "sim_bridge = sim_bridge.node:main",
             "recorder = smooth_constraint_control.recording.recorder_node:main",
+            "system_container = smooth_constraint_control.system.container:main",
             "bag_player = smooth_constraint_control.recording.player_node:main",
         ],
     },

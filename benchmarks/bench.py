@@ -12,6 +12,7 @@ machine (the load average is recorded at the start and the end of each section):
 - ``closed_loop_in_process``: ``run_in_process`` of E2 with MPC smoothing, real-time factor;
 - ``closed_loop_ros``: ``run_system`` of E2 over ROS in lockstep with the recorder; real-time
   factor, and skipped / late ticks from the sim's final summary and from the bag;
+  ``closed_loop_ros_composed``: the same with the four nodes in one process (``--composed``);
 - ``targets``: each benchmark target with the measured value and whether it is met.
 
     .venv/bin/python benchmarks/bench.py [--quick] [--skip-ros] [--tsid-python PY]
@@ -208,8 +209,9 @@ def _bag_counts(bag: Path) -> dict[str, int]:
             for t in info["topics_with_message_count"]}
 
 
-def ros_section(duration: float | None) -> dict:
-    """E2 over ROS: ``run_system`` (recorder, smoother, controller, sim in lockstep), MPC on."""
+def ros_section(duration: float | None, composed: bool = False) -> dict:
+    """E2 over ROS: ``run_system`` (recorder, smoother, controller, sim in lockstep), MPC on;
+    four processes, or (``composed``) the four nodes in one process (system/container.py)."""
     import random
     from smooth_constraint_control.contract import topics
     from smooth_constraint_control.system.launcher import run_system
@@ -219,17 +221,19 @@ def ros_section(duration: float | None) -> dict:
         bag = Path(tmp) / "bag"
         t0 = time.perf_counter()
         res = run_system("e2_obstacle.yaml", method="mpc", bag=bag, log_dir=Path(tmp) / "logs",
-                         duration=duration)
+                         duration=duration, composed=composed)
         wall_total = time.perf_counter() - t0
-        summary = _sim_summary(res.logs["sim_bridge"])
+        summary = _sim_summary(res.logs.get("sim_bridge") or res.logs["container"])
         counts = _bag_counts(bag) if (bag / "metadata.yaml").exists() else {}
         logs_tail = {} if res.ok else {n: Path(p).read_text(errors="replace")[-1500:]
                                        for n, p in res.logs.items()}
     steps = int(summary.get("step", round(res.sim_time * 1000)))
     cmd = counts.get(topics.EFFORT_COMMANDS, 0)
     skipped = int(summary.get("hold_steps", 0)) + int(summary.get("watchdog_engagements", 0))
-    return {"scenario": "e2_obstacle", "method": "mpc", "processes": "sim_bridge, "
-            "constraint_smoother, whole_body_controller, recorder", "returncodes": res.returncodes,
+    return {"scenario": "e2_obstacle", "method": "mpc",
+            "processes": "container (all four nodes)" if composed else
+            "sim_bridge, constraint_smoother, whole_body_controller, recorder",
+            "returncodes": res.returncodes,
             "problems": res.problems, "sim_s": res.sim_time, "wall_s": res.wall_time,
             "real_time_factor": res.real_time_factor, "wall_total_s": wall_total,
             "steps": steps, "sim_summary": summary, "bag_counts": counts,
@@ -449,14 +453,16 @@ def table(r: dict) -> str:
                  f"{fmt(ip['smoother_mpc_step'])} | | | |")
         L.append(f"| ↳ controller QP solve inside it (median / p99 µs) | "
                  f"{fmt(ip['controller_solve'])} | | | |")
-    ro = r.get("closed_loop_ros", {})
-    if "real_time_factor" in ro:
-        L.append(f"| over ROS, lockstep, + recorder (run_system, from the first /clock) | "
-                 f"{ro['sim_s']:.1f} | {ro['wall_s']:.1f} | {ro['real_time_factor']:.2f} | "
-                 f"skipped {ro['skipped_ticks']}, stale {ro['late_or_stale_commands']}, "
-                 f"steps without a command in the bag {ro['steps_without_command_in_bag']} |")
-    elif "error" in ro:
-        L.append(f"| over ROS | - | - | - | error: {ro['error'][:200]} |")
+    for key, how in (("closed_loop_ros", "four processes"),
+                     ("closed_loop_ros_composed", "the four nodes in one process (--composed)")):
+        ro = r.get(key, {})
+        if "real_time_factor" in ro:
+            L.append(f"| over ROS, lockstep, + recorder, {how} (run_system, from the first /clock) | "
+                     f"{ro['sim_s']:.1f} | {ro['wall_s']:.1f} | {ro['real_time_factor']:.2f} | "
+                     f"skipped {ro['skipped_ticks']}, stale {ro['late_or_stale_commands']}, "
+                     f"steps without a command in the bag {ro['steps_without_command_in_bag']} |")
+        elif "error" in ro:
+            L.append(f"| over ROS, {how} | - | - | - | error: {ro['error'][:200]} |")
     ex = r.get("executor_roundtrip", {})
     if ex and "error" not in ex:
         L += ["", "Two-process rclpy round trip (`benchmarks/executor_roundtrip.py`), by the echo "
@@ -562,6 +568,7 @@ def main(argv=None) -> int:
         _section(r, "closed_loop_in_process", in_process_section, duration)
         if not args.skip_ros:
             _section(r, "closed_loop_ros", ros_section, duration)
+            _section(r, "closed_loop_ros_composed", ros_section, duration, composed=True)
     if not args.skip_ros:
         _section(r, "executor_roundtrip", executor_section, 100 if args.quick else 2000)
     if args.profile:

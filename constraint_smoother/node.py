@@ -30,10 +30,9 @@ from visualization_msgs.msg import MarkerArray
 
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import (MessageError, force_preview_from_msg,
-                                                           obstacle_preview_from_msg,
-                                                           smoothed_force_to_msg,
-                                                           smoothed_obstacles_to_msg,
-                                                           smoothed_radii_to_msg, time_from_msg)
+                                                           obstacle_preview_from_msg, time_from_msg)
+from smooth_constraint_control.contract.bounds import SmoothedForceLimits
+from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
@@ -63,6 +62,9 @@ class ConstraintSmootherNode(Node):
         self.pub_radii = pub(JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII)
         self.pub_markers = pub(MarkerArray, topics.MARKERS, 10)
         self.pub_diag = pub(DiagnosticArray, topics.SMOOTHER_DIAGNOSTICS)
+        # the smoothed bounds go out serialized (the bytes rclpy's serializer makes of the
+        # contract's *_to_msg, without building the 151-point messages: bound_codecs)
+        self._codecs = {"force": force_codec(), "obstacles": obstacles_codec(), "radii": force_codec()}
         subs = [self.create_subscription(kind, topics.relative(topic), callback, _PREVIEW_QOS,
                                          raw=True)
                 for kind, topic, callback in (
@@ -185,7 +187,7 @@ class ConstraintSmootherNode(Node):
         s = self._guarded(self.core.step_force, t, "force limits")
         self._log_events(t)
         if s is not None and np.all(np.isfinite(s.values)) and np.all(np.isfinite(s.rates)):
-            self.pub_force.publish(smoothed_force_to_msg(s))
+            self.pub_force.publish(self._codecs["force"].encode(s))
 
     def _publish_obstacles(self, t: float) -> None:
         if not self.core.cfg.obstacle_ids:
@@ -194,10 +196,10 @@ class ConstraintSmootherNode(Node):
         self._log_events(t)
         if s is None or not all(np.all(np.isfinite(a)) for a in (s.positions, s.velocities, s.accelerations)):
             return
-        self.pub_obst.publish(smoothed_obstacles_to_msg(s))
-        radii = smoothed_radii_to_msg(s)
-        if radii is not None:
-            self.pub_radii.publish(radii)
+        self.pub_obst.publish(self._codecs["obstacles"].encode(s))
+        if s.radii is not None:   # smoothed_radii_to_msg: the radii as a force-limit trajectory
+            radii = SmoothedForceLimits(s.stamp, s.ids, s.times, s.radii, s.radius_rates)
+            self.pub_radii.publish(self._codecs["radii"].encode(radii))
         self.pub_markers.publish(markers_msg(s, self.core.obstacle_preview, self.core.cfg.obstacle_radii))
 
     def _log_events(self, t: float) -> None:

@@ -5,24 +5,29 @@ set; the launch ends when the scenario ends, and with exit code 1 when a node fa
 
     ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml \\
         method:=mpc_dynamic bag:=results/e2_iv [duration:=4.3] [mode:=realtime] \\
-        [set:="smoother.alpha=1e5 sim.real_time_factor=0.5"] [record_params:="compression:=zstd"]
+        [set:="smoother.alpha=1e5 sim.real_time_factor=0.5"] [record_params:="compression:=zstd"] \
+        [composed:=true]
 
 docs/system.md describes the system; ``python -m smooth_constraint_control.system.run`` is the
 same without a ROS install.
 """
 
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler,
                             SetEnvironmentVariable)
-from launch.event_handlers import OnProcessExit
+from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 PACKAGE = "smooth_constraint_control"
+CONTAINER_EXECUTABLE = "system_container"
 ARGUMENTS = {   # name: (default, description)
     "scenario": ("e2_obstacle.yaml", "scenario YAML: a name in config/ or a path"),
     "method": ("", "constraint_smoother method; empty = the scenario's or config/smoother.yaml's"),
@@ -32,6 +37,7 @@ ARGUMENTS = {   # name: (default, description)
     "set": ("", "space-separated SECTION.NAME=VALUE overrides, SECTION in controller, smoother, "
                 "sim (docs/parameters.md)"),
     "record_params": ("", "space-separated NAME:=VALUE parameters of the recorder"),
+    "composed": ("false", "true: the nodes in one process on one executor (system_container)"),
 }
 
 
@@ -59,6 +65,8 @@ def _on_exit(name, sim):
 def _system(context):
     from smooth_constraint_control.system.dds import profile_settings
     from smooth_constraint_control.system.description import SIM, describe
+    from smooth_constraint_control.system.launcher import param_files
+    from smooth_constraint_control.system.processes import container_arguments
     from smooth_constraint_control.system.run_config import parse_sets
 
     def arg(name):
@@ -71,6 +79,16 @@ def _system(context):
                       recorder_params=arg("record_params").split())
     share = get_package_share_directory(PACKAGE)
     actions = [SetEnvironmentVariable(k, v) for k, v in profile_settings(os.environ).items()]
+    if arg("composed").lower() in ("true", "1", "yes"):
+        # the container takes parameter files (the launcher's own, written for this launch)
+        folder = tempfile.mkdtemp(prefix="scc_launch_")
+        files = param_files(system, Path(folder))
+        node = Node(package=PACKAGE, executable=CONTAINER_EXECUTABLE, output="screen",
+                    arguments=container_arguments(files))
+        return actions + [node, RegisterEventHandler(OnProcessExit(
+            target_action=node, on_exit=_on_exit(CONTAINER_EXECUTABLE, CONTAINER_EXECUTABLE))),
+            RegisterEventHandler(OnShutdown(
+                on_shutdown=lambda event, context: shutil.rmtree(folder, ignore_errors=True)))]
     for spec in system.nodes:
         params = [os.path.join(share, "config", spec.config)] if spec.config else []
         params.append({k: _plain(v) for k, v in spec.parameters.items()})

@@ -363,10 +363,14 @@ class SimBridgeNode(Node):
         self._diag_pub.publish(diagnostics_msg(self.world.t, "sim_bridge", level, message,
                                                self._summary()))
 
-    def destroy_node(self):
+    def stop_loop(self) -> None:
+        """Stop the simulation loop (its thread ends; nothing more is published)."""
         self._stop.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
+
+    def destroy_node(self):
+        self.stop_loop()
         return super().destroy_node()
 
 

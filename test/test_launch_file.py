@@ -52,12 +52,13 @@ def _stand_ins() -> dict[str, types.ModuleType]:
 
     kinds = {k: type(k, (Recorded,), {}) for k in (
         "LaunchDescription", "DeclareLaunchArgument", "EmitEvent", "OpaqueFunction",
-        "RegisterEventHandler", "SetEnvironmentVariable", "OnProcessExit", "Shutdown", "Node")}
+        "RegisterEventHandler", "SetEnvironmentVariable", "OnProcessExit", "OnShutdown", "Shutdown",
+        "Node")}
     module("launch", LaunchDescription=kinds["LaunchDescription"])
     module("launch.actions", **{k: kinds[k] for k in (
         "DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler",
         "SetEnvironmentVariable")})
-    module("launch.event_handlers", OnProcessExit=kinds["OnProcessExit"])
+    module("launch.event_handlers", OnProcessExit=kinds["OnProcessExit"], OnShutdown=kinds["OnShutdown"])
     module("launch.events", Shutdown=kinds["Shutdown"])
     module("launch.substitutions", LaunchConfiguration=Configuration)
     module("launch_ros")
@@ -143,3 +144,31 @@ def test_the_launch_sets_the_runs_dds_profile_unless_one_is_set(monkeypatch):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
     _, actions = _launch(monkeypatch)
     assert not [a for a in actions if type(a).__name__ == "SetEnvironmentVariable"]
+
+
+def test_composed_the_launch_starts_one_container_with_the_launchers_nodes(monkeypatch, tmp_path):
+    """composed:=true: one process (system_container) given NAME=FILES for each node of the
+    description, the files holding what the pip launcher's hold; its exit ends the launch."""
+    from smooth_constraint_control.system.container import parse_nodes
+
+    launch_file, actions = _launch(monkeypatch, composed="true", bag="/tmp/x/bag", method="mpc")
+    [node] = [a for a in actions if type(a).__name__ == "Node"]
+    assert node.kwargs["executable"] == "system_container" and "parameters" not in node.kwargs
+    specs = parse_nodes(node.kwargs["arguments"])
+    system = describe("e2_obstacle.yaml", bag="/tmp/x/bag", method="mpc")
+    assert [name for name, _ in specs] == system.names
+    files = param_files(system, tmp_path)
+    for name, given in specs:
+        assert _files_as_parameters(given) == _files_as_parameters(files[name]), name
+    registered = [a.args[0] for a in actions if type(a).__name__ == "RegisterEventHandler"]
+    [handler] = [h.kwargs["on_exit"] for h in registered if type(h).__name__ == "OnProcessExit"]
+    with pytest.raises(launch_file.NodeFailed):
+        handler(types.SimpleNamespace(returncode=1), None)
+    [shutdown] = handler(types.SimpleNamespace(returncode=0), None)
+    assert shutdown.kwargs["event"].kwargs["reason"] == "scenario finished"
+    own = {Path(f).parent for _, given in specs for f in given if Path(f).parent.name.startswith("scc_launch_")}
+    assert len(own) == 1 and own.pop().is_dir()
+    [clean] = [h.kwargs["on_shutdown"] for h in registered if type(h).__name__ == "OnShutdown"]
+    clean(None, None)      # the launch's own files go with it
+    assert not any(Path(f).exists() for _, given in specs for f in given
+                   if Path(f).parent.name.startswith("scc_launch_"))

@@ -49,8 +49,8 @@ class Peer(ThreadedParticipant):
         stamp = lambda m: round(bm.time_from_msg(m.header.stamp), 6)  # noqa: E731
         n.create_subscription(JointTrajectory, "/constraints/smoothed_force_limits",
                               lambda m: self.force.setdefault(stamp(m), m), qos)
-        n.create_subscription(MultiDOFJointTrajectory, "/constraints/smoothed_obstacles",
-                              lambda m: self.obst.setdefault(stamp(m), m), qos)
+        self.sub_o = n.create_subscription(MultiDOFJointTrajectory, "/constraints/smoothed_obstacles",
+                                           lambda m: self.obst.setdefault(stamp(m), m), qos)
         n.create_subscription(JointTrajectory, "/constraints/smoothed_obstacle_radii",
                               lambda m: self.radii.setdefault(stamp(m), m), qos)
         n.create_subscription(MarkerArray, "/constraints/markers", self.markers.append, 10)
@@ -61,7 +61,10 @@ class Peer(ThreadedParticipant):
         self.start()
 
     def connected(self, timeout=30.0):
+        """Both directions matched: our publishers to the node's subscriptions and the node's
+        obstacle publisher to ours (else the first outputs can be sent before we listen)."""
         return wait_for(lambda: self.pub_f.get_subscription_count() > 0
+                        and self.sub_o.get_publisher_count() > 0
                         and self.pub_o.get_subscription_count() > 0
                         and self.clock.get_subscription_count() > 0
                         and self.params.service_is_ready(), timeout)

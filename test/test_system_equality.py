@@ -1,5 +1,6 @@
 """The system over ROS equals the loop in one process: the whole E2 run (8 s, method mpc) made by
-``python -m smooth_constraint_control.system.run`` (four processes, lockstep) and recorded; the bag read
+``python -m smooth_constraint_control.system.run`` (four processes, lockstep) and recorded, and
+its first 3 s with the four nodes in one process (``--composed``); the bag read
 back with both readers (rosbags, and mcap + mcap_ros2); one command per tick, the tick labels,
 /clock and /joint_states stamps exactly k·dt; the commanded torques equal
 ``closed_loop.run_in_process`` to max |Δτ| ≤ 1e-9 (measured: 0.0, bit-identical)."""
@@ -7,6 +8,7 @@ back with both readers (rosbags, and mcap + mcap_ros2); one command per tick, th
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from smooth_constraint_control.recording import readers
 from smooth_constraint_control.contract import topics as contract
@@ -17,10 +19,13 @@ from system_support import RUN, NS, commands_by_stamp, header_stamps, processes_
 SCENARIO, METHOD = "e2_obstacle.yaml", "mpc"
 
 
-def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property):
+@pytest.mark.parametrize("composed, duration", [(False, None), (True, 3.0)],
+                         ids=["four_processes", "composed_3s"])
+def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property, composed, duration):
     bag, logs = tmp_path / "e2", tmp_path / "logs"
+    extra = (["--composed"] if composed else []) + (["--duration", str(duration)] if duration else [])
     proc = spawn([*RUN, "--scenario", SCENARIO, "--method", METHOD, "--bag", str(bag),
-                  "--logs", str(logs)])
+                  "--logs", str(logs), *extra])
     out, _ = proc.communicate(timeout=900)
     assert proc.returncode == 0, out
     assert processes_mentioning(str(logs)) == []          # every node stopped
@@ -28,7 +33,8 @@ def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property):
     record_property("real_time_factor", rtf)
 
     scenario = read_scenario_header(SCENARIO)
-    n, dt_ns = scenario.n_steps, scenario.dt_ns
+    dt_ns = scenario.dt_ns
+    n = round(duration * NS / dt_ns) if duration else scenario.n_steps
     ticks = [k * dt_ns for k in range(n)]
     checked = (contract.EFFORT_COMMANDS, contract.JOINT_STATES, contract.CLOCK)
     by_mcap, by_rosbags = readers.read_mcap(bag, checked), readers.read_rosbags(bag, checked)
@@ -49,7 +55,7 @@ def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property):
         assert set(cmds) - set(ticks) <= {n * dt_ns} and len(cmds.get(n * dt_ns, [])) <= 1
     tau_ros = np.array([cmds[t][0] for t in ticks])   # rosbags' (equal to mcap's, checked above)
 
-    rec = run_in_process(SCENARIO, method=METHOD)
+    rec = run_in_process(SCENARIO, method=METHOD, duration=duration)
     assert len(rec.t) == n and np.array_equal(np.round(rec.t * NS).astype(np.int64), ticks)
     assert np.all(np.isfinite(rec.tau))
     dtau = float(np.abs(tau_ros - rec.tau).max())

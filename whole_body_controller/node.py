@@ -33,10 +33,10 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from smooth_constraint_control.contract import topics
-from smooth_constraint_control.contract.bound_msgs import (MessageError, smoothed_force_from_msg,
-                                                           smoothed_obstacles_from_msg)
+from smooth_constraint_control.contract.bound_msgs import MessageError
 from smooth_constraint_control.contract.command_msgs import command_to_msg
 from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
@@ -78,13 +78,16 @@ class WholeBodyControllerNode(Node):
         self.pub_cmd = self.create_publisher(Float64MultiArray, topics.relative(topics.EFFORT_COMMANDS), qos)
         self.pub_diag = self.create_publisher(DiagnosticArray,
                                               topics.relative(topics.CONTROLLER_DIAGNOSTICS), qos)
-        subs = [self.create_subscription(kind, topics.relative(topic), callback, qos)
-                for kind, topic, callback in (
-                    (JointState, topics.JOINT_STATES, self._on_joint_state),
-                    (WrenchStamped, topics.CONTACT_WRENCH, self._on_wrench),
-                    (MultiDOFJointTrajectory, topics.SMOOTHED_OBSTACLES, self._on_obstacles),
-                    (JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII, self._on_radii),
-                    (JointTrajectory, topics.SMOOTHED_FORCE_LIMITS, self._on_force_limits))]
+        # the smoothed bounds are taken serialized and read by bound_codecs (what
+        # *_from_msg(deserialize_message(...)) gives, without the 151-point message objects)
+        self._codecs = {"obstacles": obstacles_codec(), "radii": force_codec(), "force": force_codec()}
+        subs = [self.create_subscription(kind, topics.relative(topic), callback, qos, raw=raw)
+                for kind, topic, callback, raw in (
+                    (JointState, topics.JOINT_STATES, self._on_joint_state, False),
+                    (WrenchStamped, topics.CONTACT_WRENCH, self._on_wrench, False),
+                    (MultiDOFJointTrajectory, topics.SMOOTHED_OBSTACLES, self._on_obstacles, True),
+                    (JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII, self._on_radii, True),
+                    (JointTrajectory, topics.SMOOTHED_FORCE_LIMITS, self._on_force_limits, True))]
         self._watch = PublisherWatch(self, subs)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.02, self._on_watchdog, clock=steady)
@@ -136,24 +139,23 @@ class WholeBodyControllerNode(Node):
         else:
             self._measured_force = force
 
-    def _on_smoothed(self, msg, from_msg, setter, what: str) -> None:
+    def _on_smoothed(self, data: bytes, codec: str, setter, what: str) -> None:
         try:
-            value = from_msg(msg)
+            value = self._codecs[codec].decode(data)
         except MessageError as exc:
             self._note([Issue(WARN, what, f"{exc}; ignored")])
             return
         self._note(setter(value))
         self._answer()
 
-    def _on_obstacles(self, msg: MultiDOFJointTrajectory) -> None:
-        self._on_smoothed(msg, smoothed_obstacles_from_msg, self.runtime.set_obstacles, "smoothed_obstacles")
+    def _on_obstacles(self, data: bytes) -> None:
+        self._on_smoothed(data, "obstacles", self.runtime.set_obstacles, "smoothed_obstacles")
 
-    def _on_radii(self, msg: JointTrajectory) -> None:
-        self._on_smoothed(msg, smoothed_force_from_msg, self.runtime.set_radii, "smoothed_obstacle_radii")
+    def _on_radii(self, data: bytes) -> None:
+        self._on_smoothed(data, "radii", self.runtime.set_radii, "smoothed_obstacle_radii")
 
-    def _on_force_limits(self, msg: JointTrajectory) -> None:
-        self._on_smoothed(msg, smoothed_force_from_msg, self.runtime.set_force_limits,
-                          "smoothed_force_limits")
+    def _on_force_limits(self, data: bytes) -> None:
+        self._on_smoothed(data, "force", self.runtime.set_force_limits, "smoothed_force_limits")
 
     # -- answers -----------------------------------------------------------------------------------
     def _answer(self, force: bool = False) -> None:

@@ -19,11 +19,13 @@ from typing import Callable, Sequence
 import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from smooth_constraint_control.contract.errors import ConfigError, ModelError
+
+from .receive_loop import ReceiveLoop
 
 #: what a node's construction raises for bad input: reported in one line, exit code 1
 STARTUP_ERRORS = (ConfigError, ModelError, ParameterException, FileNotFoundError)
@@ -84,13 +86,18 @@ class StopSignals:
         self.requested.set()
 
 
-def spin_until_stopped(node: Node, stop: StopSignals, until: Callable[[], bool] = lambda: False) -> int:
-    """Execute the node's callbacks until a stop signal, the end of its context or ``until()``."""
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    while not stop.requested.is_set() and node.context.ok() and not until():
-        executor.spin_once(timeout_sec=0.1)
-    executor.remove_node(node)
+def spin_until_stopped(node: Node, stop: StopSignals, until: Callable[[], bool] = lambda: False,
+                       loop: ReceiveLoop | None = None) -> int:
+    """Execute the node's callbacks (a :class:`ReceiveLoop`: its messages and timers at once, its
+    services every ``SLOW_PERIOD``) until a stop signal, the end of its context or ``until()``."""
+    own = loop is None
+    loop = ReceiveLoop([node]) if own else loop
+    try:
+        while not stop.requested.is_set() and node.context.ok() and not until():
+            loop.spin_once(0.1)
+    finally:
+        if own:
+            loop.close()
     return 0
 
 

@@ -23,17 +23,18 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Callable
 from functools import partial
 from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.topics import message_class, message_type
-from smooth_constraint_control.node_support.lifecycle import StopSignals, run_node
+from smooth_constraint_control.node_support.lifecycle import StopSignals, run_node, spin_until_stopped
+from smooth_constraint_control.node_support.receive_loop import ReceiveLoop
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 
 from . import metadata, writer
@@ -153,14 +154,15 @@ class Recorder(Node):
             self._discovery_timer = self.create_timer(config.discovery_period, self._discover,
                                                       clock=self._wall)
 
-    def drain(self, executor, quiet: float = 0.2, stop=lambda: False) -> None:
-        """Keep executing callbacks until no message came for ``quiet`` s, ``drain_timeout`` s
-        passed or ``stop()`` is true: what DDS already delivered ends up in the bag."""
+    def drain(self, spin_once: Callable[[float], None], quiet: float = 0.2, stop=lambda: False) -> None:
+        """Keep executing callbacks (``spin_once(timeout)``) until no message came for ``quiet``
+        s, ``drain_timeout`` s passed or ``stop()`` is true: what DDS already delivered ends up
+        in the bag."""
         deadline = time.monotonic() + self.parameters.config.drain_timeout
         self._last_message = time.monotonic()
         while (self.context.ok() and not stop() and time.monotonic() < deadline
                and time.monotonic() - self._last_message < quiet):
-            executor.spin_once(timeout_sec=quiet / 4)
+            spin_once(quiet / 4)
 
     def close_bag(self) -> dict:
         """Write summary, indexes and metadata.yaml (idempotent); return the metadata."""
@@ -185,11 +187,12 @@ def _record(node: Recorder, stop: StopSignals) -> int:
     once and lose the messages received but not yet taken from the subscriptions. After the first
     signal the recorder keeps taking messages until the topics are quiet (``drain_timeout``); a
     second signal skips the drain. The bag is closed by ``destroy_node``."""
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    while not stop.requested.is_set() and node.context.ok():
-        executor.spin_once(timeout_sec=0.1)
-    node.drain(executor, stop=lambda: stop.count > 1)
+    loop = ReceiveLoop([node])
+    try:
+        spin_until_stopped(node, stop, loop=loop)
+        node.drain(loop.spin_once, stop=lambda: stop.count > 1)
+    finally:
+        loop.close()
     return 0
 
 

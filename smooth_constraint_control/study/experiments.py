@@ -1,7 +1,7 @@
 """The main job: the paper's experiments E1 and E2 (Table I) and the alternatives, in one command.
 
     python -m smooth_constraint_control.study.experiments [--in-process] [--quick] [--results DIR]
-        [--rows e2_i,e2_iv] [--jobs 2] [--resume] [--set controller.obstacle_dt=0.1]
+        [--rows e2_i,e2_iv] [--jobs 2] [--composed] [--resume] [--set controller.obstacle_dt=0.1]
         [--report-only] [--no-figures]
 
 Each row of :data:`ROWS` is one run: over ROS in lockstep (``smooth_constraint_control.system.run``,
@@ -25,7 +25,8 @@ drops at 5 s and 6 s, E2's jumps at 3.8 s and 5.8 s), into ``DIR`` = ``results/q
 
 Before each run a line ``run k of N: <row> (<label>; <scenario>, method <m>)``, then a progress
 bar per run in sim seconds; ``--jobs N`` runs N ROS runs at once, each in its own ROS domain
-(then one bar over all runs, ``runs k/N done``). Ctrl-C stops the running runs cleanly (every process
+(then one bar over all runs, ``runs k/N done``); ``--composed`` runs each one's nodes in one
+process (``system.container``; the same bags, one core per run). Ctrl-C stops the running runs cleanly (every process
 stopped, their partial bags removed) and keeps what finished: the table and figures are made
 from the finished rows; ``--resume`` reuses the finished rows of an earlier invocation made with
 the same rows, run length, configuration files and code (a hash of them is kept with each run;
@@ -66,6 +67,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.NAME=VALUE",
                         help="parameter override for every row (SECTION: controller, smoother, sim)")
     parser.add_argument("--jobs", type=int, default=1, help="ROS runs at once (own ROS domain each)")
+    parser.add_argument("--composed", action="store_true",
+                        help="each ROS run's nodes in one process (system.container): the same bags")
     parser.add_argument("--resume", action="store_true",
                         help="keep finished runs of an earlier invocation with the same code and parameters")
     parser.add_argument("--report-only", action="store_true",
@@ -91,7 +94,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             records, interrupted = run_rows(rows, results, in_process=args.in_process,
                                             quick=args.quick, jobs=args.jobs, resume=args.resume,
-                                            progress=not args.no_progress, duration=args.duration)
+                                            progress=not args.no_progress, duration=args.duration,
+                                            composed=args.composed)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -51,12 +51,14 @@ def run_in_process_row(row: Row, layout: Layout, duration: float, progress: bool
     return rec
 
 
-def ros_command(row: Row, layout: Layout, duration: float, progress: bool) -> list[str]:
-    """The ``smooth_constraint_control.system.run`` command line of one row."""
+def ros_command(row: Row, layout: Layout, duration: float, progress: bool,
+                composed: bool = False) -> list[str]:
+    """The ``smooth_constraint_control.system.run`` command line of one row (``composed``: the
+    nodes in one process; the same bag)."""
     cmd = [sys.executable, "-m", "smooth_constraint_control.system.run", "--scenario",
            str(config_path(row.scenario)), "--method", row.method, "--duration", f"{duration:g}",
            "--bag", str(layout.bag(row.key)), "--logs", str(layout.logs(row.key))]
-    cmd += _set_args(row.sets)
+    cmd += _set_args(row.sets) + (["--composed"] if composed else [])
     if progress:
         cmd.append("--progress")
     return cmd
@@ -85,7 +87,8 @@ def _domain_ids(n: int) -> list[str]:
     return [str(i) for i in ids]
 
 
-def _start_ros(row: Row, layout: Layout, duration: float, domain: str, progress: bool) -> _Running:
+def _start_ros(row: Row, layout: Layout, duration: float, domain: str, progress: bool,
+               composed: bool = False) -> _Running:
     layout.clear(row.key)
     code = code_hash()
     layout.logs(row.key).mkdir(parents=True, exist_ok=True)
@@ -95,7 +98,7 @@ def _start_ros(row: Row, layout: Layout, duration: float, domain: str, progress:
     with open(out, "w") as fh:
         # own session: a terminal's Ctrl-C reaches this process only, which then stops each
         # launcher once (a second SIGINT would cut its orderly shutdown short)
-        popen = subprocess.Popen(ros_command(row, layout, duration, progress), env=env, stdout=fh,
+        popen = subprocess.Popen(ros_command(row, layout, duration, progress, composed), env=env, stdout=fh,
                                  stderr=None if progress else subprocess.STDOUT,
                                  start_new_session=True)
     return _Running(row, popen, time.monotonic(), duration, out, code)
@@ -148,9 +151,10 @@ def _announce(n: int, total: int, row: Row, bar=None) -> None:
 
 
 def run_ros_rows(rows: Sequence[tuple[Row, float]], layout: Layout, jobs: int = 1,
-                 progress: bool = True) -> list[RunRecord]:
-    """Run rows over ROS, ``jobs`` at a time (each in its own ROS domain); each finished bag is
-    read into its series cache in a background process while the next runs go on."""
+                 progress: bool = True, composed: bool = False) -> list[RunRecord]:
+    """Run rows over ROS, ``jobs`` at a time (each in its own ROS domain; ``composed``: each run's
+    nodes in one process); each finished bag is read into its series cache in a background
+    process while the next runs go on."""
     jobs = max(1, min(jobs, len(rows)))
     domains = _domain_ids(jobs)
     pending = list(rows)
@@ -174,7 +178,7 @@ def run_ros_rows(rows: Sequence[tuple[Row, float]], layout: Layout, jobs: int = 
                 started += 1
                 _announce(started, total, row, bar)
                 domain = free.pop(0)
-                r = _start_ros(row, layout, duration, domain, per_run_bars)
+                r = _start_ros(row, layout, duration, domain, per_run_bars, composed)
                 slot_of[id(r)] = domain
                 running.append(r)
             time.sleep(0.2)
@@ -212,7 +216,8 @@ def _say(text: str, bar=None) -> None:
 
 def run_rows(rows: Sequence[Row], results: str | Path, *, in_process: bool = False,
              quick: bool = False, jobs: int = 1, resume: bool = False,
-             progress: bool = True, duration: float | None = None) -> tuple[list[RunRecord], bool]:
+             progress: bool = True, duration: float | None = None,
+             composed: bool = False) -> tuple[list[RunRecord], bool]:
     """Run the rows (or reuse finished identical ones with ``resume``); (records, interrupted).
 
     On Ctrl-C the runs in progress are stopped and removed, the finished ones kept."""
@@ -239,7 +244,7 @@ def run_rows(rows: Sequence[Row], results: str | Path, *, in_process: bool = Fal
                 records[row.key] = rec
                 _say(f"{rec.key}: {rec.status} ({rec.wall_time:.0f} s wall)")
         else:
-            for rec in run_ros_rows(todo, layout, jobs, progress):
+            for rec in run_ros_rows(todo, layout, jobs, progress, composed):
                 records[rec.key] = rec
     except KeyboardInterrupt:
         interrupted = True

@@ -44,9 +44,9 @@ from smooth_constraint_control.contract.scenario import Scenario
 
 from .bag_check import bag_problems
 from .dds import environment, remove_zombie_segments
-from .description import SIM, SystemDescription, describe
+from .description import SystemDescription, describe
 from .launch_probe import Probe, check_alive
-from .processes import Process, RunError, start_process
+from .processes import CONTAINER, Process, RunError, container_command, start_process
 
 #: [s] after the sim's end, before the others are stopped: a recorder that lags behind still gets
 #: the controller's and the smoother's last samples (a DDS writer stopped with samples not yet
@@ -126,8 +126,11 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
                sets: dict[str, dict[str, Any]] | None = None, timeout: float | None = None,
                log_dir: str | Path | None = None, progress: bool = False,
                duration: float | None = None, mode: str = "lockstep",
-               recorder_params: Sequence[str] = ()) -> RunResult:
+               recorder_params: Sequence[str] = (), composed: bool = False) -> RunResult:
     """Run one scenario over ROS; record it to ``bag`` (a rosbag2 folder) if given.
+
+    ``composed``: the nodes in one process on one executor (container.py) instead of one
+    process each; the same nodes, parameters and topics, the same numbers.
 
     ``duration`` replaces the scenario's run length (as ``run_in_process(duration=)``);
     ``mode`` is ``lockstep`` or ``realtime`` (run_config); ``recorder_params`` are extra
@@ -146,8 +149,8 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
     result = None
     try:
         wall_timeout = timeout if timeout is not None else 60.0 + 30.0 * scenario.duration
-        result = _run(system, folders, wall_timeout, progress)
-        if bag_path is not None and mode == "lockstep" and result.returncodes.get("recorder") == 0:
+        result = _run(system, folders, wall_timeout, progress, composed)
+        if bag_path is not None and mode == "lockstep" and result.returncodes.get("recorder", result.returncodes.get(CONTAINER)) == 0:
             result.problems.extend(bag_problems(bag_path, scenario))
     finally:
         kept = folders.clean(ok=result is not None and result.ok)
@@ -158,7 +161,7 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
 
 
 def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
-         progress: bool) -> RunResult:
+         progress: bool, composed: bool = False) -> RunResult:
     """Start the nodes (the sim's start gate orders step 0), wait for the scenario's end, stop
     them in order."""
     logs, env = folders.logs, environment()
@@ -169,8 +172,11 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
         bag = system.bag
         if bag is not None:
             bag.parent.mkdir(parents=True, exist_ok=True)
-        for node in system.nodes:
-            procs.append(start_process(node.name, files[node.name], logs, env))
+        if composed:
+            procs.append(start_process(CONTAINER, [], logs, env, cmd=container_command(files)))
+        else:
+            for node in system.nodes:
+                procs.append(start_process(node.name, files[node.name], logs, env))
         sim = procs[-1]
         probe = Probe(env)
         wall = _wait_for_sim(sim, procs, system.scenario, probe, wall_timeout, progress)
@@ -181,8 +187,8 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
     finally:
         if probe is not None:
             probe.close()
-    codes = {SIM: sim.popen.returncode}
-    if bag is not None:
+    codes = {sim.name: sim.popen.returncode}
+    if bag is not None and not composed:
         time.sleep(END_SETTLE)
     for name in ("whole_body_controller", "constraint_smoother", "recorder"):
         for p in procs:

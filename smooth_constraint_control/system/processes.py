@@ -63,9 +63,25 @@ def node_command(name: str, param_files: Sequence[Path] = (), extra: Sequence[st
     return cmd + list(extra)
 
 
+#: the one process of a composed system (container.py)
+CONTAINER = "container"
+CONTAINER_MODULE = "smooth_constraint_control.system.container"
+
+
+def container_arguments(param_files: dict[str, Sequence[Path]]) -> list[str]:
+    """The container's arguments for the nodes of ``param_files`` (in its order): NAME=FILE,..."""
+    return [f"{name}={','.join(str(f) for f in files)}" for name, files in param_files.items()]
+
+
+def container_command(param_files: dict[str, Sequence[Path]]) -> list[str]:
+    """The command line of the container running the nodes of ``param_files``."""
+    return [sys.executable, "-m", CONTAINER_MODULE, *container_arguments(param_files)]
+
+
 def start_process(name: str, param_files: list[Path], log_dir: Path, env: dict,
-           extra: Sequence[str] = ()) -> Process:
-    cmd = node_command(name, param_files, extra)
+           extra: Sequence[str] = (), cmd: Sequence[str] | None = None) -> Process:
+    """Start node ``name`` (or ``cmd``, logged as ``name``) in its own session."""
+    cmd = list(cmd) if cmd is not None else node_command(name, param_files, extra)
     log = log_dir / f"{name}.log"
     with open(log, "w") as fh:
         # own session: a terminal's Ctrl-C reaches the launcher only, which stops the nodes in

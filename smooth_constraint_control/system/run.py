@@ -37,6 +37,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=None, help="wall-clock limit [s]")
     parser.add_argument("--logs", default=None, help="folder for the nodes' logs")
     parser.add_argument("--progress", action="store_true", help="progress bar in sim seconds")
+    parser.add_argument("--composed", action="store_true",
+                        help="the nodes in one process on one executor (not one process each)")
     args = parser.parse_args(argv)
 
     def on_sigterm(_signum, _frame):
@@ -47,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = run_system(args.scenario, method=args.method, bag=args.bag,
                             sets=parse_sets(args.set), timeout=args.timeout, log_dir=args.logs,
                             progress=args.progress, duration=args.duration, mode=args.mode,
-                            recorder_params=args.record_param)
+                            recorder_params=args.record_param, composed=args.composed)
     except KeyboardInterrupt:
         print("interrupted: every process stopped", file=sys.stderr)
         return 130

@@ -34,6 +34,13 @@ from whole_body_controller.config import ControllerConfig
 MODES = ("lockstep", "realtime")
 LOCKSTEP_COMMAND_TIMEOUT = 10.0   # [wall s] sim_bridge command_timeout in a lockstep run
 LOCKSTEP_BOUNDS_TIMEOUT = 5.0     # [wall s] whole_body_controller lockstep_timeout in a lockstep run
+#: [sim s] constraint_smoother future_tolerance in a lockstep run: the smoother's sim time comes
+#: from /clock, which rclpy's TimeSource takes best-effort with depth 1, so on a loaded machine it
+#: lags the previews (measured: 20 ms, two MPC steps, at --jobs 2 on 2 cores, where the default
+#: 10 ms refused the sim's own preview and stalled the run); a lockstep answer is stamped with the
+#: preview's own time, so the value changes no result, and a preview stamped further ahead is
+#: still refused
+LOCKSTEP_PREVIEW_TOLERANCE = 0.5
 
 NODE_CONFIG = {"whole_body_controller": "controller.yaml", "constraint_smoother": "smoother.yaml",
                "sim_bridge": "sim_bridge.yaml"}
@@ -101,7 +108,7 @@ def _mode_sections(mode: str) -> dict[str, dict[str, Any]]:
         # (the sim's hold, the controller answering without the MPC step's bounds) would make the
         # run depend on CPU speed; a node that dies still ends the run (the launcher sees it)
         return {"sim_bridge": {"mode": "lockstep", "command_timeout": LOCKSTEP_COMMAND_TIMEOUT},
-                "constraint_smoother": {},
+                "constraint_smoother": {"future_tolerance": LOCKSTEP_PREVIEW_TOLERANCE},
                 "whole_body_controller": {"lockstep_timeout": LOCKSTEP_BOUNDS_TIMEOUT}}
     return {"sim_bridge": {"mode": "realtime"}, "constraint_smoother": {"free_running": True},
             "whole_body_controller": {"lockstep": False}}

@@ -1,0 +1,200 @@
+"""Where the numbers of one message shape sit in its serialized (CDR) bytes, found once, so that a
+message of that shape is written and read with NumPy instead of building or parsing its Python
+objects (a 151-point MultiDOFJointTrajectory: 3.4 ms to build and 1.5 ms to serialize, 3.9 ms to
+deserialize and 0.6 ms to convert, against ~20 µs each way here; benchmarks/system_rate.py).
+
+A :class:`Layout` is made from a template message of the shape, built by the contract's own
+``*_to_msg`` from marker values (every float64 and every second count unique) and serialized by
+rclpy: the marker positions are the slots, every other byte is structure (lengths, padding,
+names, frame, the fields the shape holds constant). So the layout is rclpy's serializer's, not a
+second writer of CDR:
+
+- :meth:`Layout.encode`: the template's bytes with the slots filled; equal byte for byte to
+  ``serialize_message(*_to_msg(value))`` except CDR's alignment padding, which rclpy's serializer
+  leaves as its buffer held it (it differs between two serializations of one message) and the
+  layout writes as zeros (:func:`padding`; test/test_bound_codecs.py);
+- :meth:`Layout.decode`: the slot values of bytes whose every structural byte (padding aside)
+  equals the template's (same length, names, point count, fields), else None: the caller then takes the
+  general path (``deserialize_message`` and ``*_from_msg``, which say what is wrong).
+
+Times travel as int32 seconds and uint32 nanoseconds (builtin_interfaces Time / Duration):
+encoded from integer nanoseconds, decoded to ``sec + nanosec * 1e-9`` (what ``time_from_msg``
+computes, bit for bit).
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+from rosidl_parser import definition as d
+
+NS = 1_000_000_000
+_ENCAPSULATION = 4                 # CDR header; float64 and int32 are aligned after it
+_SEC_BASE = 4_000_001              # second markers: odd, above any length, exact in ns as float64
+_FLOAT_BASE, _FLOAT_STEP = 3.0, 2.0 ** -30
+
+
+class LayoutError(ValueError):
+    """The template's markers were not found once each, or its padding not where CDR puts it:
+    no layout for this shape (the general path is taken)."""
+
+
+_PRIMITIVE_SIZE = {"double": 8, "float": 4, "int64": 8, "uint64": 8, "int32": 4, "uint32": 4,
+                   "int16": 2, "uint16": 2, "int8": 1, "uint8": 1, "char": 1, "byte": 1,
+                   "octet": 1, "boolean": 1}
+
+
+def padding(msg, size: int) -> np.ndarray:
+    """The byte offsets (in the serialized message, header included) of CDR's alignment padding
+    in ``msg`` serialized to ``size`` bytes: their content is whatever the serializer's buffer held
+    (it differs from one serialization to the next), so a layout ignores them. Found by walking the
+    message's fields with CDR's alignment rules (a primitive of n bytes at a multiple of n from
+    the header's end, strings and sequence lengths as uint32); the bytes after the walk's end,
+    which rclpy's serialized buffer can hold (its size estimate: 8 per JointTrajectoryPoint), are
+    not content either. LayoutError if the walk ends beyond ``size`` (no layout: the general
+    path)."""
+    gaps: list[int] = []
+
+    def align(off: int, n: int) -> int:
+        new = -(-off // n) * n
+        gaps.extend(range(off, new))
+        return new
+
+    def walk(value, kind, off: int) -> int:
+        if isinstance(kind, d.BasicType):
+            n = _PRIMITIVE_SIZE[kind.typename]
+            return align(off, n) + n
+        if isinstance(kind, d.AbstractString):
+            return align(off, 4) + 4 + len(value.encode()) + 1
+        if isinstance(kind, (d.AbstractSequence, d.Array)):
+            if isinstance(kind, d.AbstractSequence):
+                off = align(off, 4) + 4
+            items = value
+            if isinstance(kind.value_type, d.BasicType) and len(items):
+                n = _PRIMITIVE_SIZE[kind.value_type.typename]
+                return align(off, n) + n * len(items)
+            for item in items:
+                off = walk(item, kind.value_type, off)
+            return off
+        if isinstance(kind, d.NamespacedType):
+            for slot, sub in zip(value.__slots__, type(value).SLOT_TYPES):
+                off = walk(getattr(value, slot), sub, off)
+            return off
+        raise LayoutError(f"no CDR walk for {type(kind).__name__}")
+
+    fields = [(getattr(msg, slot), sub) for slot, sub in zip(msg.__slots__, type(msg).SLOT_TYPES)]
+    off = 0
+    for value, kind in fields:
+        off = walk(value, kind, off)
+    end = size - _ENCAPSULATION
+    if off > end:
+        raise LayoutError(f"CDR walk of {type(msg).__name__} ends at {off}, beyond {end}")
+    gaps.extend(range(off, end))   # rclpy's buffer can be longer than the content (its size
+    return np.asarray(gaps, dtype=np.int64) + _ENCAPSULATION   # estimate): not content either
+
+
+class Markers:
+    """Unique marker values for a template message: float64 slots and second counts."""
+
+    def __init__(self):
+        self._floats = 0
+        self._secs = 0
+
+    def floats(self, shape) -> np.ndarray:
+        n = int(np.prod(shape))
+        out = _FLOAT_BASE + (self._floats + np.arange(n)) * _FLOAT_STEP
+        self._floats += n
+        return out.reshape(shape)
+
+    def seconds(self, n: int) -> np.ndarray:
+        """n times [s] (as a message's stamps or durations carry them) with unique seconds."""
+        out = (_SEC_BASE + 2 * (self._secs + np.arange(n))).astype(float) + 0.5
+        self._secs += n
+        return out
+
+
+def _words(data: bytes, dtype: str) -> np.ndarray:
+    size = np.dtype(dtype).itemsize
+    return np.frombuffer(data, dtype=dtype, offset=_ENCAPSULATION,
+                         count=(len(data) - _ENCAPSULATION) // size)
+
+
+def _find(words: np.ndarray, markers: np.ndarray, what: str) -> np.ndarray:
+    """The word index of every marker (found exactly once), shaped like ``markers``."""
+    flat = markers.ravel()
+    order = np.argsort(flat)
+    hits = np.nonzero(np.isin(words, flat))[0]
+    found = words[hits]
+    if len(hits) != flat.size or len(np.unique(found)) != flat.size:
+        raise LayoutError(f"{what}: {len(hits)} marker words for {flat.size} slots")
+    idx = np.empty(flat.size, dtype=np.int64)
+    idx[order] = hits[np.argsort(found)]
+    return idx.reshape(markers.shape)
+
+
+class Layout:
+    """The slots of one message shape: float64 fields and time fields (see the module doc)."""
+
+    def __init__(self, data: bytes, floats: Mapping[str, np.ndarray],
+                 times: Mapping[str, np.ndarray], pad: np.ndarray = ()):
+        buf = bytearray(data)
+        for i in pad:         # padding zeroed: encode writes zeros, matches ignores it
+            buf[i] = 0
+        self.template = bytes(buf)
+        f64, u32 = _words(self.template, "<f8"), _words(self.template, "<u4")
+        self.floats = {k: _find(f64, np.asarray(v, float), k) for k, v in floats.items()}
+        secs = {k: np.floor(np.asarray(v, float)).astype(np.uint32) for k, v in times.items()}
+        self.times = {k: _find(u32, v, k) for k, v in secs.items()}
+        structural = np.ones(len(self.template), dtype=bool)
+        structural[np.asarray(pad, dtype=np.int64)] = False
+        for idx in self.floats.values():
+            b = _ENCAPSULATION + 8 * idx.ravel()
+            structural[(b[:, None] + np.arange(8)).ravel()] = False
+        for idx in self.times.values():
+            b = _ENCAPSULATION + 4 * idx.ravel()
+            structural[(b[:, None] + np.arange(8)).ravel()] = False   # sec, then nanosec
+        self._where = np.nonzero(structural)[0]
+        self._structure = np.frombuffer(self.template, np.uint8)[self._where].copy()
+
+    @property
+    def size(self) -> int:
+        return len(self.template)
+
+    def encode(self, floats: Mapping[str, np.ndarray], ns: Mapping[str, np.ndarray]) -> bytes:
+        """The bytes of the message with these float64 values and times (integer ns >= 0)."""
+        buf = bytearray(self.template)
+        f64, u32 = _words(buf, "<f8"), _words(buf, "<u4")
+        for name, idx in self.floats.items():
+            f64[idx] = floats[name]
+        for name, idx in self.times.items():
+            t = np.asarray(ns[name], dtype=np.int64)
+            u32[idx] = t // NS
+            u32[idx + 1] = t % NS
+        return bytes(buf)
+
+    def matches(self, data: bytes) -> bool:
+        return len(data) == len(self.template) and np.array_equal(
+            np.frombuffer(data, np.uint8)[self._where], self._structure)
+
+    def decode(self, data: bytes) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]] | None:
+        """({field: float64 values}, {field: times [s] as sec + nanosec·1e-9}), or None when the
+        bytes are not of this shape."""
+        if not self.matches(data):
+            return None
+        f64, u32 = _words(data, "<f8"), _words(data, "<u4")
+        floats = {k: f64[idx].copy() for k, idx in self.floats.items()}
+        times = {}
+        for k, idx in self.times.items():
+            sec = u32[idx].view(np.int32).astype(float)
+            times[k] = sec + u32[idx + 1].astype(float) * 1e-9
+        return floats, times
+
+
+def times_ns(t) -> np.ndarray:
+    """Seconds to the integer nanoseconds a Time / Duration message carries (``time_to_msg``:
+    ``int(round(t * 1e9))``, half to even); raises ValueError outside [0, 2^31) s."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    if not np.all(np.isfinite(t)) or np.any(t < 0) or np.any(t >= 2.0 ** 31):
+        raise ValueError("times outside [0, 2^31) s")
+    return np.rint(t * 1e9).astype(np.int64)

@@ -1,0 +1,122 @@
+"""The smoothed bounds' serialized path (node_support.bound_codecs): the smoother publishes the
+bytes a codec writes, the controller reads its raw subscriptions with a codec. Checked against
+the general path, rclpy's own serializer and the contract's converters: the bytes deserialize to
+``*_to_msg(v)`` and equal ``serialize_message(*_to_msg(v))`` byte for byte but CDR's padding (left
+uninitialised by the serializer, zeros here), the values read are equal to
+``*_from_msg(deserialize_message(b))`` bit for bit, for random values and shapes; bytes of another
+shape, bad values and garbage go the general path and give its result or its MessageError."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory  # noqa: E402
+
+from smooth_constraint_control.contract import bound_msgs as bm  # noqa: E402
+from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles  # noqa: E402
+from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec  # noqa: E402
+from smooth_constraint_control.node_support.cdr_layout import padding  # noqa: E402
+
+
+def obstacles(rng, ids=("obstacle_1", "obstacle_2"), points=151, stamp=None):
+    times = np.round(np.arange(points) * 0.01, 9)
+    shape = (points, len(ids), 3)
+    return SmoothedObstacles(float(rng.uniform(0, 50)) if stamp is None else stamp, tuple(ids), times,
+                             rng.normal(size=shape), rng.normal(size=shape), rng.normal(size=shape))
+
+
+def force(rng, ids=("contact_normal",), points=151):
+    times = np.round(np.arange(points) * 0.01, 9)
+    return SmoothedForceLimits(float(rng.uniform(0, 50)), tuple(ids), times,
+                               rng.uniform(0, 60, (points, len(ids))), rng.normal(size=(points, len(ids))))
+
+
+def same(a, b):
+    """Equal bit for bit: stamp, ids, times and every array."""
+    assert a.stamp == b.stamp and a.ids == b.ids
+    for name in ("times", "positions", "velocities", "accelerations", "values", "rates"):
+        if hasattr(a, name):
+            x, y = getattr(a, name), getattr(b, name)
+            assert x.shape == y.shape and x.tobytes() == y.tobytes(), name
+
+
+CASES = [(obstacles_codec, obstacles, bm.smoothed_obstacles_to_msg, bm.smoothed_obstacles_from_msg,
+          MultiDOFJointTrajectory),
+         (force_codec, force, bm.smoothed_force_to_msg, bm.smoothed_force_from_msg, JointTrajectory)]
+
+
+@pytest.mark.parametrize("make_codec,make,to_msg,from_msg,msg_type", CASES)
+def test_bytes_and_values_equal_the_general_path(make_codec, make, to_msg, from_msg, msg_type):
+    rng = np.random.default_rng(7)
+    writer, reader = make_codec(), make_codec()
+    for k in range(40):
+        points = int(rng.choice([2, 31, 151]))
+        value = make(rng, points=points)
+        msg = to_msg(value)
+        general = serialize_message(msg)
+        fast = writer.encode(value)
+        assert deserialize_message(fast, msg_type) == msg
+        pad = padding(msg, len(general))
+        assert len(fast) == len(general) and not any(fast[i] for i in pad)
+        keep = np.setdiff1d(np.arange(len(general)), pad)
+        assert np.array_equal(np.frombuffer(fast, np.uint8)[keep], np.frombuffer(general, np.uint8)[keep])
+        expected = from_msg(deserialize_message(general, msg_type))
+        same(reader.decode(general), expected)
+        same(reader.decode(writer.encode(value)), expected)
+
+
+def test_another_shape_or_fields_take_the_general_path():
+    rng = np.random.default_rng(1)
+    codec = obstacles_codec()
+    codec.decode(serialize_message(bm.smoothed_obstacles_to_msg(obstacles(rng))))   # a layout known
+    msg = bm.smoothed_obstacles_to_msg(obstacles(rng))
+    for p in msg.points:      # no velocities / accelerations: from_msg takes zeros
+        p.velocities, p.accelerations = [], []
+    data = serialize_message(msg)
+    same(codec.decode(data), bm.smoothed_obstacles_from_msg(msg))
+    other = obstacles(rng, ids=("a",), points=7)     # other ids and length
+    same(codec.decode(serialize_message(bm.smoothed_obstacles_to_msg(other))),
+         bm.smoothed_obstacles_from_msg(bm.smoothed_obstacles_to_msg(other)))
+
+
+def test_bad_values_and_garbage_are_the_general_paths_errors():
+    rng = np.random.default_rng(2)
+    codec = force_codec()
+    good = force(rng)
+    codec.decode(serialize_message(bm.smoothed_force_to_msg(good)))
+    values = good.values.copy()
+    values[3, 0] = np.nan
+    bad = SmoothedForceLimits(good.stamp, good.ids, good.times, values, good.rates)
+    msg = bm.smoothed_force_to_msg(bad)
+    with pytest.raises(bm.MessageError) as general:
+        bm.smoothed_force_from_msg(msg)
+    with pytest.raises(bm.MessageError) as fast:
+        codec.decode(serialize_message(msg))
+    assert str(fast.value) == str(general.value)
+    backwards = bm.smoothed_force_to_msg(good)
+    backwards.points[5].time_from_start, backwards.points[6].time_from_start = \
+        backwards.points[6].time_from_start, backwards.points[5].time_from_start
+    with pytest.raises(bm.MessageError):
+        codec.decode(serialize_message(backwards))
+    whole = serialize_message(bm.smoothed_force_to_msg(good))
+    for garbage in (b"", b"\x00\x01\x00\x00" + bytes(range(200)), whole[:len(whole) // 2]):
+        with pytest.raises(bm.MessageError):
+            codec.decode(garbage)
+
+
+def test_times_the_layout_cannot_write_go_the_general_way():
+    """A stamp beyond int32 seconds: time_to_msg's result (or its error), never wrapped bytes."""
+    rng = np.random.default_rng(3)
+    codec = obstacles_codec()
+    value = obstacles(rng, stamp=3.0e9)
+    try:
+        expected = serialize_message(bm.smoothed_obstacles_to_msg(value))
+    except Exception as exc:  # noqa: BLE001 - whichever error the general path raises
+        with pytest.raises(type(exc)):
+            codec.encode(value)
+    else:
+        assert deserialize_message(codec.encode(value), MultiDOFJointTrajectory) == \
+            deserialize_message(expected, MultiDOFJointTrajectory)
