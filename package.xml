@@ -25,6 +25,7 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosidl_parser</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
 

@@ -58,10 +58,10 @@ def test_bytes_and_values_equal_the_general_path(make_codec, make, to_msg, from_
         msg = to_msg(value)
         general = serialize_message(msg)
         fast = writer.encode(value)
-        assert deserialize_message(fast, msg_type) == msg
-        pad = padding(msg, len(general))
-        assert len(fast) == len(general) and not any(fast[i] for i in pad)
-        keep = np.setdiff1d(np.arange(len(general)), pad)
+        assert isinstance(fast, bytes) and deserialize_message(fast, msg_type) == msg
+        pad, size = padding(msg, len(general))
+        assert len(fast) == size <= len(general) and not any(fast[i] for i in pad)
+        keep = np.setdiff1d(np.arange(size), pad)
         assert np.array_equal(np.frombuffer(fast, np.uint8)[keep], np.frombuffer(general, np.uint8)[keep])
         expected = from_msg(deserialize_message(general, msg_type))
         same(reader.decode(general), expected)
@@ -118,5 +118,54 @@ def test_times_the_layout_cannot_write_go_the_general_way():
         with pytest.raises(type(exc)):
             codec.encode(value)
     else:
-        assert deserialize_message(codec.encode(value), MultiDOFJointTrajectory) == \
+        got = codec.encode(value)
+        data = got if isinstance(got, bytes) else serialize_message(got)
+        assert deserialize_message(data, MultiDOFJointTrajectory) == \
             deserialize_message(expected, MultiDOFJointTrajectory)
+
+
+@pytest.mark.parametrize("make_codec,make,to_msg,from_msg,msg_type", CASES)
+def test_the_bytes_are_what_an_rclpy_publisher_of_the_message_sends(make_codec, make, to_msg,
+                                                                   from_msg, msg_type):
+    """On the wire: a raw subscription receives the message object published by rclpy (its
+    exact size: what a bag holds, what rosbags reads) and the codec's bytes published raw; equal
+    but for the padding, and both read back to the same value by the codec and the general path."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    rng = np.random.default_rng(11)
+    value = make(rng)
+    codec = make_codec()
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node("codec_wire_test", context=ctx)
+        got = []
+        node.create_subscription(msg_type, "codec_wire", got.append, 10, raw=True)
+        pub = node.create_publisher(msg_type, "codec_wire", 10)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + 20.0
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        pub.publish(to_msg(value))
+        pub.publish(codec.encode(value))
+        while len(got) < 2 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    wire_object, wire_codec = got
+    msg = to_msg(value)
+    pad, size = padding(msg, len(serialize_message(msg)))
+    assert len(wire_object) == len(wire_codec) == size
+    keep = np.setdiff1d(np.arange(size), pad)
+    assert np.array_equal(np.frombuffer(wire_object, np.uint8)[keep], np.frombuffer(wire_codec, np.uint8)[keep])
+    expected = from_msg(msg)       # the value as the message carries it (times in ns)
+    for data in got:
+        same(make_codec().decode(data), expected)
+        same(from_msg(deserialize_message(data, msg_type)), expected)

@@ -109,7 +109,7 @@ def assert_commands_safe(p: Participant, robot) -> int:
 
 
 def test_a_hostile_participant_in_a_lockstep_system(spawn, tmp_path, robot):
-    duration = 1.5
+    duration = 2.5   # [sim s] the attack lasts a few wall seconds: the nodes look at the graph every 1 s
     with Intruder("intruder") as p:
         for topic in (topics.CLOCK, topics.JOINT_STATES, topics.EFFORT_COMMANDS,
                       topics.SIM_DIAGNOSTICS, topics.CONTROLLER_DIAGNOSTICS):

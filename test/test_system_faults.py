@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import random
 import signal
+import time
 import subprocess
 
 import numpy as np
@@ -70,6 +71,11 @@ def test_smoother_killed_then_restarted(spawn, tmp_path, participant):
                   120.0), [diagnostic(d) for d in diags[-3:]]
     stop_process(smoother, signal.SIGKILL)
     t_kill = sim_time(p)
+    # what DDS delivered to us before the kill, taken (our executor may lag the controller's)
+    count = -1
+    while count != len(p.got[contract.SMOOTHED_OBSTACLES]):
+        count = len(p.got[contract.SMOOTHED_OBSTACLES])
+        time.sleep(0.3)
     last_smoothed = stamp_ns(p.got[contract.SMOOTHED_OBSTACLES][-1].header.stamp) / NS
 
     def stale():   # declared after the last bounds the smoother sent (under load the controller,

@@ -2,8 +2,9 @@
 per shape: what the smoother publishes (``publish(bytes)``) and the controller takes from its raw
 subscriptions, every MPC step, with the 151-point plans.
 
-- :meth:`BoundCodec.encode`: ``serialize_message(to_msg(value))``, byte for byte, without building
-  the message (a value outside the layout's reach, e.g. a negative time, takes that general path);
+- :meth:`BoundCodec.encode`: the bytes a publisher of ``to_msg(value)`` sends (padding aside),
+  without building the message; a value outside the layout's reach (e.g. a negative time) gets
+  the message itself, which ``publish`` takes as well;
 - :meth:`BoundCodec.decode`: ``from_msg(deserialize_message(data))``, bit for bit, without the
   message objects; bytes of another shape, or values ``from_msg`` would refuse, take the general
   path, which raises its :class:`MessageError` (or one for bytes that do not deserialize).
@@ -55,7 +56,8 @@ class BoundCodec:
         msg = self._to_msg(template)
         try:
             data = serialize_message(msg)
-            layout = Layout(data, floats, {"stamp": stamp, "times": times}, padding(msg, len(data)))
+            pad, size = padding(msg, len(data))
+            layout = Layout(data[:size], floats, {"stamp": stamp, "times": times}, pad)
         except LayoutError:
             layout = None
         self._by_key[key] = layout
@@ -77,7 +79,7 @@ class BoundCodec:
                 ns = None
             if ns is not None:
                 return layout.encode({k: getattr(value, k) for k in self._arrays}, ns)
-        return serialize_message(self._to_msg(value))
+        return self._to_msg(value)   # no layout: the message itself (rclpy serializes it)
 
     # -- reading -----------------------------------------------------------------------------
     def decode(self, data: bytes):

@@ -10,9 +10,9 @@ names, frame, the fields the shape holds constant). So the layout is rclpy's ser
 second writer of CDR:
 
 - :meth:`Layout.encode`: the template's bytes with the slots filled; equal byte for byte to
-  ``serialize_message(*_to_msg(value))`` except CDR's alignment padding, which rclpy's serializer
-  leaves as its buffer held it (it differs between two serializations of one message) and the
-  layout writes as zeros (:func:`padding`; test/test_bound_codecs.py);
+  what a publisher of ``*_to_msg(value)`` puts on the wire, except CDR's alignment padding, which
+  rclpy's serializer leaves as its buffer held it (it differs between two serializations of one
+  message) and the layout writes as zeros (:func:`padding`; test/test_bound_codecs.py);
 - :meth:`Layout.decode`: the slot values of bytes whose every structural byte (padding aside)
   equals the template's (same length, names, point count, fields), else None: the caller then takes the
   general path (``deserialize_message`` and ``*_from_msg``, which say what is wrong).
@@ -45,15 +45,16 @@ _PRIMITIVE_SIZE = {"double": 8, "float": 4, "int64": 8, "uint64": 8, "int32": 4,
                    "octet": 1, "boolean": 1}
 
 
-def padding(msg, size: int) -> np.ndarray:
+def padding(msg, size: int) -> tuple[np.ndarray, int]:
     """The byte offsets (in the serialized message, header included) of CDR's alignment padding
     in ``msg`` serialized to ``size`` bytes: their content is whatever the serializer's buffer held
     (it differs from one serialization to the next), so a layout ignores them. Found by walking the
     message's fields with CDR's alignment rules (a primitive of n bytes at a multiple of n from
-    the header's end, strings and sequence lengths as uint32); the bytes after the walk's end,
-    which rclpy's serialized buffer can hold (its size estimate: 8 per JointTrajectoryPoint), are
-    not content either. LayoutError if the walk ends beyond ``size`` (no layout: the general
-    path)."""
+    the header's end, strings and sequence lengths as uint32), and the size of the content: what
+    a publisher puts on the wire. ``serialize_message`` can return more (its size estimate: 8
+    bytes per JointTrajectoryPoint; a bag holds the 7300 bytes of a 151-point smoothed force
+    trajectory, serialize_message 8508), bytes that a strict reader (rosbags) refuses. LayoutError
+    if the walk ends beyond ``size`` (no layout: the general path)."""
     gaps: list[int] = []
 
     def align(off: int, n: int) -> int:
@@ -87,11 +88,9 @@ def padding(msg, size: int) -> np.ndarray:
     off = 0
     for value, kind in fields:
         off = walk(value, kind, off)
-    end = size - _ENCAPSULATION
-    if off > end:
-        raise LayoutError(f"CDR walk of {type(msg).__name__} ends at {off}, beyond {end}")
-    gaps.extend(range(off, end))   # rclpy's buffer can be longer than the content (its size
-    return np.asarray(gaps, dtype=np.int64) + _ENCAPSULATION   # estimate): not content either
+    if off > size - _ENCAPSULATION:
+        raise LayoutError(f"CDR walk of {type(msg).__name__} ends at {off}, beyond {size - _ENCAPSULATION}")
+    return np.asarray(gaps, dtype=np.int64) + _ENCAPSULATION, off + _ENCAPSULATION
 
 
 class Markers:
