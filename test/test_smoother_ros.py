@@ -127,6 +127,11 @@ def test_no_force_bound_configured_survives_force_previews(spawn, peer, tmp_path
     nothing is published on the force topic; the obstacles are smoothed as usual."""
     proc = start(spawn, tmp_path, "per_axis", force=False)
     assert peer.connected(), "the node's topics and parameter service did not appear"
+    # the node's publisher can match our subscription after ours matched it: answers sent before
+    # are lost (volatile), so the first tick is repeated until its answer comes back
+    fp0, op0 = previews(0.0)
+    assert wait_for(lambda: peer.tick(0.0, bm.force_preview_to_msg(fp0), bm.obstacle_preview_to_msg(op0))
+                    or 0.0 in peer.obst, 30.0, period=0.1), "no answer to the first preview"
     for k in range(20):
         t = round(k * T, 9)
         fp, op = previews(t)
