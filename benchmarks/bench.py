@@ -13,6 +13,8 @@ machine (the load average is recorded at the start and the end of each section):
 - ``closed_loop_ros``: ``run_system`` of E2 over ROS in lockstep with the recorder; real-time
   factor, and skipped / late ticks from the sim's final summary and from the bag;
   ``closed_loop_ros_composed``: the same with the four nodes in one process (``--composed``);
+- ``system_rate``: benchmarks/system_rate.py — every configuration (in process, four processes
+  with and without the recorder, composed; real-time mode; the bare two-process floor);
 - ``targets``: each benchmark target with the measured value and whether it is met.
 
     .venv/bin/python benchmarks/bench.py [--quick] [--skip-ros] [--tsid-python PY]
@@ -45,12 +47,12 @@ import controller_tick  # noqa: E402
 import floors  # noqa: E402
 import peers  # noqa: E402
 import sim_step  # noqa: E402
-from timing import fmt, machine  # noqa: E402
+import system_rate  # noqa: E402
+from timing import fmt, machine, sim_summary  # noqa: E402
 
 DOC = REPO / "docs" / "bench.md"
 BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
 TSID_PYTHON_DEFAULT = REPO / "benchmarks" / ".venv-tsid" / "bin" / "python"
-SUMMARY = re.compile(r"finished at t = ([0-9.]+) s: (\{.*\})")
 
 
 def _section(results: dict, name: str, fn, *args, **kwargs) -> None:
@@ -191,16 +193,6 @@ def executor_section(n: int) -> dict:
     return {kind: executor_roundtrip.measure(kind, n) for kind in ("single", "events")}
 
 
-def _sim_summary(log: Path) -> dict:
-    """The dict the sim prints when the scenario finishes (sim_bridge/node.py ``_summary``)."""
-    text = log.read_text(errors="replace") if log.exists() else ""
-    found = SUMMARY.findall(text)
-    if not found:
-        return {}
-    import ast
-    return ast.literal_eval(found[-1][1])
-
-
 def _bag_counts(bag: Path) -> dict[str, int]:
     """{topic: message count} from the bag's metadata.yaml."""
     from smooth_constraint_control.recording.metadata import read_metadata_yaml
@@ -223,7 +215,7 @@ def ros_section(duration: float | None, composed: bool = False) -> dict:
         res = run_system("e2_obstacle.yaml", method="mpc", bag=bag, log_dir=Path(tmp) / "logs",
                          duration=duration, composed=composed)
         wall_total = time.perf_counter() - t0
-        summary = _sim_summary(res.logs.get("sim_bridge") or res.logs["container"])
+        summary = sim_summary(res.logs.get("sim_bridge") or res.logs["container"])
         counts = _bag_counts(bag) if (bag / "metadata.yaml").exists() else {}
         logs_tail = {} if res.ok else {n: Path(p).read_text(errors="replace")[-1500:]
                                        for n, p in res.logs.items()}
@@ -471,6 +463,12 @@ def table(r: dict) -> str:
             val = (f"{v['median_us']:.0f} / {v['p99_us']:.0f}" if "median_us" in v
                    else v.get("result", "-"))
             L.append(f"| {kind} | {v.get('replies', 0)} | {val} |")
+    sr = r.get("system_rate", {})
+    if "lockstep_real_time_factor" in sr:
+        L += ["", "The system's rate, every configuration in one run (`benchmarks/system_rate.py`; "
+              "the floor: `benchmarks/floor_loop.py`):", "", system_rate.table(sr)]
+    elif "error" in sr:
+        L += ["", f"system rate: error: {sr['error'][:200]}"]
     sm = r.get("smoother", {})
     for stem in ("smoother_tick", "smoother_methods"):
         v = sm.get(stem)
@@ -571,6 +569,8 @@ def main(argv=None) -> int:
             _section(r, "closed_loop_ros_composed", ros_section, duration, composed=True)
     if not args.skip_ros:
         _section(r, "executor_roundtrip", executor_section, 100 if args.quick else 2000)
+        _section(r, "system_rate", system_rate.measure, 0.5 if args.quick else 3.0,
+                 1 if args.quick else 3)
     if args.profile:
         _section(r, "profile", profile_section, 0.3 if args.quick else 2.0)
     r["machine_end"] = machine()

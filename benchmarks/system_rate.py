@@ -1,11 +1,18 @@
-"""The lockstep system's real-time factor, side by side in one run: the in-process loop, the four
-processes over ROS and the four nodes composed in one process, E2 with the recorder, interleaved
-over ``--repetitions`` rounds (so drifting load hits each alike); medians and the spread.
+"""The system's rate, every configuration side by side in one run (``make bench`` section
+``system_rate``): E2 with ``mpc_dynamic``, interleaved over ``--repetitions`` rounds so that a
+drifting load hits each alike; medians and the spread.
 
-    .venv/bin/python benchmarks/system_rate.py [--duration 3] [--repetitions 3] [--method mpc_dynamic]
+- lockstep real-time factor: the in-process loop; over ROS four processes with and without the
+  recorder; the four nodes composed in one process (with the recorder);
+- real-time mode (four processes and the recorder): the share of overrun steps and of safe-hold
+  steps (the sim's final summary), the stale-bounds errors (the controller's log) and the factor;
+- the floor: ``floor_loop.py``, a bare MuJoCo process and a lean Pinocchio + DAQP process in
+  lockstep, with rclpy's ``SingleThreadedExecutor`` and with the package's receive loop.
 
-The factor is sim seconds per wall second from the first /clock to the sim's exit (start-up
-excluded), as ``RunResult.real_time_factor``; the in-process one is the loop's, set-up excluded.
+    .venv/bin/python benchmarks/system_rate.py [--duration 3] [--repetitions 3]
+
+Every factor is sim seconds per wall second after start-up (over ROS from the first /clock to
+the sim's exit, ``RunResult.real_time_factor``; in process minus a one-step run's set-up).
 """
 
 from __future__ import annotations
@@ -20,62 +27,107 @@ import tempfile
 import time
 from pathlib import Path
 
-from timing import machine
+import floor_loop
+from timing import machine, sim_summary
 
-SCENARIO = "e2_obstacle.yaml"
+SCENARIO, METHOD = "e2_obstacle.yaml", "mpc_dynamic"
+LOCKSTEP = {   # name: (composed, recorder)
+    "four_processes": (False, True),
+    "four_processes_no_recorder": (False, False),
+    "composed": (True, True),
+}
 
 
-def ros_rate(method: str, duration: float, composed: bool) -> float:
+def ros_run(duration: float, composed: bool = False, recorder: bool = True,
+            mode: str = "lockstep") -> dict:
     from smooth_constraint_control.system.launcher import run_system
     with tempfile.TemporaryDirectory(prefix="system_rate_") as tmp:
-        res = run_system(SCENARIO, method=method, bag=Path(tmp) / "bag", duration=duration,
-                         composed=composed)
+        res = run_system(SCENARIO, method=METHOD, bag=Path(tmp) / "bag" if recorder else None,
+                         duration=duration, composed=composed, mode=mode,
+                         log_dir=Path(tmp) / "logs")
         if not res.ok:
             raise RuntimeError(f"run failed: {res.returncodes} {res.problems}")
-        return res.real_time_factor
+        sim_log = res.logs.get("sim_bridge") or res.logs["container"]
+        summary = sim_summary(sim_log)
+        controller_log = res.logs.get("whole_body_controller") or sim_log
+        stale = Path(controller_log).read_text(errors="replace").count("stale (")
+    steps = int(summary.get("step", round(duration * 1000)))
+    return {"real_time_factor": res.real_time_factor,
+            "overrun_share": int(summary.get("overruns", 0)) / max(steps, 1),
+            "hold_share": int(summary.get("hold_steps", 0)) / max(steps, 1),
+            "stale_errors": stale}
 
 
-def in_process_rate(method: str, duration: float) -> float:
-    """The loop's factor: its wall time minus that of a one-step run (the set-up), as bench.py."""
+def in_process_rate(duration: float) -> float:
     from smooth_constraint_control.system.closed_loop import run_in_process
     t0 = time.perf_counter()
-    run_in_process(SCENARIO, method=method, duration=0.001)
+    run_in_process(SCENARIO, method=METHOD, duration=0.001)
     setup = time.perf_counter() - t0
     t0 = time.perf_counter()
-    run_in_process(SCENARIO, method=method, duration=duration)
+    run_in_process(SCENARIO, method=METHOD, duration=duration)
     return duration / max(time.perf_counter() - t0 - setup, 1e-9)
 
 
-def measure(method: str = "mpc_dynamic", duration: float = 3.0, repetitions: int = 3) -> dict:
+def _floor(loop: str, duration: float) -> float:
+    r = floor_loop.measure(round(duration * 1000), loop)
+    if "real_time_factor" not in r:
+        raise RuntimeError(f"floor loop ({loop}): {r.get('result')}")
+    return r["real_time_factor"]
+
+
+def _spread(values: list) -> dict:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values),
+            "values": values}
+
+
+def measure(duration: float = 3.0, repetitions: int = 3) -> dict:
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)))
-    kinds = {"in_process": lambda: in_process_rate(method, duration),
-             "four_processes": lambda: ros_rate(method, duration, False),
-             "composed": lambda: ros_rate(method, duration, True)}
-    got: dict[str, list[float]] = {k: [] for k in kinds}
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rates: dict[str, list[float]] = {"in_process": [], **{k: [] for k in LOCKSTEP},
+                                      "floor_single_threaded": [], "floor_receive_loop": []}
+    realtime: list[dict] = []
     start = machine()
     for _ in range(repetitions):
-        for name, fn in kinds.items():
-            got[name].append(fn())
-    out = {"scenario": SCENARIO, "method": method, "duration_s": duration,
-           "repetitions": repetitions, "machine_start": start, "machine_end": machine()}
-    for name, values in got.items():
-        out[name] = {"median": statistics.median(values), "min": min(values), "max": max(values),
-                     "values": values}
+        rates["in_process"].append(in_process_rate(duration))
+        for name, (composed, recorder) in LOCKSTEP.items():
+            rates[name].append(ros_run(duration, composed, recorder)["real_time_factor"])
+        realtime.append(ros_run(duration, mode="realtime"))
+        rates["floor_single_threaded"].append(_floor("single", duration))
+        rates["floor_receive_loop"].append(_floor("waitset", duration))
+    out = {"scenario": SCENARIO, "method": METHOD, "duration_s": duration,
+           "repetitions": repetitions, "machine_start": start, "machine_end": machine(),
+           "lockstep_real_time_factor": {k: _spread(v) for k, v in rates.items()},
+           "realtime_mode": {k: _spread([r[k] for r in realtime]) for k in realtime[0]}}
     return out
+
+
+def table(r: dict) -> str:
+    lines = [f"E2, `{r['method']}`, {r['duration_s']:g} sim s per run, median of "
+             f"{r['repetitions']} (min–max), load {r['machine_start']['loadavg'][0]:.1f}–"
+             f"{r['machine_end']['loadavg'][0]:.1f}:", "",
+             "| lockstep configuration | real-time factor |", "|---|---|"]
+    for name, v in r["lockstep_real_time_factor"].items():
+        lines.append(f"| {name.replace('_', ' ')} | {v['median']:.2f} ({v['min']:.2f}–{v['max']:.2f}) |")
+    rt = r["realtime_mode"]
+    lines += ["", "| real-time mode (four processes + recorder) | median (min–max) |", "|---|---|"]
+    for key, fmt in (("real_time_factor", "{:.2f}"), ("overrun_share", "{:.1%}"),
+                     ("hold_share", "{:.2%}"), ("stale_errors", "{:.0f}")):
+        v = rt[key]
+        lines.append(f"| {key.replace('_', ' ')} | {fmt.format(v['median'])} "
+                     f"({fmt.format(v['min'])}–{fmt.format(v['max'])}) |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=3.0)
     ap.add_argument("--repetitions", type=int, default=3)
-    ap.add_argument("--method", default="mpc_dynamic")
+    ap.add_argument("--json", default=None, help="also write the results here")
     args = ap.parse_args(argv)
-    r = measure(args.method, args.duration, args.repetitions)
-    print(json.dumps(r, indent=1))
-    for name in ("in_process", "four_processes", "composed"):
-        v = r[name]
-        print(f"{name:15s} real-time factor median {v['median']:.3f} (min {v['min']:.3f}, "
-              f"max {v['max']:.3f})", file=sys.stderr)
+    r = measure(args.duration, args.repetitions)
+    if args.json:
+        Path(args.json).write_text(json.dumps(r, indent=1))
+    print(table(r))
     return 0
 
 

@@ -9,11 +9,14 @@ call of a tick scales with it).
 
 from __future__ import annotations
 
+import ast
 import os
+import re
 import platform
 import sys
 import time
 import timeit
+from pathlib import Path
 
 
 from smooth_constraint_control.study.metrics import TimingStats
@@ -55,3 +58,14 @@ def fmt(s: dict | None) -> str:
     if not s:
         return "-"
     return f"{s['median_us']:.1f} / {s['p99_us']:.1f}"
+
+
+SUMMARY = re.compile(r"finished at t = ([0-9.]+) s: (\{.*\})")
+
+
+def sim_summary(log) -> dict:
+    """The dict sim_bridge logs when the scenario finishes (sim_bridge/node.py ``_summary``)."""
+    path = Path(log)
+    text = path.read_text(errors="replace") if path.exists() else ""
+    found = SUMMARY.findall(text)
+    return ast.literal_eval(found[-1][1]) if found else {}

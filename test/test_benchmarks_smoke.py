@@ -123,15 +123,23 @@ def test_bench_quick_writes_json(tmp_path, capsys):
 
 def test_sim_summary_parsing(tmp_path):
     """The sim's final log line (sim_bridge/node.py) is read back as the dict it printed."""
-    bench = importlib.import_module("bench")
+    timing = importlib.import_module("timing")
     log = tmp_path / "sim.log"
     summary = {"step": 8000, "sim_time": "8.000", "hold_steps": 0, "stale_commands": 2,
                "watchdog_engagements": 0, "overruns": 0}
     log.write_text(f"[INFO] [sim_bridge]: scenario 'e2_obstacle' finished at t = 8.000 s: "
                    f"{summary}\n")
-    assert bench._sim_summary(log) == summary
-    assert bench._sim_summary(tmp_path / "missing.log") == {}
-    assert math.isfinite(float(bench._sim_summary(log)["sim_time"]))
+    assert timing.sim_summary(log) == summary
+    assert timing.sim_summary(tmp_path / "missing.log") == {}
+    assert math.isfinite(float(timing.sim_summary(log)["sim_time"]))
+
+
+def test_floor_loop_runs_both_loops():
+    """The bare two-process lockstep (benchmarks/floor_loop.py) steps every step with either loop."""
+    floor = importlib.import_module("floor_loop")
+    for loop in ("single", "waitset"):
+        out = floor.measure(200, loop)
+        assert out.get("steps") == 200 and out["real_time_factor"] > 0, out
 
 
 def test_executor_roundtrip_measures_the_single_threaded_hop():
