@@ -15,6 +15,7 @@ import numpy as np
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.parameters import NodeConfig, parameter
 from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO, MPC_STEP, PREVIEW_HORIZON
+from smooth_constraint_control.contract.topics import START_GATE_TEXT, parse_start_gate
 
 from .alternatives import ALTERNATIVES
 from .obstacle_mpc import FORMULATIONS
@@ -93,6 +94,8 @@ class SmootherConfig(NodeConfig):
     diagnostics_every: int = parameter(10, "publish /constraint_smoother/diagnostics every N MPC "
                                        "steps (and on each refusal or event)", min=1,
                                        max=100_000, live=True)
+    start_gate: tuple = parameter([""], START_GATE_TEXT.format(what="answer", topics="a smoothed "
+                                                                "topic"), none=True)
 
     @property
     def N(self) -> int:
@@ -112,10 +115,15 @@ class SmootherConfig(NodeConfig):
         s = self.obstacle_sides
         return tuple(float(x) for x in (s[3 * k:3 * k + 3] if len(s) > 3 else s))
 
+    @property
+    def gate(self) -> dict[str, int | tuple[str, ...]]:
+        return parse_start_gate(self.start_gate)
+
     def check(self) -> None:
         def need(cond, msg):
             if not cond:
                 raise ConfigError(msg)
+        parse_start_gate(self.start_gate)
         need(abs(self.horizon / self.mpc_step - self.N) <= 1e-6 and self.N >= 4,
              f"horizon {self.horizon} s must be a multiple (>= 4) of mpc_step = {self.mpc_step} s")
         need(len(self.coupling_shape) == 2, f"coupling_shape must be [rows, cols], got "

@@ -7,34 +7,14 @@ The node's ROS parameters, ``config/sim_bridge.yaml`` and ``docs/parameters.md``
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.parameters import NodeConfig, parameter
 from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO
+from smooth_constraint_control.contract.topics import parse_start_gate
 
 MODES = ("lockstep", "realtime")
-
-
-NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
-
-
-def parse_start_gate(entries) -> dict[str, int | tuple[str, ...]]:
-    """``["clock=3", "joint_states=recorder+whole_body_controller"]`` -> {"clock": 3,
-    "joint_states": ("recorder", "whole_body_controller")}; ``[""]`` -> {}."""
-    out: dict[str, int | tuple[str, ...]] = {}
-    for entry in entries:
-        if entry == "":
-            continue
-        topic, sep, want = str(entry).rpartition("=")
-        names = tuple(want.split("+"))
-        if not sep or not topic.strip("/") or not (
-                want.isdigit() or all(NODE_NAME.match(n) for n in names)):
-            raise ConfigError(f"start_gate entry {entry!r}: expected 'topic=N' or "
-                              "'topic=node+node'")
-        out[topic] = int(want) if want.isdigit() else names
-    return out
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ import yaml
 from conftest import REPO
 from smooth_constraint_control.contract.paths import config_path
 from smooth_constraint_control.system.description import describe
-from smooth_constraint_control.system.launcher import param_files
+from smooth_constraint_control.system.launcher import END_SETTLE, param_files
 from smooth_constraint_control.system.run_config import parse_sets
 
 LAUNCH_FILE = REPO / "launch" / "bringup.launch.py"
@@ -52,12 +52,12 @@ def _stand_ins() -> dict[str, types.ModuleType]:
 
     kinds = {k: type(k, (Recorded,), {}) for k in (
         "LaunchDescription", "DeclareLaunchArgument", "EmitEvent", "OpaqueFunction",
-        "RegisterEventHandler", "SetEnvironmentVariable", "OnProcessExit", "OnShutdown", "Shutdown",
-        "Node")}
+        "RegisterEventHandler", "SetEnvironmentVariable", "TimerAction", "OnProcessExit", "OnShutdown",
+        "Shutdown", "Node")}
     module("launch", LaunchDescription=kinds["LaunchDescription"])
     module("launch.actions", **{k: kinds[k] for k in (
         "DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler",
-        "SetEnvironmentVariable")})
+        "SetEnvironmentVariable", "TimerAction")})
     module("launch.event_handlers", OnProcessExit=kinds["OnProcessExit"], OnShutdown=kinds["OnShutdown"])
     module("launch.events", Shutdown=kinds["Shutdown"])
     module("launch.substitutions", LaunchConfiguration=Configuration)
@@ -126,7 +126,9 @@ def test_a_node_failure_ends_the_launch_and_the_sims_end_shuts_it_down(monkeypat
     for name, handler in handlers.items():
         with pytest.raises(launch_file.NodeFailed, match=f"{name} exited with -9"):
             handler(exited(returncode=-9), None)
-    [shutdown] = handlers["sim_bridge"](exited(returncode=0), None)
+    [timer] = handlers["sim_bridge"](exited(returncode=0), None)
+    assert timer.kwargs["period"] == END_SETTLE == launch_file.END_SETTLE   # the launcher's settle
+    [shutdown] = timer.kwargs["actions"]
     assert shutdown.kwargs["event"].kwargs["reason"] == "scenario finished"
     assert handlers["recorder"](exited(returncode=0), None) is None
 
@@ -164,7 +166,8 @@ def test_composed_the_launch_starts_one_container_with_the_launchers_nodes(monke
     [handler] = [h.kwargs["on_exit"] for h in registered if type(h).__name__ == "OnProcessExit"]
     with pytest.raises(launch_file.NodeFailed):
         handler(types.SimpleNamespace(returncode=1), None)
-    [shutdown] = handler(types.SimpleNamespace(returncode=0), None)
+    [timer] = handler(types.SimpleNamespace(returncode=0), None)
+    [shutdown] = timer.kwargs["actions"]
     assert shutdown.kwargs["event"].kwargs["reason"] == "scenario finished"
     own = {Path(f).parent for _, given in specs for f in given if Path(f).parent.name.startswith("scc_launch_")}
     assert len(own) == 1 and own.pop().is_dir()

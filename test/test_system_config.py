@@ -81,6 +81,18 @@ def test_the_start_gate_names_each_node_on_each_topic_it_takes_from_the_sim(tmp_
                                                  "use_sim_time": True, "compression": "zstd"}
     with pytest.raises(ConfigError, match="recorder parameter"):
         describe("e2_obstacle.yaml", bag=tmp_path / "b", recorder_params=["output:=/x"])
+    # the smoother's first answer waits for its readers: the controller, and the recorder
+    readers = "recorder+whole_body_controller"
+    assert system.node("constraint_smoother").parameters["start_gate"] == [
+        f"constraints/smoothed_force_limits={readers}", f"constraints/smoothed_obstacles={readers}",
+        f"constraints/smoothed_obstacle_radii={readers}"]
+    assert describe("e2_obstacle.yaml").node("constraint_smoother").parameters["start_gate"][1] == \
+        "constraints/smoothed_obstacles=whole_body_controller"
+    # the controller's first command waits for the sim and the recorder
+    assert system.node("whole_body_controller").parameters["start_gate"] == [
+        "effort_controller/commands=recorder+sim_bridge", "whole_body_controller/diagnostics=recorder"]
+    assert describe("e2_obstacle.yaml").node("whole_body_controller").parameters["start_gate"] == [
+        "effort_controller/commands=sim_bridge"]
 
 
 def _bag(path, counts):

@@ -16,6 +16,7 @@ import numpy as np
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.parameters import NodeConfig, parameter
 from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO, DT, MPC_STEP
+from smooth_constraint_control.contract.topics import START_GATE_TEXT, parse_start_gate
 
 TASK_MODES = ("motion", "force")
 QP_SOLVERS = ("daqp", "osqp")
@@ -119,6 +120,9 @@ class ControllerConfig(NodeConfig):
                                           "one was received)")
     mpc_step: float = parameter(MPC_STEP, "MPC step T of the smoother [s] (lockstep)", min=1e-5,
                                 max=1.0, scenario="mpc_step")
+    start_gate: tuple = parameter([""], START_GATE_TEXT.format(what="command", topics="its "
+                                                                "command or diagnostics topic"),
+                                  none=True)
     lockstep_timeout: float = parameter(0.5, "wall time to wait for smoothed bounds before "
                                         "answering with what is held [s]", min=1e-3, max=60.0,
                                         live=True)
@@ -141,10 +145,15 @@ class ControllerConfig(NodeConfig):
     log_throttle: float = parameter(1.0, "minimum wall time between two logs of the same kind [s]",
                                     min=0.0, max=3600.0, live=True)
 
+    @property
+    def gate(self) -> dict[str, int | tuple[str, ...]]:
+        return parse_start_gate(self.start_gate)
+
     def check(self) -> None:
         def need(cond, msg):
             if not cond:
                 raise ConfigError(msg)
+        parse_start_gate(self.start_gate)
         need(self.joint_limit_dt > self.dt, "joint_limit_dt (δt_c) must be larger than dt (§III.C)")
         need(self.obstacle_dt > self.dt, "obstacle_dt (δt_c) must be larger than dt (§III.C)")
         need(self.mpc_step >= self.dt, "mpc_step must be at least dt")

@@ -40,6 +40,7 @@ from smooth_constraint_control.node_support.bound_codecs import force_codec, obs
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
+from smooth_constraint_control.node_support.start_gate import await_readers
 
 from .bound_inputs import ERROR, OK, WARN, Issue
 from .config import ControllerConfig
@@ -72,6 +73,7 @@ class WholeBodyControllerNode(Node):
         self._last_log: dict[str, float] = {}
         self._last_published_keys: tuple = ()
         self._tick_count = 0
+        self._readers_checked = False
         self._window = []  # TickResults since the last diagnostics
         self._measured_force = math.nan
         qos = _reliable()
@@ -158,8 +160,19 @@ class WholeBodyControllerNode(Node):
         self._on_smoothed(data, "force", self.runtime.set_force_limits, "smoothed_force_limits")
 
     # -- answers -----------------------------------------------------------------------------------
+    def _await_readers(self) -> None:
+        """Before the first command: until the command and diagnostics topics reach their
+        readers (the sim, the recorder: ``start_gate``, node_support.start_gate.await_readers);
+        without it a real ``ros2 launch`` lost the recorder the first 18 commands of a run."""
+        self._readers_checked = True
+        missing = await_readers(self, [self.pub_cmd, self.pub_diag], self.config.gate)
+        if missing:
+            self.get_logger().warning(f"first command without all of its readers: {'; '.join(missing)}")
+
     def _answer(self, force: bool = False) -> None:
         for state, result, issues in self.runtime.answers(force):
+            if not self._readers_checked and self.config.lockstep:
+                self._await_readers()
             for i in issues[len(state.issues):]:
                 self._log(i)
             tau = np.asarray(result.tau, float)

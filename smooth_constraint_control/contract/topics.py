@@ -11,8 +11,11 @@ namespace (``--ros-args -r __ns:=/arm``) moves them all.
 from __future__ import annotations
 
 import importlib
+import re
 from types import MappingProxyType
 from typing import Mapping
+
+from .errors import ConfigError
 
 CLOCK = "/clock"
 JOINT_STATES = "/joint_states"
@@ -83,3 +86,29 @@ def message_class(type_name: str) -> type:
         return getattr(module, name)
     except (ImportError, AttributeError) as exc:
         raise ImportError(f"message type {type_name!r} is not installed: {exc}") from exc
+
+
+# -- start gates (sim_bridge before step 0, constraint_smoother before its first answer) -----
+NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
+#: the description of the smoother's and the controller's ``start_gate`` parameter
+START_GATE_TEXT = ("before the first lockstep {what} wait (at most 5 s) until, for each entry "
+                   "'topic=node+node' of {topics}, these nodes' subscriptions are in the graph "
+                   "and every one there is matched (system.description writes it); [''] = "
+                   "every subscription the graph shows, at most 2 s")
+
+
+def parse_start_gate(entries) -> dict[str, int | tuple[str, ...]]:
+    """``["clock=3", "joint_states=recorder+whole_body_controller"]`` -> {"clock": 3,
+    "joint_states": ("recorder", "whole_body_controller")}; ``[""]`` -> {}."""
+    out: dict[str, int | tuple[str, ...]] = {}
+    for entry in entries:
+        if entry == "":
+            continue
+        topic, sep, want = str(entry).rpartition("=")
+        names = tuple(want.split("+"))
+        if not sep or not topic.strip("/") or not (
+                want.isdigit() or all(NODE_NAME.match(n) for n in names)):
+            raise ConfigError(f"start_gate entry {entry!r}: expected 'topic=N' or "
+                              "'topic=node+node'")
+        out[topic] = int(want) if want.isdigit() else names
+    return out

@@ -9,6 +9,7 @@ foreign ``ros2 topic echo`` while the controller is not matched yet.
 
 from __future__ import annotations
 
+import time
 from typing import Mapping, Sequence
 
 from rclpy.node import Node
@@ -60,3 +61,26 @@ class StartGate:
             elif matched < len(peers):
                 out.append(f"{len(peers) - matched} of the {role} on {topic} to be matched")
         return out
+
+
+def await_readers(node: Node, publishers: Sequence, entries: Mapping[str, int | tuple[str, ...]],
+                  gate_timeout: float = 5.0, graph_timeout: float = 2.0) -> list[str]:
+    """Before a node's first lockstep message: until its ``publishers`` reach their readers —
+    with ``entries`` (a ``start_gate`` naming them) the :class:`StartGate` of those, at most
+    ``gate_timeout`` s; without, every subscription the graph shows on each, at most
+    ``graph_timeout`` s. A message sent before a subscription is matched is lost (volatile):
+    the sim's own gate sees only its topics, not the smoother's or the controller's. What is
+    still missing after the timeout (empty: all matched)."""
+    if entries:
+        missing, timeout = StartGate(node, publishers, [], entries).missing, gate_timeout
+    else:
+        def missing() -> list[str]:
+            return [p.topic_name for p in publishers if p.get_subscription_count()
+                    < len(node.get_subscriptions_info_by_topic(p.topic_name))]
+        timeout = graph_timeout
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and node.context.ok():
+        if not missing():
+            return []
+        time.sleep(0.005)
+    return missing()

@@ -6,7 +6,8 @@ as launch_ros ``Node`` actions; both from :func:`describe`, so they cannot drift
 The start gate (sim_bridge ``start_gate``): for every topic the sim publishes, the nodes of this
 system that subscribe to it, and for its command topic the node that publishes it; the sim's
 step 0 waits until each of them is in the graph and every subscription (publisher) there is
-matched. It is written from :data:`SUBSCRIBES` (what each node subscribes to, DESIGN.md's topic
+matched. The smoother's ``start_gate`` does the same for its smoothed topics before its first
+answer (the controller and the recorder subscribe to them). It is written from :data:`SUBSCRIBES` (what each node subscribes to, DESIGN.md's topic
 table), so it needs no look at the graph before the sim starts: a launch file can pass it too.
 """
 
@@ -34,11 +35,17 @@ SUBSCRIBES = {
     "whole_body_controller": frozenset({topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
                                         topics.SMOOTHED_OBSTACLES, topics.SMOOTHED_OBSTACLE_RADII,
                                         topics.SMOOTHED_FORCE_LIMITS}),
+    SIM: frozenset({topics.EFFORT_COMMANDS}),
 }
 #: What the sim publishes, and the topic whose publisher drives it.
 SIM_PUBLISHES = (topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
                  topics.FORCE_LIMIT_PREVIEW, topics.OBSTACLE_PREVIEW, topics.SIM_DIAGNOSTICS)
 COMMANDER = {topics.EFFORT_COMMANDS: "whole_body_controller"}
+#: What the smoother publishes: its first lockstep answer waits for these topics' readers
+SMOOTHER_PUBLISHES = (topics.SMOOTHED_FORCE_LIMITS, topics.SMOOTHED_OBSTACLES,
+                      topics.SMOOTHED_OBSTACLE_RADII)
+#: What the controller publishes: its first command waits for these topics' readers
+CONTROLLER_PUBLISHES = (topics.EFFORT_COMMANDS, topics.CONTROLLER_DIAGNOSTICS)
 
 
 @dataclass(frozen=True)
@@ -79,14 +86,21 @@ class SystemDescription:
         return {n.name: n.parameters for n in self.nodes if n.name in NODE_CONFIG}
 
 
-def start_gate(nodes: Sequence[str]) -> list[str]:
-    """The sim's ``start_gate`` entries for a system of ``nodes``: 'topic=node+node' (topics
-    relative, so a namespace moves them)."""
+def readers_gate(nodes: Sequence[str], published: Sequence[str]) -> list[str]:
+    """'topic=node+node' for each of the ``published`` topics the ``nodes`` subscribe to
+    (topics relative, so a namespace moves them)."""
     entries = []
-    for topic in SIM_PUBLISHES:
+    for topic in published:
         wanted = sorted(n for n in nodes if topic in SUBSCRIBES.get(n, ()))
         if wanted:
             entries.append(f"{topics.relative(topic)}={'+'.join(wanted)}")
+    return entries
+
+
+def start_gate(nodes: Sequence[str]) -> list[str]:
+    """The sim's ``start_gate`` entries for a system of ``nodes``: its topics' readers
+    (:func:`readers_gate`) and its command topic's publisher."""
+    entries = readers_gate(nodes, SIM_PUBLISHES)
     for topic, node in COMMANDER.items():
         if node in nodes:
             entries.append(f"{topics.relative(topic)}={node}")
@@ -122,8 +136,11 @@ def describe(scenario_file: str | Path | Scenario, *, method: str | None = None,
         nodes.append(NodeSpec(RECORDER, None, recorder_parameters(bag, recorder_params)))
     elif recorder_params:
         raise ConfigError("recorder parameters without a bag: there is no recorder")
+    names = [n.name for n in nodes] + ["constraint_smoother", "whole_body_controller", SIM]
     for name in ("constraint_smoother", "whole_body_controller"):
-        nodes.append(NodeSpec(name, NODE_CONFIG[name], {**over[name], "use_sim_time": True}))
-    gate = start_gate([n.name for n in nodes] + [SIM])
+        published = SMOOTHER_PUBLISHES if name == "constraint_smoother" else CONTROLLER_PUBLISHES
+        extra = {"start_gate": readers_gate(names, published)}
+        nodes.append(NodeSpec(name, NODE_CONFIG[name], {**over[name], "use_sim_time": True, **extra}))
+    gate = start_gate(names)
     nodes.append(NodeSpec(SIM, NODE_CONFIG[SIM], {**over[SIM], "start_gate": gate}))
     return SystemDescription(scenario, mode, tuple(nodes))
