@@ -62,7 +62,8 @@ def main():
     for name in args.methods:
         over = dict(ROWS[name])
         over.setdefault("method", "none")
-        cfg = SmootherConfig(obstacle_radii=(radius,), obstacle_sides=tuple(sides), **over)
+        cfg = SmootherConfig(force_bound_ids=("contact_normal",), obstacle_ids=("obstacle_1",),
+                             obstacle_radii=(radius,), obstacle_sides=tuple(sides), **over)
         sphere = cfg.obstacle_formulation == "sphere"
         s = ConstraintSmoother(cfg)
         ticks = []

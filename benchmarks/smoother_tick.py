@@ -30,13 +30,17 @@ O_T = np.array([0.0, 1.003, 2.507])
 C0 = np.array([0.56, 0.40, 0.27])
 O_C = np.array([[C0], [C0 - [0.0, 0.35, 0.0]], [C0]])
 
+# the scenarios' ids (the core config's own defaults have none: in a running system they are the
+# scenario's, SmootherConfig)
+IDS = dict(force_bound_ids=("contact_normal",), obstacle_ids=("obstacle_1",), obstacle_radii=(0.05,))
+
 COMBOS = [("sparse", "osqp_sparse"), ("condensed", "osqp_condensed"), ("banded", "banded"),
           ("sparse", "daqp"), ("condensed", "daqp")]
 
 
 def run(N: int, force_form: str, solver: str, duration: float, method: str, ratio: float):
     cfg = SmootherConfig(method=method, horizon=N * 0.01, alpha=ratio, beta=1.0,
-                         force_form=force_form, obstacle_solver=solver)
+                         force_form=force_form, obstacle_solver=solver, **IDS)
     s = ConstraintSmoother(cfg)
     tf, to, path, events = [], [], [], []
     for k in range(int(round(duration / cfg.mpc_step))):
