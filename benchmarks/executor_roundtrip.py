@@ -20,6 +20,8 @@ import time
 
 import numpy as np
 
+from timing import stop_child
+
 ECHO = r"""
 import sys, rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -86,12 +88,7 @@ def measure(kind: str, n: int, timeout: float = 2.0) -> dict:
         return {"executor": kind, "replies": len(samples), "median_us": float(np.median(us)),
                 "p99_us": float(np.percentile(us, 99))}
     finally:
-        echo.terminate()
-        try:
-            echo.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            echo.kill()
-            echo.wait()
+        stop_child(echo)
         rclpy.try_shutdown(context=ctx)
 
 

@@ -25,6 +25,8 @@ import time
 
 import numpy as np
 
+from timing import stop_child
+
 CONTROLLER = r"""
 import sys
 import daqp
@@ -138,12 +140,7 @@ def measure(steps: int = 3000, loop: str = "waitset", timeout: float = 5.0) -> d
         return {"loop": loop, "steps": steps, "wall_s": wall, "real_time_factor": steps * dt / wall,
                 "step_us": 1e6 * wall / steps}
     finally:
-        child.terminate()
-        try:
-            child.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            child.kill()
-            child.wait()
+        stop_child(child)
         rclpy.try_shutdown(context=ctx)
 
 

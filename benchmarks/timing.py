@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import ast
 import os
-import re
 import platform
+import re
+import subprocess
 import sys
 import time
 import timeit
@@ -69,3 +70,13 @@ def sim_summary(log) -> dict:
     text = path.read_text(errors="replace") if path.exists() else ""
     found = SUMMARY.findall(text)
     return ast.literal_eval(found[-1][1]) if found else {}
+
+
+def stop_child(proc, timeout: float = 5.0) -> None:
+    """SIGTERM a benchmark's helper process, SIGKILL it if it is still there after ``timeout`` s."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()

@@ -36,7 +36,7 @@ from smooth_constraint_control.node_support.bound_codecs import force_codec, obs
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
-from smooth_constraint_control.node_support.start_gate import await_readers
+from smooth_constraint_control.node_support.start_gate import ReadersGate
 
 from .config import SmootherConfig
 from .messages import diagnostics_msg, markers_msg
@@ -55,7 +55,6 @@ class ConstraintSmootherNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("constraint_smoother", **kwargs)
         self._logged: dict[str, float] = {}
-        self._readers_checked = False
         self.parameters = ConfigParameters(self, SmootherConfig, self._apply)
         self.core = ConstraintSmoother(self.parameters.config)
         pub = lambda kind, topic, depth=_QOS: self.create_publisher(kind, topics.relative(topic), depth)  # noqa: E731
@@ -64,6 +63,7 @@ class ConstraintSmootherNode(Node):
         self.pub_radii = pub(JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII)
         self.pub_markers = pub(MarkerArray, topics.MARKERS, 10)
         self.pub_diag = pub(DiagnosticArray, topics.SMOOTHER_DIAGNOSTICS)
+        self._readers = ReadersGate(self, [self.pub_force, self.pub_obst, self.pub_radii])
         # the smoothed bounds go out serialized (the bytes rclpy's serializer makes of the
         # contract's *_to_msg, without building the 151-point messages: bound_codecs)
         self._codecs = {"force": force_codec(), "obstacles": obstacles_codec(), "radii": force_codec()}
@@ -162,21 +162,13 @@ class ConstraintSmootherNode(Node):
         if why:
             self._refused(why)
         if not cfg.free_running and stamp <= now + cfg.future_tolerance + 1e-9:
-            self._await_readers()
+            # the first answer waits until the smoothed topics reach the controller and the
+            # recorder (start_gate); without it, under the real `ros2 launch` 4 of 20 bags lacked
+            # the first smoothed message and one run stalled 50 s
+            missing = self._readers.wait(cfg.gate)
+            if missing:
+                self._warn(f"first answer without all of its readers: {'; '.join(missing)}")
             publish(stamp)
-
-    def _await_readers(self) -> None:
-        """Before the first lockstep answer: until the smoothed topics reach their readers (the
-        controller, the recorder: ``start_gate``, node_support.start_gate.await_readers).
-        Without it, measured under the real ``ros2 launch``: 4 of 20 bags short of the first
-        smoothed message, one run stalled 50 s (the controller waiting for the first MPC steps)."""
-        if self._readers_checked:
-            return
-        self._readers_checked = True
-        missing = await_readers(self, [self.pub_force, self.pub_obst, self.pub_radii],
-                                self.core.cfg.gate)
-        if missing:
-            self._warn(f"first answer without all of its readers: {'; '.join(missing)}")
 
     def _on_timer(self) -> None:
         t = self._now()

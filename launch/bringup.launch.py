@@ -28,7 +28,6 @@ from launch_ros.actions import Node
 
 PACKAGE = "smooth_constraint_control"
 CONTAINER_EXECUTABLE = "system_container"
-END_SETTLE = 1.0   # [s] the pip launcher's launcher.END_SETTLE (test_launch_file checks they agree)
 ARGUMENTS = {   # name: (default, description)
     "scenario": ("e2_obstacle.yaml", "scenario YAML: a name in config/ or a path"),
     "method": ("", "constraint_smoother method; empty = the scenario's or config/smoother.yaml's"),
@@ -58,6 +57,7 @@ def _on_exit(name, sim):
         if event.returncode != 0:
             raise NodeFailed(f"{name} exited with {event.returncode}")
         if name == sim:      # the scenario's end: stop the others (the recorder closes its bag)
+            from smooth_constraint_control.system.processes import END_SETTLE
             # after END_SETTLE, as the pip launcher: a shutdown stops every node at once, and the
             # recorder must have taken the controller's and the smoother's last samples by then
             # (without it 3 of 20 real `ros2 launch` runs had bags short of the last 1-5 messages)

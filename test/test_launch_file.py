@@ -22,7 +22,8 @@ import yaml
 from conftest import REPO
 from smooth_constraint_control.contract.paths import config_path
 from smooth_constraint_control.system.description import describe
-from smooth_constraint_control.system.launcher import END_SETTLE, param_files
+from smooth_constraint_control.system.launcher import param_files
+from smooth_constraint_control.system.processes import END_SETTLE
 from smooth_constraint_control.system.run_config import parse_sets
 
 LAUNCH_FILE = REPO / "launch" / "bringup.launch.py"
@@ -127,7 +128,7 @@ def test_a_node_failure_ends_the_launch_and_the_sims_end_shuts_it_down(monkeypat
         with pytest.raises(launch_file.NodeFailed, match=f"{name} exited with -9"):
             handler(exited(returncode=-9), None)
     [timer] = handlers["sim_bridge"](exited(returncode=0), None)
-    assert timer.kwargs["period"] == END_SETTLE == launch_file.END_SETTLE   # the launcher's settle
+    assert timer.kwargs["period"] == END_SETTLE   # the pip launcher's settle
     [shutdown] = timer.kwargs["actions"]
     assert shutdown.kwargs["event"].kwargs["reason"] == "scenario finished"
     assert handlers["recorder"](exited(returncode=0), None) is None

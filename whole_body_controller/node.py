@@ -40,7 +40,7 @@ from smooth_constraint_control.node_support.bound_codecs import force_codec, obs
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
-from smooth_constraint_control.node_support.start_gate import await_readers
+from smooth_constraint_control.node_support.start_gate import ReadersGate
 
 from .bound_inputs import ERROR, OK, WARN, Issue
 from .config import ControllerConfig
@@ -73,13 +73,13 @@ class WholeBodyControllerNode(Node):
         self._last_log: dict[str, float] = {}
         self._last_published_keys: tuple = ()
         self._tick_count = 0
-        self._readers_checked = False
         self._window = []  # TickResults since the last diagnostics
         self._measured_force = math.nan
         qos = _reliable()
         self.pub_cmd = self.create_publisher(Float64MultiArray, topics.relative(topics.EFFORT_COMMANDS), qos)
         self.pub_diag = self.create_publisher(DiagnosticArray,
                                               topics.relative(topics.CONTROLLER_DIAGNOSTICS), qos)
+        self._readers = ReadersGate(self, [self.pub_cmd, self.pub_diag])
         # the smoothed bounds are taken serialized and read by bound_codecs (what
         # *_from_msg(deserialize_message(...)) gives, without the 151-point message objects)
         self._codecs = {"obstacles": obstacles_codec(), "radii": force_codec(), "force": force_codec()}
@@ -160,19 +160,13 @@ class WholeBodyControllerNode(Node):
         self._on_smoothed(data, "force", self.runtime.set_force_limits, "smoothed_force_limits")
 
     # -- answers -----------------------------------------------------------------------------------
-    def _await_readers(self) -> None:
-        """Before the first command: until the command and diagnostics topics reach their
-        readers (the sim, the recorder: ``start_gate``, node_support.start_gate.await_readers);
-        without it a real ``ros2 launch`` lost the recorder the first 18 commands of a run."""
-        self._readers_checked = True
-        missing = await_readers(self, [self.pub_cmd, self.pub_diag], self.config.gate)
-        if missing:
-            self.get_logger().warning(f"first command without all of its readers: {'; '.join(missing)}")
-
     def _answer(self, force: bool = False) -> None:
         for state, result, issues in self.runtime.answers(force):
-            if not self._readers_checked and self.config.lockstep:
-                self._await_readers()
+            # the first command waits until it reaches the sim and the recorder (start_gate);
+            # without it a real `ros2 launch` lost the recorder the first 18 commands of a run
+            missing = self._readers.wait(self.config.gate) if self.config.lockstep else []
+            if missing:
+                self.get_logger().warning(f"first command without all of its readers: {'; '.join(missing)}")
             for i in issues[len(state.issues):]:
                 self._log(i)
             tau = np.asarray(result.tau, float)

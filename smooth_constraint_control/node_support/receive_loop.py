@@ -73,25 +73,24 @@ class WaitSetTaker:
             self._stack.close()
         self._stack, self._wait_set, self._subs, self._timers = None, None, [], []
 
-    def wait(self, timeout: float) -> bool:
-        """Wait up to ``timeout`` s (0: poll) and dispatch; True if any callback ran."""
+    def wait(self, timeout: float) -> None:
+        """Wait up to ``timeout`` s (0: poll) and dispatch what is ready."""
         ws = self._wait_set
         if ws is None:
             time.sleep(max(timeout, 0.0))
-            return False
+            return
         ws.clear_entities()
         for entry in self._subs:
             ws.add_subscription(entry[0])
         for entry in self._timers:
             ws.add_timer(entry[0])
         ws.wait(max(int(timeout * 1e9), 0))
-        ran = False
         if self._subs:
             ready = ws.get_ready_entities("subscription")
             if ready:
                 for handle, ptr, msg_type, raw, callback, message_only in self._subs:
                     if ptr in ready:
-                        ran |= _drain(handle, msg_type, raw, callback, message_only)
+                        _drain(handle, msg_type, raw, callback, message_only)
         if self._timers:
             ready = ws.get_ready_entities("timer")
             if ready:
@@ -99,17 +98,14 @@ class WaitSetTaker:
                     if ptr in ready and handle.is_timer_ready():
                         handle.call_timer()
                         callback()
-                        ran = True
-        return ran
 
 
-def _drain(handle, msg_type, raw: bool, callback: Callable, message_only: bool) -> bool:
-    ran = False
+def _drain(handle, msg_type, raw: bool, callback: Callable, message_only: bool) -> None:
+    """Every message the subscription holds, in order, to its callback."""
     while True:
         taken = handle.take_message(msg_type, raw)
         if taken is None:
-            return ran
-        ran = True
+            return
         if message_only:
             callback(taken[0])
         else:
@@ -128,15 +124,13 @@ class _RestExecutor(SingleThreadedExecutor):
 
 
 class ReceiveLoop:
-    """Spin ``nodes``: their subscriptions and timers (except ``exclude``, taken elsewhere, e.g.
-    by the sim's own loop thread) through a :class:`WaitSetTaker`, everything else through
-    rclpy's executor every ``slow_period`` s. New subscriptions or timers (the recorder subscribes
-    on discovery) are picked up at the next slow pass."""
+    """Spin ``nodes``: their subscriptions and timers through a :class:`WaitSetTaker`,
+    everything else through rclpy's executor every ``slow_period`` s. New subscriptions or timers
+    (the recorder subscribes on discovery) are picked up at the next slow pass."""
 
-    def __init__(self, nodes: Sequence[Node], exclude: Iterable = (), slow_period: float = SLOW_PERIOD):
+    def __init__(self, nodes: Sequence[Node], slow_period: float = SLOW_PERIOD):
         self.nodes = list(nodes)
         self._context = self.nodes[0].context
-        self._exclude = {id(e) for e in exclude}
         self._taken: set[int] = set()
         self._slow = _RestExecutor(self._context, self._taken)
         for node in self.nodes:
@@ -148,8 +142,8 @@ class ReceiveLoop:
         self._refresh()
 
     def _refresh(self) -> None:
-        subs = [s for n in self.nodes for s in n.subscriptions if id(s) not in self._exclude]
-        timers = [t for n in self.nodes for t in n.timers if id(t) not in self._exclude]
+        subs = [s for n in self.nodes for s in n.subscriptions]
+        timers = [t for n in self.nodes for t in n.timers]
         signature = tuple(id(e) for e in subs + timers)
         if signature != self._signature:
             self._signature = signature

@@ -84,3 +84,19 @@ def await_readers(node: Node, publishers: Sequence, entries: Mapping[str, int | 
             return []
         time.sleep(0.005)
     return missing()
+
+
+class ReadersGate:
+    """:func:`await_readers` once, before a node's first lockstep message (the smoother's first
+    answer, the controller's first command); later calls return at once."""
+
+    def __init__(self, node: Node, publishers: Sequence):
+        self._node, self._publishers = node, list(publishers)
+        self.passed = False
+
+    def wait(self, entries: Mapping[str, int | tuple[str, ...]]) -> list[str]:
+        """What was still missing when the first wait ended (empty: all matched, or not the first)."""
+        if self.passed:
+            return []
+        self.passed = True
+        return await_readers(self._node, self._publishers, entries)

@@ -36,7 +36,7 @@ from smooth_constraint_control.node_support.lifecycle import (STARTUP_ERRORS, St
 
 from smooth_constraint_control.node_support.receive_loop import ReceiveLoop
 
-from .processes import NODE_MODULE
+from .processes import END_SETTLE, NODE_MODULE, node_ros_arguments
 
 #: node name -> the class its module's ``main`` runs
 NODE_CLASS = {"whole_body_controller": "WholeBodyControllerNode",
@@ -45,8 +45,6 @@ NODE_CLASS = {"whole_body_controller": "WholeBodyControllerNode",
               "recorder": "Recorder"}
 #: destroyed in this order after the sim (the recorder last: it drains, then closes the bag)
 STOP_ORDER = ("whole_body_controller", "constraint_smoother", "recorder")
-#: [s] spun after the sim's end before the others go (the launcher's END_SETTLE)
-SETTLE = 1.0
 
 
 def parse_nodes(items: Sequence[str]) -> list[tuple[str, list[str]]]:
@@ -65,17 +63,9 @@ def parse_nodes(items: Sequence[str]) -> list[tuple[str, list[str]]]:
     return out
 
 
-def node_arguments(name: str, files: Sequence[str]) -> list[str]:
-    """The ROS arguments of one composed node: its name and parameter files (later ones win)."""
-    args = ["--ros-args", "-r", f"__node:={name}"]
-    for f in files:
-        args += ["--params-file", f]
-    return args
-
-
 def build(name: str, files: Sequence[str], context) -> Node:
     cls = getattr(importlib.import_module(NODE_MODULE[name]), NODE_CLASS[name])
-    return cls(context=context, cli_args=node_arguments(name, files), use_global_arguments=False)
+    return cls(context=context, cli_args=node_ros_arguments(name, files), use_global_arguments=False)
 
 
 class Container:
@@ -101,7 +91,7 @@ class Container:
         while not stop.requested.is_set() and ctx.ok() and not until():
             self.loop.spin_once(timeout)
 
-    def run(self, stop: StopSignals, settle: float = SETTLE) -> int:
+    def run(self, stop: StopSignals, settle: float = END_SETTLE) -> int:
         self.spin(stop, until=self.sim.finished.is_set)
         if stop.requested.is_set():
             return 0

@@ -46,12 +46,7 @@ from .bag_check import bag_problems
 from .dds import environment, remove_zombie_segments
 from .description import SystemDescription, describe
 from .launch_probe import Probe, check_alive
-from .processes import CONTAINER, Process, RunError, container_command, start_process
-
-#: [s] after the sim's end, before the others are stopped: a recorder that lags behind still gets
-#: the controller's and the smoother's last samples (a DDS writer stopped with samples not yet
-#: acknowledged drops them; under load a bag lost the run's last ~20 commands that way)
-END_SETTLE = 1.0
+from .processes import CONTAINER, END_SETTLE, Process, RunError, container_command, start_process
 
 
 def _yaml_value(v):

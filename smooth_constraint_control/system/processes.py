@@ -55,12 +55,25 @@ class Process:
         return self.popen.returncode
 
 
+#: [s] after the sim's end, before the others are stopped: a recorder that lags behind still gets
+#: the controller's and the smoother's last samples (a DDS writer stopped with samples not yet
+#: acknowledged drops them; under load a bag lost the run's last ~20 commands that way). The
+#: launcher, the container and the launch file wait this long.
+END_SETTLE = 1.0
+
+
+def node_ros_arguments(name: str, param_files: Sequence[Path | str] = ()) -> list[str]:
+    """The ROS arguments of one node of the system: its name, then its parameter files (later
+    ones win); the same for its own process and for a node composed in the container."""
+    args = ["--ros-args", "-r", f"__node:={name}"]
+    for f in param_files:
+        args += ["--params-file", str(f)]
+    return args
+
+
 def node_command(name: str, param_files: Sequence[Path] = (), extra: Sequence[str] = ()) -> list[str]:
     """The command line of one node of the system (``name`` in NODE_MODULE)."""
-    cmd = [sys.executable, "-m", NODE_MODULE[name], "--ros-args", "-r", f"__node:={name}"]
-    for f in param_files:
-        cmd += ["--params-file", str(f)]
-    return cmd + list(extra)
+    return [sys.executable, "-m", NODE_MODULE[name], *node_ros_arguments(name, param_files), *extra]
 
 
 #: the one process of a composed system (container.py)
