@@ -1,12 +1,13 @@
 """Time one simulation step of sim_bridge: ``mj_step`` alone, and the node's whole per-step work.
 
-"world step" = ``SimWorld.step`` alone (sim_bridge/world.py: command check, ``mj_step``, the
-divergence check, applied torques, contact wrench, mocap obstacles); "node step" = what the
-sim_bridge node does each step except ROS transport: build /clock,
-/contact_wrench and /joint_states, the two previews on MPC steps (ScenarioPlayer + bound_msgs), then
-``SimWorld.step`` (command validation, ``mj_step``, applied torques, contact wrench, mocap
-obstacles); "+ serialization" also CDR-serializes every message (rclpy.serialization, what a
-publish does before the middleware). The arm pushes on the E1 box (a constant τ = g(q0) + J^T F,
+"world step" = ``SimWorld.step`` alone (sim_bridge/world.py: command check, ``mj_step`` with the
+contact sensors, the divergence check, applied torques, contact wrench, mocap obstacles); "node
+step" = what the sim_bridge node does each step except ROS transport: its messages of the step
+(``SimStateCodec.step``: /clock, /contact_wrench and /joint_states as serialized bytes, the two
+previews on MPC steps as messages), the command checks of its ``_step`` (velocity guard, effort
+clamp count: ``CommandIntake``), then ``SimWorld.step``; "+ serialization" also CDR-serializes
+the messages that are not bytes yet (the previews: rclpy.serialization, what a publish does
+before the middleware). The arm pushes on the E1 box (a constant τ = g(q0) + J^T F,
 F = 20 N down) so the contact solver runs in every step. :func:`measure` returns the statistics
 (bench.py).
 
@@ -24,9 +25,9 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from sim_bridge.messages import clock_msg, joint_state_msg, wrench_msg
+from sim_bridge.command_intake import CommandIntake
+from sim_bridge.state_codec import SimStateCodec
 from sim_bridge.world import SimWorld
-from smooth_constraint_control.contract.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
 from smooth_constraint_control.contract.scenario_file import load_scenario
 from smooth_constraint_control.models.robot_model import load_robot_model
 
@@ -73,21 +74,18 @@ def step_samples(n: int, scenario_file: str = "e1_force.yaml") -> tuple[dict[str
 
     w = SimWorld(scenario)
     controller = push_controller(w)
-    names = w.robot.joint_names
-    p = w.player
+    codec = SimStateCodec(w.robot.joint_names)
+    intake = CommandIntake(w.robot.limits.tau_max, w.robot.limits.qd_max)
 
     def node_step(tau, serialize=None):
-        k = w.k
-        t = p.time(k)
-        msgs = [clock_msg(t)]
-        if p.is_mpc_step(k):
-            msgs.append(force_preview_to_msg(p.force_preview(k)))
-            msgs.append(obstacle_preview_to_msg(p.obstacle_preview(k)))
-        msgs.append(wrench_msg(t, w.contact_wrench()))
-        msgs.append(joint_state_msg(t, names, w.q, w.qd, w.applied_effort))
+        msgs = codec.step(w, w.k)
         if serialize is not None:
-            for m in msgs:
-                serialize(m)
+            for _, m in msgs:
+                if not isinstance(m, bytes):
+                    serialize(m)
+        if intake.over_speed(w.qd):      # sim_bridge.node.SimBridgeNode._step
+            tau = None
+        intake.clamped(tau)
         w.step(tau)
 
     from rclpy.serialization import serialize_message

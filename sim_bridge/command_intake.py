@@ -47,10 +47,20 @@ class CommandIntake:
                  velocity_guard: float = 1.2):
         self.tau_max = np.asarray(tau_max, float)
         self.qd_max = np.asarray(qd_max, float)
+        self._clamp_at = self.tau_max * (1 + 1e-9)
         self.accept_unlabelled = bool(accept_unlabelled)
-        self.velocity_guard = float(velocity_guard)
+        self.velocity_guard = velocity_guard
         self.stale = self.unexpected = self.unlabelled = self.refused = self.clamps = 0
         self.guard_steps = 0
+
+    @property
+    def velocity_guard(self) -> float:
+        return self._guard
+
+    @velocity_guard.setter
+    def velocity_guard(self, value: float) -> None:
+        self._guard = float(value)
+        self._guard_speed = self._guard * self.qd_max    # per joint [rad/s]
 
     def lockstep(self, cmd: Command, t_k_ns: int) -> tuple[Verdict, Match | None, str]:
         """What to do with ``cmd`` while waiting for the answer to the step at t_k [ns]."""
@@ -85,7 +95,7 @@ class CommandIntake:
         if tau is None:
             return ""
         a = np.asarray(tau, float)
-        if a.shape != self.tau_max.shape or not np.any(np.abs(a) > self.tau_max * (1 + 1e-9)):
+        if a.shape != self.tau_max.shape or not (np.abs(a) > self._clamp_at).any():
             return ""
         self.clamps += 1
         j = int(np.argmax(np.abs(a) / self.tau_max))
@@ -94,11 +104,12 @@ class CommandIntake:
     def over_speed(self, qd) -> str:
         """'' if every joint is within ``velocity_guard`` of its limit (or the guard is off), else
         the fastest one (and the step is counted: the safe hold replaces its command)."""
-        if self.velocity_guard <= 0.0:
+        if self._guard <= 0.0:
             return ""
-        ratio = np.abs(np.asarray(qd, float)) / self.qd_max
-        if not np.any(ratio > self.velocity_guard):
+        speed = np.abs(np.asarray(qd, float))
+        if not (speed > self._guard_speed).any():
             return ""
+        ratio = speed / self.qd_max
         self.guard_steps += 1
         j = int(np.argmax(ratio))
         return (f"joint {j + 1} at {qd[j]:.3g} rad/s, beyond velocity_guard = "

@@ -52,8 +52,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from smooth_constraint_control.contract import topics
-from smooth_constraint_control.contract.bound_msgs import (MessageError, force_preview_to_msg,
-                                                  obstacle_preview_to_msg)
+from smooth_constraint_control.contract.bound_msgs import MessageError
 from smooth_constraint_control.contract.command_msgs import command_from_msg, command_label
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import (StopSignals, run_node,
@@ -65,7 +64,8 @@ from smooth_constraint_control.contract.scenario_file import load_scenario
 
 from .command_intake import Command, CommandIntake, Verdict
 from .config import SimBridgeConfig
-from .messages import ERROR, OK, WARN, clock_msg, diagnostics_msg, joint_state_msg, wrench_msg
+from .messages import ERROR, OK, WARN, diagnostics_msg
+from .state_codec import SimStateCodec
 from .watchdog import Match, Watchdog
 from .world import TOOL_FRAME, SimWorld, WorldSettings
 
@@ -108,6 +108,11 @@ class SimBridgeNode(Node):
         self._wrench_pub = pub(WrenchStamped, topics.CONTACT_WRENCH)
         self._force_pub = pub(JointTrajectory, topics.FORCE_LIMIT_PREVIEW)
         self._obst_pub = pub(MultiDOFJointTrajectory, topics.OBSTACLE_PREVIEW)
+        self._state_pubs = {topics.CLOCK: self._clock_pub, topics.JOINT_STATES: self._js_pub,
+                            topics.CONTACT_WRENCH: self._wrench_pub,
+                            topics.FORCE_LIMIT_PREVIEW: self._force_pub,
+                            topics.OBSTACLE_PREVIEW: self._obst_pub}
+        self._codec = SimStateCodec(self.joint_names)   # the per-step messages as bytes
         self._diag_pub = pub(DiagnosticArray, topics.SIM_DIAGNOSTICS)
         self._cmd_sub = self.create_subscription(Float64MultiArray, topics.relative(COMMAND_TOPIC),
                                                  self._on_command, qos)
@@ -184,13 +189,9 @@ class SimBridgeNode(Node):
             self.finished.set()
 
     def _publish_state(self, k: int, previews: bool = True) -> None:
-        w, t = self.world, self.player.time(k)
-        self._clock_pub.publish(clock_msg(t))
-        if previews and self.player.is_mpc_step(k):
-            self._force_pub.publish(force_preview_to_msg(self.player.force_preview(k)))
-            self._obst_pub.publish(obstacle_preview_to_msg(self.player.obstacle_preview(k)))
-        self._wrench_pub.publish(wrench_msg(t, w.contact_wrench()))
-        self._js_pub.publish(joint_state_msg(t, self.joint_names, w.q, w.qd, w.applied_effort))
+        pubs = self._state_pubs
+        for topic, payload in self._codec.step(self.world, k, previews):
+            pubs[topic].publish(payload)
 
     def _skipped(self, why: str) -> None:
         self.get_logger().warning(f"command not applied ({why}); counts {self.intake.counts()}",

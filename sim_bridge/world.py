@@ -19,13 +19,16 @@ model file):
 Equation of motion integrated by MuJoCo (paper eq. 1 with the contact force as external force):
 M(q) q̈ + h(q, q̇) = τ + J_c(q)^T F_c − D q̇ (D = joint damping).
 
-Contact wrench (:meth:`SimWorld.contact_wrench`): the sum of the contact forces between the box and
-the geoms of the tool body (the body carrying the ``tool_tip`` site, i.e. ``link_7`` with the probe)
-from ``mj_contactForce``, as the force ON THE ROBOT in the WORLD frame, and its torque about the
-``tool_tip`` point, also in world axes. It is the force that acted during the last step (contacts
-and constraint forces of the state the last ``mj_step`` started from, so the two are consistent),
-like a sensor sampled at the step: published with the state at t_k it is the force over
-[t_{k-1}, t_k]; zero at t = 0. Contacts of other links with the box are counted
+Contact wrench (:meth:`SimWorld.contact_wrench`): measured by two MuJoCo contact sensors in the
+same MjSpec (``mjSENS_CONTACT``, computed by ``mj_step`` itself from ``mj_contactForce``):
+``tool_box_contact`` matches the contacts between the box and the body carrying the ``tool_tip``
+site (``link_7`` with the probe), reduced to their net wrench (``reduce = netforce``: the force on
+the second match, the tool, in the WORLD frame, and its torque about the force-weighted centroid),
+``box_contacts`` counts every contact of the box. The step turns the torque to the ``tool_tip``
+point, τ_tip = τ_c + (p_c − p_tip) × f, in world axes. It is the force that acted during the last
+step (the sensors are evaluated at the state the last ``mj_step`` started from, with its contacts
+and constraint forces), like a sensor sampled at the step: published with the state at t_k it is
+the force over [t_{k-1}, t_k]; zero at t = 0. Contacts of other links with the box are counted
 apart (``other_contacts``) and not included.
 
 Safe hold (:meth:`SimWorld.hold_torque`): τ = g(q) − D_h M(q) q̇, gravity g(q) from the Pinocchio
@@ -55,6 +58,8 @@ from smooth_constraint_control.contract.scenario_player import ScenarioPlayer
 
 TOOL_FRAME = "tool_tip"
 BOX_NAME = "contact_box"
+TOOL_CONTACT_SENSOR = "tool_box_contact"   # net wrench box -> tool body (found, force, torque, pos)
+BOX_CONTACT_SENSOR = "box_contacts"        # every contact of the box (found)
 
 # Contact and solver settings (module docstring explains the choice).
 CONTACT_SOLREF = (0.004, 1.0)
@@ -63,11 +68,6 @@ CONTACT_FRICTION = (1.0, 0.005, 0.0001)
 CONTACT_CONDIM = 3
 SOLVER_ITERATIONS = 100
 SOLVER_TOLERANCE = 1e-10
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b for 3-vectors (np.cross costs ~50 µs per call in NumPy 2 on this machine)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _index(idx: np.ndarray):
@@ -146,6 +146,7 @@ def world_spec(robot: RobotModel, scenario: Scenario, settings: WorldSettings) -
         g.solref = np.array(CONTACT_SOLREF)
         g.solimp = np.array(CONTACT_SOLIMP)
         g.rgba = np.array([0.6, 0.6, 0.6, 1.0])
+        _add_box_sensors(spec)
     for obs in scenario.obstacles:
         body = spec.worldbody.add_body()
         body.name = obstacle_body_name(obs.id)
@@ -159,6 +160,28 @@ def world_spec(robot: RobotModel, scenario: Scenario, settings: WorldSettings) -
         g.conaffinity = 0
         g.rgba = np.array([0.9, 0.2, 0.2, 0.5])
     return spec
+
+
+_NET_WRENCH = (mujoco.mjtConDataField.mjCONDATA_FOUND, mujoco.mjtConDataField.mjCONDATA_FORCE,
+               mujoco.mjtConDataField.mjCONDATA_TORQUE, mujoco.mjtConDataField.mjCONDATA_POS)
+_REDUCE_NETFORCE = 3     # the contact sensor's reduce="netforce" (intprm[1]; MJCF XML reference)
+
+
+def _add_box_sensors(spec: mujoco.MjSpec) -> None:
+    """The two contact sensors of the module docstring (MJCF ``<contact geom1=box body2=tool
+    data="found force torque pos" reduce="netforce"/>`` and ``<contact geom1=box/>``): the tool's
+    body is the body of the ``tool_tip`` site."""
+    tool_body = spec.site(site_name(TOOL_FRAME)).parent.name
+    for name, body, fields in ((TOOL_CONTACT_SENSOR, tool_body, _NET_WRENCH),
+                               (BOX_CONTACT_SENSOR, None, _NET_WRENCH[:1])):
+        s = spec.add_sensor()
+        s.name, s.type = name, mujoco.mjtSensor.mjSENS_CONTACT
+        s.objtype, s.objname = mujoco.mjtObj.mjOBJ_GEOM, BOX_NAME
+        if body is not None:
+            s.reftype, s.refname = mujoco.mjtObj.mjOBJ_BODY, body
+        s.intprm[0] = sum(1 << int(f) for f in fields)
+        s.intprm[1] = _REDUCE_NETFORCE
+        s.intprm[2] = 1
 
 
 class SimWorld:
@@ -177,14 +200,11 @@ class SimWorld:
         self._act = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR,
                                                 actuator_name(j)) for j in self.robot.joint_names])
         self._site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, site_name(TOOL_FRAME))
-        self._tool_body = int(self.model.site_bodyid[self._site])
-        self._tool_geoms = frozenset(int(g) for g in np.flatnonzero(self.model.geom_bodyid == self._tool_body))
-        self._box = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, BOX_NAME)
+        self._sensors = self._box_sensor_views()
         self._mocap = np.array([self.model.body_mocapid[mujoco.mj_name2id(
             self.model, mujoco.mjtObj.mjOBJ_BODY, obstacle_body_name(o.id))]
             for o in scenario.obstacles], dtype=int)
         self._pdata = self.robot.model.createData()
-        self._f6 = np.zeros(6)
         # views of MjData's own arrays (allocated once by MuJoCo, reset in place) and the
         # arm's indices as slices: the per-step reads and writes without lookups or gathers
         d = self.data
@@ -238,38 +258,32 @@ class SimWorld:
         """The contact wrench measured over the last step (zero at t = 0); see the module docstring."""
         return self._wrench
 
-    def _measure_wrench(self) -> ContactWrench:
-        """Box → tool-body contact wrench on the robot (world frame; torque about tool_tip).
+    def _box_sensor_views(self):
+        """(found, force, torque, centroid, box contacts): views of the contact sensors' data in
+        MjData's sensordata (written by every ``mj_step``), or None without a box."""
+        m, sd = self.model, self.data.sensordata
+        ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n)
+               for n in (TOOL_CONTACT_SENSOR, BOX_CONTACT_SENSOR)]
+        if min(ids) < 0:
+            return None
+        a, b = (int(m.sensor_adr[i]) for i in ids)
+        return sd[a:a + 1], sd[a + 1:a + 4], sd[a + 4:a + 7], sd[a + 7:a + 10], sd[b:b + 1]
 
-        Reads MuJoCo's contacts and constraint forces of the state the last ``mj_step`` started
-        from (the force acting during that step), so contacts and forces are consistent.
-        """
-        m, d = self.model, self.data
-        if d.ncon == 0 or self._box < 0:
+    def _measure_wrench(self) -> ContactWrench:
+        """Box → tool-body contact wrench on the robot (world frame; torque about tool_tip) from
+        the contact sensors, evaluated by the last ``mj_step`` at the state it started from (the
+        site position read here is of the same state: ``mj_step`` integrates after it)."""
+        if self._sensors is None:
             return ContactWrench(np.zeros(3), np.zeros(3), 0, 0)
-        force, torque = np.zeros(3), np.zeros(3)
-        tip = d.site_xpos[self._site]
-        n_tool = n_other = 0
-        contact = d.contact
-        frames = pos = None
-        for i, (g1, g2) in enumerate(contact.geom.tolist()):
-            if self._box not in (g1, g2):
-                continue
-            other = g2 if g1 == self._box else g1
-            if other not in self._tool_geoms:
-                n_other += 1
-                continue
-            n_tool += 1
-            if frames is None:   # every contact's frame and position, one read each
-                frames, pos = contact.frame, contact.pos
-            mujoco.mj_contactForce(m, d, i, self._f6)
-            frame = frames[i].reshape(3, 3)  # rows: normal (from geom1 to geom2), two tangents
-            # mj_contactForce: the force geom1 exerts on geom2, in the contact frame.
-            sign = 1.0 if g2 == other else -1.0
-            f = sign * (frame.T @ self._f6[:3])
-            force += f
-            torque += _cross(pos[i] - tip, f) + sign * (frame.T @ self._f6[3:])
-        return ContactWrench(force, torque, n_tool, n_other)
+        found, force, torque, centroid, box = self._sensors
+        n_tool, n_box = int(found[0]), int(box[0])
+        if n_box == 0:
+            return ContactWrench(np.zeros(3), np.zeros(3), 0, 0)
+        fx, fy, fz = force.tolist()
+        rx, ry, rz = (centroid - self.data.site_xpos[self._site]).tolist()
+        tx, ty, tz = torque.tolist()      # τ_c + r × f, in floats (a NumPy call per term costs more)
+        tau = np.array([tx + (ry * fz - rz * fy), ty + (rz * fx - rx * fz), tz + (rx * fy - ry * fx)])
+        return ContactWrench(force.copy(), tau, n_tool, n_box - n_tool)
 
     # -- torques -----------------------------------------------------------------------------------
     def gravity(self, q: np.ndarray | None = None) -> np.ndarray:

@@ -19,6 +19,7 @@ from smooth_constraint_control.contract import bound_msgs as bm  # noqa: E402
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles  # noqa: E402
 from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec  # noqa: E402
 from smooth_constraint_control.node_support.cdr_layout import padding  # noqa: E402
+from wire import wire_bytes  # noqa: E402
 
 
 def obstacles(rng, ids=("obstacle_1", "obstacle_2"), points=151, stamp=None):
@@ -130,35 +131,10 @@ def test_the_bytes_are_what_an_rclpy_publisher_of_the_message_sends(make_codec, 
     """On the wire: a raw subscription receives the message object published by rclpy (its
     exact size: what a bag holds, what rosbags reads) and the codec's bytes published raw; equal
     but for the padding, and both read back to the same value by the codec and the general path."""
-    import time
-
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
     rng = np.random.default_rng(11)
     value = make(rng)
     codec = make_codec()
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
-        node = rclpy.create_node("codec_wire_test", context=ctx)
-        got = []
-        node.create_subscription(msg_type, "codec_wire", got.append, 10, raw=True)
-        pub = node.create_publisher(msg_type, "codec_wire", 10)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        deadline = time.monotonic() + 20.0
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.05)
-        pub.publish(to_msg(value))
-        pub.publish(codec.encode(value))
-        while len(got) < 2 and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.05)
-        ex.shutdown()
-        node.destroy_node()
-    finally:
-        rclpy.shutdown(context=ctx)
+    got = wire_bytes(msg_type, [to_msg(value), codec.encode(value)])
     wire_object, wire_codec = got
     msg = to_msg(value)
     pad, size = padding(msg, len(serialize_message(msg)))

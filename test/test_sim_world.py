@@ -3,6 +3,7 @@ holds, a 20 N push on the E1 box is read back, runs are bit-identical, bad comma
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -104,6 +105,67 @@ def test_20N_push_is_read_back(lwr, e1):
     F = -np.linalg.lstsq(J.T, w.applied_effort - w.gravity(q_prev), rcond=None)[0]
     assert cw.force == pytest.approx(F[:3], abs=0.02 * 20.0)
     assert np.abs(w.qd).max() < 1e-3
+
+
+def _wrench_by_contacts(w: SimWorld):
+    """The box -> tool wrench summed contact by contact (independent of the world's contact
+    sensors): mj_contactForce of each contact between the box and a geom of the tool's body,
+    rotated to the world frame, signed as the force on the robot, torque about tool_tip."""
+    m, d = w.model, w.data
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool_tip_site")
+    box = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "contact_box")
+    tool = set(np.flatnonzero(m.geom_bodyid == m.site_bodyid[site]).tolist())
+    force, torque, f6, n_tool, n_other = np.zeros(3), np.zeros(3), np.zeros(6), 0, 0
+    for i in range(d.ncon):
+        g1, g2 = (int(g) for g in d.contact.geom[i])
+        if box not in (g1, g2):
+            continue
+        other = g2 if g1 == box else g1
+        if other not in tool:
+            n_other += 1
+            continue
+        n_tool += 1
+        mujoco.mj_contactForce(m, d, i, f6)
+        frame = d.contact.frame[i].reshape(3, 3)
+        sign = 1.0 if g2 == other else -1.0          # f6: the force geom1 exerts on geom2
+        f = sign * frame.T @ f6[:3]
+        force += f
+        torque += np.cross(d.contact.pos[i] - d.site_xpos[site], f) + sign * frame.T @ f6[3:]
+    return force, torque, n_tool, n_other
+
+
+def test_contact_wrench_is_the_sum_over_the_tool_contacts(lwr, e1):
+    """The world's wrench (MuJoCo contact sensors, netforce) equals the contact-by-contact sum:
+    along a push with perturbed torques (one contact), and with the box raised into the tool so
+    that its probe and link_7's cylinders penetrate it (up to 9 contacts, forces up to 1e4 N)."""
+    w = SimWorld(e1, lwr)
+    d = lwr.model.createData()
+    pin.framesForwardKinematics(lwr.model, d, e1.q0)
+    oMf = d.oMf[lwr.frame_id("tool_tip")]
+    ctrl = _push_controller(lwr, oMf.translation.copy(), oMf.rotation.copy(), 30.0)
+    rng = np.random.default_rng(3)
+    counts = set()
+
+    def check():
+        force, torque, n_tool, n_other = _wrench_by_contacts(w)
+        cw = w.contact_wrench()
+        assert (cw.contacts, cw.other_contacts) == (n_tool, n_other)
+        assert np.abs(cw.force - force).max() <= 1e-12 * max(1.0, np.abs(force).max())
+        assert np.abs(cw.torque - torque).max() <= 1e-9       # sums of up to 1e4 N x 0.1 m
+        counts.add(n_tool)
+
+    for k in range(600):
+        tau, _ = ctrl(w)
+        w.step(tau + (rng.normal(0.0, 2.0, lwr.nv) if k > 300 else 0.0))
+        check()
+    box = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_GEOM, "contact_box")
+    for dz in (0.01, 0.06, 0.1, 0.15, 0.2):
+        w.model.geom_pos[box, 2] += dz
+        w.reset()
+        w.step(w.gravity())
+        check()
+        w.model.geom_pos[box, 2] -= dz
+    assert {0, 1} <= counts and max(counts) >= 5, counts
 
 
 def test_lockstep_runs_are_bit_identical(lwr, e1):

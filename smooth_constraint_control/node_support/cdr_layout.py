@@ -197,3 +197,37 @@ def times_ns(t) -> np.ndarray:
     if not np.all(np.isfinite(t)) or np.any(t < 0) or np.any(t >= 2.0 ** 31):
         raise ValueError("times outside [0, 2^31) s")
     return np.rint(t * 1e9).astype(np.int64)
+
+
+def _as_slice(idx: np.ndarray):
+    """A slice for word indices that are one ascending contiguous run, else the indices."""
+    flat = idx.ravel()
+    if len(flat) and np.array_equal(flat, np.arange(flat[0], flat[0] + len(flat))):
+        return slice(int(flat[0]), int(flat[0]) + len(flat))
+    return flat
+
+
+class SlotWriter:
+    """One buffer holding a layout's template, its slots written in place and copied out per
+    message: for the few-slot messages of every simulation step, where building a message (or a
+    fresh buffer and its NumPy views, :meth:`Layout.encode`) costs more than the message itself.
+    Each :meth:`float_slot` / :meth:`time_slot` name is a layout field; the bytes equal
+    :meth:`Layout.encode` of the same values."""
+
+    def __init__(self, layout: Layout):
+        self._buf = bytearray(layout.template)
+        self._f64, self._u32 = _words(self._buf, "<f8"), _words(self._buf, "<u4")
+        self._floats = {k: _as_slice(idx) for k, idx in layout.floats.items()}
+        self._times = {k: int(idx.ravel()[0]) for k, idx in layout.times.items() if idx.size == 1}
+
+    def floats(self, name: str, values) -> None:
+        self._f64[self._floats[name]] = values
+
+    def time(self, name: str, ns: int) -> None:
+        """A Time / Duration field from integer nanoseconds in [0, 2^32) s."""
+        i = self._times[name]
+        self._u32[i] = ns // NS
+        self._u32[i + 1] = ns % NS
+
+    def bytes(self) -> bytes:
+        return bytes(self._buf)

@@ -1,0 +1,85 @@
+"""The per-step messages of the sim as serialized bytes: ``/clock``, ``/contact_wrench`` and
+``/joint_states`` written in place into the CDR bytes of their own messages
+(node_support.cdr_layout), what the node publishes (``publish(bytes)``) every step.
+
+The layouts are those of :mod:`.messages` (``clock_msg``, ``wrench_msg``, ``joint_state_msg``)
+serialized by rclpy, found once from marker values: the bytes equal what a publisher of those
+messages sends (CDR's alignment padding aside, written as zeros; test/test_sim_state_codec.py,
+also against the bytes an rclpy subscription receives). Building and serializing the three
+messages took ≈ 60 µs a step, the bytes take ≈ 3 µs (benchmarks/sim_step.py).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from rclpy.serialization import serialize_message
+
+from smooth_constraint_control.contract import topics
+from smooth_constraint_control.contract.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
+from smooth_constraint_control.node_support.cdr_layout import Layout, Markers, SlotWriter, padding
+
+from .messages import clock_msg, joint_state_msg, wrench_msg
+from .world import ContactWrench, SimWorld
+
+
+def _writer(msg, floats: dict, times: dict) -> SlotWriter:
+    data = serialize_message(msg)
+    pad, size = padding(msg, len(data))
+    return SlotWriter(Layout(data[:size], floats, times, pad))
+
+
+def time_ns(t: float) -> int:
+    """Seconds to the nanoseconds of the stamp (``bound_msgs.time_to_msg``)."""
+    return int(round(t * 1e9))
+
+
+class SimStateCodec:
+    """The serialized /clock, /contact_wrench and /joint_states of a step (module docstring)."""
+
+    def __init__(self, joint_names: Sequence[str]):
+        n = len(joint_names)
+        m = Markers()
+        t = float(m.seconds(1)[0])
+        self._clock = _writer(clock_msg(t), {}, {"stamp": [t]})
+        f, tq = m.floats(3), m.floats(3)
+        self._wrench = _writer(wrench_msg(t, ContactWrench(f, tq, 0, 0)),
+                               {"force": f, "torque": tq}, {"stamp": [t]})
+        q, qd, e = m.floats(n), m.floats(n), m.floats(n)
+        self._js = _writer(joint_state_msg(t, joint_names, q, qd, e),
+                           {"position": q, "velocity": qd, "effort": e}, {"stamp": [t]})
+
+    def step(self, world: SimWorld, k: int, previews: bool = True) -> list[tuple[str, object]]:
+        """What the node publishes for the state of step k, in the lockstep protocol's order
+        (docs/lockstep_protocol.md): [(topic, bytes or message)] — /clock, the two previews on
+        MPC steps (messages: a few points every T), /contact_wrench, /joint_states."""
+        p = world.player
+        ns = p.t_ns(k)          # = time_ns(p.time(k)): k dt in ns, exact in float64
+        out = [(topics.CLOCK, self.clock(ns))]
+        if previews and p.is_mpc_step(k):
+            out.append((topics.FORCE_LIMIT_PREVIEW, force_preview_to_msg(p.force_preview(k))))
+            out.append((topics.OBSTACLE_PREVIEW, obstacle_preview_to_msg(p.obstacle_preview(k))))
+        out.append((topics.CONTACT_WRENCH, self.wrench(ns, world.contact_wrench())))
+        out.append((topics.JOINT_STATES, self.joint_state(ns, world.q, world.qd,
+                                                          world.applied_effort)))
+        return out
+
+    def clock(self, ns: int) -> bytes:
+        self._clock.time("stamp", ns)
+        return self._clock.bytes()
+
+    def wrench(self, ns: int, wrench: ContactWrench) -> bytes:
+        w = self._wrench
+        w.time("stamp", ns)
+        w.floats("force", wrench.force)
+        w.floats("torque", wrench.torque)
+        return w.bytes()
+
+    def joint_state(self, ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> bytes:
+        js = self._js
+        js.time("stamp", ns)
+        js.floats("position", q)
+        js.floats("velocity", qd)
+        js.floats("effort", effort)
+        return js.bytes()

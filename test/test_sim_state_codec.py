@@ -1,0 +1,104 @@
+"""The sim's per-step messages as bytes (sim_bridge.state_codec): /clock, /contact_wrench and
+/joint_states written in place equal rclpy's serialization of the messages of sim_bridge.messages
+byte for byte but CDR's padding (uninitialised by the serializer, zeros here), deserialize to
+those messages, and are what an rclpy publisher of the message objects sends; the step's list is
+in the lockstep protocol's order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from sim_bridge.messages import clock_msg, joint_state_msg, wrench_msg  # noqa: E402
+from sim_bridge.state_codec import SimStateCodec, time_ns  # noqa: E402
+from sim_bridge.world import ContactWrench, SimWorld  # noqa: E402
+from smooth_constraint_control.contract import topics  # noqa: E402
+from smooth_constraint_control.contract.scenario_file import load_scenario  # noqa: E402
+from smooth_constraint_control.node_support.cdr_layout import padding  # noqa: E402
+from wire import wire_bytes  # noqa: E402
+
+
+def _masked(data: bytes, msg) -> tuple[bytes, int]:
+    """(data with the message's padding bytes zeroed and cut to its content size, that size)."""
+    pad, size = padding(msg, len(serialize_message(msg)))
+    b = bytearray(data[:size])
+    for i in pad:
+        b[i] = 0
+    return bytes(b), size
+
+
+def _cases(rng, names):
+    n = len(names)
+    special = np.array([0.0, -0.0, 1e-300, -1e300, np.inf, -np.inf, np.pi])
+    for k in range(60):
+        t = [0.0, 1e-9, 0.001, 4.2, 2.0 ** 31 - 1.0][k] if k < 5 else float(rng.uniform(0, 3600))
+        if k % 7 == 6:
+            q, qd, e = (rng.choice(special, n) for _ in range(3))
+            f, tq = rng.choice(special, 3), rng.choice(special, 3)
+        else:
+            q, qd, e = rng.normal(size=(3, n)) * 10.0 ** rng.integers(-8, 4)
+            f, tq = rng.normal(size=(2, 3)) * 50
+        yield t, q, qd, e, ContactWrench(f, tq, 1, 0)
+
+
+def test_bytes_equal_rclpys_serialization_of_the_messages(lwr):
+    rng = np.random.default_rng(5)
+    names = lwr.joint_names
+    codec = SimStateCodec(names)
+    for t, q, qd, e, w in _cases(rng, names):
+        ns = time_ns(t)
+        for fast, msg, kind in ((codec.clock(ns), clock_msg(t), Clock),
+                                (codec.wrench(ns, w), wrench_msg(t, w), WrenchStamped),
+                                (codec.joint_state(ns, q, qd, e), joint_state_msg(t, names, q, qd, e),
+                                 JointState)):
+            general, size = _masked(serialize_message(msg), msg)
+            assert len(fast) == size and fast == general, (kind.__name__, t)
+            back = deserialize_message(fast, kind)
+            assert back == msg
+    # the nanoseconds of the stamp are the contract's rounding of t (bound_msgs.time_to_msg)
+    assert deserialize_message(codec.clock(time_ns(0.0015)), Clock).clock.nanosec == 1_500_000
+
+
+def test_the_bytes_are_what_an_rclpy_publisher_of_the_messages_sends(lwr):
+    rng = np.random.default_rng(9)
+    names = lwr.joint_names
+    codec = SimStateCodec(names)
+    _, q, qd, e, w = next(_cases(rng, names))
+    t, ns = 12.345, time_ns(12.345)
+    for msg, fast, kind in ((clock_msg(t), codec.clock(ns), Clock),
+                            (wrench_msg(t, w), codec.wrench(ns, w), WrenchStamped),
+                            (joint_state_msg(t, names, q, qd, e), codec.joint_state(ns, q, qd, e),
+                             JointState)):
+        wire_object, wire_codec = wire_bytes(kind, [msg, fast])
+        a, size = _masked(wire_object, msg)
+        assert len(wire_object) == len(wire_codec) == size
+        assert a == _masked(wire_codec, msg)[0]
+        assert deserialize_message(wire_codec, kind) == msg
+
+
+def test_a_step_is_published_in_the_protocols_order(lwr):
+    """/clock, the previews on MPC steps only, /contact_wrench, /joint_states (stamped t_k, the
+    world's state), as docs/lockstep_protocol.md orders them."""
+    scenario = load_scenario("e2_obstacle.yaml", lwr)
+    w = SimWorld(scenario, lwr)
+    codec = SimStateCodec(lwr.joint_names)
+    mpc_steps = [k for k in range(25) if w.player.is_mpc_step(k)]
+    assert 0 < len(mpc_steps) < 25
+    for k in range(25):
+        out = codec.step(w, k)
+        order = [topic for topic, _ in out]
+        previews = [topics.FORCE_LIMIT_PREVIEW, topics.OBSTACLE_PREVIEW] if k in mpc_steps else []
+        assert order == [topics.CLOCK, *previews, topics.CONTACT_WRENCH, topics.JOINT_STATES]
+        js = deserialize_message(out[-1][1], JointState)
+        assert (js.header.stamp.sec, js.header.stamp.nanosec) == divmod(w.player.t_ns(k), 10 ** 9)
+        assert list(js.name) == list(lwr.joint_names)
+        assert np.array_equal(js.position, w.q) and np.array_equal(js.velocity, w.qd)
+        assert [t for t, _ in codec.step(w, k, previews=False)] == [
+            topics.CLOCK, topics.CONTACT_WRENCH, topics.JOINT_STATES]
+        w.step(w.gravity())
