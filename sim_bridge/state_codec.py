@@ -2,10 +2,11 @@
 ``/joint_states`` written in place into the CDR bytes of their own messages
 (node_support.cdr_layout), what the node publishes (``publish(bytes)``) every step.
 
-The layouts are those of :mod:`.messages` (``clock_msg``, ``wrench_msg``, ``joint_state_msg``)
-serialized by rclpy, found once from marker values: the bytes equal what a publisher of those
-messages sends (CDR's alignment padding aside, written as zeros; test/test_sim_state_codec.py,
-also against the bytes an rclpy subscription receives). Building and serializing the three
+The layouts are those of :mod:`.messages` (``clock_msg``, ``wrench_msg``; /joint_states through
+node_support.joint_state_codec, the controller's reader of the same bytes) serialized by rclpy,
+found once from marker values: the bytes equal what a publisher of the messages of
+:mod:`.messages` sends (CDR's alignment padding aside, written as zeros;
+test/test_sim_state_codec.py, also against the bytes an rclpy subscription receives). Building and serializing the three
 messages took ≈ 60 µs a step, the bytes take ≈ 3 µs (benchmarks/sim_step.py).
 """
 
@@ -19,8 +20,9 @@ from rclpy.serialization import serialize_message
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
 from smooth_constraint_control.node_support.cdr_layout import Layout, Markers, SlotWriter, padding
+from smooth_constraint_control.node_support.joint_state_codec import JointStateCodec
 
-from .messages import clock_msg, joint_state_msg, wrench_msg
+from .messages import clock_msg, wrench_msg
 from .world import ContactWrench, SimWorld
 
 
@@ -39,16 +41,13 @@ class SimStateCodec:
     """The serialized /clock, /contact_wrench and /joint_states of a step (module docstring)."""
 
     def __init__(self, joint_names: Sequence[str]):
-        n = len(joint_names)
         m = Markers()
         t = float(m.seconds(1)[0])
         self._clock = _writer(clock_msg(t), {}, {"stamp": [t]})
         f, tq = m.floats(3), m.floats(3)
         self._wrench = _writer(wrench_msg(t, ContactWrench(f, tq, 0, 0)),
                                {"force": f, "torque": tq}, {"stamp": [t]})
-        q, qd, e = m.floats(n), m.floats(n), m.floats(n)
-        self._js = _writer(joint_state_msg(t, joint_names, q, qd, e),
-                           {"position": q, "velocity": qd, "effort": e}, {"stamp": [t]})
+        self._js = JointStateCodec(joint_names)
 
     def step(self, world: SimWorld, k: int, previews: bool = True) -> list[tuple[str, object]]:
         """What the node publishes for the state of step k, in the lockstep protocol's order
@@ -77,9 +76,4 @@ class SimStateCodec:
         return w.bytes()
 
     def joint_state(self, ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> bytes:
-        js = self._js
-        js.time("stamp", ns)
-        js.floats("position", q)
-        js.floats("velocity", qd)
-        js.floats("effort", effort)
-        return js.bytes()
+        return self._js.encode(ns, q, qd, effort)

@@ -1,7 +1,7 @@
 """The controller's messages <-> core values (message packages only, no rclpy).
 
 ``/joint_states`` in (:func:`state_from_msg`: names mapped to the URDF order, every problem
-named), ``/contact_wrench`` in (:func:`normal_force_from_msg`), ``/whole_body_controller/diagnostics``
+named; :func:`state_from_arrays` for the bytes node_support.joint_state_codec reads), ``/contact_wrench`` in (:func:`normal_force_from_msg`), ``/whole_body_controller/diagnostics``
 out (:func:`diagnostics_msg`). The smoothed bounds and the commands use the contract's
 conversions (``contract.bound_msgs``, ``contract.command_msgs``).
 """
@@ -68,13 +68,25 @@ def state_from_msg(msg: JointState, joint_names: list[str], arrived: float, limi
     if idx != list(range(len(joint_names))):
         issues.append(Issue(WARN, "joint_states_order", "joint_states: names not in URDF order; "
                                                         "mapped by name"))
-    q = np.asarray(msg.position, float)[idx]
-    qd = np.asarray(msg.velocity, float)[idx]
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-        return bad("joint_states: NaN or inf in position/velocity")
-    why = implausible(q, qd, joint_names, limits, cfg) if limits is not None else ""
+    return state_from_arrays(stamp, np.asarray(msg.position, float)[idx],
+                             np.asarray(msg.velocity, float)[idx], joint_names, arrived, limits,
+                             cfg, issues)
+
+
+def state_from_arrays(stamp: float, q: np.ndarray, qd: np.ndarray, joint_names: list[str],
+                      arrived: float, limits=None, cfg=None, issues=()) -> PendingState:
+    """The state of q, q̇ in URDF joint order (of a message already mapped, or read by
+    node_support.joint_state_codec from bytes with the URDF's names): ``bad`` on NaN/inf or an
+    implausible state (with ``limits`` and ``cfg``)."""
+    issues = list(issues)
+    why = ""
+    if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+        why = "joint_states: NaN or inf in position/velocity"
+    elif limits is not None:
+        why = implausible(q, qd, joint_names, limits, cfg)
     if why:
-        return bad(why)
+        return PendingState(stamp, None, None, arrived,
+                            issues + [Issue(ERROR, "joint_states", why + "; safe command")], why)
     return PendingState(stamp, q, qd, arrived, issues)
 
 

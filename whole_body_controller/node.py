@@ -27,6 +27,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64MultiArray
@@ -38,13 +39,15 @@ from smooth_constraint_control.contract.command_msgs import command_to_msg
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec
 from smooth_constraint_control.node_support.graph import PublisherWatch
+from smooth_constraint_control.node_support.joint_state_codec import JointStateCodec
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.node_support.start_gate import ReadersGate
 
 from .bound_inputs import ERROR, OK, WARN, Issue
 from .config import ControllerConfig
-from .messages import diagnostics_msg, diagnostics_values, normal_force_from_msg, state_from_msg
+from .messages import (diagnostics_msg, diagnostics_values, normal_force_from_msg, state_from_arrays,
+                       state_from_msg)
 from .runtime import ControllerRuntime
 
 
@@ -83,9 +86,10 @@ class WholeBodyControllerNode(Node):
         # the smoothed bounds are taken serialized and read by bound_codecs (what
         # *_from_msg(deserialize_message(...)) gives, without the 151-point message objects)
         self._codecs = {"obstacles": obstacles_codec(), "radii": force_codec(), "force": force_codec()}
+        self._js_codec = JointStateCodec(self.joint_names)   # /joint_states of the URDF's names
         subs = [self.create_subscription(kind, topics.relative(topic), callback, qos, raw=raw)
                 for kind, topic, callback, raw in (
-                    (JointState, topics.JOINT_STATES, self._on_joint_state, False),
+                    (JointState, topics.JOINT_STATES, self._on_joint_state, True),
                     (WrenchStamped, topics.CONTACT_WRENCH, self._on_wrench, False),
                     (MultiDOFJointTrajectory, topics.SMOOTHED_OBSTACLES, self._on_obstacles, True),
                     (JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII, self._on_radii, True),
@@ -125,9 +129,22 @@ class WholeBodyControllerNode(Node):
         self._msg_issues.extend(issues)
 
     # -- inputs ------------------------------------------------------------------------------------
-    def _on_joint_state(self, msg: JointState) -> None:
-        state = state_from_msg(msg, self.joint_names, time.monotonic(), self.robot.limits,
-                               self.config)
+    def _on_joint_state(self, data: bytes) -> None:
+        """/joint_states taken serialized: bytes of the sim's shape (the URDF's names in order)
+        are read by the codec, any other message the general way (state_from_msg)."""
+        arrived, limits, cfg = time.monotonic(), self.robot.limits, self.config
+        fast = self._js_codec.decode(data)
+        if fast is not None:
+            stamp, q, qd, _ = fast
+            state = state_from_arrays(stamp, q, qd, self.joint_names, arrived, limits, cfg)
+        else:
+            try:
+                msg = deserialize_message(data, JointState)
+            except Exception as exc:  # noqa: BLE001 - undecodable bytes are ignored alike
+                self._note([Issue(WARN, "joint_states", f"joint_states: cannot deserialize "
+                                                        f"{len(data)} bytes ({type(exc).__name__}); ignored")])
+                return
+            state = state_from_msg(msg, self.joint_names, arrived, limits, cfg)
         self._note(state.issues)
         self.runtime.receive(state)
         self._answer()

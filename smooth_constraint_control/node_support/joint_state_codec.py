@@ -1,0 +1,61 @@
+"""``/joint_states`` (sensor_msgs/JointState) of one robot's joint names as serialized bytes,
+through a :class:`~.cdr_layout.Layout`: what the sim writes every step (``publish(bytes)``) and
+the controller reads from its raw subscription, without the message objects.
+
+- :meth:`JointStateCodec.encode`: the bytes of a JointState with these names (URDF order), an
+  empty ``frame_id``, the stamp and position / velocity / effort: equal to rclpy's serialization
+  of that message but CDR's padding (zeros here; test/test_sim_state_codec.py);
+- :meth:`JointStateCodec.decode`: (stamp [s], position, velocity, effort) of bytes of exactly
+  that shape (the same names in the same order, every array of the names' length, empty
+  ``frame_id``), equal bit for bit to what ``deserialize_message`` gives; None for any other
+  bytes, which the reader then takes the general way (``deserialize_message`` and its own checks).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from smooth_constraint_control.contract.bound_msgs import time_to_msg
+
+from .cdr_layout import Layout, Markers, SlotWriter, padding
+
+FIELDS = ("position", "velocity", "effort")
+
+
+class JointStateCodec:
+    def __init__(self, names: Sequence[str]):
+        m = Markers()
+        t = float(m.seconds(1)[0])
+        arrays = {k: m.floats(len(names)) for k in FIELDS}
+        msg = JointState()
+        msg.header.stamp = time_to_msg(t)
+        msg.name = list(names)
+        for k, v in arrays.items():
+            setattr(msg, k, v.tolist())
+        data = serialize_message(msg)
+        pad, size = padding(msg, len(data))
+        self.layout = Layout(data[:size], arrays, {"stamp": [t]}, pad)
+        self._writer = SlotWriter(self.layout)
+
+    def encode(self, ns: int, position: np.ndarray, velocity: np.ndarray,
+               effort: np.ndarray) -> bytes:
+        """The bytes of the message stamped ``ns`` [integer ns] with these arrays."""
+        w = self._writer
+        w.time("stamp", ns)
+        w.floats("position", position)
+        w.floats("velocity", velocity)
+        w.floats("effort", effort)
+        return w.bytes()
+
+    def decode(self, data: bytes) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
+        """(stamp as ``time_from_msg`` gives it, position, velocity, effort), or None when the
+        bytes are not of this codec's shape."""
+        got = self.layout.decode(data)
+        if got is None:
+            return None
+        floats, times = got
+        return float(times["stamp"][0]), floats["position"], floats["velocity"], floats["effort"]

@@ -1,0 +1,76 @@
+"""/joint_states read from bytes (node_support.joint_state_codec, the controller's raw
+subscription): for bytes of the sim's shape the values equal ``deserialize_message`` bit for bit
+and the controller's state equals ``state_from_msg`` of the message (q, q̇, stamp, bad, issues);
+every other message (reordered, extra or missing names, a frame_id, no efforts, other lengths,
+garbage) is not read by the codec (None): the controller takes it the general way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from smooth_constraint_control.contract.bound_msgs import time_to_msg  # noqa: E402
+from smooth_constraint_control.node_support.joint_state_codec import JointStateCodec  # noqa: E402
+from whole_body_controller.config import ControllerConfig  # noqa: E402
+from whole_body_controller.messages import state_from_arrays, state_from_msg  # noqa: E402
+
+
+def _msg(t, names, q, qd, e, frame=""):
+    m = JointState()
+    m.header.stamp = time_to_msg(t)
+    m.header.frame_id = frame
+    m.name = list(names)
+    m.position, m.velocity, m.effort = list(q), list(qd), list(e)
+    return m
+
+
+def _same_state(a, b):
+    assert (a.stamp, a.bad, [(i.level, i.key, i.message) for i in a.issues]) == \
+        (b.stamp, b.bad, [(i.level, i.key, i.message) for i in b.issues])
+    for x, y in ((a.q, b.q), (a.qd, b.qd)):
+        assert (x is None and y is None) or x.tobytes() == y.tobytes()
+
+
+def test_the_sims_shape_reads_like_the_general_path(lwr):
+    names, cfg, limits = lwr.joint_names, ControllerConfig(), lwr.limits
+    codec = JointStateCodec(names)
+    rng = np.random.default_rng(2)
+    for k in range(80):
+        t = float(rng.uniform(0, 1000))
+        q = rng.uniform(limits.q_min, limits.q_max)
+        qd = rng.normal(size=len(names)) * limits.qd_max * (0.5 if k % 3 else 1.5)   # some implausible
+        e = rng.normal(size=len(names)) * 10
+        if k % 11 == 5:
+            q[k % len(names)] = [np.nan, np.inf, -np.inf][k % 3]
+        data = serialize_message(_msg(t, names, q, qd, e))
+        stamp, pos, vel, eff = codec.decode(data)
+        msg = deserialize_message(data, JointState)
+        assert stamp == msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        for a, b in ((pos, msg.position), (vel, msg.velocity), (eff, msg.effort)):
+            assert a.tobytes() == np.asarray(b, float).tobytes()
+        _same_state(state_from_arrays(stamp, pos, vel, names, 1.0, limits, cfg),
+                    state_from_msg(msg, names, 1.0, limits, cfg))
+        # and the codec's own bytes (what the sim publishes) read back the same
+        assert codec.decode(codec.encode(int(round(t * 1e9)), q, qd, e))[0] == stamp
+
+
+def test_other_shapes_are_left_to_the_general_path(lwr):
+    names = list(lwr.joint_names)
+    n = len(names)
+    codec = JointStateCodec(names)
+    q, qd, e = np.zeros(n), np.zeros(n), np.zeros(n)
+    others = [_msg(1.0, names[::-1], q, qd, e),                     # reordered
+              _msg(1.0, names + ["gripper"], np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)),
+              _msg(1.0, names[:-1], q[:-1], qd[:-1], e[:-1]),         # one missing
+              _msg(1.0, names, q, qd, e, frame="base"),
+              _msg(1.0, names, q, qd, []),                            # no efforts
+              _msg(1.0, [x.upper() for x in names], q, qd, e)]        # same lengths, other names
+    for m in others:
+        assert codec.decode(serialize_message(m)) is None
+    good = serialize_message(_msg(1.0, names, q, qd, e))
+    for junk in (b"", b"\x00\x01\x00\x00", good[:-1], good + b"\x00", bytes(len(good))):
+        assert codec.decode(junk) is None
