@@ -12,7 +12,8 @@ drifting load hits each alike; medians and the spread.
     .venv/bin/python benchmarks/system_rate.py [--duration 3] [--repetitions 3]
 
 Every factor is sim seconds per wall second after start-up (over ROS from the first /clock to
-the sim's exit, ``RunResult.real_time_factor``; in process minus a one-step run's set-up).
+the last, ``RunResult.real_time_factor``: the loop, not the end of the run after the final
+state; in process minus a one-step run's set-up).
 """
 
 from __future__ import annotations

@@ -38,6 +38,7 @@ import sys
 import threading
 import time
 from dataclasses import replace
+from typing import Callable
 
 import numpy as np
 from rclpy.duration import Duration
@@ -55,8 +56,9 @@ from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import MessageError
 from smooth_constraint_control.contract.command_msgs import command_from_msg, command_label
 from smooth_constraint_control.node_support.graph import PublisherWatch
-from smooth_constraint_control.node_support.lifecycle import (StopSignals, run_node,
-                                                               spin_until_stopped, wait_for_acks)
+from smooth_constraint_control.node_support.lifecycle import (CallerSpin, StopSignals, run_node,
+                                                               wait_for_acks)
+from smooth_constraint_control.node_support.receive_loop import ReceiveLoop
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.node_support.start_gate import StartGate
 from smooth_constraint_control.models.robot_model import load_robot_model
@@ -80,9 +82,12 @@ def _qos() -> QoSProfile:
 
 
 class SimBridgeNode(Node):
-    """The simulation node; its loop runs in a thread, ROS callbacks in the caller's executor."""
+    """The simulation node. Its loop runs in a thread of its own (ROS callbacks in the caller's
+    executor), or with ``own_thread=False`` in the caller's thread, :meth:`run_here`, executing
+    the callbacks itself while it waits (its process and the container: no hand-over between two
+    threads on the 1 ms path)."""
 
-    def __init__(self, **node_kwargs) -> None:
+    def __init__(self, own_thread: bool = True, **node_kwargs) -> None:
         super().__init__("sim_bridge", **node_kwargs)
         self.parameters = ConfigParameters(self, SimBridgeConfig, self._apply)
         cfg = self.parameters.config
@@ -131,12 +136,15 @@ class SimBridgeNode(Node):
         self._diag_every = max(1, round(cfg.diagnostics_period / scenario.dt))
         self.finished = threading.Event()
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="sim_bridge_loop", daemon=True)
+        self._idle = time.sleep      # what the loop does while it waits [s]; run_here: spin
+        self._thread = (threading.Thread(target=self._run, name="sim_bridge_loop", daemon=True)
+                        if own_thread else None)
         self.get_logger().info(
             f"scenario '{scenario.name}' ({scenario.path}): {scenario.n_steps} steps of "
             f"{scenario.dt} s, mode {self.config.mode}, obstacles {list(scenario.obstacle_ids)}, "
             f"force bounds {list(scenario.force_bound_ids)}")
-        self._thread.start()
+        if self._thread is not None:
+            self._thread.start()
 
     # -- ROS callbacks (short) -----------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
@@ -165,7 +173,28 @@ class SimBridgeNode(Node):
         self.intake.velocity_guard = config.velocity_guard
         self._diag_every = max(1, round(config.diagnostics_period / self.scenario.dt))
 
-    # -- the loop (own thread) -----------------------------------------------------------------------
+    # -- the loop (own thread, or the caller's) ------------------------------------------------------
+    def run_here(self, spin: Callable[[float], None]) -> None:
+        """The loop in the caller's thread (a node built with ``own_thread=False``) until the
+        scenario's end or :meth:`stop_loop`; ``spin(timeout)`` executes the callbacks that are
+        ready (the command's among them), waiting up to ``timeout`` s for one."""
+        if self._thread is not None:
+            raise RuntimeError("run_here: this node's loop runs in its own thread")
+        self._idle = spin
+        self._run()
+
+    def _sleep_until(self, deadline: float) -> None:
+        while not self._stop.is_set() and (remaining := deadline - time.monotonic()) > 0:
+            self._idle(remaining)
+
+    def _next_command(self, timeout: float) -> Command:
+        """The next received command, waiting up to ``timeout`` s; queue.Empty if none came."""
+        if self._thread is not None:
+            return self._inbox.get(timeout=timeout)
+        if self._inbox.empty():
+            self._idle(timeout)          # the callbacks, this node's _on_command among them
+        return self._inbox.get_nowait()
+
     def _run(self) -> None:
         try:
             if self.config.mode == "lockstep":
@@ -250,7 +279,7 @@ class SimBridgeNode(Node):
                                        f"{'; '.join(missing)}")
                 self.get_logger().warning(f"starting without {'; '.join(missing)}")
                 return
-            time.sleep(0.01)
+            self._sleep_until(time.monotonic() + 0.01)
 
     def _run_lockstep(self) -> None:
         self._wait_for_peers()
@@ -278,7 +307,7 @@ class SimBridgeNode(Node):
             if remaining <= 0:
                 break
             try:
-                cmd = self._inbox.get(timeout=min(remaining, 0.1))
+                cmd = self._next_command(min(remaining, 0.1))
             except queue.Empty:
                 continue
             verdict, match, why = self.intake.lockstep(cmd, t_k_ns)
@@ -338,7 +367,7 @@ class SimBridgeNode(Node):
                 self.overruns += 1
                 next_deadline = now
             else:
-                time.sleep(next_deadline - now)
+                self._sleep_until(next_deadline)
 
     def _after_step(self) -> None:
         if self.world.k % self._diag_every == 0:
@@ -366,10 +395,11 @@ class SimBridgeNode(Node):
                                                self._summary()))
 
     def stop_loop(self) -> None:
-        """Stop the simulation loop (its thread ends; nothing more is published)."""
+        """Stop the simulation loop (it ends at its next wait; nothing more is published)."""
         self._stop.set()
-        if self._thread.is_alive() and threading.current_thread() is not self._thread:
-            self._thread.join(timeout=5.0)
+        t = self._thread
+        if t is not None and t.is_alive() and threading.current_thread() is not t:
+            t.join(timeout=5.0)
 
     def destroy_node(self):
         self.stop_loop()
@@ -377,9 +407,15 @@ class SimBridgeNode(Node):
 
 
 def _spin_until_finished(node: SimBridgeNode, stop: StopSignals) -> int:
-    """Spin until the scenario's end (then deliver the last samples) or a stop signal; the
-    loop's exit code."""
-    spin_until_stopped(node, stop, until=node.finished.is_set)
+    """Run the loop in this thread until the scenario's end (then deliver the last samples) or
+    a stop signal; the loop's exit code."""
+    loop = ReceiveLoop([node])
+    spin = CallerSpin(loop, stop, node.context, node.stop_loop)
+    try:
+        node.run_here(spin)
+    finally:
+        loop.close()
+    spin.reraise()
     if node.finished.is_set() and not stop.requested.is_set() and not wait_for_acks(node):
         node.get_logger().warning("not every subscriber acknowledged the last samples within "
                                   "the ack timeout: a recorder may miss the run's end")
@@ -388,7 +424,8 @@ def _spin_until_finished(node: SimBridgeNode, stop: StopSignals) -> int:
 
 def main(args=None) -> int:
     """Run until the scenario ends (exit 0), SIGINT (exit 0) or a failure (exit 1)."""
-    return run_node(SimBridgeNode, args, "sim_bridge", _spin_until_finished)
+    return run_node(lambda: SimBridgeNode(own_thread=False), args, "sim_bridge",
+                    _spin_until_finished)
 
 
 if __name__ == "__main__":

@@ -101,6 +101,32 @@ def spin_until_stopped(node: Node, stop: StopSignals, until: Callable[[], bool] 
     return 0
 
 
+class CallerSpin:
+    """``spin(timeout)`` for a loop that runs in the caller's thread and executes the callbacks
+    while it waits (``SimBridgeNode.run_here``): one pass of ``loop`` (every node it spins);
+    ``end_loop()`` once a stop signal came, the context is shut down or a callback raised (kept,
+    and raised again by :meth:`reraise` after the loop: the traceback and exit code of a failed
+    callback, as from an executor's spin)."""
+
+    def __init__(self, loop: ReceiveLoop, stop: StopSignals, context, end_loop: Callable[[], None]):
+        self.loop, self.stop, self.context, self.end_loop = loop, stop, context, end_loop
+        self.failure: BaseException | None = None
+
+    def __call__(self, timeout: float) -> None:
+        if self.failure is not None or self.stop.requested.is_set() or not self.context.ok():
+            self.end_loop()
+            return
+        try:
+            self.loop.spin_once(timeout)
+        except BaseException as exc:  # noqa: BLE001 - raised again by reraise()
+            self.failure = exc
+            self.end_loop()
+
+    def reraise(self) -> None:
+        if self.failure is not None:
+            raise self.failure
+
+
 def _destroy(node: Node, name: str) -> None:
     try:
         node.destroy_node()

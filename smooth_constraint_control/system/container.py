@@ -12,7 +12,8 @@ their names, parameters and topics are those of the three-process system (``ros2
 shows the same four nodes) and a lockstep run computes the same numbers. Messages between them
 still go through DDS, but inside one process (no cross-process hop on the 1 ms path).
 
-The run: spin every node until sim_bridge finishes (or SIGINT / SIGTERM), then let its last
+The run: the sim's loop in the main thread, every node's callbacks executed by one receive loop
+while it waits, until sim_bridge finishes (or SIGINT / SIGTERM), then let its last
 samples be acknowledged, keep spinning ``settle`` s so the others take them, and destroy the
 nodes: the controller, the smoother, then the recorder after its drain (the bag complete).
 Exit code: the sim's (0 at the scenario's end), 0 after a stop signal, 1 for a start-up error or
@@ -31,8 +32,9 @@ import rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from smooth_constraint_control.node_support.lifecycle import (STARTUP_ERRORS, StopSignals,
-                                                              startup_failure, wait_for_acks)
+from smooth_constraint_control.node_support.lifecycle import (STARTUP_ERRORS, CallerSpin,
+                                                              StopSignals, startup_failure,
+                                                              wait_for_acks)
 
 from smooth_constraint_control.node_support.receive_loop import ReceiveLoop
 
@@ -65,7 +67,9 @@ def parse_nodes(items: Sequence[str]) -> list[tuple[str, list[str]]]:
 
 def build(name: str, files: Sequence[str], context) -> Node:
     cls = getattr(importlib.import_module(NODE_MODULE[name]), NODE_CLASS[name])
-    return cls(context=context, cli_args=node_ros_arguments(name, files), use_global_arguments=False)
+    own = {"own_thread": False} if name == "sim_bridge" else {}   # its loop: Container.run
+    return cls(context=context, cli_args=node_ros_arguments(name, files),
+               use_global_arguments=False, **own)
 
 
 class Container:
@@ -92,7 +96,11 @@ class Container:
             self.loop.spin_once(timeout)
 
     def run(self, stop: StopSignals, settle: float = END_SETTLE) -> int:
-        self.spin(stop, until=self.sim.finished.is_set)
+        """The sim's loop in this thread, the callbacks of every node executed while it waits
+        (sim_bridge's ``run_here``: no second thread on the 1 ms path); then the end of the run."""
+        spin = CallerSpin(self.loop, stop, self.sim.context, self.sim.stop_loop)
+        self.sim.run_here(spin)
+        spin.reraise()
         if stop.requested.is_set():
             return 0
         if not wait_for_acks(self.sim):

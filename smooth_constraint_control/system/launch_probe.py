@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 
 import rclpy
 from rclpy.context import Context
@@ -36,6 +37,9 @@ class Probe:
                 else:
                     os.environ[k] = v
         self.sim_time: float | None = None
+        #: monotonic wall times [s] of the first and the latest /clock received
+        self.first_clock: float | None = None
+        self.last_clock: float | None = None
         self.node.create_subscription(
             Clock, topics.CLOCK, self._on_clock,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -45,6 +49,9 @@ class Probe:
         self._thread.start()
 
     def _on_clock(self, msg) -> None:
+        self.last_clock = time.monotonic()
+        if self.first_clock is None:
+            self.first_clock = self.last_clock
         self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
 
     def _spin(self) -> None:

@@ -78,7 +78,7 @@ class RunResult:
     bag: Path | None
     params: dict[str, dict[str, Any]] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)   # e.g. an incomplete bag
-    wall_time: float = math.nan                         # s from step 0 to the sim's exit
+    wall_time: float = math.nan                         # s from the first to the last /clock
     sim_time: float = math.nan                          # s of simulated time
 
     @property
@@ -195,7 +195,10 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
 
 def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe: Probe,
                   timeout: float, progress: bool) -> float:
-    """Wait for the sim's exit; the wall seconds from its first /clock to its exit."""
+    """Wait for the sim's exit; the wall seconds from its first /clock to its last (the loop's
+    own time: not its start gate, nor the end of the run after the final state, which the
+    composed process spends settling and draining the recorder), or to its exit when the
+    probe missed the last one."""
     bar = None
     if progress:
         bar = tqdm(total=round(scenario.duration, 3), unit="sim s", desc=scenario.name,
@@ -221,4 +224,9 @@ def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe:
     finally:
         if bar is not None:
             bar.close()
-    return time.monotonic() - started if started is not None else math.nan
+    if started is None:
+        return math.nan
+    if probe.last_clock is not None and probe.sim_time is not None and \
+            probe.sim_time >= scenario.duration - 0.5 * scenario.dt:
+        return probe.last_clock - probe.first_clock
+    return time.monotonic() - started
