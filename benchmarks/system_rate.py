@@ -4,8 +4,9 @@ drifting load hits each alike; medians and the spread.
 
 - lockstep real-time factor: the in-process loop; over ROS four processes with and without the
   recorder; the four nodes composed in one process (with the recorder);
-- real-time mode (four processes and the recorder): the share of overrun steps and of safe-hold
-  steps (the sim's final summary), the stale-bounds errors (the controller's log) and the factor;
+- real-time mode (four processes, and composed; with the recorder): the share of overrun steps and
+  of safe-hold steps (the sim's final summary), the stale-bounds errors (the controller's log) and
+  the factor;
 - the floor: ``floor_loop.py``, a bare MuJoCo process and a lean Pinocchio + DAQP process in
   lockstep, with rclpy's ``SingleThreadedExecutor`` and with the package's receive loop.
 
@@ -37,6 +38,7 @@ LOCKSTEP = {   # name: (composed, recorder)
     "four_processes_no_recorder": (False, False),
     "composed": (True, True),
 }
+REALTIME = {"four_processes": False, "composed": True}   # name: composed (with the recorder)
 
 
 def ros_run(duration: float, composed: bool = False, recorder: bool = True,
@@ -86,19 +88,21 @@ def measure(duration: float = 3.0, repetitions: int = 3) -> dict:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     rates: dict[str, list[float]] = {"in_process": [], **{k: [] for k in LOCKSTEP},
                                       "floor_single_threaded": [], "floor_receive_loop": []}
-    realtime: list[dict] = []
+    realtime: dict[str, list[dict]] = {k: [] for k in REALTIME}
     start = machine()
     for _ in range(repetitions):
         rates["in_process"].append(in_process_rate(duration))
         for name, (composed, recorder) in LOCKSTEP.items():
             rates[name].append(ros_run(duration, composed, recorder)["real_time_factor"])
-        realtime.append(ros_run(duration, mode="realtime"))
+        for name, composed in REALTIME.items():
+            realtime[name].append(ros_run(duration, composed, mode="realtime"))
         rates["floor_single_threaded"].append(_floor("single", duration))
         rates["floor_receive_loop"].append(_floor("waitset", duration))
     out = {"scenario": SCENARIO, "method": METHOD, "duration_s": duration,
            "repetitions": repetitions, "machine_start": start, "machine_end": machine(),
            "lockstep_real_time_factor": {k: _spread(v) for k, v in rates.items()},
-           "realtime_mode": {k: _spread([r[k] for r in realtime]) for k in realtime[0]}}
+           "realtime_mode": {name: {k: _spread([r[k] for r in runs]) for k in runs[0]}
+                             for name, runs in realtime.items()}}
     return out
 
 
@@ -110,12 +114,15 @@ def table(r: dict) -> str:
     for name, v in r["lockstep_real_time_factor"].items():
         lines.append(f"| {name.replace('_', ' ')} | {v['median']:.2f} ({v['min']:.2f}–{v['max']:.2f}) |")
     rt = r["realtime_mode"]
-    lines += ["", "| real-time mode (four processes + recorder) | median (min–max) |", "|---|---|"]
+    names = list(rt)
+    lines += ["", "| real-time mode, + recorder, median (min–max) | "
+              + " | ".join(n.replace("_", " ") for n in names) + " |",
+              "|---" * (len(names) + 1) + "|"]
     for key, fmt in (("real_time_factor", "{:.2f}"), ("overrun_share", "{:.1%}"),
                      ("hold_share", "{:.2%}"), ("stale_errors", "{:.0f}")):
-        v = rt[key]
-        lines.append(f"| {key.replace('_', ' ')} | {fmt.format(v['median'])} "
-                     f"({fmt.format(v['min'])}–{fmt.format(v['max'])}) |")
+        cells = [f"{fmt.format(rt[n][key]['median'])} ({fmt.format(rt[n][key]['min'])}–"
+                 f"{fmt.format(rt[n][key]['max'])})" for n in names]
+        lines.append(f"| {key.replace('_', ' ')} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -38,7 +38,6 @@ import sys
 import threading
 import time
 from dataclasses import replace
-from typing import Callable
 
 import numpy as np
 from rclpy.duration import Duration
@@ -64,14 +63,16 @@ from smooth_constraint_control.node_support.start_gate import StartGate
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.contract.scenario_file import load_scenario
 
-from .command_intake import Command, CommandIntake, Verdict
+from .command_intake import Command, CommandIntake
 from .config import SimBridgeConfig
 from .messages import ERROR, OK, WARN, diagnostics_msg
+from .sim_loop import SimLoop
 from .state_codec import SimStateCodec
-from .watchdog import Match, Watchdog
+from .watchdog import Watchdog
 from .world import TOOL_FRAME, SimWorld, WorldSettings
 
 COMMAND_TOPIC = topics.EFFORT_COMMANDS
+STOP_ACK_TIMEOUT = 1.0   # [s] the last samples' delivery after a stop signal
 
 
 def _qos() -> QoSProfile:
@@ -81,7 +82,7 @@ def _qos() -> QoSProfile:
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
-class SimBridgeNode(Node):
+class SimBridgeNode(SimLoop, Node):
     """The simulation node. Its loop runs in a thread of its own (ROS callbacks in the caller's
     executor), or with ``own_thread=False`` in the caller's thread, :meth:`run_here`, executing
     the callbacks itself while it waits (its process and the container: no hand-over between two
@@ -173,28 +174,6 @@ class SimBridgeNode(Node):
         self.intake.velocity_guard = config.velocity_guard
         self._diag_every = max(1, round(config.diagnostics_period / self.scenario.dt))
 
-    # -- the loop (own thread, or the caller's) ------------------------------------------------------
-    def run_here(self, spin: Callable[[float], None]) -> None:
-        """The loop in the caller's thread (a node built with ``own_thread=False``) until the
-        scenario's end or :meth:`stop_loop`; ``spin(timeout)`` executes the callbacks that are
-        ready (the command's among them), waiting up to ``timeout`` s for one."""
-        if self._thread is not None:
-            raise RuntimeError("run_here: this node's loop runs in its own thread")
-        self._idle = spin
-        self._run()
-
-    def _sleep_until(self, deadline: float) -> None:
-        while not self._stop.is_set() and (remaining := deadline - time.monotonic()) > 0:
-            self._idle(remaining)
-
-    def _next_command(self, timeout: float) -> Command:
-        """The next received command, waiting up to ``timeout`` s; queue.Empty if none came."""
-        if self._thread is not None:
-            return self._inbox.get(timeout=timeout)
-        if self._inbox.empty():
-            self._idle(timeout)          # the callbacks, this node's _on_command among them
-        return self._inbox.get_nowait()
-
     def _run(self) -> None:
         try:
             if self.config.mode == "lockstep":
@@ -281,98 +260,6 @@ class SimBridgeNode(Node):
                 return
             self._sleep_until(time.monotonic() + 0.01)
 
-    def _run_lockstep(self) -> None:
-        self._wait_for_peers()
-        w = self.world
-        while not w.done and not self._stop.is_set():
-            k = w.k
-            self._publish_state(k)
-            tau = self._await_command(k)
-            if self._stop.is_set():
-                return
-            self._step(tau)
-            self._after_step()
-
-    def _await_command(self, k: int):
-        """The command for step k (lockstep), or None → safe hold; see the module docstring."""
-        t_k_ns = self.player.t_ns(k)
-        wd = self.watchdog
-        if wd.engaged:
-            wait = self.scenario.dt / self.config.real_time_factor
-        else:
-            wait = (self.config.startup_timeout if k == 0 else self.config.command_timeout)
-        deadline = time.monotonic() + wait
-        while not self._stop.is_set():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                break
-            try:
-                cmd = self._next_command(min(remaining, 0.1))
-            except queue.Empty:
-                continue
-            verdict, match, why = self.intake.lockstep(cmd, t_k_ns)
-            if verdict is Verdict.HOLD:        # the answer to this step is unusable
-                return self._reject(cmd)
-            if verdict is Verdict.APPLY:
-                self._feed_watchdog()
-                return cmd.tau
-            if match is Match.STALE and wd.engaged:   # the controller is back: await this step
-                self._feed_watchdog()
-                deadline = time.monotonic() + self.config.command_timeout
-            elif match is not Match.STALE:
-                self._skipped(why)
-        if not self._stop.is_set() and wd.engage():
-            self.get_logger().warning(
-                f"watchdog: no command for t = {k * self.scenario.dt:.3f} s within {wait} s: safe hold")
-            self._publish_diagnostics("watchdog engaged: safe hold")
-        return None
-
-    def _feed_watchdog(self) -> None:
-        if self.watchdog.feed(time.monotonic()):
-            self.get_logger().info(f"watchdog released at t = {self.world.t:.3f} s: commands are back")
-            self._publish_diagnostics("watchdog released")
-
-    def _run_realtime(self) -> None:
-        self._wait_for_peers()
-        w, wd = self.world, self.watchdog
-        wd.feed(time.monotonic())
-        latest = None
-        next_deadline = time.monotonic()
-        while not w.done and not self._stop.is_set():
-            self._publish_state(w.k)
-            rejected = None
-            while True:
-                try:
-                    cmd = self._inbox.get_nowait()
-                except queue.Empty:
-                    break
-                verdict, why = self.intake.realtime(cmd)
-                if verdict is Verdict.APPLY:
-                    latest = cmd.tau
-                    self._feed_watchdog()
-                elif verdict is Verdict.HOLD:
-                    rejected = self._reject(cmd)
-                else:
-                    self._skipped(why)
-            if not wd.engaged and wd.check(time.monotonic()):
-                self.get_logger().warning(
-                    f"watchdog: no valid command for {wd.timeout} s: safe hold", throttle_duration_sec=1.0)
-                self._publish_diagnostics("watchdog engaged: safe hold")
-            tau = rejected if rejected is not None else (None if wd.engaged else latest)
-            self._step(tau)
-            self._after_step()
-            next_deadline += self.scenario.dt / self.config.real_time_factor
-            now = time.monotonic()
-            if now > next_deadline:
-                self.overruns += 1
-                next_deadline = now
-            else:
-                self._sleep_until(next_deadline)
-
-    def _after_step(self) -> None:
-        if self.world.k % self._diag_every == 0:
-            self._publish_diagnostics("running")
-
     def _summary(self) -> dict:
         w, wd = self.world, self.watchdog
         c = w.contact_wrench()
@@ -407,8 +294,10 @@ class SimBridgeNode(Node):
 
 
 def _spin_until_finished(node: SimBridgeNode, stop: StopSignals) -> int:
-    """Run the loop in this thread until the scenario's end (then deliver the last samples) or
-    a stop signal; the loop's exit code."""
+    """Run the loop in this thread until the scenario's end or a stop signal, then deliver the
+    last samples (after a stop too, for at most STOP_ACK_TIMEOUT: the state the loop published
+    last has reached the controller, whose answer the recorder gets: the bag must hold the state
+    too); the loop's exit code."""
     loop = ReceiveLoop([node])
     spin = CallerSpin(loop, stop, node.context, node.stop_loop)
     try:
@@ -416,7 +305,9 @@ def _spin_until_finished(node: SimBridgeNode, stop: StopSignals) -> int:
     finally:
         loop.close()
     spin.reraise()
-    if node.finished.is_set() and not stop.requested.is_set() and not wait_for_acks(node):
+    stopped = stop.requested.is_set()
+    delivered = wait_for_acks(node, STOP_ACK_TIMEOUT) if stopped else wait_for_acks(node)
+    if node.finished.is_set() and not stopped and not delivered:
         node.get_logger().warning("not every subscriber acknowledged the last samples within "
                                   "the ack timeout: a recorder may miss the run's end")
     return node.exit_code

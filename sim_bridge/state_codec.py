@@ -2,12 +2,13 @@
 ``/joint_states`` written in place into the CDR bytes of their own messages
 (node_support.cdr_layout), what the node publishes (``publish(bytes)``) every step.
 
-The layouts are those of :mod:`.messages` (``clock_msg``, ``wrench_msg``; /joint_states through
-node_support.joint_state_codec, the controller's reader of the same bytes) serialized by rclpy,
-found once from marker values: the bytes equal what a publisher of the messages of
-:mod:`.messages` sends (CDR's alignment padding aside, written as zeros;
-test/test_sim_state_codec.py, also against the bytes an rclpy subscription receives). Building and serializing the three
-messages took ≈ 60 µs a step, the bytes take ≈ 3 µs (benchmarks/sim_step.py).
+The codecs are node_support.state_codecs' (the controller reads /joint_states and
+/contact_wrench with the same layouts), found once from marker values: the bytes equal what a
+publisher of the messages of :mod:`.messages` (``clock_msg``, ``wrench_msg``,
+``joint_state_msg``) sends, CDR's alignment padding aside (zeros here;
+test/test_sim_state_codec.py, also against the bytes an rclpy subscription receives). Building
+and serializing the three messages took ≈ 60 µs a step, the bytes take ≈ 3 µs
+(benchmarks/sim_step.py).
 """
 
 from __future__ import annotations
@@ -15,21 +16,12 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from rclpy.serialization import serialize_message
 
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
-from smooth_constraint_control.node_support.cdr_layout import Layout, Markers, SlotWriter, padding
-from smooth_constraint_control.node_support.joint_state_codec import JointStateCodec
+from smooth_constraint_control.node_support.state_codecs import ClockCodec, JointStateCodec, WrenchCodec
 
-from .messages import clock_msg, wrench_msg
 from .world import ContactWrench, SimWorld
-
-
-def _writer(msg, floats: dict, times: dict) -> SlotWriter:
-    data = serialize_message(msg)
-    pad, size = padding(msg, len(data))
-    return SlotWriter(Layout(data[:size], floats, times, pad))
 
 
 def time_ns(t: float) -> int:
@@ -41,12 +33,8 @@ class SimStateCodec:
     """The serialized /clock, /contact_wrench and /joint_states of a step (module docstring)."""
 
     def __init__(self, joint_names: Sequence[str]):
-        m = Markers()
-        t = float(m.seconds(1)[0])
-        self._clock = _writer(clock_msg(t), {}, {"stamp": [t]})
-        f, tq = m.floats(3), m.floats(3)
-        self._wrench = _writer(wrench_msg(t, ContactWrench(f, tq, 0, 0)),
-                               {"force": f, "torque": tq}, {"stamp": [t]})
+        self._clock = ClockCodec()
+        self._wrench = WrenchCodec()
         self._js = JointStateCodec(joint_names)
 
     def step(self, world: SimWorld, k: int, previews: bool = True) -> list[tuple[str, object]]:
@@ -65,15 +53,10 @@ class SimStateCodec:
         return out
 
     def clock(self, ns: int) -> bytes:
-        self._clock.time("stamp", ns)
-        return self._clock.bytes()
+        return self._clock.encode(ns)
 
     def wrench(self, ns: int, wrench: ContactWrench) -> bytes:
-        w = self._wrench
-        w.time("stamp", ns)
-        w.floats("force", wrench.force)
-        w.floats("torque", wrench.torque)
-        return w.bytes()
+        return self._wrench.encode(ns, wrench.force, wrench.torque)
 
     def joint_state(self, ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> bytes:
         return self._js.encode(ns, q, qd, effort)

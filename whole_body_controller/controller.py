@@ -208,7 +208,6 @@ class WholeBodyController:
             return self.safe_command(f"exception in tick: {type(exc).__name__}: {exc}", q, qd, t0=t0)
 
     def _tick(self, t, q, qd, obstacles, force_limits, t0) -> TickResult:
-        cfg = self.config
         for oid, o in obstacles.items():
             if not _obstacle_finite(o):
                 return self.safe_command(f"non-finite state of obstacle '{oid}'", q, qd, t0=t0)

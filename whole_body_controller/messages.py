@@ -1,7 +1,7 @@
 """The controller's messages <-> core values (message packages only, no rclpy).
 
 ``/joint_states`` in (:func:`state_from_msg`: names mapped to the URDF order, every problem
-named; :func:`state_from_arrays` for the bytes node_support.joint_state_codec reads), ``/contact_wrench`` in (:func:`normal_force_from_msg`), ``/whole_body_controller/diagnostics``
+named; :func:`state_from_arrays` for the bytes node_support.state_codecs reads), ``/contact_wrench`` in (:func:`normal_force_from_msg`, :func:`normal_force`), ``/whole_body_controller/diagnostics``
 out (:func:`diagnostics_msg`). The smoothed bounds and the commands use the contract's
 conversions (``contract.bound_msgs``, ``contract.command_msgs``).
 """
@@ -76,7 +76,7 @@ def state_from_msg(msg: JointState, joint_names: list[str], arrived: float, limi
 def state_from_arrays(stamp: float, q: np.ndarray, qd: np.ndarray, joint_names: list[str],
                       arrived: float, limits=None, cfg=None, issues=()) -> PendingState:
     """The state of q, q̇ in URDF joint order (of a message already mapped, or read by
-    node_support.joint_state_codec from bytes with the URDF's names): ``bad`` on NaN/inf or an
+    node_support.state_codecs from bytes with the URDF's names): ``bad`` on NaN/inf or an
     implausible state (with ``limits`` and ``cfg``)."""
     issues = list(issues)
     why = ""
@@ -90,16 +90,22 @@ def state_from_arrays(stamp: float, q: np.ndarray, qd: np.ndarray, joint_names: 
     return PendingState(stamp, q, qd, arrived, issues)
 
 
-def normal_force_from_msg(msg: WrenchStamped, normal: np.ndarray) -> tuple[float | None, Issue | None]:
-    """The measured force along the contact normal (on the robot), or None and why not."""
-    f = msg.wrench.force
-    v = np.array([f.x, f.y, f.z])
-    if not np.all(np.isfinite(v)):
+def normal_force(force: np.ndarray, normal: np.ndarray, frame: str = WORLD_FRAME
+                 ) -> tuple[float | None, Issue | None]:
+    """The measured force (on the robot, in ``frame``) along the contact normal, or None and why
+    not (NaN/inf, a frame other than the world's)."""
+    if not np.all(np.isfinite(force)):
         return None, Issue(WARN, "contact_wrench", "contact_wrench: NaN or inf; ignored")
-    if msg.header.frame_id not in (WORLD_FRAME, ""):
+    if frame not in (WORLD_FRAME, ""):
         return None, Issue(WARN, "contact_wrench",
-                           f"contact_wrench: frame '{msg.header.frame_id}' is not '{WORLD_FRAME}'; ignored")
-    return float(v @ (normal / np.linalg.norm(normal))), None
+                           f"contact_wrench: frame '{frame}' is not '{WORLD_FRAME}'; ignored")
+    return float(force @ (normal / np.linalg.norm(normal))), None
+
+
+def normal_force_from_msg(msg: WrenchStamped, normal: np.ndarray) -> tuple[float | None, Issue | None]:
+    """:func:`normal_force` of a ``/contact_wrench`` message."""
+    f = msg.wrench.force
+    return normal_force(np.array([f.x, f.y, f.z]), normal, msg.header.frame_id)
 
 
 def diagnostics_msg(now, robot_name: str, level: int, message: str, values: dict) -> DiagnosticArray:

@@ -39,15 +39,15 @@ from smooth_constraint_control.contract.command_msgs import command_to_msg
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec
 from smooth_constraint_control.node_support.graph import PublisherWatch
-from smooth_constraint_control.node_support.joint_state_codec import JointStateCodec
+from smooth_constraint_control.node_support.state_codecs import JointStateCodec, WrenchCodec
 from smooth_constraint_control.node_support.lifecycle import run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.node_support.start_gate import ReadersGate
 
 from .bound_inputs import ERROR, OK, WARN, Issue
 from .config import ControllerConfig
-from .messages import (diagnostics_msg, diagnostics_values, normal_force_from_msg, state_from_arrays,
-                       state_from_msg)
+from .messages import (diagnostics_msg, diagnostics_values, normal_force, normal_force_from_msg,
+                       state_from_arrays, state_from_msg)
 from .runtime import ControllerRuntime
 
 
@@ -87,10 +87,11 @@ class WholeBodyControllerNode(Node):
         # *_from_msg(deserialize_message(...)) gives, without the 151-point message objects)
         self._codecs = {"obstacles": obstacles_codec(), "radii": force_codec(), "force": force_codec()}
         self._js_codec = JointStateCodec(self.joint_names)   # /joint_states of the URDF's names
+        self._wrench_codec = WrenchCodec()
         subs = [self.create_subscription(kind, topics.relative(topic), callback, qos, raw=raw)
                 for kind, topic, callback, raw in (
                     (JointState, topics.JOINT_STATES, self._on_joint_state, True),
-                    (WrenchStamped, topics.CONTACT_WRENCH, self._on_wrench, False),
+                    (WrenchStamped, topics.CONTACT_WRENCH, self._on_wrench, True),
                     (MultiDOFJointTrajectory, topics.SMOOTHED_OBSTACLES, self._on_obstacles, True),
                     (JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII, self._on_radii, True),
                     (JointTrajectory, topics.SMOOTHED_FORCE_LIMITS, self._on_force_limits, True))]
@@ -129,6 +130,15 @@ class WholeBodyControllerNode(Node):
         self._msg_issues.extend(issues)
 
     # -- inputs ------------------------------------------------------------------------------------
+    def _deserialize(self, data: bytes, kind: type, key: str):
+        """The message of raw bytes the codec did not read, or None (a WARN) if they are not one."""
+        try:
+            return deserialize_message(data, kind)
+        except Exception as exc:  # noqa: BLE001 - undecodable bytes are ignored alike
+            self._note([Issue(WARN, key, f"{key}: cannot deserialize {len(data)} bytes "
+                                         f"({type(exc).__name__}); ignored")])
+            return None
+
     def _on_joint_state(self, data: bytes) -> None:
         """/joint_states taken serialized: bytes of the sim's shape (the URDF's names in order)
         are read by the codec, any other message the general way (state_from_msg)."""
@@ -138,21 +148,27 @@ class WholeBodyControllerNode(Node):
             stamp, q, qd, _ = fast
             state = state_from_arrays(stamp, q, qd, self.joint_names, arrived, limits, cfg)
         else:
-            try:
-                msg = deserialize_message(data, JointState)
-            except Exception as exc:  # noqa: BLE001 - undecodable bytes are ignored alike
-                self._note([Issue(WARN, "joint_states", f"joint_states: cannot deserialize "
-                                                        f"{len(data)} bytes ({type(exc).__name__}); ignored")])
+            msg = self._deserialize(data, JointState, "joint_states")
+            if msg is None:
                 return
             state = state_from_msg(msg, self.joint_names, arrived, limits, cfg)
         self._note(state.issues)
         self.runtime.receive(state)
         self._answer()
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
+    def _on_wrench(self, data: bytes) -> None:
+        """/contact_wrench taken serialized: the sim's shape (world frame) read by the codec,
+        any other the general way (normal_force_from_msg)."""
         cfg = self.config
         normal = cfg.normals()[0] if cfg.contact_frames else np.array([0.0, 0.0, 1.0])
-        force, issue = normal_force_from_msg(msg, normal)
+        fast = self._wrench_codec.decode(data)
+        if fast is not None:
+            force, issue = normal_force(fast[1], normal)
+        else:
+            msg = self._deserialize(data, WrenchStamped, "contact_wrench")
+            if msg is None:
+                return
+            force, issue = normal_force_from_msg(msg, normal)
         if issue is not None:
             self._note([issue])
         else:

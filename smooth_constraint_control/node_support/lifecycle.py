@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import signal
 import sys
-import threading
 import time
 from typing import Callable, Sequence
 
@@ -62,14 +61,30 @@ def startup_failure(name: str, exc: BaseException) -> int:
     return 1
 
 
+class StopFlag:
+    """``set()`` / ``is_set()`` without a lock, for a signal handler: a ``threading.Event``
+    takes its condition's lock in ``set()``, and a second signal arriving inside the handler
+    runs the handler again in the same thread, which then waits for that lock forever (seen: a
+    sim that busy in its loop got two SIGTERMs at once and never exited)."""
+
+    def __init__(self):
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
+
+
 class StopSignals:
     """SIGINT and SIGTERM as a request to stop (installed in the main thread): the first sets
-    :attr:`requested`, every one is counted in :attr:`count`; none raises."""
+    :attr:`requested`, every one is counted in :attr:`count`; none raises, none takes a lock."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
-        self.requested = threading.Event()
+        self.requested = StopFlag()
         self.count = 0
         for s in self.SIGNALS:
             signal.signal(s, self._on_signal)

@@ -1,8 +1,9 @@
-"""/joint_states read from bytes (node_support.joint_state_codec, the controller's raw
-subscription): for bytes of the sim's shape the values equal ``deserialize_message`` bit for bit
-and the controller's state equals ``state_from_msg`` of the message (q, q̇, stamp, bad, issues);
-every other message (reordered, extra or missing names, a frame_id, no efforts, other lengths,
-garbage) is not read by the codec (None): the controller takes it the general way."""
+"""/joint_states and /contact_wrench read from bytes (node_support.state_codecs, the controller's
+raw subscriptions): for bytes of the sim's shape the values equal ``deserialize_message`` bit for
+bit and the controller's state equals ``state_from_msg`` of the message (q, q̇, stamp, bad,
+issues), its measured normal force ``normal_force_from_msg``'s; every other message (reordered,
+extra or missing names, a frame_id, no efforts, other lengths, another wrench frame, garbage) is
+not read by the codec (None): the controller takes it the general way."""
 
 from __future__ import annotations
 
@@ -11,12 +12,14 @@ import pytest
 
 pytest.importorskip("rclpy")
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from smooth_constraint_control.contract.bound_msgs import time_to_msg  # noqa: E402
-from smooth_constraint_control.node_support.joint_state_codec import JointStateCodec  # noqa: E402
+from smooth_constraint_control.node_support.state_codecs import JointStateCodec, WrenchCodec  # noqa: E402
 from whole_body_controller.config import ControllerConfig  # noqa: E402
-from whole_body_controller.messages import state_from_arrays, state_from_msg  # noqa: E402
+from whole_body_controller.messages import (normal_force, normal_force_from_msg,  # noqa: E402
+                                            state_from_arrays, state_from_msg)
 
 
 def _msg(t, names, q, qd, e, frame=""):
@@ -74,3 +77,39 @@ def test_other_shapes_are_left_to_the_general_path(lwr):
     good = serialize_message(_msg(1.0, names, q, qd, e))
     for junk in (b"", b"\x00\x01\x00\x00", good[:-1], good + b"\x00", bytes(len(good))):
         assert codec.decode(junk) is None
+
+
+def _wrench(t, f, tq, frame="world"):
+    m = WrenchStamped()
+    m.header.stamp = time_to_msg(t)
+    m.header.frame_id = frame
+    m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = (float(x) for x in f)
+    m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = (float(x) for x in tq)
+    return m
+
+
+def test_the_wrench_reads_like_the_general_path():
+    codec = WrenchCodec()
+    rng = np.random.default_rng(4)
+    normal = np.array([0.1, -0.2, 1.0])
+    for k in range(60):
+        t = float(rng.uniform(0, 1000))
+        f, tq = rng.normal(size=(2, 3)) * 30
+        if k % 9 == 4:
+            f[k % 3] = [np.nan, np.inf, -np.inf][k % 3]
+        data = serialize_message(_wrench(t, f, tq))
+        stamp, force, torque = codec.decode(data)
+        msg = deserialize_message(data, WrenchStamped)
+        assert stamp == msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        assert force.tobytes() == np.array([msg.wrench.force.x, msg.wrench.force.y,
+                                            msg.wrench.force.z]).tobytes()
+        assert torque.tobytes() == np.array([msg.wrench.torque.x, msg.wrench.torque.y,
+                                             msg.wrench.torque.z]).tobytes()
+        a, b = normal_force(force, normal), normal_force_from_msg(msg, normal)
+        assert a[0] == b[0] or (a[0] is None and b[0] is None)
+        assert (a[1] and a[1].message) == (b[1] and b[1].message)
+        assert codec.decode(codec.encode(int(round(t * 1e9)), f, tq))[0] == stamp
+    for other in (_wrench(1.0, np.ones(3), np.ones(3), frame="tool_tip"),
+                  _wrench(1.0, np.ones(3), np.ones(3), frame="")):
+        assert codec.decode(serialize_message(other)) is None
+    assert codec.decode(b"\x00\x01\x00\x00" + bytes(60)) is None
