@@ -45,13 +45,22 @@ class Verdict(enum.Enum):
 class CommandIntake:
     def __init__(self, tau_max: np.ndarray, qd_max: np.ndarray, accept_unlabelled: bool = False,
                  velocity_guard: float = 1.2):
-        self.tau_max = np.asarray(tau_max, float)
-        self.qd_max = np.asarray(qd_max, float)
-        self._clamp_at = self.tau_max * (1 + 1e-9)
+        self._tau_max = np.asarray(tau_max, float)
+        self._qd_max = np.asarray(qd_max, float)
+        self._clamp_at = self._tau_max * (1 + 1e-9)
         self.accept_unlabelled = bool(accept_unlabelled)
         self.velocity_guard = velocity_guard
         self.stale = self.unexpected = self.unlabelled = self.refused = self.clamps = 0
         self.guard_steps = 0
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        """Effort limits [N m] (fixed: the checks' thresholds are computed from them once)."""
+        return self._tau_max
+
+    @property
+    def qd_max(self) -> np.ndarray:
+        return self._qd_max
 
     @property
     def velocity_guard(self) -> float:
@@ -59,8 +68,10 @@ class CommandIntake:
 
     @velocity_guard.setter
     def velocity_guard(self, value: float) -> None:
+        # a live change (parameter callback): a loop thread's step in between sees the new
+        # speeds with the old on/off flag, for that one step
+        self._guard_speed = float(value) * self._qd_max    # per joint [rad/s]
         self._guard = float(value)
-        self._guard_speed = self._guard * self.qd_max    # per joint [rad/s]
 
     def lockstep(self, cmd: Command, t_k_ns: int) -> tuple[Verdict, Match | None, str]:
         """What to do with ``cmd`` while waiting for the answer to the step at t_k [ns]."""

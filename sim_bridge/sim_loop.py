@@ -61,11 +61,11 @@ class SimLoop:
         deadline = time.monotonic() + wait
         while not self._stop.is_set():
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                break
-            try:
-                cmd = self._next_command(min(remaining, 0.1))
+            try:   # at least one look, even with the wait over (the engaged watchdog's dt / rtf)
+                cmd = self._next_command(min(max(remaining, 0.0), 0.1))
             except queue.Empty:
+                if remaining <= 0:
+                    break
                 continue
             verdict, match, why = self.intake.lockstep(cmd, t_k_ns)
             if verdict is Verdict.HOLD:        # the answer to this step is unusable
@@ -123,6 +123,7 @@ class SimLoop:
             if now > next_deadline:
                 self.overruns += 1
                 next_deadline = now
+                self._idle(0.0)    # the callbacks still run (run_here: commands, signals, peers)
             else:
                 self._sleep_until(next_deadline)
 

@@ -55,8 +55,17 @@ def test_the_sims_shape_reads_like_the_general_path(lwr):
         assert stamp == msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         for a, b in ((pos, msg.position), (vel, msg.velocity), (eff, msg.effort)):
             assert a.tobytes() == np.asarray(b, float).tobytes()
-        _same_state(state_from_arrays(stamp, pos, vel, names, 1.0, limits, cfg),
-                    state_from_msg(msg, names, 1.0, limits, cfg))
+        fast = state_from_arrays(stamp, pos, vel, names, 1.0, limits, cfg)
+        _same_state(fast, state_from_msg(msg, names, 1.0, limits, cfg))
+        # and what that state must be, independently: NaN/inf or a velocity beyond its limit
+        # (x 1 + margin) is bad, anything else usable
+        too_fast = np.abs(qd) > limits.qd_max * (1.0 + cfg.state_velocity_margin)
+        if not np.isfinite(q).all():
+            assert "NaN or inf" in fast.bad
+        elif too_fast.any():
+            assert "velocity" in fast.bad and names[int(np.argmax(np.abs(qd) / limits.qd_max))] in fast.bad
+        else:
+            assert not fast.bad and fast.q.tobytes() == q.tobytes()
         # and the codec's own bytes (what the sim publishes) read back the same
         assert codec.decode(codec.encode(int(round(t * 1e9)), q, qd, e))[0] == stamp
 

@@ -3,7 +3,8 @@
 A thin ROS adapter around :class:`whole_body_controller.runtime.ControllerRuntime`: it declares
 the parameters of :class:`~.config.ControllerConfig` (``node_support.ConfigParameters``), converts
 messages (:mod:`.messages`, ``contract.bound_msgs``), hands them to the runtime and publishes.
-Exactly one command per ``/joint_states`` message, labelled with that state's stamp
+Exactly one command per ``/joint_states`` message (bytes that are no JointState at all are
+ignored with a WARN: they carry no stamp to answer), labelled with that state's stamp
 (``contract.command_msgs``), in arrival order; in lockstep the runtime's gate
 (:mod:`.lockstep`) holds a state until the smoothed bounds of its MPC step are there.
 

@@ -65,7 +65,7 @@ class StopFlag:
     """``set()`` / ``is_set()`` without a lock, for a signal handler: a ``threading.Event``
     takes its condition's lock in ``set()``, and a second signal arriving inside the handler
     runs the handler again in the same thread, which then waits for that lock forever (seen: a
-    sim that busy in its loop got two SIGTERMs at once and never exited)."""
+    sim busy in its loop got two SIGTERMs at once and never exited)."""
 
     def __init__(self):
         self._set = False

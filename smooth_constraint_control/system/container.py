@@ -79,7 +79,7 @@ class Container:
         self.nodes: dict[str, Node] = {}
         self.loop: ReceiveLoop | None = None
         try:
-            for name, files in specs:   # the sim last: its loop starts with it
+            for name, files in specs:   # the sim's loop starts in run(), in this thread
                 self.nodes[name] = build(name, files, context)
             self.loop = ReceiveLoop(list(self.nodes.values()))
         except BaseException:

@@ -37,9 +37,9 @@ class Probe:
                 else:
                     os.environ[k] = v
         self.sim_time: float | None = None
-        #: monotonic wall times [s] of the first and the latest /clock received
-        self.first_clock: float | None = None
-        self.last_clock: float | None = None
+        #: (monotonic wall time, sim time) [s] of the first and the latest /clock received
+        self.first_clock: tuple[float, float] | None = None
+        self.last_clock: tuple[float, float] | None = None
         self.node.create_subscription(
             Clock, topics.CLOCK, self._on_clock,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -49,10 +49,10 @@ class Probe:
         self._thread.start()
 
     def _on_clock(self, msg) -> None:
-        self.last_clock = time.monotonic()
+        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+        self.last_clock = (time.monotonic(), self.sim_time)
         if self.first_clock is None:
             self.first_clock = self.last_clock
-        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
 
     def _spin(self) -> None:
         try:

@@ -79,7 +79,7 @@ class RunResult:
     params: dict[str, dict[str, Any]] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)   # e.g. an incomplete bag
     wall_time: float = math.nan                         # s from the first to the last /clock
-    sim_time: float = math.nan                          # s of simulated time
+    sim_time: float = math.nan                          # s of simulated time in wall_time
 
     @property
     def ok(self) -> bool:
@@ -174,7 +174,7 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
                 procs.append(start_process(node.name, files[node.name], logs, env))
         sim = procs[-1]
         probe = Probe(env)
-        wall = _wait_for_sim(sim, procs, system.scenario, probe, wall_timeout, progress)
+        wall, span = _wait_for_sim(sim, procs, system.scenario, probe, wall_timeout, progress)
     except BaseException:
         for p in reversed(procs):
             p.stop()
@@ -190,15 +190,15 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
             if p.name == name:
                 codes[name] = p.stop()
     return RunResult(codes, {p.name: p.log for p in procs}, bag, system.overrides,
-                     wall_time=wall, sim_time=system.scenario.duration)
+                     wall_time=wall, sim_time=span)
 
 
 def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe: Probe,
-                  timeout: float, progress: bool) -> float:
-    """Wait for the sim's exit; the wall seconds from its first /clock to its last (the loop's
-    own time: not its start gate, nor the end of the run after the final state, which the
-    composed process spends settling and draining the recorder), or to its exit when the
-    probe missed the last one."""
+                  timeout: float, progress: bool) -> tuple[float, float]:
+    """Wait for the sim's exit; (wall, sim) seconds from the first /clock the probe received to
+    the last (the loop's own time: not its start gate, nor the end of the run after the final
+    state, which the composed process spends settling and draining the recorder), or (to its
+    exit, the duration) when the probe missed the last one."""
     bar = None
     if progress:
         bar = tqdm(total=round(scenario.duration, 3), unit="sim s", desc=scenario.name,
@@ -225,8 +225,8 @@ def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe:
         if bar is not None:
             bar.close()
     if started is None:
-        return math.nan
-    if probe.last_clock is not None and probe.sim_time is not None and \
-            probe.sim_time >= scenario.duration - 0.5 * scenario.dt:
-        return probe.last_clock - probe.first_clock
-    return time.monotonic() - started
+        return math.nan, scenario.duration
+    (wall0, sim0), (wall1, sim1) = probe.first_clock, probe.last_clock
+    if sim1 >= scenario.duration - 0.5 * scenario.dt and wall1 > wall0:
+        return wall1 - wall0, sim1 - sim0    # the probe (best effort) may miss the first ones
+    return time.monotonic() - started, scenario.duration
