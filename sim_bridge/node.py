@@ -183,7 +183,7 @@ class SimBridgeNode(SimLoop, Node):
             if not self._stop.is_set():
                 self._publish_state(self.world.k, previews=False)  # the final state, t = duration
                 self._on_graph()    # a second commander seen since the last look is in the summary
-                self._publish_diagnostics("scenario finished")
+                self._publish_diagnostics(topics.SIM_FINISHED)
                 self.get_logger().info(
                     f"scenario '{self.scenario.name}' finished at t = {self.world.t:.3f} s: "
                     f"{self._summary()}")

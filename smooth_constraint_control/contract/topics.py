@@ -29,6 +29,9 @@ SMOOTHED_FORCE_LIMITS = "/constraints/smoothed_force_limits"
 MARKERS = "/constraints/markers"
 CONTROLLER_DIAGNOSTICS = "/whole_body_controller/diagnostics"
 SIM_DIAGNOSTICS = "/sim_bridge/diagnostics"
+#: the message of the sim's last diagnostics, published right after its final state (the
+#: launcher takes its arrival as the end of the run's loop)
+SIM_FINISHED = "scenario finished"
 SMOOTHER_DIAGNOSTICS = "/constraint_smoother/diagnostics"
 
 #: Every topic of the contract (and the sim's and the smoother's diagnostics) -> its ROS type.

@@ -173,7 +173,7 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
             for node in system.nodes:
                 procs.append(start_process(node.name, files[node.name], logs, env))
         sim = procs[-1]
-        probe = Probe(env)
+        probe = Probe(env, follow_clock=progress)
         wall, span = _wait_for_sim(sim, procs, system.scenario, probe, wall_timeout, progress)
     except BaseException:
         for p in reversed(procs):
@@ -196,9 +196,10 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
 def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe: Probe,
                   timeout: float, progress: bool) -> tuple[float, float]:
     """Wait for the sim's exit; (wall, sim) seconds from the first /clock the probe received to
-    the last (the loop's own time: not its start gate, nor the end of the run after the final
-    state, which the composed process spends settling and draining the recorder), or (to its
-    exit, the duration) when the probe missed the last one."""
+    the sim's "scenario finished" diagnostics, published right after the final state (or to the
+    last /clock when it follows them all): the loop's own time, not its start gate nor the end of
+    the run after the final state, which the composed process spends settling and draining the
+    recorder; (to its exit, the duration) when the probe missed both."""
     bar = None
     if progress:
         bar = tqdm(total=round(scenario.duration, 3), unit="sim s", desc=scenario.name,
@@ -227,6 +228,9 @@ def _wait_for_sim(sim: Process, procs: list[Process], scenario: Scenario, probe:
     if started is None:
         return math.nan, scenario.duration
     (wall0, sim0), (wall1, sim1) = probe.first_clock, probe.last_clock
+    span = scenario.duration - sim0          # the probe (best effort) may miss the first ones
+    if probe.finished is not None and probe.finished > wall0:
+        return probe.finished - wall0, span
     if sim1 >= scenario.duration - 0.5 * scenario.dt and wall1 > wall0:
-        return wall1 - wall0, sim1 - sim0    # the probe (best effort) may miss the first ones
+        return wall1 - wall0, sim1 - sim0
     return time.monotonic() - started, scenario.duration
