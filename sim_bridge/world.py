@@ -117,6 +117,16 @@ class ContactWrench:
     other_contacts: int  # contacts of other robot links with the box (not in the wrench)
 
 
+def _read_only_zeros(n: int) -> np.ndarray:
+    a = np.zeros(n)
+    a.flags.writeable = False
+    return a
+
+
+#: no contact (at t = 0, without a box, or off the box): one shared value, its arrays read-only
+NO_CONTACT = ContactWrench(_read_only_zeros(3), _read_only_zeros(3), 0, 0)
+
+
 def world_spec(robot: RobotModel, scenario: Scenario, settings: WorldSettings) -> mujoco.MjSpec:
     """The MjSpec of the arm plus the scenario's box and obstacles, with the solver settings."""
     spec = arm_spec(robot, timestep=scenario.dt, frames=[TOOL_FRAME])
@@ -222,7 +232,7 @@ class SimWorld:
         self.data.qpos[self._qa] = self.scenario.q0
         self.data.qvel[self._va] = self.scenario.qd0
         self._applied = np.zeros(self.n)
-        self._wrench = ContactWrench(np.zeros(3), np.zeros(3), 0, 0)
+        self._wrench = NO_CONTACT
         self.rejected = 0     # commands rejected (wrong length, NaN/inf)
         self.hold_steps = 0   # steps run on the safe hold
         self._place_obstacles()
@@ -274,11 +284,11 @@ class SimWorld:
         the contact sensors, evaluated by the last ``mj_step`` at the state it started from (the
         site position read here is of the same state: ``mj_step`` integrates after it)."""
         if self._sensors is None:
-            return ContactWrench(np.zeros(3), np.zeros(3), 0, 0)
+            return NO_CONTACT
         found, force, torque, centroid, box = self._sensors
         n_tool, n_box = int(found[0]), int(box[0])
         if n_box == 0:
-            return ContactWrench(np.zeros(3), np.zeros(3), 0, 0)
+            return NO_CONTACT
         fx, fy, fz = force.tolist()
         rx, ry, rz = (centroid - self.data.site_xpos[self._site]).tolist()
         tx, ty, tz = torque.tolist()      # τ_c + r × f, in floats (a NumPy call per term costs more)

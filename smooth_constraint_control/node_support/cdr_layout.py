@@ -211,7 +211,7 @@ class SlotWriter:
     """One buffer holding a layout's template, its slots written in place and copied out per
     message: for the few-slot messages of every simulation step, where building a message (or a
     fresh buffer and its NumPy views, :meth:`Layout.encode`) costs more than the message itself.
-    Each :meth:`float_slot` / :meth:`time_slot` name is a layout field; the bytes equal
+    Each :meth:`floats` / :meth:`time` name is a layout field; the bytes equal
     :meth:`Layout.encode` of the same values."""
 
     def __init__(self, layout: Layout):

@@ -35,14 +35,40 @@ from .cdr_layout import Layout, Markers, SlotWriter, padding
 FIELDS = ("position", "velocity", "effort")
 
 
-def _layout(msg, floats: dict, stamp: float) -> Layout:
-    """The layout of ``msg`` (built with the marker values ``floats`` and ``stamp``)."""
-    data = serialize_message(msg)
-    pad, size = padding(msg, len(data))
-    return Layout(data[:size], floats, {"stamp": [stamp]}, pad)
+class StampedCodec:
+    """A message whose only varying content is its stamp and some float64 fields, through one
+    :class:`~.cdr_layout.Layout` found from ``msg`` built with the marker values ``arrays`` and
+    ``stamp``: :meth:`encode` writes (stamp, *fields) in place, :meth:`decode` reads them back or
+    gives None for bytes of another shape."""
+
+    def __init__(self, msg, arrays: dict[str, np.ndarray], stamp: float):
+        data = serialize_message(msg)
+        pad, size = padding(msg, len(data))
+        self.fields = tuple(arrays)
+        self.layout = Layout(data[:size], arrays, {"stamp": [stamp]}, pad)
+        self._writer = SlotWriter(self.layout)
+
+    def encode(self, ns: int, *values: np.ndarray) -> bytes:
+        """The bytes of the message stamped ``ns`` [integer ns] with these field values."""
+        w = self._writer
+        w.time("stamp", ns)
+        for name, v in zip(self.fields, values):
+            w.floats(name, v)
+        return w.bytes()
+
+    def decode(self, data: bytes) -> tuple | None:
+        """(stamp as ``time_from_msg`` gives it, *fields), or None when the bytes are not of this
+        codec's shape."""
+        got = self.layout.decode(data)
+        if got is None:
+            return None
+        floats, times = got
+        return (float(times["stamp"][0]), *(floats[k] for k in self.fields))
 
 
-class JointStateCodec:
+class JointStateCodec(StampedCodec):
+    """JointState of these names (no frame_id) <-> (stamp, position, velocity, effort)."""
+
     def __init__(self, names: Sequence[str]):
         m = Markers()
         t = float(m.seconds(1)[0])
@@ -52,31 +78,11 @@ class JointStateCodec:
         msg.name = list(names)
         for k, v in arrays.items():
             setattr(msg, k, v.tolist())
-        self.layout = _layout(msg, arrays, t)
-        self._writer = SlotWriter(self.layout)
-
-    def encode(self, ns: int, position: np.ndarray, velocity: np.ndarray,
-               effort: np.ndarray) -> bytes:
-        """The bytes of the message stamped ``ns`` [integer ns] with these arrays."""
-        w = self._writer
-        w.time("stamp", ns)
-        w.floats("position", position)
-        w.floats("velocity", velocity)
-        w.floats("effort", effort)
-        return w.bytes()
-
-    def decode(self, data: bytes) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
-        """(stamp as ``time_from_msg`` gives it, position, velocity, effort), or None when the
-        bytes are not of this codec's shape."""
-        got = self.layout.decode(data)
-        if got is None:
-            return None
-        floats, times = got
-        return float(times["stamp"][0]), floats["position"], floats["velocity"], floats["effort"]
+        super().__init__(msg, arrays, t)
 
 
-class WrenchCodec:
-    """WrenchStamped in the world frame <-> (stamp, force, torque) (module docstring)."""
+class WrenchCodec(StampedCodec):
+    """WrenchStamped in the world frame <-> (stamp, force, torque)."""
 
     def __init__(self):
         m = Markers()
@@ -88,31 +94,12 @@ class WrenchCodec:
         for name, v in arrays.items():
             vec = getattr(msg.wrench, name)
             vec.x, vec.y, vec.z = (float(x) for x in v)
-        self.layout = _layout(msg, arrays, t)
-        self._writer = SlotWriter(self.layout)
-
-    def encode(self, ns: int, force: np.ndarray, torque: np.ndarray) -> bytes:
-        w = self._writer
-        w.time("stamp", ns)
-        w.floats("force", force)
-        w.floats("torque", torque)
-        return w.bytes()
-
-    def decode(self, data: bytes) -> tuple[float, np.ndarray, np.ndarray] | None:
-        got = self.layout.decode(data)
-        if got is None:
-            return None
-        floats, times = got
-        return float(times["stamp"][0]), floats["force"], floats["torque"]
+        super().__init__(msg, arrays, t)
 
 
-class ClockCodec:
-    """A Clock message from integer nanoseconds."""
+class ClockCodec(StampedCodec):
+    """A Clock message from integer nanoseconds (``encode(ns)``)."""
 
     def __init__(self):
         t = float(Markers().seconds(1)[0])
-        self._writer = SlotWriter(_layout(Clock(clock=time_to_msg(t)), {}, t))
-
-    def encode(self, ns: int) -> bytes:
-        self._writer.time("stamp", ns)
-        return self._writer.bytes()
+        super().__init__(Clock(clock=time_to_msg(t)), {}, t)

@@ -78,7 +78,7 @@ class RunResult:
     bag: Path | None
     params: dict[str, dict[str, Any]] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)   # e.g. an incomplete bag
-    wall_time: float = math.nan                         # s from the first to the last /clock
+    wall_time: float = math.nan                         # s of the loop (_wait_for_sim)
     sim_time: float = math.nan                          # s of simulated time in wall_time
 
     @property
