@@ -403,18 +403,31 @@ def table(r: dict) -> str:
         of = c["floor_osqp"] if osqp_cfg else c["floor_daqp"]
         floor = pf["median_us"] + of["median_us"]
         path = "compiled" if c.get("compiled") else "NumPy"
+        oc = c.get("floor_osqp_c" if osqp_cfg else "floor_daqp_c")
+        over_c = (f" ({tick['median_us'] / (pf['median_us'] + oc['median_us']):.2f}× over the "
+                  f"solver's C timers)" if oc else "")
         L.append(f"| controller tick {cfg} ({path} path) | {fmt(tick)} | Pinocchio/coal calls "
                  f"+ {solver} alone | {pf['median_us']:.1f} + {of['median_us']:.1f} = {floor:.1f} | "
-                 f"{tick['median_us'] / floor:.2f}× |")
+                 f"{tick['median_us'] / floor:.2f}×{over_c} |")
         L.append(f"| ↳ model update (RobotState.update) {cfg} | {fmt(c['model_update'])} | Pinocchio/"
                  f"coal calls of it | {fmt(pf)} (computeAllTerms {c['floor_dynamics']['median_us']:.1f}, "
                  f"coal result reads {c['floor_reads']['median_us']:.1f}) "
                  f"| {c['model_update']['median_us'] / pf['median_us']:.2f}× |")
-        L.append(f"| ↳ QP build (build_qp) {cfg} | {fmt(c['qp_build'])} | - | - | - |")
-        floor_what = (f"OSQP update + solve (C timers) | {fmt(of)} ({c['floor_osqp_c']['median_us']:.1f})"
-                      if osqp_cfg else f"daqp.solve, the same call | {fmt(of)}")
-        L.append(f"| ↳ solve ({solver.capitalize()}Solver.solve) {cfg} | {fmt(c['solve'])} | {floor_what} | "
-                 f"{c['solve']['median_us'] / of['median_us']:.2f}× |")
+        L.append(f"| ↳ QP build (build_qp, without the solve) {cfg} | {fmt(c['qp_build'])} | - | - | - |")
+        if osqp_cfg:
+            floor_what = (f"OSQP update + solve (C timers) | {fmt(of)} "
+                          f"({c['floor_osqp_c']['median_us']:.1f})")
+            ratio = c['solve']['median_us'] / of['median_us']
+        elif oc and c.get("native_daqp"):   # the solve inside the compiled build: DAQP's C timers
+            floor_what = (f"daqp.solve, the same call (its C timers) | {fmt(of)} "
+                          f"({oc['median_us']:.1f})")
+            ratio = c['solve']['median_us'] / oc['median_us']
+        else:
+            floor_what = f"daqp.solve, the same call | {fmt(of)}"
+            ratio = c['solve']['median_us'] / of['median_us']
+        label = ("solve (DAQP's C function in the compiled build; its C timers)"
+                 if c.get("native_daqp") else f"solve ({solver.capitalize()}Solver.solve)")
+        L.append(f"| ↳ {label} {cfg} | {fmt(c['solve'])} | {floor_what} | {ratio:.2f}× |")
     sq = _get(r, "controller", "saved_qp")
     if sq and "cold" in sq:
         L.append(f"| saved E2 QPProblem re-solved (n = {sq['n']}, m = {sq['m']}) | cold "

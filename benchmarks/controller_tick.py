@@ -16,11 +16,13 @@ The state follows a Pinocchio forward-dynamics closed loop (so warm starts are r
 the median and p99 of the tick (wall time, and the CPU time of the thread, which leaves out the
 time the process waits for a core on a loaded machine), of its stages timed again on the same
 state right after the tick (``model_update`` = ``RobotState.update``, ``qp_build`` =
-``WholeBodyController.build_qp``; ``solve`` = the tick's own solver time), and of its floors
+``WholeBodyController.build_qp`` without the solve; ``solve`` = the tick's own solver time: on
+the compiled path DAQP's C function is called inside the build, and its time is DAQP's own
+timers, set-up + solve), and of its floors
 measured in the same loop (benchmarks/floors.py): the Pinocchio/coal calls of ``RobotState.update``
 alone (``floor_pinocchio``, coal's result reads included; ``floor_reads`` = those reads alone,
 ``floor_dynamics`` = ``computeAllTerms`` alone), DAQP alone on the tick's own call
-(``floor_daqp``), OSQP alone on the tick's own QP (``floor_osqp``: update + solve through the
+(``floor_daqp``: ``daqp.solve``'s wall time; ``floor_daqp_c``: DAQP's own timers in it), OSQP alone on the tick's own QP (``floor_osqp``: update + solve through the
 extension; ``floor_osqp_c``: OSQP's C timers), all wall time. :func:`measure` returns the
 statistics (bench.py).
 
@@ -47,7 +49,8 @@ from whole_body_controller.config import ControllerConfig  # noqa: E402
 from whole_body_controller.controller import TickContext, WholeBodyController  # noqa: E402
 
 PARTS = ("tick", "tick_cpu", "model_update", "qp_build", "solve", "floor_pinocchio",
-         "floor_reads", "floor_dynamics", "floor_osqp", "floor_osqp_c", "floor_daqp")
+         "floor_reads", "floor_dynamics", "floor_osqp", "floor_osqp_c", "floor_daqp",
+         "floor_daqp_c")
 #: the configurations measured: name -> (task mode, qp_solver, compiled: None = if numba is there)
 CONFIGS = {"E2": ("motion", "daqp", None), "E2/numpy": ("motion", "daqp", False),
            "E1": ("force", "daqp", None), "E2/osqp": ("motion", "osqp", None)}
@@ -93,9 +96,10 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
         floor_failures += not ok
         times["floor_osqp"].append(wall)
         times["floor_osqp_c"].append(c_time)
-        wall, ok = daqp_floor.time(ctrl.problem)
+        wall, c_time, ok = daqp_floor.time(ctrl.problem)
         floor_failures += not ok
         times["floor_daqp"].append(wall)
+        times["floor_daqp_c"].append(c_time)
         if save_qp is not None and k == repetitions - 1:
             Path(save_qp).parent.mkdir(parents=True, exist_ok=True)
             ctrl.problem.save(save_qp)
@@ -104,11 +108,14 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
         times["floor_dynamics"].append(dynamics)
         times["floor_reads"].append(reads)
         # stages: the same steps timed separately on the same state (not counted in "tick")
+        # (the build alone: DAQP's C call, which the compiled build makes too, unbound for it)
+        native, ctrl.solver.native = ctrl.solver.native, None
         t0 = time.perf_counter()
         ctrl.state.update(q, qd, centres, {"obstacle_1": 0.05})
         t1 = time.perf_counter()
         ctrl.build_qp(t, obstacle, limits)
         t2 = time.perf_counter()
+        ctrl.solver.native = native
         times["model_update"].append(t1 - t0)
         times["qp_build"].append(t2 - t1)
         if mode == "force":
@@ -128,6 +135,7 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
     out["floor_failures"] = floor_failures
     out["active_rows"] = len(ctrl.last_active_set())
     out["compiled"] = ctrl.compiled is not None
+    out["native_daqp"] = ctrl.solver.native is not None     # the solve inside the compiled build
     return out
 
 
@@ -139,7 +147,7 @@ def measure(repetitions: int = 2000, save_qp: str | Path | None = None) -> dict:
         out[name] = {part: stats(r[part] * 1e-6) for part in PARTS}
         out[name].update(fallbacks=int(r["fallbacks"]), floor_failures=int(r["floor_failures"]),
                          active_rows=int(r["active_rows"]), compiled=bool(r["compiled"]),
-                         solver=solver)
+                         native_daqp=bool(r["native_daqp"]), solver=solver)
     return out
 
 
@@ -161,8 +169,11 @@ def main(argv=None) -> int:
             print(f"{name:<8} {part:<15} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
         floor = np.median(r["floor_pinocchio"]) + np.median(r["floor_osqp" if solver == "osqp"
                                                               else "floor_daqp"])
+        floor_c = np.median(r["floor_pinocchio"]) + np.median(r["floor_osqp_c" if solver == "osqp"
+                                                                else "floor_daqp_c"])
         print(f"{name:<8} compiled path {r['compiled']}, tick / floor (medians) "
-              f"{np.median(r['tick']) / floor:.2f}")
+              f"{np.median(r['tick']) / floor:.2f}; over the solver's own C timers "
+              f"{np.median(r['tick']) / floor_c:.2f}")
         print(f"{name:<8} hard QP failures {r['fallbacks']}, active rows at the end "
               f"{r['active_rows']}, floor solver failures {r['floor_failures']}")
     return 0

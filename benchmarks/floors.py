@@ -148,8 +148,9 @@ class DaqpFloor:
         self._solve = daqp.solve
         self.solver = controller.solver
 
-    def time(self, pb) -> tuple[float, bool]:
-        """(wall time of the solve, solved) [s]; ``pb`` only for the signature of OsqpFloor."""
+    def time(self, pb) -> tuple[float, float, bool]:
+        """(wall time of the solve, DAQP's own timers: set-up + solve, solved) [s]; ``pb`` only
+        for an OSQP controller (its QP, cold)."""
         s = self.solver
         if getattr(s, "last_call", None) is None:   # an OSQP controller: its QP, cold
             lo, hi = np.clip(pb.l, -1e30, 1e30), np.clip(pb.u, -1e30, 1e30)
@@ -159,8 +160,9 @@ class DaqpFloor:
         else:
             args, settings = s.last_call, s.settings
         t0 = time.perf_counter()
-        _x, _f, flag, _info = self._solve(*args, **settings)
-        return time.perf_counter() - t0, flag == daqp_sense.OPTIMAL
+        _x, _f, flag, info = self._solve(*args, **settings)
+        wall = time.perf_counter() - t0
+        return wall, info["setup_time"] + info["solve_time"], flag == daqp_sense.OPTIMAL
 
 
 def saved_qp(path: str | Path, repetitions: int = 500, settings: dict | None = None) -> dict:

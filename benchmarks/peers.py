@@ -489,6 +489,9 @@ def compare(repetitions: int = 3000, with_tsid: bool = True, warmup: int = 20,
                     dtau[name].append(float(np.max(np.abs(tau - tau_ours))))
     out = {"repetitions": repetitions, "problem": "E2 motion tick (see benchmarks/peers.py)",
            "block": block, "machine": machine(),
+           # which path "ours" is (an interpreter without numba runs the NumPy reference)
+           "ours_path": "compiled" if ours.compiled is not None else "NumPy",
+           "ours_native_daqp": ours.solver.native is not None,
            "ours_fallbacks": int(fallbacks), "missing": missing, "peers": {}}
     out["ours"] = stats(times["ours"])
     out["ours"]["cpu"] = stats(cpu["ours"])
@@ -527,7 +530,8 @@ def table(res: dict) -> str:
              "| ours/peer p99 (wall) | ours/peer median (CPU) | max abs dtau vs ours [N m] | failures |",
              "|---|---|---|---|---|---|---|---|"]
     o = res["ours"]
-    lines.append(f"| ours (whole_body_controller, daqp) | {o['median_us']:.1f} / {o['p99_us']:.1f} | "
+    path = res.get("ours_path", "?") + (" path, DAQP's C call" if res.get("ours_native_daqp") else " path")
+    lines.append(f"| ours (whole_body_controller, daqp; {path}) | {o['median_us']:.1f} / {o['p99_us']:.1f} | "
                  f"{o['cpu']['median_us']:.1f} | 1 | 1 | 1 | 0 | {res['ours_fallbacks']} |")
     for name, s in res["peers"].items():
         r, rc = s["ratio_ours_over_peer"], s["ratio_ours_over_peer_cpu"]

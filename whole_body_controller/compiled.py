@@ -14,7 +14,10 @@ torques of the closed loop to 1e-9 N m):
   (eq. 2, 4-6, 8, 9/12 and the rigid contact) into the QPProblem's buffers (the pieces' ``add``
   / ``write``; the constant entries stay as the pieces wrote them once);
 - :func:`daqp_prepare` / :func:`active_set`: the checks, clipped bounds and DAQP sense flags
-  around ``daqp.solve`` (``DaqpSolver.solve``).
+  around ``daqp.solve`` (``DaqpSolver.solve``);
+- :func:`daqp_solve`: DAQP's C ``daqp_quadprog`` on those buffers, warm then cold as
+  ``DaqpSolver.solve`` (qp_support.daqp_native: the structs, filled once), called through its
+  address by :func:`_call_c3`, so the solve needs no Python either.
 
 Numba is imported here only; :mod:`.compiled_build` loads this module when numba is installed.
 """
@@ -25,6 +28,11 @@ import math
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
+
+from smooth_constraint_control.qp_support.daqp_native import RESULT_EXITFLAG, RESULT_ITER
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -35,6 +43,10 @@ KP_POS, KD_POS, KP_ROT, KD_ROT, MAX_ERR, POST_KP, POST_KD, POST_W, JERK_W, FORCE
 NV, NC, NX, NROWS, R_EOM, R_RIGID, R_POS, R_VEL, R_OBS, R_FB, R_CB, NPAIR, NOBS, NCB, TASK_FRAME, \
     IN_CONTACT, ON0, ON1, ON2, W_PAR, W_VEC, W_NORMALS, W_BASES, W_LIMITS, W_OBS, W_PRESENT, \
     W_ERR, W_DMIN, W_DSIG, W_SCR, W_END, DAQP, CONTACT_FRAMES = range(33)
+# lay[DAQP]: what build_qp does for the solver after the rows
+NO_SOLVER, DAQP_PREPARE, DAQP_SOLVE = 0, 1, 2
+# daqp_native's pointers: function, result, problem, settings
+FN, RES, PROB, SET = range(4)
 
 
 @_jit
@@ -236,10 +248,13 @@ def _force_rows(l, u, limits, lay):
 
 @_jit
 def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev, has_prev, dist,
-             normal, jac, vel, bias, active, flat, lu, lu_clip, sense, base, last, has_last):
+             normal, jac, vel, bias, active, flat, lu, lu_clip, sense, base, last, has_last,
+             native, words, x, lam):
     """The QP of eq. 10 for this tick into the problem's buffers (``flat`` = [P, q, A], ``lu`` =
-    [l; u]): the cost (zeroed, then the tasks) and the rows; then, for DAQP (lay[DAQP]), its
-    inputs (:func:`daqp_prepare`, whose result is returned; True otherwise)."""
+    [l; u]): the cost (zeroed, then the tasks) and the rows; then for DAQP (lay[DAQP]) its
+    inputs (:func:`daqp_prepare`) and, with DAQP_SOLVE, the solve (:func:`daqp_solve`).
+    Returns (data finite, solved: optimal with a finite x, DAQP's exit flag, iterations); flag 0
+    (no DAQP exit flag is 0): not solved here."""
     nv, nc, nx, m = lay[NV], lay[NC], lay[NX], lay[NROWS]
     P, f = flat[:nx * nx].reshape(nx, nx), flat[nx * nx:nx * nx + nx]
     A, l, u = flat[nx * nx + nx:].reshape(m, nx), lu[0], lu[1]
@@ -272,9 +287,55 @@ def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev, has_
     _dynamics_rows(A, l, u, q, qd, M, h, Jf, Af, vec, bases, lay, par)
     _obstacle_rows(A, l, obs, present, dist, normal, jac, vel, bias, active, lay, par, dmin, dsig)
     _force_rows(l, u, limits, lay)
-    if lay[DAQP]:
-        return daqp_prepare(flat, lu, lu_clip, sense, base, last, has_last)
-    return True
+    if lay[DAQP] == NO_SOLVER:
+        return True, False, 0, 0
+    if not daqp_prepare(flat, lu, lu_clip, sense, base, last, has_last):
+        return False, False, 0, 0
+    if lay[DAQP] == DAQP_SOLVE:
+        return daqp_solve(native, words, sense, base, has_last, x, lam, last)
+    return True, False, 0, 0
+
+
+@intrinsic
+def _call_c3(typingctx, fn, a, b, c):
+    """``void (*fn)(void*, void*, void*)`` at the address ``fn`` called on the addresses a, b, c
+    (all int64): a C function known by its address at run time, so the caller stays cacheable."""
+    if not all(isinstance(v, types.Integer) for v in (fn, a, b, c)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr])
+        target = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(target, [builder.inttoptr(v, ptr) for v in args[1:]])
+        return context.get_dummy_value()
+
+    return types.void(fn, a, b, c), codegen
+
+
+@_jit
+def daqp_solve(native, words, sense, base, has_last, x, lam, last):
+    """DAQP on the prepared buffers (``native``: daqp_native.NativeQP.pointers; its problem
+    points to ``sense``), as DaqpSolver.solve: from the warm start, then (if there was one and it
+    did not give an optimal finite x) once cold, with ``base`` copied into ``sense``. An optimal
+    solution's active set goes to ``last``. Returns (True, solved, DAQP's exit flag,
+    iterations) as :func:`build_qp`."""
+    iters = 0
+    flag = 0
+    for attempt in range(2 if has_last else 1):
+        if attempt == 1:
+            sense[:] = base
+        _call_c3(native[FN], native[RES], native[PROB], native[SET])
+        flag = words[RESULT_EXITFLAG]
+        iters += words[RESULT_ITER]
+        if flag == 1:
+            total = 0.0
+            for i in range(x.shape[0]):
+                total += x[i] * x[i]
+            if math.isfinite(total):
+                active_set(lam, last)
+                return True, True, flag, iters
+    return True, False, flag, iters
 
 
 @_jit

@@ -110,12 +110,16 @@ class CompiledBuild:
         self._zeros = np.zeros(nv)
         self._mode = None          # the contact mode whose constants the pieces wrote
         self._packed = None        # (posture target, reference centre) packed into vec
-        # DAQP's inputs prepared by the same kernel call (DaqpSolver.take_prepared)
+        # DAQP's inputs prepared by the same kernel call, and the solve too where DAQP's C
+        # function is bound to the controller's problem (DaqpSolver.bind, .prepared)
         self.solver = ctrl.solver if getattr(ctrl.solver, "kernels", None) is not None else None
-        lay[k.DAQP] = self.solver is not None
+        lay[k.DAQP] = k.NO_SOLVER
+        if self.solver is not None:
+            self.solver.bind(ctrl.problem)
         self.lay = lay
-        self._no_solver = (np.zeros((2, 0)), np.zeros(0, np.intc), np.zeros(0, np.intc),
-                           np.zeros(0, np.intc), False)
+        none_i = np.zeros(0, np.intc)
+        self._no_solver = (np.zeros((2, 0)), none_i, none_i, none_i, False, False,
+                           np.zeros(4, np.int64), np.zeros(16, np.int32), np.zeros(0), np.zeros(0))
 
     @staticmethod
     def supports(ctrl) -> bool:
@@ -183,21 +187,22 @@ class CompiledBuild:
                 row[0:3], row[3:6], row[6:9] = o.centre, o.velocity, o.acceleration
                 row[9:11] = o.radius, o.radius_rate
         fs = st.frames[c.config.task_frame]
-        e_rot = pin.log3(c.reference.rotation @ fs.rotation.T)
+        e_rot = pin.log3(c.reference.rotation.dot(fs.rotation.T))   # .dot: @'s product, less overhead
         has_prev = qdd_prev is not None
-        s = self.solver
+        s, k = self.solver, self.k
         if s is not None:
-            lu_clip, sense, base, last, has_last = s.prepare_buffers()
+            lu_clip, sense, base, last, has_last, solve, native, words, x, lam = s.prepare_buffers(pb)
+            self.lay[k.DAQP] = k.DAQP_SOLVE if solve else k.DAQP_PREPARE
         else:
-            lu_clip, sense, base, last, has_last = self._no_solver
-        ok = self.k.build_qp(self.lay, self.ws, t, st.q, st.qd, st.M, st.h, st.frame_jacobian,
-                             st.frame_velocity, st.frame_bias, st.frame_position,
-                             c.frame_task.weight_matrix(), e_rot,
-                             qdd_prev if has_prev else self._zeros, has_prev, st.pair_distance,
-                             st.pair_normal, st.pair_jacobian, st.pair_velocity, st.pair_bias,
-                             st.pair_active, pb._flat, pb._lu, lu_clip, sense, base, last, has_last)
+            lu_clip, sense, base, last, has_last, solve, native, words, x, lam = self._no_solver
+        ok, solved, flag, iters = k.build_qp(
+            self.lay, self.ws, t, st.q, st.qd, st.M, st.h, st.frame_jacobian, st.frame_velocity,
+            st.frame_bias, st.frame_position, c.frame_task.weight_matrix(), e_rot,
+            qdd_prev if has_prev else self._zeros, has_prev, st.pair_distance, st.pair_normal,
+            st.pair_jacobian, st.pair_velocity, st.pair_bias, st.pair_active, pb._flat, pb._lu,
+            lu_clip, sense, base, last, has_last, native, words, x, lam)
         if s is not None:
-            s.prepared(pb, ok)
+            s.prepared(pb, ok, solved, flag, iters)
         c.frame_task.last_error = self.err
         last_d = c.obstacle.last_distance
         last_d.clear()

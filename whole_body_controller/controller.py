@@ -161,6 +161,7 @@ class WholeBodyController:
             if compiled:
                 raise RuntimeError("the compiled hot path failed its warm-up tick")
             self.compiled = self.state.kernels = self.solver.kernels = None  # the reference path
+            self.solver.native = None
 
     # -- run-time tuning ---------------------------------------------------------------------------
     def _configure(self, cfg: ControllerConfig) -> None:
@@ -188,7 +189,7 @@ class WholeBodyController:
             return f"state has {q.size} positions and {qd.size} velocities for {nv} joints"
         # fast path: a finite sum of squares means every entry is finite; else check each (it
         # may overflow on finite values)
-        if not math.isfinite(float(q @ q + qd @ qd)) \
+        if not math.isfinite(q.dot(q) + qd.dot(qd)) \
                 and not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             return "state contains NaN or inf"
         return ""
@@ -236,7 +237,7 @@ class WholeBodyController:
         x = res.x
         s_qdd, s_tau, s_force = self._slices
         tau = x[s_tau]
-        if not math.isfinite(float(tau @ tau)) and not np.all(np.isfinite(tau)):
+        if not math.isfinite(tau.dot(tau)) and not np.all(np.isfinite(tau)):
             return self.safe_command("non-finite torque from the QP", q, qd, t0=t0,
                                      solve_time=solve_time, status=status)
         tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)   # clip to ±τ_max
@@ -371,7 +372,7 @@ def _obstacle_finite(o: ObstacleState) -> bool:
     checked)."""
     try:
         c, v, a = o.centre, o.velocity, o.acceleration
-        total = float(c @ c + v @ v + a @ a) + o.radius + o.radius_rate
+        total = c.dot(c) + v.dot(v) + a.dot(a) + o.radius + o.radius_rate
         if math.isfinite(total):
             return True
     except (AttributeError, TypeError, ValueError):  # not arrays: the general check below

@@ -1,5 +1,10 @@
 """DAQP (dual active set, exact) on the torque QP (``qp_solver: daqp``, the default): each
-solve starts from the previous tick's active set (:mod:`.qp` has the problem and the relaxation)."""
+solve starts from the previous tick's active set (:mod:`.qp` has the problem and the relaxation).
+
+With the compiled path, the hard QP is solved inside the compiled QP build by DAQP's C function
+on the problem's own buffers (qp_support.daqp_native, :func:`.compiled.daqp_solve`): the same
+function on the same inputs as ``daqp.solve``, so the same x and λ; the relaxed QP (a fallback)
+always goes through ``daqp.solve``."""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import time
 import daqp
 import numpy as np
 
-from smooth_constraint_control.qp_support import daqp_sense
+from smooth_constraint_control.qp_support import daqp_native, daqp_sense
 
 from .qp import QPProblem, QPStructure, SolveResult, finite_clipped_bounds, relaxed_problem
 
@@ -42,25 +47,61 @@ class DaqpSolver:
         self._prepared = None
         #: compiled checks and sense flags (whole_body_controller.compiled), None = NumPy
         self.kernels = kernels
+        #: DAQP's C function on the bound problem's buffers (bind), None = daqp.solve
+        self.native: daqp_native.NativeQP | None = None
+        self._native_pb = None
+        self._x, self._lam = np.empty(structure.var.n), np.empty(m)
+        self._no_native = (np.zeros(4, np.int64), np.zeros(16, np.int32), self._x, self._lam)
 
     def configure(self, cfg) -> None:
         self.slack_weight = float(cfg.slack_weight)
 
-    def prepare_buffers(self):
-        """(clipped bounds, warm sense, cold sense, last active set, has one): the buffers the
-        compiled QP build fills with :func:`.compiled.daqp_prepare` (CompiledBuild.build)."""
-        return self._lu_clip, self._sense, self._base, self._last_buf, self._last is not None
+    def bind(self, pb: QPProblem) -> bool:
+        """Solve ``pb`` (a problem of :meth:`QPStructure.new_problem`, whose buffers never move)
+        by DAQP's C function from compiled code from now on; False (daqp.solve stays) without the
+        compiled kernels or with a daqp whose structs daqp_native does not know."""
+        if self.kernels is None or pb._flat is None or not daqp_native.available():
+            return False
+        lu = self._lu_clip
+        self.native = daqp_native.NativeQP(pb.P, pb.q, pb.A, lu[1], lu[0], self._sense, self._x,
+                                           self._lam, self.settings)
+        self._native_pb = pb
+        self.last_call = (pb.P, pb.q, pb.A, lu[1], lu[0], self._sense)
+        return True
 
-    def prepared(self, pb: QPProblem, ok: bool) -> None:
-        """The compiled build just filled the buffers for ``pb`` (``ok``: the data is finite);
-        the next :meth:`solve` of ``pb`` uses them instead of preparing again."""
-        self._prepared = (pb, ok)
+    def prepare_buffers(self, pb: QPProblem):
+        """The buffers the compiled QP build fills (CompiledBuild.build): clipped bounds, warm
+        sense, cold sense, last active set, has one (:func:`.compiled.daqp_prepare`), and whether it
+        solves ``pb`` itself too, with DAQP's pointers, result words, x and λ
+        (:func:`.compiled.daqp_solve`)."""
+        solve = self.native is not None and pb is self._native_pb
+        native = (self.native.pointers, self.native.result_words, self._x, self._lam) if solve \
+            else self._no_native
+        return (self._lu_clip, self._sense, self._base, self._last_buf, self._last is not None,
+                solve, *native)
 
-    def _inputs(self, pb: QPProblem):
+    def prepared(self, pb: QPProblem, ok: bool, solved: bool = False, flag: int = 0,
+                 iterations: int = 0) -> None:
+        """The compiled build just filled the buffers for ``pb`` (``ok``: the data is finite) and,
+        if it solved it too, DAQP's exit flag and iterations (``solved``: optimal with a finite x,
+        its active set stored): the next :meth:`solve` of ``pb`` uses them."""
+        self._prepared = (pb, ok, solved, flag, iterations)
+
+    def _native_result(self, solved: bool, flag: int, iterations: int) -> SolveResult:
+        """The solve the compiled build made (DAQP's C timers of its last attempt as the time)."""
+        status = "solved" if flag == daqp_sense.OPTIMAL else f"daqp exit flag {flag}"
+        res = self.native.result
+        elapsed = res.setup_time + res.solve_time
+        if not solved:
+            self._last = None
+            return SolveResult(status, False, None, None, None, iterations, elapsed)
+        self._last = self._last_buf
+        return SolveResult(status, True, self._x, None, self._lam, iterations, elapsed)
+
+    def _inputs(self, pb: QPProblem, prepared=None):
         """(lo, hi, warm sense, cold sense) of the hard QP on the problem's own buffers, or None
         for non-finite data. The warm sense is the last active set off the equality rows."""
-        prepared, self._prepared = self._prepared, None
-        if prepared is not None and prepared[0] is pb:
+        if prepared is not None:
             if not prepared[1]:
                 return None
             lu = self._lu_clip
@@ -83,7 +124,12 @@ class DaqpSolver:
 
     def solve(self, pb: QPProblem, relaxed: bool = False) -> SolveResult:
         t0 = time.perf_counter()
-        inputs = self._inputs(pb)
+        prepared, self._prepared = self._prepared, None
+        if prepared is None or prepared[0] is not pb:
+            prepared = None
+        elif prepared[1] and prepared[3] and not relaxed:     # solved by the compiled build
+            return self._native_result(*prepared[2:])
+        inputs = self._inputs(pb, prepared)
         if inputs is None:
             return SolveResult("non_finite_problem", False, None, None, None, 0,
                                time.perf_counter() - t0)

@@ -53,6 +53,7 @@ class OsqpSolver:
         self._gather_pb = None
         self._gather_idx = None
         self.kernels = None      # no compiled part (DaqpSolver has one)
+        self.native = None       # no C entry point bound (DaqpSolver.bind)
 
     def _setup(self, P_mask, A_mask, problem_P, problem_A, q, l, u):
         solver = osqp.OSQP()

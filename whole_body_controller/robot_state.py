@@ -160,6 +160,11 @@ class RobotState:
         results = list(self.geom_data.distanceResults)
         self._results = {oid: results[r.start:r.stop] for oid, r in self._pairs.items()}
         self._nearest1 = {oid: [r.getNearestPoint1 for r in res] for oid, res in self._results.items()}
+        # the compiled path's reads: the unbound accessors mapped over the results (the fewest
+        # Python steps per pair), the witness points concatenated into a flat view of their rows
+        result_type = type(results[0]) if results else None
+        self._min_distance_of = result_type.min_distance.fget if results else None
+        self._nearest_point_of = result_type.getNearestPoint1 if results else None
         self._support_f = supp.astype(float)
         # the obstacle's own placement in geom_data.oMg (a reference: set in place each tick)
         self._obstacle_oMg = {oid: self.geom_data.oMg[g] for oid, g in self._obstacle_geom.items()}
@@ -182,6 +187,8 @@ class RobotState:
         self._pair_rows = {oid: (self.pair_distance[k], self.pair_witness[k], self.pair_normal[k],
                                  self.pair_jacobian[k], self.pair_velocity[k], self.pair_bias[k],
                                  self.pair_active[k]) for k, oid in enumerate(self.obstacle_ids)}
+        self._witness_flat = {oid: self.pair_witness[k].reshape(-1)
+                              for k, oid in enumerate(self.obstacle_ids)}
 
     # -- per tick ----------------------------------------------------------------------------------
     def update(self, q: np.ndarray, qd: np.ndarray,
@@ -282,11 +289,13 @@ class RobotState:
         read once into them, one kernel call per obstacle."""
         d, kernel = self.data, self.kernels.obstacle_pairs
         S, qd, reach = self._support_f, self.qd, self.activation_distance
+        min_distance, nearest = self._min_distance_of, self._nearest_point_of
         for oid, c in present:
             res_k = self._results[oid]
             dist, p_, nrm, jac, vel, bias, active = self._pair_rows[oid]
-            dist[:] = [r.min_distance for r in res_k]
-            p_[:] = [f() for f in self._nearest1[oid]]
+            if res_k:       # (a robot without collision primitives has no pair)
+                dist[:] = list(map(min_distance, res_k))
+                np.concatenate(list(map(nearest, res_k)), out=self._witness_flat[oid])
             radius = radii.get(oid, 0.0)
             if not kernel(c, dist, p_, d.J, d.dJ, S, qd, radius, reach, nrm, jac, vel, bias, active,
                           self._scratch):

@@ -1,0 +1,137 @@
+"""DAQP's C function called on fixed buffers (qp_support.daqp_native, and from the compiled QP
+build: whole_body_controller.compiled.daqp_solve) against ``daqp.solve``, DAQP's Python
+interface: the same x, λ, exit flag and iterations bit for bit, on random QPs with equality rows
+and warm starts, on the controller's saved QP, and along the controller's closed loop (the
+compiled build with the C call against the same build with daqp.solve)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import daqp
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller_helpers import DT, Q0, lwr
+from smooth_constraint_control.qp_support import daqp_native, daqp_sense
+from test_controller_compiled import LIMITS, _config, _obstacle
+from whole_body_controller.controller import WholeBodyController
+
+pytestmark = pytest.mark.skipif(not daqp_native.available(),
+                                reason="the installed daqp is not a version daqp_native knows")
+
+SETTINGS = dict(iter_limit=1000, primal_tol=1e-9)
+SAVED_QP = Path(__file__).resolve().parents[1] / "results" / "bench_qp.npz"
+
+
+def _buffers(H, f, A, upper, lower, sense):
+    """The QP copied into fresh fixed buffers, with x and λ, and its NativeQP."""
+    bufs = [np.ascontiguousarray(a, dtype=float).copy() for a in (H, f, A, upper, lower)]
+    s = np.ascontiguousarray(sense, dtype=np.intc).copy()
+    x, lam = np.empty(A.shape[1]), np.empty(A.shape[0])
+    return bufs, s, x, lam, daqp_native.NativeQP(*bufs, s, x, lam, SETTINGS)
+
+
+def _random_qp(rng, n=12, m=30, n_eq=4):
+    L = rng.normal(size=(n, n))
+    H = L @ L.T + n * np.eye(n)
+    A = rng.normal(size=(m, n))
+    x0 = rng.normal(size=n)
+    mid = A @ x0
+    lower, upper = mid - rng.uniform(0.0, 1.0, m), mid + rng.uniform(0.0, 1.0, m)
+    lower[:n_eq] = upper[:n_eq] = mid[:n_eq]          # equality rows (x0 stays feasible)
+    lower[n_eq:n_eq + 3] = -1e30                      # one-sided rows
+    sense = np.where(lower == upper, daqp_sense.EQUALITY, 0).astype(np.intc)
+    return H, rng.normal(size=n) * 10.0, A, upper, lower, sense
+
+
+def _same_as_daqp_solve(H, f, A, upper, lower, sense):
+    (Hb, fb, Ab, ub, lb), s, x, lam, nat = _buffers(H, f, A, upper, lower, sense)
+    flag = nat.solve()
+    x_ref, _fval, flag_ref, info = daqp.solve(Hb, fb, Ab, ub, lb, s.copy(), **SETTINGS)
+    assert flag == flag_ref
+    assert nat.result.iter == info["iterations"]
+    if flag == daqp_sense.OPTIMAL:      # (DAQP leaves x and λ unwritten otherwise)
+        assert x.tobytes() == x_ref.tobytes()
+        assert lam.tobytes() == info["lam"].tobytes()
+    return flag, lam
+
+
+def test_random_qps_cold_and_warm_equal_daqp_solve():
+    rng = np.random.default_rng(3)
+    solved = 0
+    for _ in range(40):
+        H, f, A, upper, lower, sense = _random_qp(rng)
+        flag, lam = _same_as_daqp_solve(H, f, A, upper, lower, sense)
+        if flag == daqp_sense.OPTIMAL:
+            solved += 1
+            warm = np.where(sense == daqp_sense.EQUALITY, sense, daqp_sense.active_set(lam))
+            _same_as_daqp_solve(H, f + rng.normal(size=f.shape) * 0.1, A, upper, lower, warm)
+    assert solved >= 30     # the comparison covered optimal solutions, warm-started ones too
+
+
+def test_an_infeasible_qp_gives_the_same_exit_flag():
+    rng = np.random.default_rng(5)
+    H, f, A, upper, lower, sense = _random_qp(rng, n_eq=0)
+    A[1] = A[0]
+    lower[0], upper[0] = 1.0, 2.0
+    lower[1], upper[1] = 3.0, 4.0             # the same row in [1, 2] and in [3, 4]
+    flag, _lam = _same_as_daqp_solve(H, f, A, upper, lower, sense)
+    assert flag == -1
+
+
+def test_the_controllers_saved_qp_equals_daqp_solve():
+    saved = np.load(SAVED_QP)            # QPProblem.save of the benchmark's last E2 tick
+    lower = np.clip(saved["l"], -1e30, 1e30)
+    upper = np.clip(saved["u"], -1e30, 1e30)
+    sense = np.where(lower == upper, daqp_sense.EQUALITY, 0).astype(np.intc)
+    flag, _ = _same_as_daqp_solve(saved["P"], saved["q"], saved["A"], upper, lower, sense)
+    assert flag == daqp_sense.OPTIMAL
+
+
+def test_bad_buffers_and_settings_are_refused():
+    rng = np.random.default_rng(1)
+    H, f, A, upper, lower, sense = _random_qp(rng)
+    x, lam = np.empty(A.shape[1]), np.empty(A.shape[0])
+    with pytest.raises(ValueError, match="wrong shape"):
+        daqp_native.NativeQP(H, f, A, upper[:-1].copy(), lower, sense, x, lam)
+    with pytest.raises(ValueError, match="wrong shape"):
+        daqp_native.NativeQP(np.asfortranarray(H[:, :-1])[:, :], f, A, upper, lower, sense, x, lam)
+    with pytest.raises(ValueError, match="wrong shape"):
+        daqp_native.NativeQP(H, f, A, upper, lower, sense.astype(np.int64), x, lam)
+    with pytest.raises(ValueError, match="no setting 'bogus'"):
+        daqp_native.NativeQP(H, f, A, upper, lower, sense, x, lam, {"bogus": 1.0})
+
+
+@pytest.mark.parametrize("mode", ["motion", "force"])
+def test_compiled_build_with_the_c_call_equals_it_with_daqp_solve(mode):
+    """Two compiled controllers on the same closed-loop states (a sphere moving past the tool:
+    its rows switch on and off), one solving inside the build (DAQP's C function), one with the
+    C call unbound (the same build, then daqp.solve): bit-identical torques and iterations."""
+    pytest.importorskip("numba")
+    robot = lwr()
+    cfg = _config(mode)
+    a = WholeBodyController(robot, cfg, compiled=True)
+    b = WholeBodyController(robot, cfg, compiled=True)
+    assert a.solver.native is not None
+    b.solver.native = None
+    m, d = robot.model, robot.model.createData()
+    q, qd = Q0.copy(), np.zeros(7)
+    changes = 0
+    for k in range(300):
+        t = k * DT
+        obstacles = _obstacle(robot, t, 0.12 if mode == "motion" else 0.25)
+        ra, rb = a.tick(t, q, qd, obstacles, LIMITS), b.tick(t, q, qd, obstacles, LIMITS)
+        assert ra.fallback == rb.fallback == "none", (k, ra.status, rb.status)
+        assert ra.tau.tobytes() == rb.tau.tobytes(), k
+        assert ra.iterations == rb.iterations, k
+        assert a.last_active_set() == b.last_active_set(), k
+        changes += ra.iterations > 1
+        qdd = pin.aba(m, d, q, qd, ra.tau)
+        if mode == "force":
+            qdd[:] = 0.0
+        qd = qd + DT * qdd
+        q = q + DT * qd
+    if mode == "motion":
+        assert changes > 0     # the warm start was not always the solution's active set
