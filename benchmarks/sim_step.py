@@ -83,7 +83,7 @@ def step_samples(n: int, scenario_file: str = "e1_force.yaml") -> tuple[dict[str
             for _, m in msgs:
                 if not isinstance(m, bytes):
                     serialize(m)
-        if intake.over_speed(w.qd):      # sim_bridge.node.SimBridgeNode._step
+        if intake.over_speed(w.state_views()[1]):      # sim_bridge.node.SimBridgeNode._step
             tau = None
         intake.clamped(tau)
         w.step(tau)

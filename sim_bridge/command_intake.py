@@ -106,7 +106,8 @@ class CommandIntake:
         if tau is None:
             return ""
         a = np.asarray(tau, float)
-        if a.shape != self.tau_max.shape or not (np.abs(a) > self._clamp_at).any():
+        # (count_nonzero: the cheapest "any" of a NumPy bool array, measured)
+        if a.shape != self._tau_max.shape or not np.count_nonzero(np.abs(a) > self._clamp_at):
             return ""
         self.clamps += 1
         j = int(np.argmax(np.abs(a) / self.tau_max))
@@ -118,7 +119,7 @@ class CommandIntake:
         if self._guard <= 0.0:
             return ""
         speed = np.abs(np.asarray(qd, float))
-        if not (speed > self._guard_speed).any():
+        if not np.count_nonzero(speed > self._guard_speed):
             return ""
         ratio = speed / self.qd_max
         self.guard_steps += 1

@@ -209,7 +209,7 @@ class SimBridgeNode(SimLoop, Node):
         """One world step; a command beyond the effort limits is clamped by MuJoCo's actuator
         range, and counted and reported here; a joint beyond the velocity guard gets the safe
         hold instead of the command (command_intake)."""
-        self._over_speed = self.intake.over_speed(self.world.qd)
+        self._over_speed = self.intake.over_speed(self.world.state_views()[1])
         if self._over_speed:
             self.get_logger().error(f"velocity guard: {self._over_speed}: safe hold "
                                     f"({self.intake.guard_steps} steps so far)",

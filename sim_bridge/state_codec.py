@@ -43,14 +43,14 @@ class SimStateCodec:
         MPC steps (messages: a few points every T), /contact_wrench, /joint_states."""
         p = world.player
         ns = p.t_ns(k)          # = time_ns(p.time(k)): k dt in ns, exact in float64
-        out = [(topics.CLOCK, self.clock(ns))]
-        if previews and p.is_mpc_step(k):
-            out.append((topics.FORCE_LIMIT_PREVIEW, force_preview_to_msg(p.force_preview(k))))
-            out.append((topics.OBSTACLE_PREVIEW, obstacle_preview_to_msg(p.obstacle_preview(k))))
-        out.append((topics.CONTACT_WRENCH, self.wrench(ns, world.contact_wrench())))
-        out.append((topics.JOINT_STATES, self.joint_state(ns, world.q, world.qd,
-                                                          world.applied_effort)))
-        return out
+        wrench = world.contact_wrench()
+        state = (topics.CONTACT_WRENCH, self._wrench.encode(ns, wrench.force, wrench.torque)), \
+            (topics.JOINT_STATES, self._js.encode(ns, *world.state_views()))
+        if not (previews and p.is_mpc_step(k)):
+            return [(topics.CLOCK, self._clock.encode(ns)), *state]
+        return [(topics.CLOCK, self._clock.encode(ns)),
+                (topics.FORCE_LIMIT_PREVIEW, force_preview_to_msg(p.force_preview(k))),
+                (topics.OBSTACLE_PREVIEW, obstacle_preview_to_msg(p.obstacle_preview(k))), *state]
 
     def clock(self, ns: int) -> bytes:
         return self._clock.encode(ns)

@@ -221,7 +221,8 @@ class SimWorld:
         self._qpos, self._qvel, self._ctrl, self._force = d.qpos, d.qvel, d.ctrl, d.actuator_force
         self._qa_i, self._va_i, self._act_i = _index(self._qa), _index(self._va), _index(self._act)
         self._warnings = d.warning.number
-        self._divergence = [int(w) for w in _DIVERGENCE]
+        self._divergence = np.array([int(w) for w in _DIVERGENCE])
+        self._site_pos = d.site_xpos[self._site]       # the tool tip site's row (a view)
         self.reset()
 
     # -- state -------------------------------------------------------------------------------------
@@ -255,6 +256,12 @@ class SimWorld:
     def qd(self) -> np.ndarray:
         return self._qvel[self._va_i].copy()
 
+    def state_views(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q̇, applied τ) without copies: views of MjData's arrays (of the joints' slice) and
+        the world's own applied τ, for a reader that copies them before the next step (the node's
+        per-step messages and checks); never written through."""
+        return self._qpos[self._qa_i], self._qvel[self._va_i], self._applied
+
     @property
     def applied_effort(self) -> np.ndarray:
         """Torque applied during the last step (after clamping at the limits) [N m]; 0 at t = 0."""
@@ -286,14 +293,17 @@ class SimWorld:
         if self._sensors is None:
             return NO_CONTACT
         found, force, torque, centroid, box = self._sensors
-        n_tool, n_box = int(found[0]), int(box[0])
+        n_box = int(box[0])
         if n_box == 0:
             return NO_CONTACT
-        fx, fy, fz = force.tolist()
-        rx, ry, rz = (centroid - self.data.site_xpos[self._site]).tolist()
+        n_tool = int(found[0])
+        fx, fy, fz = f = force.tolist()
+        cx, cy, cz = centroid.tolist()
+        sx, sy, sz = self._site_pos.tolist()
+        rx, ry, rz = cx - sx, cy - sy, cz - sz
         tx, ty, tz = torque.tolist()      # τ_c + r × f, in floats (a NumPy call per term costs more)
         tau = np.array([tx + (ry * fz - rz * fy), ty + (rz * fx - rx * fz), tz + (rx * fy - ry * fx)])
-        return ContactWrench(force.copy(), tau, n_tool, n_box - n_tool)
+        return ContactWrench(np.array(f), tau, n_tool, n_box - n_tool)
 
     # -- torques -----------------------------------------------------------------------------------
     def gravity(self, q: np.ndarray | None = None) -> np.ndarray:
@@ -322,7 +332,7 @@ class SimWorld:
         if a.shape != (self.n,):
             return None
         # fast path: a finite sum of squares means every entry is finite (else each is checked)
-        if not math.isfinite(float(a @ a)) and not np.all(np.isfinite(a)):
+        if not math.isfinite(a.dot(a)) and not np.all(np.isfinite(a)):
             return None
         return a
 
@@ -342,8 +352,7 @@ class SimWorld:
             self.hold_steps += 1
         self._ctrl[self._act_i] = cmd
         mujoco.mj_step(self.model, self.data)
-        warnings = self._warnings
-        if any(warnings[w] for w in self._divergence):
+        if np.count_nonzero(self._warnings[self._divergence]):
             raise SimulationError(f"MuJoCo diverged at t = {self.t:.3f} s (bad qpos/qvel/qacc); "
                                   "the run is invalid")
         self._applied = self._force[self._act_i].copy()

@@ -17,6 +17,9 @@ import sys
 import pytest
 
 from conftest import REPO
+from controller_helpers import lwr
+from whole_body_controller.config import ControllerConfig
+from whole_body_controller.controller import WholeBodyController
 
 sys.path.insert(0, str(REPO / "benchmarks"))
 
@@ -57,7 +60,10 @@ def test_peers_solve_the_same_problem():
     if "ours:numpy" in res["peers"]:      # the compiled path is the default: its reference
         assert res["peers"]["ours:numpy"]["max_abs_dtau"] < 1e-9
     assert res["peers"]["ours:no_obstacle"]["failures"] == 0
-    assert "| ours (whole_body_controller, daqp) |" in peers.table(res)
+    # the table says which path "ours" ran (an interpreter without numba: the NumPy reference)
+    compiled = WholeBodyController(lwr(), ControllerConfig()).compiled is not None
+    assert res["ours_path"] == ("compiled" if compiled else "NumPy")
+    assert f"| ours (whole_body_controller, daqp; {res['ours_path']} path" in peers.table(res)
     assert "| ours:osqp |" in peers.table(res)
 
 

@@ -24,7 +24,7 @@ computes, bit for bit).
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 from rosidl_parser import definition as d
@@ -231,3 +231,20 @@ class SlotWriter:
 
     def bytes(self) -> bytes:
         return bytes(self._buf)
+
+    def stamped(self, time_name: str, float_names: Sequence[str]) -> Callable[..., bytes]:
+        """``write(ns, *values) -> bytes``: :meth:`time` of ``time_name`` and :meth:`floats` of
+        each of ``float_names``, then :meth:`bytes`, in one call with the slots looked up once
+        (the sim's per-step messages)."""
+        i = self._times[time_name]
+        slots = [self._floats[name] for name in float_names]
+        f64, u32, buf = self._f64, self._u32, self._buf
+
+        def write(ns: int, *values) -> bytes:
+            u32[i] = ns // NS
+            u32[i + 1] = ns % NS
+            for slot, v in zip(slots, values):
+                f64[slot] = v
+            return bytes(buf)
+
+        return write

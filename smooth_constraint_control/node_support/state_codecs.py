@@ -46,15 +46,9 @@ class StampedCodec:
         pad, size = padding(msg, len(data))
         self.fields = tuple(arrays)
         self.layout = Layout(data[:size], arrays, {"stamp": [stamp]}, pad)
-        self._writer = SlotWriter(self.layout)
-
-    def encode(self, ns: int, *values: np.ndarray) -> bytes:
-        """The bytes of the message stamped ``ns`` [integer ns] with these field values."""
-        w = self._writer
-        w.time("stamp", ns)
-        for name, v in zip(self.fields, values):
-            w.floats(name, v)
-        return w.bytes()
+        #: ``encode(ns, *values) -> bytes``: the bytes of the message stamped ``ns`` [integer ns]
+        #: with these field values (``SlotWriter.stamped``: written in place, copied out)
+        self.encode = SlotWriter(self.layout).stamped("stamp", self.fields)
 
     def decode(self, data: bytes) -> tuple | None:
         """(stamp as ``time_from_msg`` gives it, *fields), or None when the bytes are not of this
