@@ -28,6 +28,7 @@ class ScenarioPlayer:
         self._dt_ns = scenario.dt_ns
         self._horizon_ns = to_ns(scenario.preview_horizon)
         self._every = scenario.mpc_every
+        self._positions = (None, None)     # (k, obstacle_positions(k)): asked twice per step
 
     def t_ns(self, k: int) -> int:
         return k * self._dt_ns
@@ -40,8 +41,15 @@ class ScenarioPlayer:
         return k % self._every == 0
 
     def obstacle_positions(self, k: int) -> np.ndarray:
-        """(n, 3) obstacle centres in force at step k."""
-        return np.array([o.schedule.at(self.t_ns(k)) for o in self.scenario.obstacles]).reshape(-1, 3)
+        """(n, 3) obstacle centres in force at step k (read-only: the last step's array is kept
+        for the next reader of the same step, the world's mocap bodies and the loop's record)."""
+        last_k, last = self._positions
+        if last_k == k:
+            return last
+        out = np.array([o.schedule.at(self.t_ns(k)) for o in self.scenario.obstacles]).reshape(-1, 3)
+        out.flags.writeable = False
+        self._positions = (k, out)
+        return out
 
     def force_limits(self, k: int) -> np.ndarray:
         """(n,) raw f_max in force at step k."""

@@ -52,7 +52,6 @@ class LoopRecord:
     obstacles: np.ndarray        # (K, no, 3) real obstacle centres at t_k
     obstacles_smoothed: np.ndarray  # (K, no, 3) smoothed centres evaluated at t_k
     radii_smoothed: np.ndarray   # (K, no) smoothed radii at t_k (the raw radius if none published)
-    distance: np.ndarray         # (K,) min signed distance robot – real obstacles [m] (inf if none)
     task_error: np.ndarray       # (K, m) controller task error
     controller_status: list
     controller_fallback: list
@@ -61,12 +60,30 @@ class LoopRecord:
     smoother_solve_time: np.ndarray   # one per MPC step
     smoother_events: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
+    #: (metric, raw radii) for :attr:`distance`; None: no obstacle
+    _metric: tuple | None = field(default=None, repr=False, compare=False)
+    _distance: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def distance(self) -> np.ndarray:
+        """(K,) min signed distance robot – real obstacles [m] (inf if none), from q and the
+        real centres of each step (models.obstacle_distance, as the study's analysis does for a
+        bag): computed on first use, after the loop, not in it (≈ 100 µs a step)."""
+        if self._distance is None:
+            if self._metric is None:
+                self._distance = np.full(len(self.t), np.inf)
+            else:
+                metric, radii = self._metric
+                self._distance = np.array([metric.closest(q, c, radii)
+                                           for q, c in zip(self.q, self.obstacles)])
+        return self._distance
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {k: v for k, v in self.__dict__.items() if isinstance(v, np.ndarray)}
-        np.savez_compressed(path, **arrays,
+        arrays = {k: v for k, v in self.__dict__.items()
+                  if isinstance(v, np.ndarray) and not k.startswith("_")}
+        np.savez_compressed(path, **arrays, distance=self.distance,
                             controller_status=np.array(self.controller_status),
                             controller_fallback=np.array(self.controller_fallback))
         return path
@@ -133,7 +150,7 @@ def _answer(runtime: ControllerRuntime, t: float, q, qd):
 
 
 def _record(rec: dict, k: int, t: float, q, qd, result, world, player, held: _Smoothed,
-            radii_raw, metric_distance, n_force: int) -> None:
+            radii_raw, n_force: int) -> None:
     rec["t"].append(t)
     rec["q"].append(q)
     rec["qd"].append(qd)
@@ -150,8 +167,6 @@ def _record(rec: dict, k: int, t: float, q, qd, result, world, player, held: _Sm
     else:
         rec["obstacles_smoothed"].append(np.full_like(real, np.nan))
         rec["radii_smoothed"].append(np.full(len(radii_raw), np.nan))
-    rec["distance"].append(metric_distance.closest(q, real, radii_raw) if metric_distance
-                           else np.inf)
     err = result.task_error if result.task_error is not None else np.full(6, np.nan)
     rec["task_error"].append(np.asarray(err, float))
     rec["controller_status"].append(result.status)
@@ -173,7 +188,8 @@ def run_in_process(scenario_file: str | Path | Scenario, *, method: str | None =
     radii_raw = np.array(scenario.obstacle_radii)
     bar = tqdm(total=scenario.n_steps, unit="step", desc=f"{scenario.name} (in-process)") \
         if progress else None
-    rec: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__ if k != "meta"}
+    rec: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__
+                            if k != "meta" and not k.startswith("_")}
     held = _Smoothed()
     for k in range(scenario.n_steps):
         t = _exact_time(player.time(k))
@@ -181,7 +197,7 @@ def run_in_process(scenario_file: str | Path | Scenario, *, method: str | None =
             _mpc_step(k, t, scenario, player, smoother, runtime, held, rec)
         q, qd = world.q, world.qd
         result = _answer(runtime, t, q, qd)
-        _record(rec, k, t, q, qd, result, world, player, held, radii_raw, metric_distance,
+        _record(rec, k, t, q, qd, result, world, player, held, radii_raw,
                 len(scenario.force_limits))
         world.step(result.tau)
         if bar is not None:
@@ -195,4 +211,5 @@ def run_in_process(scenario_file: str | Path | Scenario, *, method: str | None =
             "parameters": node_parameters(scenario, sets, method, duration=duration),
             "task_mode": runtime.config.task_mode, "rejected": world.rejected,
             "hold_steps": world.hold_steps}
-    return LoopRecord(**arrays, meta=meta)
+    return LoopRecord(**arrays, meta=meta,
+                      _metric=(metric_distance, radii_raw) if metric_distance else None)
