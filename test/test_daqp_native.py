@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller_helpers import DT, Q0, lwr
+from controller_helpers import DT, Q0, lwr, tip_pose
 from smooth_constraint_control.qp_support import daqp_native, daqp_sense
 from test_controller_compiled import LIMITS, _config, _obstacle
 from whole_body_controller.controller import WholeBodyController
@@ -135,3 +135,29 @@ def test_compiled_build_with_the_c_call_equals_it_with_daqp_solve(mode):
         q = q + DT * qd
     if mode == "motion":
         assert changes > 0     # the warm start was not always the solution's active set
+
+
+def test_a_failed_c_solve_takes_the_relaxed_qp_as_daqp_solve_does():
+    """After normal ticks (the compiled build solving), an obstacle 2 cm inside the tool: DAQP's
+    C call finds the hard QP infeasible, the relaxed QP answers; the same status, slack and
+    torques as the same controller with daqp.solve, and the next normal tick the same again."""
+    pytest.importorskip("numba")
+    robot = lwr()
+    cfg = _config("motion")
+    a = WholeBodyController(robot, cfg, compiled=True)
+    b = WholeBodyController(robot, cfg, compiled=True)
+    b.solver.native = None
+    far = _obstacle(robot, 0.0, 0.5)
+    inside = {"obstacle_1": type(far["obstacle_1"])(
+        tip_pose(robot, Q0).translation + np.array([0.0, 0.05, 0.02]), np.array([0.0, -3.0, 0.0]),
+        np.zeros(3), 0.05, 0.0)}
+    qd = np.zeros(7)
+    for k, obstacles in enumerate([far, far, far, inside, far]):
+        ra, rb = (c.tick(k * DT, Q0, qd, obstacles, LIMITS) for c in (a, b))
+        assert ra.fallback == rb.fallback and ra.status == rb.status, (k, ra.status, rb.status)
+        assert ra.tau.tobytes() == rb.tau.tobytes(), k
+        assert ra.slack_max == rb.slack_max
+        if obstacles is inside:     # the failure came from the C call (its result struct)
+            assert ra.fallback == "slack" and a.solver.native.result.exitflag < 0
+    assert a.counters.hard_failures == 1 and a.counters.slack_used == 1
+    assert ra.fallback == "none"
