@@ -122,3 +122,33 @@ def test_the_wrench_reads_like_the_general_path():
                   _wrench(1.0, np.ones(3), np.ones(3), frame="")):
         assert codec.decode(serialize_message(other)) is None
     assert codec.decode(b"\x00\x01\x00\x00" + bytes(60)) is None
+
+
+def test_the_slot_reader_refuses_and_reads_as_the_layout_does(lwr):
+    """Every single-byte change of a valid /joint_states and /contact_wrench message: the codec's
+    SlotReader gives None exactly where Layout.decode does (a structural byte), and else the same
+    stamp and values (a changed float, stamp or padding byte)."""
+    rng = np.random.default_rng(4)
+    js = JointStateCodec(lwr.joint_names)
+    wrench = WrenchCodec()
+    n = len(lwr.joint_names)
+    cases = [(js, js.encode(123_456_789_012, *(rng.normal(size=n) for _ in range(3)))),
+             (wrench, wrench.encode(5_000_000, rng.normal(size=3), rng.normal(size=3)))]
+    refused = read = 0
+    for codec, data in cases:
+        for i in range(len(data)):
+            bad = bytearray(data)
+            bad[i] ^= 0x5A
+            bad = bytes(bad)
+            want, got = codec.layout.decode(bad), codec.decode(bad)
+            if want is None:
+                assert got is None, i
+                refused += 1
+                continue
+            floats, times = want
+            assert got[0] == float(times["stamp"][0])
+            for name, value in zip(codec.fields, got[1:]):
+                assert value.tobytes() == floats[name].tobytes(), (i, name)
+            read += 1
+        assert codec.decode(data[:-1]) is None and codec.decode(data + b"\0") is None
+    assert refused > 50 and read > 50

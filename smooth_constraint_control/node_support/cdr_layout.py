@@ -24,6 +24,7 @@ computes, bit for bit).
 
 from __future__ import annotations
 
+import struct
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -248,3 +249,47 @@ class SlotWriter:
             return bytes(buf)
 
         return write
+
+
+class SlotReader:
+    """The counterpart of :class:`SlotWriter`: a layout's time and float64 fields read from bytes
+    of its shape with a few slices, for the few-slot messages of every simulation step (each float
+    field one contiguous run of words, the structure compared run by run of bytes): the same values
+    and the same refusals as :meth:`Layout.decode`, without its gathers. LayoutError for a layout
+    whose float fields are not contiguous runs."""
+
+    def __init__(self, layout: Layout):
+        where = layout._where
+        cuts = np.flatnonzero(np.diff(where) != 1) + 1
+        tmpl = layout.template
+        self._size = layout.size
+        self._runs = [(int(r[0]), int(r[-1]) + 1, tmpl[int(r[0]):int(r[-1]) + 1])
+                      for r in np.split(where, cuts) if len(r)]
+        self._floats = {}
+        for name, idx in layout.floats.items():
+            sl = _as_slice(idx)
+            if not isinstance(sl, slice) or idx.ndim != 1:
+                raise LayoutError(f"{name}: not one contiguous run of words")
+            self._floats[name] = (_ENCAPSULATION + 8 * sl.start, sl.stop - sl.start)
+        self._times = {k: _ENCAPSULATION + 4 * int(idx.ravel()[0])
+                       for k, idx in layout.times.items() if idx.size == 1}
+
+    def stamped(self, time_name: str, float_names: Sequence[str]) -> Callable[[bytes], tuple | None]:
+        """``read(data) -> (time [s], *float fields) | None``: the time as ``Layout.decode`` gives
+        it (sec + nanosec·1e-9), the fields as fresh arrays; None for bytes of another shape."""
+        at = self._times[time_name]
+        spans = [self._floats[name] for name in float_names]
+        runs, size = self._runs, self._size
+        unpack, frombuffer = struct.Struct("<iI").unpack_from, np.frombuffer
+
+        def read(data: bytes):
+            if len(data) != size:
+                return None
+            for a, b, want in runs:
+                if data[a:b] != want:
+                    return None
+            sec, nanosec = unpack(data, at)
+            return (float(sec) + float(nanosec) * 1e-9,
+                    *(frombuffer(data, "<f8", n, off).copy() for off, n in spans))
+
+        return read

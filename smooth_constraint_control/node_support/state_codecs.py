@@ -30,7 +30,7 @@ from sensor_msgs.msg import JointState
 
 from smooth_constraint_control.contract.bound_msgs import WORLD_FRAME, time_to_msg
 
-from .cdr_layout import Layout, Markers, SlotWriter, padding
+from .cdr_layout import Layout, Markers, SlotReader, SlotWriter, padding
 
 FIELDS = ("position", "velocity", "effort")
 
@@ -49,15 +49,9 @@ class StampedCodec:
         #: ``encode(ns, *values) -> bytes``: the bytes of the message stamped ``ns`` [integer ns]
         #: with these field values (``SlotWriter.stamped``: written in place, copied out)
         self.encode = SlotWriter(self.layout).stamped("stamp", self.fields)
-
-    def decode(self, data: bytes) -> tuple | None:
-        """(stamp as ``time_from_msg`` gives it, *fields), or None when the bytes are not of this
-        codec's shape."""
-        got = self.layout.decode(data)
-        if got is None:
-            return None
-        floats, times = got
-        return (float(times["stamp"][0]), *(floats[k] for k in self.fields))
+        #: ``decode(data) -> (stamp as time_from_msg gives it, *fields) | None`` (None: bytes
+        #: not of this codec's shape; ``SlotReader.stamped``: the values of ``Layout.decode``)
+        self.decode = SlotReader(self.layout).stamped("stamp", self.fields)
 
 
 class JointStateCodec(StampedCodec):
