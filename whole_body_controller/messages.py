@@ -8,6 +8,8 @@ conversions (``contract.bound_msgs``, ``contract.command_msgs``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -26,13 +28,13 @@ def implausible(q: np.ndarray, qd: np.ndarray, joint_names, limits, cfg) -> str:
     ``state_velocity_margin``) x its limit, a position beyond its limits by more than
     ``state_position_margin`` (a finite but absurd state must not be believed)."""
     v = np.abs(qd) / (limits.qd_max * (1.0 + cfg.state_velocity_margin))
-    if np.any(v > 1.0):
+    if np.count_nonzero(v > 1.0):        # (count_nonzero: the cheapest "any" on a few joints)
         j = int(np.argmax(v))
         return (f"joint_states: {joint_names[j]} velocity {qd[j]:.4g} rad/s beyond its limit "
                 f"{limits.qd_max[j]:g} rad/s (x {1 + cfg.state_velocity_margin:g})")
     m = cfg.state_position_margin
     out = np.maximum(limits.q_min - m - q, q - limits.q_max - m)
-    if np.any(out > 0.0):
+    if np.count_nonzero(out > 0.0):
         j = int(np.argmax(out))
         return (f"joint_states: {joint_names[j]} position {q[j]:.4g} rad beyond its limits "
                 f"[{limits.q_min[j]:g}, {limits.q_max[j]:g}] rad by more than {m:g} rad")
@@ -80,7 +82,9 @@ def state_from_arrays(stamp: float, q: np.ndarray, qd: np.ndarray, joint_names: 
     implausible state (with ``limits`` and ``cfg``)."""
     issues = list(issues)
     why = ""
-    if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+    # fast path: a finite sum of squares means every entry is finite (else each is checked)
+    if not math.isfinite(q.dot(q) + qd.dot(qd)) \
+            and not (np.isfinite(q).all() and np.isfinite(qd).all()):
         why = "joint_states: NaN or inf in position/velocity"
     elif limits is not None:
         why = implausible(q, qd, joint_names, limits, cfg)
@@ -94,7 +98,7 @@ def normal_force(force: np.ndarray, normal: np.ndarray, frame: str = WORLD_FRAME
                  ) -> tuple[float | None, Issue | None]:
     """The measured force (on the robot, in ``frame``) along the contact normal, or None and why
     not (NaN/inf, a frame other than the world's)."""
-    if not np.all(np.isfinite(force)):
+    if not math.isfinite(force.dot(force)) and not np.all(np.isfinite(force)):
         return None, Issue(WARN, "contact_wrench", "contact_wrench: NaN or inf; ignored")
     if frame not in (WORLD_FRAME, ""):
         return None, Issue(WARN, "contact_wrench",

@@ -73,6 +73,7 @@ class WholeBodyControllerNode(Node):
                                       required_frames=[cfg.task_frame, *cfg.contact_frames])
         self.runtime = ControllerRuntime(self.robot, cfg)
         self.joint_names = self.robot.joint_names
+        self._limits = self.robot.limits        # (a property that builds them: read once)
         self._msg_issues: list[Issue] = []
         self._last_log: dict[str, float] = {}
         self._last_published_keys: tuple = ()
@@ -143,7 +144,7 @@ class WholeBodyControllerNode(Node):
     def _on_joint_state(self, data: bytes) -> None:
         """/joint_states taken serialized: bytes of the sim's shape (the URDF's names in order)
         are read by the codec, any other message the general way (state_from_msg)."""
-        arrived, limits, cfg = time.monotonic(), self.robot.limits, self.config
+        arrived, limits, cfg = time.monotonic(), self._limits, self.config
         fast = self._js_codec.decode(data)
         if fast is not None:
             stamp, q, qd, _ = fast
