@@ -44,6 +44,7 @@ from rclpy.duration import Duration
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
@@ -53,7 +54,9 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import MessageError
-from smooth_constraint_control.contract.command_msgs import command_from_msg, command_label
+from smooth_constraint_control.contract.command_msgs import (check_command, command_from_msg,
+                                                             command_label)
+from smooth_constraint_control.node_support.command_codec import CommandCodec
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import (CallerSpin, StopSignals, run_node,
                                                                wait_for_acks)
@@ -120,8 +123,9 @@ class SimBridgeNode(SimLoop, Node):
                             topics.OBSTACLE_PREVIEW: self._obst_pub}
         self._codec = SimStateCodec(self.joint_names)   # the per-step messages as bytes
         self._diag_pub = pub(DiagnosticArray, topics.SIM_DIAGNOSTICS)
+        self._cmd_codec = CommandCodec(len(self.joint_names))   # the controller's commands
         self._cmd_sub = self.create_subscription(Float64MultiArray, topics.relative(COMMAND_TOPIC),
-                                                 self._on_command, qos)
+                                                 self._on_command, qos, raw=True)
         self._watch = PublisherWatch(self, [self._cmd_sub])
         self._conflicts: list[str] = []
         self.create_timer(1.0, self._on_graph, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -148,9 +152,26 @@ class SimBridgeNode(SimLoop, Node):
             self._thread.start()
 
     # -- ROS callbacks (short) -----------------------------------------------------------------------
-    def _on_command(self, msg: Float64MultiArray) -> None:
+    def _on_command(self, data: bytes) -> None:
+        """A command taken serialized: the controller's labelled shape read by the codec, any
+        other the general way (deserialized: command_from_msg); undecodable bytes are dropped."""
+        n = len(self.joint_names)
+        fast = self._cmd_codec.decode(data)
+        if fast is not None:
+            tau, stamp = fast
+            try:
+                self._inbox.put(Command(check_command(tau, n), stamp, True))
+            except MessageError as exc:
+                self._inbox.put(Command(tau, stamp, False, str(exc)))
+            return
         try:
-            tau, stamp = command_from_msg(msg, len(self.joint_names))
+            msg = deserialize_message(data, Float64MultiArray)
+        except Exception as exc:  # noqa: BLE001 - undecodable bytes are dropped alike
+            self.get_logger().warning(f"command of {len(data)} bytes not decodable "
+                                      f"({type(exc).__name__}); dropped", throttle_duration_sec=1.0)
+            return
+        try:
+            tau, stamp = command_from_msg(msg, n)
             self._inbox.put(Command(tau, stamp, True))
         except MessageError as exc:
             self._inbox.put(Command(np.array(msg.data, dtype=float), command_label(msg), False,

@@ -23,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from conftest import REPO, stop_process, wait_for
 from system_support import ThreadedParticipant
 from smooth_constraint_control.contract.bound_msgs import time_from_msg
-from smooth_constraint_control.contract.command_msgs import command_to_msg
+from smooth_constraint_control.contract.command_msgs import command_label, command_to_msg
 
 SIM = str(Path(sys.executable).parent / "sim_bridge")
 DT = 0.001
@@ -244,3 +244,42 @@ def test_labelled_commands_beyond_the_limits_are_clamped_counted_and_guarded(lwr
     # on the hold the arm comes back below the guard and the commands drive it again
     assert ratios[1] > guard and ratios[-1] < guard
     assert int(last["velocity_guard_steps"]) < steps - 5
+
+
+def test_commands_taken_as_bytes_read_as_the_messages_would_be(tmp_path):
+    """The sim's raw command subscription: the controller's labelled bytes (CommandCodec) and any
+    other command (deserialized) give the Command the message gives (command_from_msg), a NaN
+    command an invalid one, undecodable bytes nothing (dropped, logged), never an exception."""
+    from rclpy.serialization import serialize_message
+    from sim_bridge.node import SimBridgeNode
+    from smooth_constraint_control.node_support.command_codec import CommandCodec
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = None
+    try:
+        node = SimBridgeNode(context=ctx, own_thread=False, parameter_overrides=[
+            Parameter("scenario_file", value=str(_short_scenario(tmp_path, 0.05))),
+            Parameter("startup_timeout", value=0.0)])
+        codec = CommandCodec(7)
+        tau = np.linspace(-3.0, 3.0, 7)
+        bad = tau.copy()
+        bad[2] = np.nan
+        cases = [(codec.encode(tau, 0.012), (tau, 0.012, True)),
+                 (codec.encode(bad, 0.013), (bad, 0.013, False)),
+                 (serialize_message(command_to_msg(tau, None)), (tau, None, True)),
+                 (serialize_message(command_to_msg(tau[:5], 0.014)), (tau[:5], 0.014, False))]
+        for data, (want_tau, want_stamp, valid) in cases:
+            if want_stamp is not None:     # as the label carries it (integer nanoseconds)
+                want_stamp = command_label(command_to_msg(want_tau, want_stamp))
+            node._on_command(data)
+            got = node._inbox.get_nowait()
+            assert got.tau.tobytes() == want_tau.tobytes() and got.stamp == want_stamp
+            assert got.valid is valid and (valid or got.error)
+        node._on_command(b"\x00\x01\x00\x00" + b"\xff" * 40)
+        node._on_command(b"")
+        assert node._inbox.empty()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -36,9 +36,9 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import MessageError
-from smooth_constraint_control.contract.command_msgs import command_to_msg
 from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec
+from smooth_constraint_control.node_support.command_codec import CommandCodec
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.state_codecs import JointStateCodec, WrenchCodec
 from smooth_constraint_control.node_support.lifecycle import run_node
@@ -74,6 +74,7 @@ class WholeBodyControllerNode(Node):
         self.runtime = ControllerRuntime(self.robot, cfg)
         self.joint_names = self.robot.joint_names
         self._limits = self.robot.limits        # (a property that builds them: read once)
+        self._cmd_codec = CommandCodec(len(self.joint_names))   # the command as bytes
         self._msg_issues: list[Issue] = []
         self._last_log: dict[str, float] = {}
         self._last_published_keys: tuple = ()
@@ -207,7 +208,7 @@ class WholeBodyControllerNode(Node):
             tau = np.asarray(result.tau, float)
             if tau.shape != (len(self.joint_names),) or not np.all(np.isfinite(tau)):
                 tau = np.zeros(len(self.joint_names))  # unreachable: the core always returns finite τ
-            self.pub_cmd.publish(command_to_msg(tau, state.stamp))
+            self.pub_cmd.publish(self._cmd_codec.encode(tau, state.stamp))
             self._diagnostics(state.stamp, result, issues + self._msg_issues)
             self._msg_issues = []
 

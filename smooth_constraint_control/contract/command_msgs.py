@@ -18,15 +18,16 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from .bound_msgs import MessageError, time_from_msg, time_to_msg
 
-_LABEL = re.compile(r"^joints@(\d+)\.(\d{9})$")
+LABEL_PREFIX = "joints"           # the dimension's label: joints, or joints@<sec>.<nanosec>
+_LABEL = re.compile(rf"^{LABEL_PREFIX}@(\d+)\.(\d{{9}})$")
 
 
 def command_to_msg(tau: np.ndarray, stamp: float | None) -> Float64MultiArray:
     msg = Float64MultiArray()
-    label = "joints"
+    label = LABEL_PREFIX
     if stamp is not None:
         t = time_to_msg(stamp)
-        label = f"joints@{t.sec}.{t.nanosec:09d}"
+        label = f"{LABEL_PREFIX}@{t.sec}.{t.nanosec:09d}"
     msg.layout.dim = [MultiArrayDimension(label=label, size=len(tau), stride=len(tau))]
     msg.data = [float(x) for x in tau]
     return msg
@@ -41,11 +42,15 @@ def command_label(msg: Float64MultiArray) -> float | None:
     return None
 
 
-def command_from_msg(msg: Float64MultiArray, n: int) -> tuple[np.ndarray, float | None]:
-    """(τ, stamp or None); MessageError on a wrong length or a NaN/inf value."""
-    tau = np.array(msg.data, dtype=float)
+def check_command(tau: np.ndarray, n: int) -> np.ndarray:
+    """τ itself; MessageError on a wrong length or a NaN/inf value."""
     if tau.shape != (n,):
         raise MessageError(f"effort command: {tau.size} values for {n} joints")
     if not np.all(np.isfinite(tau)):
         raise MessageError("effort command: NaN or inf value")
-    return tau, command_label(msg)
+    return tau
+
+
+def command_from_msg(msg: Float64MultiArray, n: int) -> tuple[np.ndarray, float | None]:
+    """(τ, stamp or None); MessageError on a wrong length or a NaN/inf value."""
+    return check_command(np.array(msg.data, dtype=float), n), command_label(msg)

@@ -32,6 +32,7 @@ from rosidl_parser import definition as d
 
 NS = 1_000_000_000
 _ENCAPSULATION = 4                 # CDR header; float64 and int32 are aligned after it
+ENCAPSULATION = _ENCAPSULATION     # (for codecs that place a field themselves)
 _SEC_BASE = 4_000_001              # second markers: odd, above any length, exact in ns as float64
 _FLOAT_BASE, _FLOAT_STEP = 3.0, 2.0 ** -30
 

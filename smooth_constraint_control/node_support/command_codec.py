@@ -1,0 +1,108 @@
+"""``/effort_controller/commands`` as serialized bytes: the controller writes its labelled command
+in place (:meth:`CommandCodec.encode`), the sim reads it from its raw subscription
+(:meth:`CommandCodec.decode`), without the Float64MultiArray and MultiArrayDimension objects.
+
+The command is a Float64MultiArray whose single dimension is labelled ``joints@<sec>.<nanosec>``
+(contract.command_msgs): its label's length changes with the number of digits of the seconds, so
+the codec keeps one :class:`~.cdr_layout.Layout` per digit count (1 to 9: up to 31 years of sim
+time), each found from rclpy's own serialization of a template command, with the label's digits
+written and read at their place. Bytes of any other shape (no label or another one, another
+length, more dimensions, a data offset, garbage) decode to None and the reader takes them the
+general way (``deserialize_message`` and ``command_from_msg``); a stamp or a τ the codec does not
+cover is encoded the general way too. Equal to rclpy's serialization but CDR's padding (zeros
+here), and read bit for bit as ``command_from_msg`` (test/test_command_codec.py).
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+
+import numpy as np
+from rclpy.serialization import serialize_message
+
+from smooth_constraint_control.contract.command_msgs import LABEL_PREFIX, command_to_msg
+
+from .cdr_layout import ENCAPSULATION, Layout, LayoutError, Markers, padding
+
+_PREFIX = f"{LABEL_PREFIX}@".encode()
+MAX_DIGITS = 9                       # seconds < 1e9: a builtin_interfaces Time (int32) holds them
+_NS = 1_000_000_000
+
+
+class _Shape:
+    """The layout of the commands of n joints whose label's seconds have ``digits`` digits."""
+
+    def __init__(self, n: int, digits: int):
+        markers = Markers().floats(n)
+        msg = command_to_msg(markers, float("1" * digits) + 0.5)     # "joints@11..1.500000000"
+        data = serialize_message(msg)
+        pad, size = padding(msg, len(data))
+        layout = Layout(data[:size], {"data": markers}, {}, pad)
+        self.template, self.size = layout.template, layout.size
+        at = self.template.index(_PREFIX) + len(_PREFIX)
+        self.digits = slice(at, at + digits + 10)                   # "<sec>.<nanosec>"
+        idx = layout.floats["data"]
+        self.data = (ENCAPSULATION + 8 * int(idx[0]), n)
+        if not np.array_equal(idx, np.arange(idx[0], idx[0] + n)):
+            raise LayoutError("command data: not one contiguous run of words")
+        variable = np.zeros(self.size, bool)
+        variable[self.digits] = True
+        variable[self.data[0]:self.data[0] + 8 * n] = True
+        variable[np.asarray(pad, dtype=np.int64)] = True
+        cuts = np.flatnonzero(np.diff(variable.astype(np.int8))) + 1
+        self.runs = [(int(r[0]), int(r[-1]) + 1, self.template[int(r[0]):int(r[-1]) + 1])
+                     for r in np.split(np.arange(self.size), cuts) if not variable[r[0]]]
+        self.buffer = bytearray(self.template)
+        self.floats = np.frombuffer(self.buffer, "<f8", n, self.data[0])
+        self.pattern = re.compile(rb"\d{%d}\.\d{9}" % digits)
+
+
+class CommandCodec:
+    """Labelled effort commands of ``n`` joints <-> bytes (see the module doc)."""
+
+    def __init__(self, n: int):
+        self.n = int(n)
+        self._shapes: dict[int, _Shape] = {}
+        self._label_length = struct.Struct("<I").unpack_from
+
+    def _shape(self, digits: int) -> _Shape | None:
+        if not 1 <= digits <= MAX_DIGITS:
+            return None
+        shape = self._shapes.get(digits)
+        if shape is None:
+            shape = self._shapes[digits] = _Shape(self.n, digits)
+        return shape
+
+    def encode(self, tau: np.ndarray, stamp: float | None) -> bytes:
+        """The bytes of ``command_to_msg(tau, stamp)``."""
+        tau = np.asarray(tau, dtype=float)
+        if stamp is not None and tau.shape == (self.n,):
+            sec, nanosec = divmod(int(round(stamp * 1e9)), _NS)    # bound_msgs.time_to_msg
+            text = f"{sec}.{nanosec:09d}".encode()
+            shape = self._shape(len(text) - 10) if sec >= 0 else None
+            if shape is not None:
+                shape.buffer[shape.digits] = text
+                shape.floats[:] = tau
+                return bytes(shape.buffer)
+        return serialize_message(command_to_msg(tau, stamp))
+
+    def decode(self, data: bytes) -> tuple[np.ndarray, float] | None:
+        """(τ, stamp) as ``command_from_msg`` reads them (τ possibly non-finite: the reader checks
+        it), or None for bytes of another shape."""
+        if len(data) < 12:
+            return None
+        # the label's length (with its NUL): after the header and the dimension count
+        shape = self._shape(self._label_length(data, 8)[0] - 1 - len(_PREFIX) - 10)
+        if shape is None or len(data) != shape.size:
+            return None
+        for a, b, want in shape.runs:
+            if data[a:b] != want:
+                return None
+        digits = data[shape.digits]
+        if shape.pattern.fullmatch(digits) is None:
+            return None
+        sec, nanosec = digits.split(b".")
+        off, n = shape.data
+        return (np.frombuffer(data, "<f8", n, off).copy(),
+                int(sec) + int(nanosec) * 1e-9)                    # bound_msgs.time_from_msg
