@@ -161,3 +161,27 @@ def test_a_failed_c_solve_takes_the_relaxed_qp_as_daqp_solve_does():
             assert ra.fallback == "slack" and a.solver.native.result.exitflag < 0
     assert a.counters.hard_failures == 1 and a.counters.slack_used == 1
     assert ra.fallback == "none"
+
+
+def test_one_struct_reused_after_a_failure_reports_what_daqp_solve_reports():
+    """The same NativeQP (as the controller keeps it) solving a QP, then a nonconvex one on which
+    DAQP stops early: exit flag, iterations and time as a fresh daqp.solve gives them (the
+    result's values are zeroed before each call, not left from the last solve)."""
+    rng = np.random.default_rng(8)
+    H, f, A, upper, lower, sense = _random_qp(rng)
+    (Hb, fb, Ab, ub, lb), s, x, lam, nat = _buffers(H, f, A, upper, lower, sense)
+    assert nat.solve() == daqp_sense.OPTIMAL and nat.result.iter > 0
+    Hb[:] = -np.eye(len(fb))
+    flag = nat.solve()
+    _x, _f, want_flag, info = daqp.solve(Hb, fb, Ab, ub, lb, s.copy(), **SETTINGS)
+    assert flag == want_flag < 0
+    assert nat.result.iter == info["iterations"]
+    assert nat.result.solve_time == info["solve_time"] == 0.0
+
+
+def test_the_self_check_and_the_kernels_finiteness_test():
+    assert daqp_native.agrees_with_daqp_solve()
+    compiled = pytest.importorskip("whole_body_controller.compiled")
+    assert compiled._finite(np.array([1e200, -1e200, 1.0]))    # a sum of squares overflows
+    assert not compiled._finite(np.array([1.0, np.nan]))
+    assert not compiled._finite(np.array([np.inf, 1.0]))

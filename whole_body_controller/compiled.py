@@ -32,7 +32,9 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
 
-from smooth_constraint_control.qp_support.daqp_native import RESULT_EXITFLAG, RESULT_ITER
+from smooth_constraint_control.qp_support.daqp_native import (RESULT_EXITFLAG, RESULT_ITER,
+                                                              RESULT_SETUP_TIME, RESULT_SOLVE_TIME,
+                                                              RESULT_VALUES)
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -253,8 +255,8 @@ def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev, has_
     """The QP of eq. 10 for this tick into the problem's buffers (``flat`` = [P, q, A], ``lu`` =
     [l; u]): the cost (zeroed, then the tasks) and the rows; then for DAQP (lay[DAQP]) its
     inputs (:func:`daqp_prepare`) and, with DAQP_SOLVE, the solve (:func:`daqp_solve`).
-    Returns (data finite, solved: optimal with a finite x, DAQP's exit flag, iterations); flag 0
-    (no DAQP exit flag is 0): not solved here."""
+    Returns (data finite, solved: optimal with a finite x, DAQP's exit flag, iterations, DAQP's
+    time [s]); flag 0 (no DAQP exit flag is 0): not solved here."""
     nv, nc, nx, m = lay[NV], lay[NC], lay[NX], lay[NROWS]
     P, f = flat[:nx * nx].reshape(nx, nx), flat[nx * nx:nx * nx + nx]
     A, l, u = flat[nx * nx + nx:].reshape(m, nx), lu[0], lu[1]
@@ -288,12 +290,12 @@ def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev, has_
     _obstacle_rows(A, l, obs, present, dist, normal, jac, vel, bias, active, lay, par, dmin, dsig)
     _force_rows(l, u, limits, lay)
     if lay[DAQP] == NO_SOLVER:
-        return True, False, 0, 0
+        return True, False, 0, 0, 0.0
     if not daqp_prepare(flat, lu, lu_clip, sense, base, last, has_last):
-        return False, False, 0, 0
+        return False, False, 0, 0, 0.0
     if lay[DAQP] == DAQP_SOLVE:
         return daqp_solve(native, words, sense, base, has_last, x, lam, last)
-    return True, False, 0, 0
+    return True, False, 0, 0, 0.0
 
 
 @intrinsic
@@ -317,25 +319,41 @@ def _call_c3(typingctx, fn, a, b, c):
 def daqp_solve(native, words, sense, base, has_last, x, lam, last):
     """DAQP on the prepared buffers (``native``: daqp_native.NativeQP.pointers; its problem
     points to ``sense``), as DaqpSolver.solve: from the warm start, then (if there was one and it
-    did not give an optimal finite x) once cold, with ``base`` copied into ``sense``. An optimal
-    solution's active set goes to ``last``. Returns (True, solved, DAQP's exit flag,
-    iterations) as :func:`build_qp`."""
+    did not give an optimal finite x) once cold, with ``base`` copied into ``sense``. The result
+    struct's values are zeroed before each call (DAQP leaves them as they were when it stops
+    early, and daqp.solve starts from a zeroed struct). An optimal solution's active set goes to
+    ``last``. Returns (True, solved, DAQP's exit flag, iterations, DAQP's own set-up + solve time
+    over the attempts [s]) as :func:`build_qp`."""
     iters = 0
     flag = 0
+    seconds = 0.0
+    times = words.view(np.float64)
     for attempt in range(2 if has_last else 1):
         if attempt == 1:
             sense[:] = base
+        words[RESULT_VALUES:] = 0
         _call_c3(native[FN], native[RES], native[PROB], native[SET])
         flag = words[RESULT_EXITFLAG]
         iters += words[RESULT_ITER]
-        if flag == 1:
-            total = 0.0
-            for i in range(x.shape[0]):
-                total += x[i] * x[i]
-            if math.isfinite(total):
-                active_set(lam, last)
-                return True, True, flag, iters
-    return True, False, flag, iters
+        seconds += times[RESULT_SOLVE_TIME] + times[RESULT_SETUP_TIME]
+        if flag == 1 and _finite(x):
+            active_set(lam, last)
+            return True, True, flag, iters, seconds
+    return True, False, flag, iters, seconds
+
+
+@_jit
+def _finite(x):
+    """Every entry finite (a finite sum of squares, else each one: a sum may overflow)."""
+    total = 0.0
+    for i in range(x.shape[0]):
+        total += x[i] * x[i]
+    if math.isfinite(total):
+        return True
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return True
 
 
 @_jit

@@ -48,7 +48,7 @@ def warm_up(controller_class, robot, cfg) -> bool:
     ok = ctrl.compiled is not None
     for k in range(2):
         res = ctrl.tick(k * cfg.dt, q, np.zeros(nv), obstacles, {})
-        ok = ok and res.fallback != "safe"
+        ok = ok and res.fallback == "none"
     _WARM_UP[0] = ok
     return ok
 
@@ -195,14 +195,14 @@ class CompiledBuild:
             self.lay[k.DAQP] = k.DAQP_SOLVE if solve else k.DAQP_PREPARE
         else:
             lu_clip, sense, base, last, has_last, solve, native, words, x, lam = self._no_solver
-        ok, solved, flag, iters = k.build_qp(
+        ok, solved, flag, iters, seconds = k.build_qp(
             self.lay, self.ws, t, st.q, st.qd, st.M, st.h, st.frame_jacobian, st.frame_velocity,
             st.frame_bias, st.frame_position, c.frame_task.weight_matrix(), e_rot,
             qdd_prev if has_prev else self._zeros, has_prev, st.pair_distance, st.pair_normal,
             st.pair_jacobian, st.pair_velocity, st.pair_bias, st.pair_active, pb._flat, pb._lu,
             lu_clip, sense, base, last, has_last, native, words, x, lam)
         if s is not None:
-            s.prepared(pb, ok, solved, flag, iters)
+            s.prepared(pb, ok, solved, flag, iters, seconds)
         c.frame_task.last_error = self.err
         last_d = c.obstacle.last_distance
         last_d.clear()

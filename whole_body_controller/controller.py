@@ -340,6 +340,7 @@ class WholeBodyController:
         t0 = time.perf_counter() if t0 is None else t0
         self.counters.safe_commands += 1
         self._last_solution = None
+        self.solver.discard_prepared()    # a build of this tick is never solved later
         nv = self.var.nv
         target = np.zeros(nv)
         model = self.robot.model

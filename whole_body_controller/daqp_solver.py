@@ -81,22 +81,27 @@ class DaqpSolver:
                 solve, *native)
 
     def prepared(self, pb: QPProblem, ok: bool, solved: bool = False, flag: int = 0,
-                 iterations: int = 0) -> None:
+                 iterations: int = 0, seconds: float = 0.0) -> None:
         """The compiled build just filled the buffers for ``pb`` (``ok``: the data is finite) and,
-        if it solved it too, DAQP's exit flag and iterations (``solved``: optimal with a finite x,
-        its active set stored): the next :meth:`solve` of ``pb`` uses them."""
-        self._prepared = (pb, ok, solved, flag, iterations)
+        if it solved it too, DAQP's exit flag, iterations and time (``solved``: optimal with a
+        finite x, its active set stored): the next :meth:`solve` of ``pb`` uses them."""
+        self._prepared = (pb, ok, solved, flag, iterations, seconds)
 
-    def _native_result(self, solved: bool, flag: int, iterations: int) -> SolveResult:
-        """The solve the compiled build made (DAQP's C timers of its last attempt as the time)."""
+    def discard_prepared(self) -> None:
+        """Forget a build that was not solved (a tick that failed in between)."""
+        self._prepared = None
+
+    def _native_result(self, solved: bool, flag: int, iterations: int,
+                       seconds: float) -> SolveResult:
+        """The solve the compiled build made; its time is DAQP's own (set-up + solve, every
+        attempt): the wall time of the Python calls is not there to measure."""
         status = "solved" if flag == daqp_sense.OPTIMAL else f"daqp exit flag {flag}"
-        res = self.native.result
-        elapsed = res.setup_time + res.solve_time
         if not solved:
             self._last = None
-            return SolveResult(status, False, None, None, None, iterations, elapsed)
+            return SolveResult(status, False, None, None, None, iterations, seconds)
         self._last = self._last_buf
-        return SolveResult(status, True, self._x, None, self._lam, iterations, elapsed)
+        return SolveResult(status, True, self._x.copy(), None, self._lam.copy(), iterations,
+                           seconds)
 
     def _inputs(self, pb: QPProblem, prepared=None):
         """(lo, hi, warm sense, cold sense) of the hard QP on the problem's own buffers, or None

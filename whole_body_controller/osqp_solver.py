@@ -55,6 +55,9 @@ class OsqpSolver:
         self.kernels = None      # no compiled part (DaqpSolver has one)
         self.native = None       # no C entry point bound (DaqpSolver.bind)
 
+    def discard_prepared(self) -> None:
+        """(Nothing is prepared for OSQP by the compiled build.)"""
+
     def _setup(self, P_mask, A_mask, problem_P, problem_A, q, l, u):
         solver = osqp.OSQP()
         Ppat = _csc_pattern(P_mask)

@@ -64,15 +64,15 @@ class CommandCodec:
     def __init__(self, n: int):
         self.n = int(n)
         self._shapes: dict[int, _Shape] = {}
+        for digits in range(1, MAX_DIGITS + 1):     # all at start-up, none in a callback
+            try:
+                self._shapes[digits] = _Shape(self.n, digits)
+            except LayoutError:                     # (that length: the general path)
+                pass
         self._label_length = struct.Struct("<I").unpack_from
 
     def _shape(self, digits: int) -> _Shape | None:
-        if not 1 <= digits <= MAX_DIGITS:
-            return None
-        shape = self._shapes.get(digits)
-        if shape is None:
-            shape = self._shapes[digits] = _Shape(self.n, digits)
-        return shape
+        return self._shapes.get(digits)
 
     def encode(self, tau: np.ndarray, stamp: float | None) -> bytes:
         """The bytes of ``command_to_msg(tau, stamp)``."""

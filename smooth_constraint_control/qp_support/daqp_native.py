@@ -56,19 +56,24 @@ class Result(ctypes.Structure):
                 ("iter", _I), ("nodes", _I), ("solve_time", _D), ("setup_time", _D)]
 
 
-#: int32 index of exitflag and iter in a Result viewed as int32 (for compiled readers)
+#: a Result viewed as int32 words (for compiled readers): exitflag, iter, and the first word
+#: after the x and λ pointers (the values DAQP writes); viewed as float64: its two timers [s]
 RESULT_EXITFLAG, RESULT_ITER = Result.exitflag.offset // 4, Result.iter.offset // 4
+RESULT_VALUES = Result.fval.offset // 4
+RESULT_SOLVE_TIME, RESULT_SETUP_TIME = Result.solve_time.offset // 8, Result.setup_time.offset // 8
 
 
+@functools.cache
 def available() -> bool:
-    """The installed daqp is a version whose structs are the ones above, and exports the C API."""
+    """The installed daqp is a version whose structs are the ones above, exports the C API, and
+    the call through them agrees with ``daqp.solve`` (:func:`agrees_with_daqp_solve`)."""
     try:
         if metadata.version("daqp") not in SUPPORTED_VERSIONS:
             return False
         _library()
     except (metadata.PackageNotFoundError, ImportError, OSError, AttributeError):
         return False
-    return True
+    return agrees_with_daqp_solve()
 
 
 @functools.cache
@@ -124,7 +129,30 @@ class NativeQP:
         self.result_words = self.memory[at[2] // 8:].view(np.int32)
 
     def solve(self) -> int:
-        """One call from Python (tests, and a caller without compiled code): the exit flag."""
+        """One call from Python (tests, the self-check of :func:`agrees_with_daqp_solve`): the
+        exit flag. The result's values are zeroed first, as ``daqp.solve``'s are."""
+        self.result_words[RESULT_VALUES:] = 0
         fn = ctypes.CFUNCTYPE(None, _P, _P, _P)(int(self.pointers[0]))
         fn(*(int(a) for a in self.pointers[1:]))
         return int(self.result.exitflag)
+
+
+def agrees_with_daqp_solve() -> bool:
+    """The C call through these structs gives ``daqp.solve``'s x, λ and iterations on a small QP
+    with an equality, an active and an inactive bound (a self-check before a caller relies on
+    the layouts: a daqp 0.11.0 built otherwise, e.g. in single precision, fails it)."""
+    H = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]])
+    f = np.array([-1.0, 2.0, -3.0])
+    A = np.array([[1.0, 1.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, -1.0]])
+    upper, lower = np.array([1.0, 0.1, 5.0]), np.array([1.0, -5.0, -5.0])
+    sense = np.array([5, 0, 0], np.intc)
+    x, lam = np.empty(3), np.empty(3)
+    settings = {"primal_tol": 1e-9}
+    try:
+        qp = NativeQP(H, f, A, upper, lower, sense, x, lam, settings)
+        flag = qp.solve()
+        want_x, _fval, want_flag, info = daqp.solve(H, f, A, upper, lower, sense.copy(), **settings)
+    except Exception:  # noqa: BLE001 - any failure: not usable
+        return False
+    return (flag == want_flag == 1 and x.tobytes() == want_x.tobytes()
+            and lam.tobytes() == info["lam"].tobytes() and qp.result.iter == info["iterations"])

@@ -57,7 +57,8 @@ class ControllerLog:
     issue) from a bag. Counters are cumulative over the run at each sample."""
 
     t: np.ndarray                 # (D,) sim time of the tick each sample describes [s]
-    solve_time: np.ndarray        # (D,) wall time of that tick's QP solves [s]
+    solve_time: np.ndarray        # (D,) that tick's QP solve time [s] (wall; DAQP's own timers
+    #                               when the compiled build calls it)
     slack_max: np.ndarray         # (D,) max slack since the previous sample
     status: list
     fallback: list
