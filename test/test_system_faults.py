@@ -69,8 +69,15 @@ def test_smoother_killed_then_restarted(spawn, tmp_path, participant):
     # (and the observer has smoothed messages of its own: its subscriptions may match later)
     assert p.wait(lambda: sim_time(p) > 0.5 and ok_since(0.3) and p.got[contract.SMOOTHED_OBSTACLES],
                   120.0), [diagnostic(d) for d in diags[-3:]]
-    stop_process(smoother, signal.SIGKILL)
+    # killed while its bounds are fresh: in real time on two loaded cores the smoother can fall
+    # behind for a moment (README, the real-time target), and the staleness asserted below must
+    # be the kill's
+    def fresh():
+        got = p.got[contract.SMOOTHED_OBSTACLES]
+        return bool(got) and stamp_ns(got[-1].header.stamp) / NS >= sim_time(p) - BOUND_TIMEOUT / 2
+    assert p.wait(fresh, 60.0), "the smoother's bounds never fresh"
     t_kill = sim_time(p)
+    stop_process(smoother, signal.SIGKILL)
     # what DDS delivered to us before the kill, taken (our executor may lag the controller's)
     count = -1
     while count != len(p.got[contract.SMOOTHED_OBSTACLES]):
