@@ -19,13 +19,13 @@ from collections import OrderedDict
 from typing import Callable
 
 import numpy as np
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from smooth_constraint_control.contract import bound_msgs as bm
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
 
-from .cdr_layout import Layout, LayoutError, Markers, padding, times_ns
+from .cdr_layout import Layout, LayoutError, Markers, layout_of, times_ns
 
 _KEPT = 4   # layouts per codec
 
@@ -55,9 +55,7 @@ class BoundCodec:
         template = self.kind(float(stamp[0]), ids, times, *floats.values())
         msg = self._to_msg(template)
         try:
-            data = serialize_message(msg)
-            pad, size = padding(msg, len(data))
-            layout = Layout(data[:size], floats, {"stamp": stamp, "times": times}, pad)
+            layout = layout_of(msg, floats, {"stamp": stamp, "times": times})
         except LayoutError:
             layout = None
         self._by_key[key] = layout

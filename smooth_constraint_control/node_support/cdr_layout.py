@@ -28,11 +28,11 @@ import struct
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
+from rclpy.serialization import serialize_message
 from rosidl_parser import definition as d
 
 NS = 1_000_000_000
 _ENCAPSULATION = 4                 # CDR header; float64 and int32 are aligned after it
-ENCAPSULATION = _ENCAPSULATION     # (for codecs that place a field themselves)
 _SEC_BASE = 4_000_001              # second markers: odd, above any length, exact in ns as float64
 _FLOAT_BASE, _FLOAT_STEP = 3.0, 2.0 ** -30
 
@@ -134,6 +134,14 @@ def _find(words: np.ndarray, markers: np.ndarray, what: str) -> np.ndarray:
     return idx.reshape(markers.shape)
 
 
+def layout_of(msg, floats: Mapping[str, np.ndarray], times: Mapping[str, np.ndarray]) -> Layout:
+    """The layout of ``msg``, a message built with the marker values ``floats`` and ``times``
+    (:class:`Markers`), from rclpy's own serialization of it."""
+    data = serialize_message(msg)
+    pad, size = padding(msg, len(data))
+    return Layout(data[:size], floats, times, pad)
+
+
 class Layout:
     """The slots of one message shape: float64 fields and time fields (see the module doc)."""
 
@@ -161,6 +169,25 @@ class Layout:
     @property
     def size(self) -> int:
         return len(self.template)
+
+    def float_span(self, name: str) -> tuple[int, int]:
+        """(byte offset, count) of float field ``name``; LayoutError unless it is one contiguous
+        run of words in a 1-D field."""
+        idx = self.floats[name]
+        sl = _as_slice(idx)
+        if not isinstance(sl, slice) or idx.ndim != 1:
+            raise LayoutError(f"{name}: not one contiguous run of words")
+        return _ENCAPSULATION + 8 * sl.start, sl.stop - sl.start
+
+    def structure_runs(self, exclude: slice | None = None) -> list[tuple[int, int, bytes]]:
+        """The structural bytes (outside the slots and the padding; also outside ``exclude``) as
+        runs (start, stop, template bytes): what bytes of this shape hold, compared run by run."""
+        structural = np.zeros(self.size, dtype=bool)
+        structural[self._where] = True
+        if exclude is not None:
+            structural[exclude] = False
+        edges = np.flatnonzero(np.diff(np.r_[0, structural.astype(np.int8), 0]))
+        return [(int(a), int(b), self.template[a:b]) for a, b in zip(edges[::2], edges[1::2])]
 
     def encode(self, floats: Mapping[str, np.ndarray], ns: Mapping[str, np.ndarray]) -> bytes:
         """The bytes of the message with these float64 values and times (integer ns >= 0)."""
@@ -260,18 +287,9 @@ class SlotReader:
     whose float fields are not contiguous runs."""
 
     def __init__(self, layout: Layout):
-        where = layout._where
-        cuts = np.flatnonzero(np.diff(where) != 1) + 1
-        tmpl = layout.template
         self._size = layout.size
-        self._runs = [(int(r[0]), int(r[-1]) + 1, tmpl[int(r[0]):int(r[-1]) + 1])
-                      for r in np.split(where, cuts) if len(r)]
-        self._floats = {}
-        for name, idx in layout.floats.items():
-            sl = _as_slice(idx)
-            if not isinstance(sl, slice) or idx.ndim != 1:
-                raise LayoutError(f"{name}: not one contiguous run of words")
-            self._floats[name] = (_ENCAPSULATION + 8 * sl.start, sl.stop - sl.start)
+        self._runs = layout.structure_runs()
+        self._floats = {name: layout.float_span(name) for name in layout.floats}
         self._times = {k: _ENCAPSULATION + 4 * int(idx.ravel()[0])
                        for k, idx in layout.times.items() if idx.size == 1}
 

@@ -23,11 +23,10 @@ from rclpy.serialization import serialize_message
 
 from smooth_constraint_control.contract.command_msgs import LABEL_PREFIX, command_to_msg
 
-from .cdr_layout import ENCAPSULATION, Layout, LayoutError, Markers, padding
+from .cdr_layout import NS, LayoutError, Markers, layout_of
 
 _PREFIX = f"{LABEL_PREFIX}@".encode()
 MAX_DIGITS = 9                       # seconds < 1e9: a builtin_interfaces Time (int32) holds them
-_NS = 1_000_000_000
 
 
 class _Shape:
@@ -36,23 +35,12 @@ class _Shape:
     def __init__(self, n: int, digits: int):
         markers = Markers().floats(n)
         msg = command_to_msg(markers, float("1" * digits) + 0.5)     # "joints@11..1.500000000"
-        data = serialize_message(msg)
-        pad, size = padding(msg, len(data))
-        layout = Layout(data[:size], {"data": markers}, {}, pad)
+        layout = layout_of(msg, {"data": markers}, {})
         self.template, self.size = layout.template, layout.size
         at = self.template.index(_PREFIX) + len(_PREFIX)
         self.digits = slice(at, at + digits + 10)                   # "<sec>.<nanosec>"
-        idx = layout.floats["data"]
-        self.data = (ENCAPSULATION + 8 * int(idx[0]), n)
-        if not np.array_equal(idx, np.arange(idx[0], idx[0] + n)):
-            raise LayoutError("command data: not one contiguous run of words")
-        variable = np.zeros(self.size, bool)
-        variable[self.digits] = True
-        variable[self.data[0]:self.data[0] + 8 * n] = True
-        variable[np.asarray(pad, dtype=np.int64)] = True
-        cuts = np.flatnonzero(np.diff(variable.astype(np.int8))) + 1
-        self.runs = [(int(r[0]), int(r[-1]) + 1, self.template[int(r[0]):int(r[-1]) + 1])
-                     for r in np.split(np.arange(self.size), cuts) if not variable[r[0]]]
+        self.data = layout.float_span("data")
+        self.runs = layout.structure_runs(exclude=self.digits)
         self.buffer = bytearray(self.template)
         self.floats = np.frombuffer(self.buffer, "<f8", n, self.data[0])
         self.pattern = re.compile(rb"\d{%d}\.\d{9}" % digits)
@@ -78,7 +66,7 @@ class CommandCodec:
         """The bytes of ``command_to_msg(tau, stamp)``."""
         tau = np.asarray(tau, dtype=float)
         if stamp is not None and tau.shape == (self.n,):
-            sec, nanosec = divmod(int(round(stamp * 1e9)), _NS)    # bound_msgs.time_to_msg
+            sec, nanosec = divmod(int(round(stamp * 1e9)), NS)    # bound_msgs.time_to_msg
             text = f"{sec}.{nanosec:09d}".encode()
             shape = self._shape(len(text) - 10) if sec >= 0 else None
             if shape is not None:

@@ -23,14 +23,13 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from rclpy.serialization import serialize_message
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from smooth_constraint_control.contract.bound_msgs import WORLD_FRAME, time_to_msg
 
-from .cdr_layout import Layout, Markers, SlotReader, SlotWriter, padding
+from .cdr_layout import Markers, SlotReader, SlotWriter, layout_of
 
 FIELDS = ("position", "velocity", "effort")
 
@@ -42,10 +41,8 @@ class StampedCodec:
     gives None for bytes of another shape."""
 
     def __init__(self, msg, arrays: dict[str, np.ndarray], stamp: float):
-        data = serialize_message(msg)
-        pad, size = padding(msg, len(data))
         self.fields = tuple(arrays)
-        self.layout = Layout(data[:size], arrays, {"stamp": [stamp]}, pad)
+        self.layout = layout_of(msg, arrays, {"stamp": [stamp]})
         #: ``encode(ns, *values) -> bytes``: the bytes of the message stamped ``ns`` [integer ns]
         #: with these field values (``SlotWriter.stamped``: written in place, copied out)
         self.encode = SlotWriter(self.layout).stamped("stamp", self.fields)
