@@ -54,8 +54,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import MessageError
-from smooth_constraint_control.contract.command_msgs import (check_command, command_from_msg,
-                                                             command_label)
+from smooth_constraint_control.contract.command_msgs import check_command, command_label
 from smooth_constraint_control.node_support.command_codec import CommandCodec
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.lifecycle import (CallerSpin, StopSignals, run_node,
@@ -155,27 +154,21 @@ class SimBridgeNode(SimLoop, Node):
     def _on_command(self, data: bytes) -> None:
         """A command taken serialized: the controller's labelled shape read by the codec, any
         other the general way (deserialized: command_from_msg); undecodable bytes are dropped."""
-        n = len(self.joint_names)
-        fast = self._cmd_codec.decode(data)
-        if fast is not None:
-            tau, stamp = fast
+        got = self._cmd_codec.decode(data)
+        if got is None:
             try:
-                self._inbox.put(Command(check_command(tau, n), stamp, True))
-            except MessageError as exc:
-                self._inbox.put(Command(tau, stamp, False, str(exc)))
-            return
+                msg = deserialize_message(data, Float64MultiArray)
+            except Exception as exc:  # noqa: BLE001 - undecodable bytes are dropped alike
+                self.get_logger().warning(f"command of {len(data)} bytes not decodable "
+                                          f"({type(exc).__name__}); dropped",
+                                          throttle_duration_sec=1.0)
+                return
+            got = np.array(msg.data, dtype=float), command_label(msg)   # (command_from_msg)
+        tau, stamp = got
         try:
-            msg = deserialize_message(data, Float64MultiArray)
-        except Exception as exc:  # noqa: BLE001 - undecodable bytes are dropped alike
-            self.get_logger().warning(f"command of {len(data)} bytes not decodable "
-                                      f"({type(exc).__name__}); dropped", throttle_duration_sec=1.0)
-            return
-        try:
-            tau, stamp = command_from_msg(msg, n)
-            self._inbox.put(Command(tau, stamp, True))
+            self._inbox.put(Command(check_command(tau, len(self.joint_names)), stamp, True))
         except MessageError as exc:
-            self._inbox.put(Command(np.array(msg.data, dtype=float), command_label(msg), False,
-                                     str(exc)))
+            self._inbox.put(Command(tau, stamp, False, str(exc)))
 
     def _on_graph(self) -> None:
         self._conflicts = self._watch.conflicts()

@@ -162,9 +162,11 @@ class RobotState:
         self._nearest1 = {oid: [r.getNearestPoint1 for r in res] for oid, res in self._results.items()}
         # the compiled path's reads: the unbound accessors mapped over the results (the fewest
         # Python steps per pair), the witness points concatenated into a flat view of their rows
-        result_type = type(results[0]) if results else None
-        self._min_distance_of = result_type.min_distance.fget if results else None
-        self._nearest_point_of = result_type.getNearestPoint1 if results else None
+        self._min_distance_of = self._nearest_point_of = None
+        if results:
+            result_type = type(results[0])
+            self._min_distance_of = result_type.min_distance.fget
+            self._nearest_point_of = result_type.getNearestPoint1
         self._support_f = supp.astype(float)
         # the obstacle's own placement in geom_data.oMg (a reference: set in place each tick)
         self._obstacle_oMg = {oid: self.geom_data.oMg[g] for oid, g in self._obstacle_geom.items()}
