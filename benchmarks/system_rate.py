@@ -3,12 +3,15 @@
 drifting load hits each alike; medians and the spread.
 
 - lockstep real-time factor: the in-process loop; over ROS four processes with and without the
-  recorder; the four nodes composed in one process (with the recorder);
-- real-time mode (four processes, and composed; with the recorder): the share of overrun steps and
-  of safe-hold steps (the sim's final summary), the stale-bounds errors (the controller's log) and
-  the factor;
+  recorder; the four nodes composed in one process; the smoother apart and the others composed
+  (``split``; both with the recorder);
+- real-time mode (four processes, composed and split; with the recorder): the share of overrun
+  steps and of safe-hold steps (the sim's final summary), the stale-bounds errors (the
+  controller's log) and the factor;
 - the floor: ``floor_loop.py``, a bare MuJoCo process and a lean Pinocchio + DAQP process in
-  lockstep, with rclpy's ``SingleThreadedExecutor`` and with the package's receive loop.
+  lockstep, with rclpy's ``SingleThreadedExecutor`` and with the package's receive loop; for the
+  real-time mode ``timer_floor.py``, a bare 1 kHz Python loop with 0.5 ms of work per period (no
+  ROS) under the sim's overrun rule: the host's own overrun share.
 
     .venv/bin/python benchmarks/system_rate.py [--duration 3] [--repetitions 3]
 
@@ -30,23 +33,27 @@ import time
 from pathlib import Path
 
 import floor_loop
+import timer_floor
 from timing import machine, sim_summary
 
 SCENARIO, METHOD = "e2_obstacle.yaml", "mpc_dynamic"
-LOCKSTEP = {   # name: (composed, recorder)
-    "four_processes": (False, True),
-    "four_processes_no_recorder": (False, False),
-    "composed": (True, True),
+FLOOR_BUSY = 0.5e-3   # [s] of work per 1 ms period in the real-time floor (timer_floor.py)
+LOCKSTEP = {   # name: (layout, recorder)
+    "four_processes": ("processes", True),
+    "four_processes_no_recorder": ("processes", False),
+    "composed": ("composed", True),
+    "split": ("split", True),
 }
-REALTIME = {"four_processes": False, "composed": True}   # name: composed (with the recorder)
+#: name: layout (with the recorder)
+REALTIME = {"four_processes": "processes", "composed": "composed", "split": "split"}
 
 
-def ros_run(duration: float, composed: bool = False, recorder: bool = True,
+def ros_run(duration: float, layout: str = "processes", recorder: bool = True,
             mode: str = "lockstep") -> dict:
     from smooth_constraint_control.system.launcher import run_system
     with tempfile.TemporaryDirectory(prefix="system_rate_") as tmp:
         res = run_system(SCENARIO, method=METHOD, bag=Path(tmp) / "bag" if recorder else None,
-                         duration=duration, composed=composed, mode=mode,
+                         duration=duration, layout=layout, mode=mode,
                          log_dir=Path(tmp) / "logs")
         if not res.ok:
             raise RuntimeError(f"run failed: {res.returncodes} {res.problems}")
@@ -89,20 +96,23 @@ def measure(duration: float = 3.0, repetitions: int = 3) -> dict:
     rates: dict[str, list[float]] = {"in_process": [], **{k: [] for k in LOCKSTEP},
                                       "floor_single_threaded": [], "floor_receive_loop": []}
     realtime: dict[str, list[dict]] = {k: [] for k in REALTIME}
+    timer: list[float] = []
     start = machine()
     for _ in range(repetitions):
         rates["in_process"].append(in_process_rate(duration))
-        for name, (composed, recorder) in LOCKSTEP.items():
-            rates[name].append(ros_run(duration, composed, recorder)["real_time_factor"])
-        for name, composed in REALTIME.items():
-            realtime[name].append(ros_run(duration, composed, mode="realtime"))
+        for name, (layout, recorder) in LOCKSTEP.items():
+            rates[name].append(ros_run(duration, layout, recorder)["real_time_factor"])
+        for name, layout in REALTIME.items():
+            realtime[name].append(ros_run(duration, layout, mode="realtime"))
         rates["floor_single_threaded"].append(_floor("single", duration))
         rates["floor_receive_loop"].append(_floor("waitset", duration))
+        timer.append(timer_floor.measure(round(duration * 1000), FLOOR_BUSY)["overrun_share"])
     out = {"scenario": SCENARIO, "method": METHOD, "duration_s": duration,
            "repetitions": repetitions, "machine_start": start, "machine_end": machine(),
            "lockstep_real_time_factor": {k: _spread(v) for k, v in rates.items()},
            "realtime_mode": {name: {k: _spread([r[k] for r in runs]) for k in runs[0]}
-                             for name, runs in realtime.items()}}
+                             for name, runs in realtime.items()},
+           "realtime_floor_overrun_share": {**_spread(timer), "busy_ms": FLOOR_BUSY * 1e3}}
     return out
 
 
@@ -123,6 +133,11 @@ def table(r: dict) -> str:
         cells = [f"{fmt.format(rt[n][key]['median'])} ({fmt.format(rt[n][key]['min'])}–"
                  f"{fmt.format(rt[n][key]['max'])})" for n in names]
         lines.append(f"| {key.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    f = r.get("realtime_floor_overrun_share")
+    if f:
+        lines += ["", f"Floor of the overrun share on this host: a bare 1 kHz Python loop with "
+                      f"{f['busy_ms']:g} ms of work per period (`benchmarks/timer_floor.py`, "
+                      f"SCHED_FIFO, no ROS): {f['median']:.2%} ({f['min']:.2%}–{f['max']:.2%})."]
     return "\n".join(lines)
 
 

@@ -6,7 +6,7 @@ set; the launch ends when the scenario ends, and with exit code 1 when a node fa
     ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml \\
         method:=mpc_dynamic bag:=results/e2_iv [duration:=4.3] [mode:=realtime] \\
         [set:="smoother.alpha=1e5 sim.real_time_factor=0.5"] [record_params:="compression:=zstd"] \
-        [composed:=true]
+        [layout:=processes|composed|split]
 
 docs/system.md describes the system; ``python -m smooth_constraint_control.system.run`` is the
 same without a ROS install.
@@ -37,7 +37,9 @@ ARGUMENTS = {   # name: (default, description)
     "set": ("", "space-separated SECTION.NAME=VALUE overrides, SECTION in controller, smoother, "
                 "sim (docs/parameters.md)"),
     "record_params": ("", "space-separated NAME:=VALUE parameters of the recorder"),
-    "composed": ("false", "true: the nodes in one process on one executor (system_container)"),
+    "layout": ("processes", "the processes: processes (one per node), composed (one "
+                            "system_container) or split (the smoother apart, the others composed)"),
+    "composed": ("false", "true: the same as layout:=composed"),
 }
 
 
@@ -69,7 +71,7 @@ def _on_exit(name, sim):
 
 def _system(context):
     from smooth_constraint_control.system.dds import profile_settings
-    from smooth_constraint_control.system.description import SIM, describe
+    from smooth_constraint_control.system.description import SIM, describe, process_groups
     from smooth_constraint_control.system.launcher import param_files
     from smooth_constraint_control.system.processes import container_arguments
     from smooth_constraint_control.system.run_config import parse_sets
@@ -82,25 +84,30 @@ def _system(context):
                       duration=float(arg("duration")) if arg("duration") else None,
                       mode=arg("mode"), bag=os.path.abspath(arg("bag")) if arg("bag") else None,
                       recorder_params=arg("record_params").split())
+    composed = arg("composed").lower() in ("true", "1", "yes")
+    if composed and arg("layout") not in ("processes", "composed"):
+        raise ValueError(f"composed:=true and layout:={arg('layout')}: choose one")
+    groups = process_groups(system.names, "composed" if composed else arg("layout"))
     share = get_package_share_directory(PACKAGE)
     actions = [SetEnvironmentVariable(k, v) for k, v in profile_settings(os.environ).items()]
-    if arg("composed").lower() in ("true", "1", "yes"):
-        # the container takes parameter files (the launcher's own, written for this launch)
-        folder = tempfile.mkdtemp(prefix="scc_launch_")
-        files = param_files(system, Path(folder))
-        node = Node(package=PACKAGE, executable=CONTAINER_EXECUTABLE, output="screen",
-                    arguments=container_arguments(files))
-        return actions + [node, RegisterEventHandler(OnProcessExit(
-            target_action=node, on_exit=_on_exit(CONTAINER_EXECUTABLE, CONTAINER_EXECUTABLE))),
-            RegisterEventHandler(OnShutdown(
-                on_shutdown=lambda event, context: shutil.rmtree(folder, ignore_errors=True)))]
-    for spec in system.nodes:
-        params = [os.path.join(share, "config", spec.config)] if spec.config else []
-        params.append({k: _plain(v) for k, v in spec.parameters.items()})
-        node = Node(package=PACKAGE, executable=spec.name, name=spec.name, output="screen",
-                    parameters=params)
-        actions += [node, RegisterEventHandler(OnProcessExit(target_action=node,
-                                                             on_exit=_on_exit(spec.name, SIM)))]
+    for group in groups:
+        if group.composed:
+            # the container takes parameter files (the launcher's own, written for this launch)
+            folder = tempfile.mkdtemp(prefix="scc_launch_")
+            files = param_files(system, Path(folder))
+            node = Node(package=PACKAGE, executable=CONTAINER_EXECUTABLE, output="screen",
+                        arguments=container_arguments({n: files[n] for n in group.nodes}))
+            actions.append(RegisterEventHandler(OnShutdown(
+                on_shutdown=lambda event, context, f=folder: shutil.rmtree(f, ignore_errors=True))))
+        else:
+            spec = system.node(group.name)
+            params = [os.path.join(share, "config", spec.config)] if spec.config else []
+            params.append({k: _plain(v) for k, v in spec.parameters.items()})
+            node = Node(package=PACKAGE, executable=spec.name, name=spec.name, output="screen",
+                        parameters=params)
+        ends = SIM in group.nodes        # the sim's process: its end is the scenario's
+        actions += [node, RegisterEventHandler(OnProcessExit(
+            target_action=node, on_exit=_on_exit(group.name, group.name if ends else SIM)))]
     return actions
 
 

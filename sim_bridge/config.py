@@ -34,6 +34,12 @@ class SimBridgeConfig(NodeConfig):
                                        max=3600.0)
     real_time_factor: float = parameter(1.0, "realtime mode (and lockstep on the safe hold): sim "
                                         "seconds per wall second", min=0.01, max=100.0, live=True)
+    thread_priority: int = parameter(50, "realtime mode: SCHED_FIFO priority (1-99) of the "
+                                     "thread of the sim's loop while it runs (in a container "
+                                     "also the callbacks it executes), as ros2_control's "
+                                     "controller_manager thread_priority; not permitted (no "
+                                     "CAP_SYS_NICE or rtprio limit): a warning and the default "
+                                     "scheduler; 0 = the default scheduler", min=0, max=99)
     joint_damping: float = parameter(0.0, "viscous damping of every joint in MuJoCo [N m s/rad]",
                                      min=0.0, max=100.0)
     joint_friction: float = parameter(0.0, "Coulomb friction (frictionloss) of every joint in "

@@ -20,9 +20,9 @@ Modes (parameter ``mode``):
   the command sequence only, not on CPU speed. No command within ``command_timeout`` (the first
   one: ``startup_timeout``) → watchdog: safe hold for the step; while engaged the sim runs paced at
   ``real_time_factor`` on the hold, and any valid command releases it.
-- ``realtime`` (live demo): after the same wait for the peers, free-running at
-  dt / ``real_time_factor`` of wall clock; each step
-  applies the latest valid command, or the safe hold when none came within ``command_timeout``;
+- ``realtime`` (live demo): after the same wait for the peers and step 0 as in lockstep (the
+  first command awaited up to ``startup_timeout``: no safe hold while the controller starts),
+  free-running at dt / ``real_time_factor`` of wall clock; each step applies the latest valid command, or the safe hold when none came within ``command_timeout``;
   a step that ends after its deadline is an overrun (counted, in diagnostics, and the schedule
   restarts from now rather than catching up).
 

@@ -6,12 +6,46 @@ with the latest valid command). The loop runs in the node's own thread or in the
 
 from __future__ import annotations
 
+import os
 import queue
 import time
 from typing import Callable
 
 from .command_intake import Command, Verdict
 from .watchdog import Match
+
+
+class RealtimePriority:
+    """The calling thread under SCHED_FIFO ``priority`` inside the ``with`` block, its policy as
+    before after it (0: unchanged). Not permitted here (no CAP_SYS_NICE, an rtprio limit, not
+    Linux): one warning and the thread keeps its scheduler."""
+
+    def __init__(self, priority: int, logger):
+        self.priority, self.logger = priority, logger
+        self._before = None
+
+    def __enter__(self):
+        if self.priority <= 0:
+            return self
+        try:
+            before = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+        except (OSError, AttributeError) as exc:
+            self.logger.warning(f"thread_priority {self.priority}: SCHED_FIFO not permitted "
+                                f"({exc}); the loop runs under the default scheduler")
+            return self
+        self._before = before
+        self.logger.info(f"the loop's thread runs under SCHED_FIFO priority {self.priority}")
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        if self._before is not None:
+            policy, param = self._before
+            try:
+                os.sched_setscheduler(0, policy, param)
+            except OSError as exc:
+                self.logger.warning(f"the loop's scheduler not restored: {exc}")
+            self._before = None
 
 
 class SimLoop:
@@ -91,9 +125,20 @@ class SimLoop:
 
     def _run_realtime(self) -> None:
         self._wait_for_peers()
+        with RealtimePriority(self.config.thread_priority, self.get_logger()):
+            self._free_run()
+
+    def _free_run(self) -> None:
         w, wd = self.world, self.watchdog
         wd.feed(time.monotonic())
-        latest = None
+        # step 0 as in lockstep: the controller's answer to the first state is awaited (up to
+        # startup_timeout), so a live start has no safe-hold step before the first command
+        self._publish_state(w.k)
+        latest = self._await_command(w.k)
+        if self._stop.is_set():
+            return
+        self._step(latest)
+        self._after_step()
         next_deadline = time.monotonic()
         while not w.done and not self._stop.is_set():
             self._publish_state(w.k)

@@ -1,6 +1,7 @@
 """The per-step messages of the sim as serialized bytes: ``/clock``, ``/contact_wrench`` and
 ``/joint_states`` written in place into the CDR bytes of their own messages
-(node_support.cdr_layout), what the node publishes (``publish(bytes)``) every step.
+(node_support.cdr_layout), what the node publishes (``publish(bytes)``) every step; the
+previews of an MPC step by node_support.bound_codecs.
 
 The codecs are node_support.state_codecs' (the controller reads /joint_states and
 /contact_wrench with the same layouts), found once from marker values: the bytes equal what a
@@ -18,7 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from smooth_constraint_control.contract import topics
-from smooth_constraint_control.contract.bound_msgs import force_preview_to_msg, obstacle_preview_to_msg
+from smooth_constraint_control.node_support.bound_codecs import force_preview_codec, obstacle_preview_codec
 from smooth_constraint_control.node_support.state_codecs import ClockCodec, JointStateCodec, WrenchCodec
 
 from .world import ContactWrench, SimWorld
@@ -30,17 +31,20 @@ def time_ns(t: float) -> int:
 
 
 class SimStateCodec:
-    """The serialized /clock, /contact_wrench and /joint_states of a step (module docstring)."""
+    """The serialized /clock, /contact_wrench and /joint_states of a step, and the previews of an
+    MPC step (module docstring)."""
 
     def __init__(self, joint_names: Sequence[str]):
         self._clock = ClockCodec()
         self._wrench = WrenchCodec()
         self._js = JointStateCodec(joint_names)
+        self._force_preview = force_preview_codec()
+        self._obstacle_preview = obstacle_preview_codec()
 
     def step(self, world: SimWorld, k: int, previews: bool = True) -> list[tuple[str, object]]:
         """What the node publishes for the state of step k, in the lockstep protocol's order
         (docs/lockstep_protocol.md): [(topic, bytes or message)] — /clock, the two previews on
-        MPC steps (messages: a few points every T), /contact_wrench, /joint_states."""
+        MPC steps (node_support.bound_codecs), /contact_wrench, /joint_states."""
         p = world.player
         ns = p.t_ns(k)          # = time_ns(p.time(k)): k dt in ns, exact in float64
         wrench = world.contact_wrench()
@@ -49,8 +53,9 @@ class SimStateCodec:
         if not (previews and p.is_mpc_step(k)):
             return [(topics.CLOCK, self._clock.encode(ns)), *state]
         return [(topics.CLOCK, self._clock.encode(ns)),
-                (topics.FORCE_LIMIT_PREVIEW, force_preview_to_msg(p.force_preview(k))),
-                (topics.OBSTACLE_PREVIEW, obstacle_preview_to_msg(p.obstacle_preview(k))), *state]
+                (topics.FORCE_LIMIT_PREVIEW, self._force_preview.encode(p.force_preview(k))),
+                (topics.OBSTACLE_PREVIEW, self._obstacle_preview.encode(p.obstacle_preview(k))),
+                *state]
 
     def clock(self, ns: int) -> bytes:
         return self._clock.encode(ns)

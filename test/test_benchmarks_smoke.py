@@ -148,6 +148,18 @@ def test_floor_loop_runs_both_loops():
         assert out.get("steps") == 200 and out["real_time_factor"] > 0, out
 
 
+def test_timer_floor_counts_overruns_by_the_sims_rule():
+    """benchmarks/timer_floor.py: work shorter than the period fits (the count is a share in
+    [0, 1]); work longer than the period overruns every period; the scheduler is put back."""
+    tf = importlib.import_module("timer_floor")
+    import os
+    before = os.sched_getscheduler(0)
+    fits = tf.measure(50, busy=0.1e-3)
+    assert 0.0 <= fits["overrun_share"] <= 1.0 and fits["steps"] == 50
+    assert tf.measure(20, busy=2e-3)["overrun_share"] == 1.0
+    assert os.sched_getscheduler(0) == before
+
+
 def test_executor_roundtrip_measures_the_single_threaded_hop():
     """benchmarks/executor_roundtrip.py: the echo with rclpy's SingleThreadedExecutor answers
     every ping (the numbers are well formed); the EventsExecutor row is reported either way

@@ -1,5 +1,6 @@
-"""The smoothed bounds' serialized path (node_support.bound_codecs): the smoother publishes the
-bytes a codec writes, the controller reads its raw subscriptions with a codec. Checked against
+"""The bounds' serialized path (node_support.bound_codecs): the smoother publishes the bytes a
+codec writes, the controller reads its raw subscriptions with a codec, the sim publishes its
+previews' bytes. Checked against
 the general path, rclpy's own serializer and the contract's converters: the bytes deserialize to
 ``*_to_msg(v)`` and equal ``serialize_message(*_to_msg(v))`` byte for byte but CDR's padding (left
 uninitialised by the serializer, zeros here), the values read are equal to
@@ -16,8 +17,10 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory  # noqa: E402
 
 from smooth_constraint_control.contract import bound_msgs as bm  # noqa: E402
-from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles  # noqa: E402
-from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec  # noqa: E402
+from smooth_constraint_control.contract.bounds import (ForceLimitPreview, ObstaclePreview,  # noqa: E402
+                                                       SmoothedForceLimits, SmoothedObstacles)
+from smooth_constraint_control.node_support.bound_codecs import (force_codec, force_preview_codec,  # noqa: E402
+                                                                 obstacle_preview_codec, obstacles_codec)
 from smooth_constraint_control.node_support.cdr_layout import padding  # noqa: E402
 from wire import wire_bytes  # noqa: E402
 
@@ -35,6 +38,19 @@ def force(rng, ids=("contact_normal",), points=151):
                                rng.uniform(0, 60, (points, len(ids))), rng.normal(size=(points, len(ids))))
 
 
+def obstacle_preview(rng, ids=("obstacle_1", "obstacle_2"), points=16):
+    """A raw preview: the schedule's few points (non-uniform times), as the sim publishes it."""
+    times = np.round(np.cumsum(rng.uniform(0.001, 0.2, points)) - 0.001, 9)
+    return ObstaclePreview(float(rng.uniform(0, 50)), tuple(ids), times,
+                           rng.normal(size=(points, len(ids), 3)))
+
+
+def force_preview(rng, ids=("contact_normal",), points=16):
+    times = np.round(np.cumsum(rng.uniform(0.001, 0.2, points)) - 0.001, 9)
+    return ForceLimitPreview(float(rng.uniform(0, 50)), tuple(ids), times,
+                             rng.uniform(0, 60, (points, len(ids))))
+
+
 def same(a, b):
     """Equal bit for bit: stamp, ids, times and every array."""
     assert a.stamp == b.stamp and a.ids == b.ids
@@ -46,7 +62,11 @@ def same(a, b):
 
 CASES = [(obstacles_codec, obstacles, bm.smoothed_obstacles_to_msg, bm.smoothed_obstacles_from_msg,
           MultiDOFJointTrajectory),
-         (force_codec, force, bm.smoothed_force_to_msg, bm.smoothed_force_from_msg, JointTrajectory)]
+         (force_codec, force, bm.smoothed_force_to_msg, bm.smoothed_force_from_msg, JointTrajectory),
+         (obstacle_preview_codec, obstacle_preview, bm.obstacle_preview_to_msg,
+          bm.obstacle_preview_from_msg, MultiDOFJointTrajectory),
+         (force_preview_codec, force_preview, bm.force_preview_to_msg, bm.force_preview_from_msg,
+          JointTrajectory)]
 
 
 @pytest.mark.parametrize("make_codec,make,to_msg,from_msg,msg_type", CASES)

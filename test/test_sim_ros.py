@@ -194,8 +194,10 @@ def test_bad_scenario_file_exits_with_a_clear_error(spawn, tmp_path):
 
 
 def test_realtime_mode_runs_free_and_holds_without_commands(lwr, tmp_path, spawn, peer):
-    """Realtime: the clock advances without waiting; commands are applied while they come; when
-    they stop, the watchdog's hold takes over after the timeout; the run ends with exit 0."""
+    """Realtime: step 0 awaits the first command (here 0.2 s late, four command timeouts: no
+    safe hold at the start), then the clock advances without waiting; commands are applied while
+    they come; when they stop, the watchdog's hold takes over after the timeout (its one
+    engagement); the run ends with exit 0."""
     steps = 500
     proc = spawn([SIM, "--ros-args", "-p", f"scenario_file:={_short_scenario(tmp_path, steps * DT)}",
                   "-p", "mode:=realtime", "-p", "command_timeout:=0.05",
@@ -208,6 +210,8 @@ def test_realtime_mode_runs_free_and_holds_without_commands(lwr, tmp_path, spawn
         except queue.Empty:
             continue
         if time_from_msg(state.header.stamp) < 0.15:
+            if answered == 0:
+                time.sleep(0.2)
             peer.pub.publish(command_to_msg(g(state), None))  # unlabelled, like a plain client
             answered += 1
     assert proc.returncode == 0 and answered > 0

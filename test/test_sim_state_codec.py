@@ -14,11 +14,14 @@ from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory  # noqa: E402
 
 from sim_bridge.messages import clock_msg, joint_state_msg, wrench_msg  # noqa: E402
 from sim_bridge.state_codec import SimStateCodec, time_ns  # noqa: E402
 from sim_bridge.world import ContactWrench, SimWorld  # noqa: E402
 from smooth_constraint_control.contract import topics  # noqa: E402
+from smooth_constraint_control.contract.bound_msgs import (force_preview_to_msg,  # noqa: E402
+                                                           obstacle_preview_to_msg)
 from smooth_constraint_control.contract.scenario_file import load_scenario  # noqa: E402
 from smooth_constraint_control.node_support.cdr_layout import padding  # noqa: E402
 from wire import wire_bytes  # noqa: E402
@@ -82,10 +85,11 @@ def test_the_bytes_are_what_an_rclpy_publisher_of_the_messages_sends(lwr):
         assert deserialize_message(wire_codec, kind) == msg
 
 
-def test_a_step_is_published_in_the_protocols_order(lwr):
-    """/clock, the previews on MPC steps only, /contact_wrench, /joint_states (stamped t_k, the
-    world's state), as docs/lockstep_protocol.md orders them."""
-    scenario = load_scenario("e2_obstacle.yaml", lwr)
+@pytest.mark.parametrize("scenario_file", ["e2_obstacle.yaml", "e1_force.yaml"])
+def test_a_step_is_published_in_the_protocols_order(lwr, scenario_file):
+    """/clock, the previews on MPC steps only (the contract's preview messages), /contact_wrench,
+    /joint_states (stamped t_k, the world's state), as docs/lockstep_protocol.md orders them."""
+    scenario = load_scenario(scenario_file, lwr)
     w = SimWorld(scenario, lwr)
     codec = SimStateCodec(lwr.joint_names)
     mpc_steps = [k for k in range(25) if w.player.is_mpc_step(k)]
@@ -95,6 +99,12 @@ def test_a_step_is_published_in_the_protocols_order(lwr):
         order = [topic for topic, _ in out]
         previews = [topics.FORCE_LIMIT_PREVIEW, topics.OBSTACLE_PREVIEW] if k in mpc_steps else []
         assert order == [topics.CLOCK, *previews, topics.CONTACT_WRENCH, topics.JOINT_STATES]
+        if previews:    # the codecs' bytes: the contract's preview messages
+            for (_, data), kind, msg in (
+                    (out[1], JointTrajectory, force_preview_to_msg(w.player.force_preview(k))),
+                    (out[2], MultiDOFJointTrajectory,
+                     obstacle_preview_to_msg(w.player.obstacle_preview(k)))):
+                assert isinstance(data, bytes) and deserialize_message(data, kind) == msg
         js = deserialize_message(out[-1][1], JointState)
         assert (js.header.stamp.sec, js.header.stamp.nanosec) == divmod(w.player.t_ns(k), 10 ** 9)
         assert list(js.name) == list(lwr.joint_names)

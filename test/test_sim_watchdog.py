@@ -72,3 +72,42 @@ def test_safe_hold_stops_the_arm_and_releases(lwr):
     assert np.ptp(qs, axis=0).max() < 1e-4  # and it stays there
     assert wd.engagements == 1 and wd.releases == 1 and not wd.engaged
     assert w.hold_steps == pytest.approx(850, abs=2)  # 0.35 s … 1.2 s
+
+
+class _Log:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text):
+        self.lines.append(("info", text))
+
+    def warning(self, text):
+        self.lines.append(("warning", text))
+
+
+def test_realtime_priority_inside_the_block_only_and_a_warning_when_refused(monkeypatch):
+    """thread_priority: SCHED_FIFO at that priority inside the block where the host permits it
+    (root here, or not: then the warning path), the thread's policy as before after it; 0 leaves
+    the scheduler alone; a refused change is one warning, never an error."""
+    import os
+    from sim_bridge.sim_loop import RealtimePriority
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    log = _Log()
+    with RealtimePriority(0, log):
+        assert os.sched_getscheduler(0) == before[0]
+    assert log.lines == []
+    with RealtimePriority(7, log):
+        inside = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    if log.lines[0][0] == "info":
+        assert inside == (os.SCHED_FIFO, 7)
+    else:
+        assert inside == before and "not permitted" in log.lines[0][1]
+
+    def refuse(*_args):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    log = _Log()
+    with RealtimePriority(50, log):
+        assert os.sched_getscheduler(0) == before[0]
+    assert [kind for kind, _ in log.lines] == ["warning"] and "SCHED_FIFO not permitted" in log.lines[0][1]

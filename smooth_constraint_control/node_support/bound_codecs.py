@@ -1,6 +1,8 @@
-"""The smoothed bounds as serialized messages, written and read through a :class:`~.cdr_layout.Layout`
-per shape: what the smoother publishes (``publish(bytes)``) and the controller takes from its raw
-subscriptions, every MPC step, with the 151-point plans.
+"""The constraint bounds as serialized messages, written and read through a :class:`~.cdr_layout.Layout`
+per shape: the smoothed bounds the smoother publishes (``publish(bytes)``) and the controller takes
+from its raw subscriptions, every MPC step, with the 151-point plans; the raw previews the sim
+publishes every MPC step (building and serializing the two messages took ~85-130 us of the sim's
+1 ms step, the codecs' bytes ~10 us: benchmarks/sim_step.py).
 
 - :meth:`BoundCodec.encode`: the bytes a publisher of ``to_msg(value)`` sends (padding aside),
   without building the message; a value outside the layout's reach (e.g. a negative time) gets
@@ -9,7 +11,8 @@ subscriptions, every MPC step, with the 151-point plans.
   message objects; bytes of another shape, or values ``from_msg`` would refuse, take the general
   path, which raises its :class:`MessageError` (or one for bytes that do not deserialize).
 
-One codec per message kind (:data:`SMOOTHED_OBSTACLES`, :data:`SMOOTHED_FORCE`): the layouts of
+One codec per message kind (:data:`SMOOTHED_OBSTACLES`, :data:`SMOOTHED_FORCE`,
+:data:`FORCE_PREVIEW`, :data:`OBSTACLE_PREVIEW`): the layouts of
 the last few shapes seen are kept (a live change of the horizon or the ids makes a new one).
 """
 
@@ -23,7 +26,8 @@ from rclpy.serialization import deserialize_message
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from smooth_constraint_control.contract import bound_msgs as bm
-from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
+from smooth_constraint_control.contract.bounds import (ForceLimitPreview, ObstaclePreview,
+                                                       SmoothedForceLimits, SmoothedObstacles)
 
 from .cdr_layout import Layout, LayoutError, Markers, layout_of, times_ns
 
@@ -127,3 +131,19 @@ def obstacles_codec() -> BoundCodec:
 def force_codec() -> BoundCodec:
     """Smoothed force limits, and the smoothed radii (the same message layout)."""
     return BoundCodec(**SMOOTHED_FORCE)
+
+
+FORCE_PREVIEW = dict(kind=ForceLimitPreview, msg_type=JointTrajectory,
+                     to_msg=bm.force_preview_to_msg, from_msg=bm.force_preview_from_msg,
+                     arrays={"values": ()})
+OBSTACLE_PREVIEW = dict(kind=ObstaclePreview, msg_type=MultiDOFJointTrajectory,
+                        to_msg=bm.obstacle_preview_to_msg, from_msg=bm.obstacle_preview_from_msg,
+                        arrays={"positions": (3,)})
+
+
+def force_preview_codec() -> BoundCodec:
+    return BoundCodec(**FORCE_PREVIEW)
+
+
+def obstacle_preview_codec() -> BoundCodec:
+    return BoundCodec(**OBSTACLE_PREVIEW)

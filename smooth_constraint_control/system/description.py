@@ -22,15 +22,16 @@ from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.scenario import Scenario
 from smooth_constraint_control.recording.config import RecorderConfig
 
-from .processes import NODE_MODULE
+from .processes import CONTAINER, NODE_MODULE
 from .run_config import NODE_CONFIG, node_overrides, parse_value, scenario_for_run
 
 SIM = "sim_bridge"
 RECORDER = "recorder"
+SMOOTHER = "constraint_smoother"
 #: The topics each node subscribes to (use_sim_time adds /clock).
 SUBSCRIBES = {
     RECORDER: frozenset(topics.RECORDED_TOPICS),
-    "constraint_smoother": frozenset({topics.CLOCK, topics.FORCE_LIMIT_PREVIEW,
+    SMOOTHER: frozenset({topics.CLOCK, topics.FORCE_LIMIT_PREVIEW,
                                       topics.OBSTACLE_PREVIEW}),
     "whole_body_controller": frozenset({topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
                                         topics.SMOOTHED_OBSTACLES, topics.SMOOTHED_OBSTACLE_RADII,
@@ -86,6 +87,41 @@ class SystemDescription:
         return {n.name: n.parameters for n in self.nodes if n.name in NODE_CONFIG}
 
 
+#: How a run's nodes are grouped into processes (launcher ``--layout``, launch ``layout:=``).
+LAYOUTS = {
+    "processes": "one process per node",
+    "composed": "every node in one process (system_container), on one executor: the fastest "
+                "lockstep",
+    "split": "the smoother in its own process, the others composed: its MPC (1-2.6 ms every T) on "
+             "the second core, not on the 1 ms path; for real-time mode",
+}
+
+
+@dataclass(frozen=True)
+class ProcessGroup:
+    """One process of a run: ``nodes`` (in start order), run by the node's own executable when
+    it is one, else by the container (named :data:`~.processes.CONTAINER`)."""
+
+    name: str
+    nodes: tuple[str, ...]
+
+    @property
+    def composed(self) -> bool:
+        return self.name == CONTAINER
+
+
+def process_groups(names: Sequence[str], layout: str = "processes") -> list[ProcessGroup]:
+    """The processes of a system of ``names`` (start order, the sim last) in ``layout``
+    (:data:`LAYOUTS`), in start order: the sim's process last."""
+    if layout not in LAYOUTS:
+        raise ConfigError(f"layout {layout!r}: use one of {sorted(LAYOUTS)}")
+    if layout == "processes":
+        return [ProcessGroup(n, (n,)) for n in names]
+    alone = [n for n in names if layout == "split" and n == SMOOTHER]
+    return [ProcessGroup(n, (n,)) for n in alone] + \
+        [ProcessGroup(CONTAINER, tuple(n for n in names if n not in alone))]
+
+
 def readers_gate(nodes: Sequence[str], published: Sequence[str]) -> list[str]:
     """'topic=node+node' for each of the ``published`` topics the ``nodes`` subscribe to
     (topics relative, so a namespace moves them)."""
@@ -136,9 +172,9 @@ def describe(scenario_file: str | Path | Scenario, *, method: str | None = None,
         nodes.append(NodeSpec(RECORDER, None, recorder_parameters(bag, recorder_params)))
     elif recorder_params:
         raise ConfigError("recorder parameters without a bag: there is no recorder")
-    names = [n.name for n in nodes] + ["constraint_smoother", "whole_body_controller", SIM]
-    for name in ("constraint_smoother", "whole_body_controller"):
-        published = SMOOTHER_PUBLISHES if name == "constraint_smoother" else CONTROLLER_PUBLISHES
+    names = [n.name for n in nodes] + [SMOOTHER, "whole_body_controller", SIM]
+    for name in (SMOOTHER, "whole_body_controller"):
+        published = SMOOTHER_PUBLISHES if name == SMOOTHER else CONTROLLER_PUBLISHES
         extra = {"start_gate": readers_gate(names, published)}
         nodes.append(NodeSpec(name, NODE_CONFIG[name], {**over[name], "use_sim_time": True, **extra}))
     gate = start_gate(names)

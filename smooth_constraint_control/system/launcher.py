@@ -1,8 +1,9 @@
-"""The pip-path launcher: the three nodes and the recorder as four processes, over ROS.
+"""The pip-path launcher: the three nodes and the recorder over ROS, as four processes (or in the
+layouts of ``description.LAYOUTS``: composed in one, the smoother apart in ``split``).
 
     python -m smooth_constraint_control.system.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
         --bag results/e2_iv [--duration 4.3] [--mode realtime] [--progress] \\
-        [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0]
+        [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0] [--layout split]
 
 It is what ``ros2 launch smooth_constraint_control bringup.launch.py`` does on a Jazzy install,
 with the same parameter files: each node gets its ``config/*.yaml`` and then a generated
@@ -44,7 +45,7 @@ from smooth_constraint_control.contract.scenario import Scenario
 
 from .bag_check import bag_problems
 from .dds import environment, remove_zombie_segments
-from .description import SystemDescription, describe
+from .description import SystemDescription, describe, process_groups
 from .launch_probe import Probe, check_alive
 from .processes import CONTAINER, END_SETTLE, Process, RunError, container_command, start_process
 
@@ -121,11 +122,13 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
                sets: dict[str, dict[str, Any]] | None = None, timeout: float | None = None,
                log_dir: str | Path | None = None, progress: bool = False,
                duration: float | None = None, mode: str = "lockstep",
-               recorder_params: Sequence[str] = (), composed: bool = False) -> RunResult:
+               recorder_params: Sequence[str] = (), composed: bool = False,
+               layout: str = "processes") -> RunResult:
     """Run one scenario over ROS; record it to ``bag`` (a rosbag2 folder) if given.
 
-    ``composed``: the nodes in one process on one executor (container.py) instead of one
-    process each; the same nodes, parameters and topics, the same numbers.
+    ``layout`` (``description.LAYOUTS``): the processes the nodes run in: one each, all in one
+    on one executor (``composed``, container.py; ``composed=True`` is the same), or the smoother
+    apart from the others (``split``); the same nodes, parameters and topics, the same numbers.
 
     ``duration`` replaces the scenario's run length (as ``run_in_process(duration=)``);
     ``mode`` is ``lockstep`` or ``realtime`` (run_config); ``recorder_params`` are extra
@@ -138,13 +141,14 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
         raise RunError(f"{bag_path}: the bag folder exists already")
     system = describe(scenario_file, method=method, sets=sets, duration=duration, mode=mode,
                       bag=bag_path, recorder_params=recorder_params)
+    groups = process_groups(system.names, "composed" if composed else layout)
     scenario = system.scenario
     folders = RunFolders.make(log_dir, scenario.name)
     remove_zombie_segments()
     result = None
     try:
         wall_timeout = timeout if timeout is not None else 60.0 + 30.0 * scenario.duration
-        result = _run(system, folders, wall_timeout, progress, composed)
+        result = _run(system, groups, folders, wall_timeout, progress)
         if bag_path is not None and mode == "lockstep" and result.returncodes.get("recorder", result.returncodes.get(CONTAINER)) == 0:
             result.problems.extend(bag_problems(bag_path, scenario))
     finally:
@@ -155,8 +159,8 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
     return result
 
 
-def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
-         progress: bool, composed: bool = False) -> RunResult:
+def _run(system: SystemDescription, groups, folders: RunFolders, wall_timeout: float,
+         progress: bool) -> RunResult:
     """Start the nodes (the sim's start gate orders step 0), wait for the scenario's end, stop
     them in order."""
     logs, env = folders.logs, environment()
@@ -167,11 +171,12 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
         bag = system.bag
         if bag is not None:
             bag.parent.mkdir(parents=True, exist_ok=True)
-        if composed:
-            procs.append(start_process(CONTAINER, [], logs, env, cmd=container_command(files)))
-        else:
-            for node in system.nodes:
-                procs.append(start_process(node.name, files[node.name], logs, env))
+        for group in groups:
+            if group.composed:
+                cmd = container_command({n: files[n] for n in group.nodes})
+                procs.append(start_process(CONTAINER, [], logs, env, cmd=cmd))
+            else:
+                procs.append(start_process(group.name, files[group.name], logs, env))
         sim = procs[-1]
         probe = Probe(env, follow_clock=progress)
         wall, span = _wait_for_sim(sim, procs, system.scenario, probe, wall_timeout, progress)
@@ -183,7 +188,7 @@ def _run(system: SystemDescription, folders: RunFolders, wall_timeout: float,
         if probe is not None:
             probe.close()
     codes = {sim.name: sim.popen.returncode}
-    if bag is not None and not composed:
+    if bag is not None and not sim.name == CONTAINER:   # a container settles itself
         time.sleep(END_SETTLE)
     for name in ("whole_body_controller", "constraint_smoother", "recorder"):
         for p in procs:

@@ -2,7 +2,8 @@
 
     python -m smooth_constraint_control.system.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
         --bag results/e2_iv [--duration 4.3] [--mode realtime] [--progress] \\
-        [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0]
+        [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0] \\
+        [--layout processes|composed|split]
 
 docs/system.md describes the whole procedure; the exit code is 0 if every node exited 0 and the
 bag is complete, 1 if a node failed or the bag misses messages, 130 on Ctrl-C or SIGTERM.
@@ -17,6 +18,7 @@ from typing import Sequence
 
 from smooth_constraint_control.contract.errors import ConfigError
 
+from .description import LAYOUTS
 from .launcher import run_system
 from .processes import RunError
 from .run_config import MODES, parse_sets
@@ -37,9 +39,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=None, help="wall-clock limit [s]")
     parser.add_argument("--logs", default=None, help="folder for the nodes' logs")
     parser.add_argument("--progress", action="store_true", help="progress bar in sim seconds")
-    parser.add_argument("--composed", action="store_true",
-                        help="the nodes in one process on one executor (not one process each)")
+    parser.add_argument("--layout", default="processes", choices=sorted(LAYOUTS),
+                        help="the processes: " + "; ".join(f"{k}: {v}" for k, v in LAYOUTS.items()))
+    parser.add_argument("--composed", action="store_true", help="the same as --layout composed")
     args = parser.parse_args(argv)
+    if args.composed and args.layout not in ("processes", "composed"):
+        parser.error(f"--composed and --layout {args.layout}: choose one")
 
     def on_sigterm(_signum, _frame):
         raise KeyboardInterrupt
@@ -49,7 +54,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = run_system(args.scenario, method=args.method, bag=args.bag,
                             sets=parse_sets(args.set), timeout=args.timeout, log_dir=args.logs,
                             progress=args.progress, duration=args.duration, mode=args.mode,
-                            recorder_params=args.record_param, composed=args.composed)
+                            recorder_params=args.record_param, composed=args.composed,
+                            layout=args.layout)
     except KeyboardInterrupt:
         print("interrupted: every process stopped", file=sys.stderr)
         return 130
