@@ -1,6 +1,7 @@
 """The 1 ms path of a node without rclpy's executor: subscriptions and timers through one rcl wait
 set built once (:class:`WaitSetTaker`), the rest (parameter services, QoS events, guard
-conditions) through rclpy's ``SingleThreadedExecutor`` every ``slow_period`` (:class:`ReceiveLoop`).
+conditions) through rclpy's ``SingleThreadedExecutor``, each node every ``slow_period``, when the
+caller's wait has room for it (:class:`ReceiveLoop`).
 
 Why: ``SingleThreadedExecutor.spin_once`` rebuilds its wait set from every entity of every node in
 Python on each call (a parameter service node has ~8 services and ~10 QoS event waitables besides
@@ -30,6 +31,8 @@ from rclpy.subscription import Subscription
 SLOW_PERIOD = 0.1
 #: at most this many of those callbacks per pass
 SLOW_BATCH = 32
+#: [s] a slow pass this overdue runs even in a wait without room for it
+SLOW_MAX_DELAY = 1.0
 
 
 class WaitSetTaker:
@@ -76,7 +79,7 @@ class WaitSetTaker:
     def wait(self, timeout: float) -> None:
         """Wait up to ``timeout`` s (0: poll) and dispatch what is ready."""
         ws = self._wait_set
-        if ws is None:
+        if ws is None or not (self._subs or self._timers):   # rcl refuses an empty wait set
             time.sleep(max(timeout, 0.0))
             return
         ws.clear_entities()
@@ -125,18 +128,29 @@ class _RestExecutor(SingleThreadedExecutor):
 
 class ReceiveLoop:
     """Spin ``nodes``: their subscriptions and timers through a :class:`WaitSetTaker`,
-    everything else through rclpy's executor every ``slow_period`` s. New subscriptions or timers
-    (the recorder subscribes on discovery) are picked up at the next slow pass."""
+    everything else through rclpy's executor, one node at a time, each every ``slow_period`` s.
+    New subscriptions or timers (the recorder subscribes on discovery) are picked up at the next
+    slow pass.
+
+    A slow pass (rclpy builds a wait set over every service and event of the node: 0.3-1 ms
+    measured) runs within a :meth:`spin_once` whose ``timeout`` has room for it (its cost: the
+    longest recent pass), so a caller waiting for a deadline (the sim's real-time loop) does not
+    overrun for it; one that never has the room gets it anyway once it is ``SLOW_MAX_DELAY``
+    overdue."""
 
     def __init__(self, nodes: Sequence[Node], slow_period: float = SLOW_PERIOD):
         self.nodes = list(nodes)
         self._context = self.nodes[0].context
         self._taken: set[int] = set()
-        self._slow = _RestExecutor(self._context, self._taken)
+        self._slow = []
         for node in self.nodes:
-            self._slow.add_node(node)
+            executor = _RestExecutor(self._context, self._taken)
+            executor.add_node(node)
+            self._slow.append(executor)
         self.slow_period = slow_period
         self._next_slow = 0.0
+        self._turn = 0                 # the node whose slow pass is next
+        self.slow_cost = 0.0           # [s] the longest recent slow pass (decaying)
         self._signature: tuple = ()
         self._taker = WaitSetTaker(self._context)
         self._refresh()
@@ -152,22 +166,35 @@ class ReceiveLoop:
             self._taker.set_entities(subs, timers)
 
     def spin_once(self, timeout: float = 0.1) -> None:
-        """Wait for the 1 ms path's entities up to ``timeout`` s (or the next slow pass) and run
-        what is ready; then, when due, one pass of the executor over the rest."""
+        """Run the due slow pass if ``timeout`` has room for it (or it is long overdue), then
+        wait for the 1 ms path's entities up to the rest of ``timeout`` (at most until the next
+        slow pass) and run what is ready."""
         now = time.monotonic()
-        self._taker.wait(min(timeout, max(self._next_slow - now, 0.0)))
-        now = time.monotonic()
-        if now >= self._next_slow:
-            self._next_slow = now + self.slow_period
-            self._run_slow()
-            self._refresh()
+        overdue = now - self._next_slow
+        if overdue >= 0 and (timeout >= self.slow_cost or overdue >= SLOW_MAX_DELAY):
+            self._slow_pass(now)
+            done = time.monotonic()
+            timeout, now = max(timeout - (done - now), 0.0), done
+        due = self._next_slow - now
+        self._taker.wait(min(timeout, due) if due > 0 else timeout)
 
-    def _run_slow(self) -> None:
+    def _slow_pass(self, now: float) -> None:
+        executor = self._slow[self._turn]
+        self._turn = (self._turn + 1) % len(self._slow)
+        self._next_slow = now + self.slow_period / len(self._slow)
+        try:
+            self._run_slow(executor)
+            self._refresh()
+        finally:
+            self.slow_cost = max(0.9 * self.slow_cost, time.monotonic() - now)
+
+    @staticmethod
+    def _run_slow(executor: SingleThreadedExecutor) -> None:
         """Every callback of the rest ready now (up to SLOW_BATCH), from one wait; an exception
         of one propagates, as from ``spin_once``."""
         for _ in range(SLOW_BATCH):
             try:
-                handler, _entity, _node = self._slow.wait_for_ready_callbacks(timeout_sec=0)
+                handler, _entity, _node = executor.wait_for_ready_callbacks(timeout_sec=0)
             except TimeoutException:
                 return
             handler()
@@ -178,6 +205,6 @@ class ReceiveLoop:
     def close(self) -> None:
         """Release the handles (before the nodes are destroyed) and the executor."""
         self._taker.close()
-        for node in self.nodes:
-            self._slow.remove_node(node)
-        self._slow.shutdown(timeout_sec=0)
+        for executor, node in zip(self._slow, self.nodes):
+            executor.remove_node(node)
+            executor.shutdown(timeout_sec=0)
