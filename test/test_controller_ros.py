@@ -91,6 +91,22 @@ def test_one_command_per_state_in_urdf_order(rig_factory):
     assert np.allclose(tau, expected.tau, atol=1e-9)
 
 
+def test_real_time_a_burst_of_states_is_answered_by_the_newest(rig_factory):
+    """Not lockstep: states that arrive while the controller is busy are not queued up (each an
+    old answer, the controller falling further behind): it answers the newest one."""
+    rig = rig_factory(lockstep=False)
+    names = lwr().joint_names
+    stamps = [round(0.001 * (k + 1), 9) for k in range(20)]
+    for t in stamps:                       # all published before the controller runs at all
+        rig.pub_js.publish(joint_state(t, names, Q0, np.zeros(7)))
+    assert rig.spin_until(lambda: any(command_from_msg(c, 7)[1] == pytest.approx(stamps[-1], abs=1e-9)
+                                      for c in rig.commands), 10.0)
+    rig.spin_until(lambda: False, 0.2)
+    answered = [command_from_msg(c, 7)[1] for c in rig.commands]
+    assert len(answered) < len(stamps) / 2, answered
+    assert answered[-1] == pytest.approx(stamps[-1], abs=1e-9) and answered == sorted(answered)
+
+
 def test_lockstep_waits_for_the_smoothed_bounds(rig_factory):
     rig = rig_factory(lockstep=True)
     robot = lwr()

@@ -108,3 +108,32 @@ def test_a_parameter_request_is_answered_by_a_loop_of_short_waits(nodes):
         spinner.join()
         helper.shutdown(timeout_sec=0)
         loop.close()
+
+
+def test_a_flooded_subscription_does_not_starve_the_others(nodes):
+    """A backlog on one topic is taken DRAIN_LIMIT messages per wait, in order: a message on
+    another topic is handled in the same pass, and the backlog is all taken in the next ones."""
+    node, talker = nodes("listener"), nodes("flooder")
+    flood, other = [], []
+    node.create_subscription(Float64, "/rl_flood", lambda m: flood.append(m.data), 100)
+    node.create_subscription(Float64, "/rl_other", lambda m: other.append(m.data), 10)
+    pub_flood = talker.create_publisher(Float64, "/rl_flood", 100)
+    pub_other = talker.create_publisher(Float64, "/rl_other", 10)
+    loop = ReceiveLoop([node])
+    try:
+        deadline = time.monotonic() + 5.0
+        while (pub_flood.get_subscription_count() < 1 or pub_other.get_subscription_count() < 1) \
+                and time.monotonic() < deadline:
+            time.sleep(0.01)
+        n = 3 * receive_loop.DRAIN_LIMIT + 1
+        for i in range(n):
+            pub_flood.publish(Float64(data=float(i)))
+        pub_other.publish(Float64(data=-1.0))
+        time.sleep(0.2)                              # delivered (same process)
+        loop.spin_once(0.1)
+        assert other == [-1.0] and 0 < len(flood) <= receive_loop.DRAIN_LIMIT
+        for _ in range(10):
+            loop.spin_once(0.01)
+        assert flood == [float(i) for i in range(n)]
+    finally:
+        loop.close()

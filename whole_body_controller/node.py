@@ -91,13 +91,18 @@ class WholeBodyControllerNode(Node):
         self._codecs = {"obstacles": obstacles_codec(), "radii": force_codec(), "force": force_codec()}
         self._js_codec = JointStateCodec(self.joint_names)   # /joint_states of the URDF's names
         self._wrench_codec = WrenchCodec()
-        subs = [self.create_subscription(kind, topics.relative(topic), callback, qos, raw=raw)
-                for kind, topic, callback, raw in (
-                    (JointState, topics.JOINT_STATES, self._on_joint_state, True),
-                    (WrenchStamped, topics.CONTACT_WRENCH, self._on_wrench, True),
-                    (MultiDOFJointTrajectory, topics.SMOOTHED_OBSTACLES, self._on_obstacles, True),
-                    (JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII, self._on_radii, True),
-                    (JointTrajectory, topics.SMOOTHED_FORCE_LIMITS, self._on_force_limits, True))]
+        # lockstep: every state is answered; real time: the newest only (KEEP_LAST 1), so a
+        # controller that fell behind answers the latest state rather than a queue of old ones
+        # (measured: a backlog of /joint_states, taken in order, kept it seconds behind and its
+        # smoothed bounds 1.9 s stale; the arm reached the velocity guard)
+        state_qos = qos if cfg.lockstep else _reliable(depth=1)
+        subs = [self.create_subscription(kind, topics.relative(topic), callback, q, raw=raw)
+                for kind, topic, callback, q, raw in (
+                    (JointState, topics.JOINT_STATES, self._on_joint_state, state_qos, True),
+                    (WrenchStamped, topics.CONTACT_WRENCH, self._on_wrench, state_qos, True),
+                    (MultiDOFJointTrajectory, topics.SMOOTHED_OBSTACLES, self._on_obstacles, qos, True),
+                    (JointTrajectory, topics.SMOOTHED_OBSTACLE_RADII, self._on_radii, qos, True),
+                    (JointTrajectory, topics.SMOOTHED_FORCE_LIMITS, self._on_force_limits, qos, True))]
         self._watch = PublisherWatch(self, subs)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.02, self._on_watchdog, clock=steady)

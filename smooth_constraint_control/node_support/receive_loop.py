@@ -8,7 +8,7 @@ Python on each call (a parameter service node has ~8 services and ~10 QoS event 
 its subscriptions) and runs one callback per call, wrapped in a Task; with 1 kHz messages that
 overhead, not the nodes' work, bounded the system (benchmarks/system_rate.py). The wait set here
 holds only what the 1 ms path needs, is refilled from the same handles each wait, and a ready
-subscription is drained (every message taken, in order) before the next wait.
+subscription is drained (its messages taken in order, up to ``DRAIN_LIMIT``) before the next wait.
 
 The callbacks are the nodes' own, called with what rclpy would pass (the message, or the
 serialized bytes of a ``raw`` subscription); an exception in one propagates to the caller, as
@@ -31,6 +31,8 @@ from rclpy.subscription import Subscription
 SLOW_PERIOD = 0.1
 #: at most this many of those callbacks per pass
 SLOW_BATCH = 32
+#: at most this many messages of one subscription per wait
+DRAIN_LIMIT = 16
 #: [s] a slow pass this overdue runs even in a wait without room for it
 SLOW_MAX_DELAY = 1.0
 
@@ -104,8 +106,10 @@ class WaitSetTaker:
 
 
 def _drain(handle, msg_type, raw: bool, callback: Callable, message_only: bool) -> None:
-    """Every message the subscription holds, in order, to its callback."""
-    while True:
+    """The messages the subscription holds, in order, to its callback: at most DRAIN_LIMIT per
+    wait, so that a topic arriving faster than its callback runs does not starve the others (the
+    rest is taken after the next wait, which returns at once)."""
+    for _ in range(DRAIN_LIMIT):
         taken = handle.take_message(msg_type, raw)
         if taken is None:
             return
