@@ -71,7 +71,8 @@ def _on_exit(name, sim):
 
 def _system(context):
     from smooth_constraint_control.system.dds import profile_settings
-    from smooth_constraint_control.system.description import SIM, describe, process_groups
+    from smooth_constraint_control.system.description import (SIM, describe, process_groups,
+                                                              resolve_layout)
     from smooth_constraint_control.system.launcher import param_files
     from smooth_constraint_control.system.processes import container_arguments
     from smooth_constraint_control.system.run_config import parse_sets
@@ -84,10 +85,8 @@ def _system(context):
                       duration=float(arg("duration")) if arg("duration") else None,
                       mode=arg("mode"), bag=os.path.abspath(arg("bag")) if arg("bag") else None,
                       recorder_params=arg("record_params").split())
-    composed = arg("composed").lower() in ("true", "1", "yes")
-    if composed and arg("layout") not in ("processes", "composed"):
-        raise ValueError(f"composed:=true and layout:={arg('layout')}: choose one")
-    groups = process_groups(system.names, "composed" if composed else arg("layout"))
+    groups = process_groups(system.names, resolve_layout(
+        arg("layout"), composed=arg("composed").lower() in ("true", "1", "yes")))
     share = get_package_share_directory(PACKAGE)
     actions = [SetEnvironmentVariable(k, v) for k, v in profile_settings(os.environ).items()]
     for group in groups:

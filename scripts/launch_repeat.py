@@ -1,7 +1,7 @@
 """Start the system N times with the real ``ros2 launch`` and check every bag (a by-hand check on
 a machine with a Jazzy ``ros2``; CI has none, see README "Two ways to run it").
 
-    python scripts/launch_repeat.py [-n 20] [--duration 1.0] [--method mpc] [--composed]
+    python scripts/launch_repeat.py [-n 20] [--duration 1.0] [--method mpc] [--layout split]
 
 Each launch: ``ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml
 method:=M duration:=D bag:=<tmp>/run_k`` in its own ROS domain; it counts as complete when the
@@ -33,9 +33,12 @@ def main(argv=None) -> int:
     ap.add_argument("-n", type=int, default=20)
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--method", default="mpc")
-    ap.add_argument("--composed", action="store_true")
+    ap.add_argument("--layout", default="processes", help="the launch's layout:= (processes, "
+                    "composed, split)")
+    ap.add_argument("--composed", action="store_true", help="the same as --layout composed")
     ap.add_argument("--timeout", type=float, default=300.0)
     args = ap.parse_args(argv)
+    layout = "composed" if args.composed else args.layout
     if shutil.which("ros2") is None:
         print("no ros2 on PATH (source a Jazzy setup first)", file=sys.stderr)
         return 2
@@ -47,7 +50,7 @@ def main(argv=None) -> int:
             env = dict(os.environ, ROS_DOMAIN_ID=str(150 + k % 50))
             cmd = ["ros2", "launch", "smooth_constraint_control", "bringup.launch.py",
                    f"scenario:={SCENARIO}", f"method:={args.method}", f"duration:={args.duration:g}",
-                   f"bag:={bag}", f"composed:={'true' if args.composed else 'false'}"]
+                   f"bag:={bag}", f"layout:={layout}"]
             t0 = time.monotonic()
             try:
                 proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=args.timeout)
@@ -59,7 +62,7 @@ def main(argv=None) -> int:
             print(f"launch {k + 1}/{args.n}: {'complete' if not problems else 'INCOMPLETE'} "
                   f"({time.monotonic() - t0:.1f} s){': ' + '; '.join(problems) if problems else ''}",
                   flush=True)
-    print(f"{complete} of {args.n} launches complete (composed: {args.composed})")
+    print(f"{complete} of {args.n} launches complete (layout: {layout})")
     return 0 if complete == args.n else 1
 
 

@@ -20,6 +20,7 @@ import pytest
 import yaml
 
 from conftest import REPO
+from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.paths import config_path
 from smooth_constraint_control.system.description import describe
 from smooth_constraint_control.system.launcher import param_files
@@ -208,5 +209,5 @@ def test_split_the_smoother_runs_apart_and_the_container_holds_the_rest(monkeypa
         for f in given:
             if Path(f).parent.name.startswith("scc_launch_"):
                 Path(f).unlink()
-    with pytest.raises(ValueError, match="choose one"):
+    with pytest.raises(ConfigError, match="choose one"):
         _launch(monkeypatch, layout="split", composed="true")

@@ -124,8 +124,7 @@ def test_launcher_refuses_bad_arguments(tmp_path, capsys):
     assert run_main(["--duration", "0.01", "--bag", str(tmp_path / "exists"),
                      "--logs", str(tmp_path / "logs")]) == 1
     assert "exists already" in capsys.readouterr().err
-    with pytest.raises(SystemExit):       # argparse: two layouts at once
-        run_main(["--layout", "split", "--composed"])
+    assert run_main(["--layout", "split", "--composed"]) == 1     # two layouts at once
     assert "choose one" in capsys.readouterr().err
 
 

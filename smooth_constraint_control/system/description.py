@@ -110,6 +110,14 @@ class ProcessGroup:
         return self.name == CONTAINER
 
 
+def resolve_layout(layout: str = "processes", composed: bool = False) -> str:
+    """The layout of a run given ``layout`` and the older ``composed`` switch (the same as
+    ``layout="composed"``); both naming different layouts is a ConfigError."""
+    if composed and layout not in ("processes", "composed"):
+        raise ConfigError(f"composed and layout {layout!r}: choose one")
+    return "composed" if composed else layout
+
+
 def process_groups(names: Sequence[str], layout: str = "processes") -> list[ProcessGroup]:
     """The processes of a system of ``names`` (start order, the sim last) in ``layout``
     (:data:`LAYOUTS`), in start order: the sim's process last."""

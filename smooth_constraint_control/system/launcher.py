@@ -45,7 +45,7 @@ from smooth_constraint_control.contract.scenario import Scenario
 
 from .bag_check import bag_problems
 from .dds import environment, remove_zombie_segments
-from .description import SystemDescription, describe, process_groups
+from .description import SystemDescription, describe, process_groups, resolve_layout
 from .launch_probe import Probe, check_alive
 from .processes import CONTAINER, END_SETTLE, Process, RunError, container_command, start_process
 
@@ -141,7 +141,7 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
         raise RunError(f"{bag_path}: the bag folder exists already")
     system = describe(scenario_file, method=method, sets=sets, duration=duration, mode=mode,
                       bag=bag_path, recorder_params=recorder_params)
-    groups = process_groups(system.names, "composed" if composed else layout)
+    groups = process_groups(system.names, resolve_layout(layout, composed))
     scenario = system.scenario
     folders = RunFolders.make(log_dir, scenario.name)
     remove_zombie_segments()

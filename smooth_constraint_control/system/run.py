@@ -43,8 +43,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="the processes: " + "; ".join(f"{k}: {v}" for k, v in LAYOUTS.items()))
     parser.add_argument("--composed", action="store_true", help="the same as --layout composed")
     args = parser.parse_args(argv)
-    if args.composed and args.layout not in ("processes", "composed"):
-        parser.error(f"--composed and --layout {args.layout}: choose one")
 
     def on_sigterm(_signum, _frame):
         raise KeyboardInterrupt
