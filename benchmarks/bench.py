@@ -14,7 +14,7 @@ machine (the load average is recorded at the start and the end of each section):
   factor, and skipped / late ticks from the sim's final summary and from the bag;
   ``closed_loop_ros_composed``: the same with the four nodes in one process (``--composed``);
 - ``system_rate``: benchmarks/system_rate.py — every configuration (in process, four processes
-  with and without the recorder, composed, split; real-time mode; the bare two-process and
+  with and without the recorder, composed; real-time mode; the bare two-process and
   timer-loop floors);
 - ``targets``: each benchmark target with the measured value and whether it is met.
 

@@ -3,9 +3,8 @@
 drifting load hits each alike; medians and the spread.
 
 - lockstep real-time factor: the in-process loop; over ROS four processes with and without the
-  recorder; the four nodes composed in one process; the smoother apart and the others composed
-  (``split``; both with the recorder);
-- real-time mode (four processes, composed and split; with the recorder): the share of overrun
+  recorder; the four nodes composed in one process (with the recorder);
+- real-time mode (four processes, and composed; with the recorder): the share of overrun
   steps and of safe-hold steps (the sim's final summary), the stale-bounds errors (the
   controller's log) and the factor;
 - the floor: ``floor_loop.py``, a bare MuJoCo process and a lean Pinocchio + DAQP process in
@@ -42,10 +41,9 @@ LOCKSTEP = {   # name: (layout, recorder)
     "four_processes": ("processes", True),
     "four_processes_no_recorder": ("processes", False),
     "composed": ("composed", True),
-    "split": ("split", True),
 }
 #: name: layout (with the recorder)
-REALTIME = {"four_processes": "processes", "composed": "composed", "split": "split"}
+REALTIME = {"four_processes": "processes", "composed": "composed"}
 
 
 def ros_run(duration: float, layout: str = "processes", recorder: bool = True,

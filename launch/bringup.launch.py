@@ -6,7 +6,7 @@ set; the launch ends when the scenario ends, and with exit code 1 when a node fa
     ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml \\
         method:=mpc_dynamic bag:=results/e2_iv [duration:=4.3] [mode:=realtime] \\
         [set:="smoother.alpha=1e5 sim.real_time_factor=0.5"] [record_params:="compression:=zstd"] \
-        [layout:=processes|composed|split]
+        [layout:=processes|composed]
 
 docs/system.md describes the system; ``python -m smooth_constraint_control.system.run`` is the
 same without a ROS install.
@@ -37,8 +37,8 @@ ARGUMENTS = {   # name: (default, description)
     "set": ("", "space-separated SECTION.NAME=VALUE overrides, SECTION in controller, smoother, "
                 "sim (docs/parameters.md)"),
     "record_params": ("", "space-separated NAME:=VALUE parameters of the recorder"),
-    "layout": ("processes", "the processes: processes (one per node), composed (one "
-                            "system_container) or split (the smoother apart, the others composed)"),
+    "layout": ("processes", "the processes: processes (one per node) or composed (one "
+                            "system_container, one executor)"),
     "composed": ("false", "true: the same as layout:=composed"),
 }
 

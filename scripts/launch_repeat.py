@@ -1,7 +1,7 @@
 """Start the system N times with the real ``ros2 launch`` and check every bag (a by-hand check on
 a machine with a Jazzy ``ros2``; CI has none, see README "Two ways to run it").
 
-    python scripts/launch_repeat.py [-n 20] [--duration 1.0] [--method mpc] [--layout split]
+    python scripts/launch_repeat.py [-n 20] [--duration 1.0] [--method mpc] [--layout composed]
 
 Each launch: ``ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml
 method:=M duration:=D bag:=<tmp>/run_k`` in its own ROS domain; it counts as complete when the
@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--method", default="mpc")
     ap.add_argument("--layout", default="processes", help="the launch's layout:= (processes, "
-                    "composed, split)")
+                    "composed)")
     ap.add_argument("--composed", action="store_true", help="the same as --layout composed")
     ap.add_argument("--timeout", type=float, default=300.0)
     args = ap.parse_args(argv)

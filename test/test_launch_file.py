@@ -179,35 +179,24 @@ def test_composed_the_launch_starts_one_container_with_the_launchers_nodes(monke
                    if Path(f).parent.name.startswith("scc_launch_"))
 
 
-def test_split_the_smoother_runs_apart_and_the_container_holds_the_rest(monkeypatch, tmp_path):
-    """layout:=split: the smoother as its own Node (the description's parameters), a container
-    with the other nodes (their files the launcher's); the container's end is the scenario's end,
-    the smoother failing ends the launch; two layouts at once are refused."""
+def test_layout_composed_is_composed_true_and_two_layouts_are_refused(monkeypatch):
+    """layout:=composed builds what composed:=true builds (one container, the same nodes);
+    composed:=true with another layout is the launcher's ConfigError."""
     from smooth_constraint_control.system.container import parse_nodes
 
-    launch_file, actions = _launch(monkeypatch, layout="split", bag="/tmp/x/bag", method="mpc")
-    nodes = [a for a in actions if type(a).__name__ == "Node"]
-    assert [n.kwargs["executable"] for n in nodes] == ["constraint_smoother", "system_container"]
-    system = describe("e2_obstacle.yaml", bag="/tmp/x/bag", method="mpc")
-    smoother = nodes[0].kwargs
-    assert smoother["name"] == "constraint_smoother"
-    assert smoother["parameters"][-1] == system.node("constraint_smoother").parameters
-    specs = parse_nodes(nodes[1].kwargs["arguments"])
-    assert [name for name, _ in specs] == ["recorder", "whole_body_controller", "sim_bridge"]
-    files = param_files(system, tmp_path)
-    for name, given in specs:
-        assert _files_as_parameters(given) == _files_as_parameters(files[name]), name
-    registered = [a.args[0] for a in actions if type(a).__name__ == "RegisterEventHandler"]
-    exits = {h.kwargs["target_action"].kwargs["executable"]: h.kwargs["on_exit"]
-             for h in registered if type(h).__name__ == "OnProcessExit"}
-    assert exits["constraint_smoother"](types.SimpleNamespace(returncode=0), None) is None
-    with pytest.raises(launch_file.NodeFailed):
-        exits["constraint_smoother"](types.SimpleNamespace(returncode=1), None)
-    [timer] = exits["system_container"](types.SimpleNamespace(returncode=0), None)
-    assert timer.kwargs["actions"][0].kwargs["event"].kwargs["reason"] == "scenario finished"
-    for _, given in specs:
-        for f in given:
-            if Path(f).parent.name.startswith("scc_launch_"):
-                Path(f).unlink()
+    built = {}
+    for key, arguments in (("layout", {"layout": "composed"}), ("switch", {"composed": "true"})):
+        _, actions = _launch(monkeypatch, bag="/tmp/x/bag", method="mpc", **arguments)
+        [node] = [a for a in actions if type(a).__name__ == "Node"]
+        built[key] = (node.kwargs["executable"],
+                      [name for name, _ in parse_nodes(node.kwargs["arguments"])])
+        for f in node.kwargs["arguments"]:
+            for path in f.partition("=")[2].split(","):
+                if Path(path).parent.name.startswith("scc_launch_"):
+                    Path(path).unlink()
+    assert built["layout"] == built["switch"] == (
+        "system_container", describe("e2_obstacle.yaml", bag="/tmp/x/bag").names)
     with pytest.raises(ConfigError, match="choose one"):
-        _launch(monkeypatch, layout="split", composed="true")
+        _launch(monkeypatch, layout="two", composed="true")
+    with pytest.raises(ConfigError, match="layout 'two'"):
+        _launch(monkeypatch, layout="two")

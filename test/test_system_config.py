@@ -124,27 +124,26 @@ def test_launcher_refuses_bad_arguments(tmp_path, capsys):
     assert run_main(["--duration", "0.01", "--bag", str(tmp_path / "exists"),
                      "--logs", str(tmp_path / "logs")]) == 1
     assert "exists already" in capsys.readouterr().err
-    assert run_main(["--layout", "split", "--composed"]) == 1     # two layouts at once
-    assert "choose one" in capsys.readouterr().err
+    with pytest.raises(SystemExit):                  # argparse: not a layout
+        run_main(["--layout", "split"])
+    assert "invalid choice: 'split'" in capsys.readouterr().err
 
 
 def test_the_layouts_group_every_node_once_the_sims_process_last():
-    """processes: one each; composed: one container; split: the smoother alone, the rest (the
-    1 ms path: sim, controller, recorder) in the container; a wrong name is a ConfigError."""
-    from smooth_constraint_control.system.description import describe, process_groups
+    """processes: one each; composed: one container; a wrong name is a ConfigError, and so is
+    the composed switch with another layout."""
+    from smooth_constraint_control.system.description import describe, process_groups, resolve_layout
     names = describe("e2_obstacle.yaml", bag="/tmp/x/bag").names
     assert names == ["recorder", "constraint_smoother", "whole_body_controller", "sim_bridge"]
     got = {layout: [(g.name, g.nodes, g.composed) for g in process_groups(names, layout)]
-           for layout in ("processes", "composed", "split")}
+           for layout in ("processes", "composed")}
     assert got["processes"] == [(n, (n,), False) for n in names]
     assert got["composed"] == [("container", tuple(names), True)]
-    assert got["split"] == [("constraint_smoother", ("constraint_smoother",), False),
-                            ("container", ("recorder", "whole_body_controller", "sim_bridge"), True)]
-    no_bag = describe("e2_obstacle.yaml").names
-    assert [g.nodes for g in process_groups(no_bag, "split")] == [
-        ("constraint_smoother",), ("whole_body_controller", "sim_bridge")]
     with pytest.raises(ConfigError, match="layout 'two'"):
         process_groups(names, "two")
+    assert resolve_layout("processes", composed=True) == "composed"
+    with pytest.raises(ConfigError, match="choose one"):
+        resolve_layout("two", composed=True)
 
 
 def test_launch_file_compiles():

@@ -1,7 +1,6 @@
 """The system over ROS equals the loop in one process: the whole E2 run (8 s, method mpc) made by
 ``python -m smooth_constraint_control.system.run`` (four processes, lockstep) and recorded, and
-its first 3 s with the four nodes in one process (``--layout composed``), its first 1 s with the
-smoother apart (``--layout split``); the bag read
+its first 3 s with the four nodes in one process (``--layout composed``); the bag read
 back with both readers (rosbags, and mcap + mcap_ros2); one command per tick, the tick labels,
 /clock and /joint_states stamps exactly k·dt; the commanded torques equal
 ``closed_loop.run_in_process`` to max |Δτ| ≤ 1e-9 (measured: 0.0, bit-identical)."""
@@ -20,9 +19,8 @@ from system_support import RUN, NS, commands_by_stamp, header_stamps, processes_
 SCENARIO, METHOD = "e2_obstacle.yaml", "mpc"
 
 
-@pytest.mark.parametrize("layout, duration", [("processes", None), ("composed", 3.0),
-                                              ("split", 1.0)],
-                         ids=["four_processes", "composed_3s", "split_1s"])
+@pytest.mark.parametrize("layout, duration", [("processes", None), ("composed", 3.0)],
+                         ids=["four_processes", "composed_3s"])
 def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property, layout, duration):
     bag, logs = tmp_path / "e2", tmp_path / "logs"
     extra = ["--layout", layout] + (["--duration", str(duration)] if duration else [])

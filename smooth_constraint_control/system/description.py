@@ -92,8 +92,6 @@ LAYOUTS = {
     "processes": "one process per node",
     "composed": "every node in one process (system_container), on one executor: the fastest "
                 "lockstep",
-    "split": "the smoother in its own process, the others composed: its MPC (1-2.6 ms every T) on "
-             "the second core, not on the 1 ms path; for real-time mode",
 }
 
 
@@ -125,9 +123,7 @@ def process_groups(names: Sequence[str], layout: str = "processes") -> list[Proc
         raise ConfigError(f"layout {layout!r}: use one of {sorted(LAYOUTS)}")
     if layout == "processes":
         return [ProcessGroup(n, (n,)) for n in names]
-    alone = [n for n in names if layout == "split" and n == SMOOTHER]
-    return [ProcessGroup(n, (n,)) for n in alone] + \
-        [ProcessGroup(CONTAINER, tuple(n for n in names if n not in alone))]
+    return [ProcessGroup(CONTAINER, tuple(names))]
 
 
 def readers_gate(nodes: Sequence[str], published: Sequence[str]) -> list[str]:

@@ -1,9 +1,9 @@
-"""The pip-path launcher: the three nodes and the recorder over ROS, as four processes (or in the
-layouts of ``description.LAYOUTS``: composed in one, the smoother apart in ``split``).
+"""The pip-path launcher: the three nodes and the recorder over ROS, as four processes (or
+composed in one: ``description.LAYOUTS``).
 
     python -m smooth_constraint_control.system.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
         --bag results/e2_iv [--duration 4.3] [--mode realtime] [--progress] \\
-        [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0] [--layout split]
+        [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0] [--layout composed]
 
 It is what ``ros2 launch smooth_constraint_control bringup.launch.py`` does on a Jazzy install,
 with the same parameter files: each node gets its ``config/*.yaml`` and then a generated
@@ -126,9 +126,9 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
                layout: str = "processes") -> RunResult:
     """Run one scenario over ROS; record it to ``bag`` (a rosbag2 folder) if given.
 
-    ``layout`` (``description.LAYOUTS``): the processes the nodes run in: one each, all in one
-    on one executor (``composed``, container.py; ``composed=True`` is the same), or the smoother
-    apart from the others (``split``); the same nodes, parameters and topics, the same numbers.
+    ``layout`` (``description.LAYOUTS``): the processes the nodes run in: one each, or all in one
+    on one executor (``composed``, container.py; ``composed=True`` is the same); the same nodes,
+    parameters and topics, the same numbers.
 
     ``duration`` replaces the scenario's run length (as ``run_in_process(duration=)``);
     ``mode`` is ``lockstep`` or ``realtime`` (run_config); ``recorder_params`` are extra

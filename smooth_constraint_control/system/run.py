@@ -3,7 +3,7 @@
     python -m smooth_constraint_control.system.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
         --bag results/e2_iv [--duration 4.3] [--mode realtime] [--progress] \\
         [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0] \\
-        [--layout processes|composed|split]
+        [--layout processes|composed]
 
 docs/system.md describes the whole procedure; the exit code is 0 if every node exited 0 and the
 bag is complete, 1 if a node failed or the bag misses messages, 130 on Ctrl-C or SIGTERM.
