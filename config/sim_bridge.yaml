@@ -17,7 +17,7 @@
     startup_timeout: 30.0
     # realtime mode (and lockstep on the safe hold): sim seconds per wall second; [0.01, 100]; live
     real_time_factor: 1.0
-    # realtime mode: SCHED_FIFO priority (1-99) of the thread of the sim's loop while it runs (in a container also the callbacks it executes), as ros2_control's controller_manager thread_priority; not permitted (no CAP_SYS_NICE or rtprio limit): a warning and the default scheduler; 0 = the default scheduler; [0, 99]
+    # realtime mode: SCHED_FIFO priority (1-99) of the thread of the sim's loop while it runs (in a container also the callbacks it executes), as ros2_control's controller_manager thread_priority; not permitted (no CAP_SYS_NICE or rtprio limit) or one CPU only: a warning and the default scheduler; 0 = the default scheduler; [0, 99]
     thread_priority: 50
     # viscous damping of every joint in MuJoCo [N m s/rad]; [0, 100]
     joint_damping: 0.0

@@ -38,8 +38,9 @@ class SimBridgeConfig(NodeConfig):
                                      "thread of the sim's loop while it runs (in a container "
                                      "also the callbacks it executes), as ros2_control's "
                                      "controller_manager thread_priority; not permitted (no "
-                                     "CAP_SYS_NICE or rtprio limit): a warning and the default "
-                                     "scheduler; 0 = the default scheduler", min=0, max=99)
+                                     "CAP_SYS_NICE or rtprio limit) or one CPU only: a warning "
+                                     "and the default scheduler; 0 = the default scheduler",
+                                     min=0, max=99)
     joint_damping: float = parameter(0.0, "viscous damping of every joint in MuJoCo [N m s/rad]",
                                      min=0.0, max=100.0)
     joint_friction: float = parameter(0.0, "Coulomb friction (frictionloss) of every joint in "

@@ -18,7 +18,8 @@ from .watchdog import Match
 class RealtimePriority:
     """The calling thread under SCHED_FIFO ``priority`` inside the ``with`` block, its policy as
     before after it (0: unchanged). Not permitted here (no CAP_SYS_NICE, an rtprio limit, not
-    Linux): one warning and the thread keeps its scheduler."""
+    Linux), or a single CPU (the loop would take it from the nodes it waits for): one warning and
+    the thread keeps its scheduler."""
 
     def __init__(self, priority: int, logger):
         self.priority, self.logger = priority, logger
@@ -26,6 +27,11 @@ class RealtimePriority:
 
     def __enter__(self):
         if self.priority <= 0:
+            return self
+        if len(os.sched_getaffinity(0)) < 2:
+            # the loop at RT priority would take the one CPU from the nodes it waits for
+            self.logger.warning(f"thread_priority {self.priority}: one CPU only; the loop runs "
+                                "under the default scheduler")
             return self
         try:
             before = (os.sched_getscheduler(0), os.sched_getparam(0))

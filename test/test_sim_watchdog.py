@@ -104,6 +104,13 @@ def test_realtime_priority_inside_the_block_only_and_a_warning_when_refused(monk
     else:
         assert inside == before and "not permitted" in log.lines[0][1]
 
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: {0})    # one CPU: left alone
+    log = _Log()
+    with RealtimePriority(50, log):
+        assert os.sched_getscheduler(0) == before[0]
+    assert [kind for kind, _ in log.lines] == ["warning"] and "one CPU" in log.lines[0][1]
+    monkeypatch.undo()
+
     def refuse(*_args):
         raise PermissionError(1, "Operation not permitted")
     monkeypatch.setattr(os, "sched_setscheduler", refuse)
