@@ -88,7 +88,7 @@
     max_iter: 4000
     # OSQP solution polishing (exact active-set solution; qp_solver osqp)
     polishing: true
-    # wait for the smoothed bounds of the current MPC step before answering a state (docs/lockstep_protocol.md)
+    # wait for the smoothed bounds of the current MPC step before answering a state (docs/lockstep_protocol.md); false: answer at once, only the first state waiting for the first bounds
     lockstep: true
     # in lockstep also wait for /constraints/smoothed_obstacle_radii (automatic once one was received)
     lockstep_wait_radii: false

@@ -4,7 +4,8 @@ A thin ROS adapter: it declares the parameters of :class:`~.config.SmootherConfi
 (``node_support.ConfigParameters``), converts messages (``contract.bound_msgs``,
 :mod:`.messages`), steps the core and publishes. Lockstep (docs/lockstep_protocol.md): for every
 preview stamped t_k, one MPC step, the smoothed topics stamped t_k. ``free_running: true``: a
-sim-time timer steps every T from the latest previews instead. A live parameter change rebuilds
+sim-time timer steps every T from the latest previews instead (the first preview of each kind is
+answered at once, as in lockstep: the controller's first command waits for it). A live parameter change rebuilds
 the core from the new config, keeping the previews that still fit.
 
 Bad input is refused with one (throttled) log line naming the field and the value, counted in
@@ -77,6 +78,7 @@ class ConstraintSmootherNode(Node):
         self._counts = {"steps": 0, "refused": 0, "events": 0}
         self._issues: list[tuple[int, str]] = []
         self._step_times: list[float] = []
+        self._answered: set[str] = set()     # the preview kinds answered once
         cfg = self.core.cfg
         self.create_timer(GRAPH_PERIOD, self._on_graph, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if cfg.free_running:
@@ -161,7 +163,11 @@ class ConstraintSmootherNode(Node):
             why = f"{what} refused: {e}; last good preview kept"
         if why:
             self._refused(why)
-        if not cfg.free_running and stamp <= now + cfg.future_tolerance + 1e-9:
+        # lockstep: every preview answered at once; free running: the first of each kind too
+        # (the controller's first command waits for it; the timer only steps after one T)
+        first = what not in self._answered
+        if (not cfg.free_running or first) and stamp <= now + cfg.future_tolerance + 1e-9:
+            self._answered.add(what)
             # the first answer waits until the smoothed topics reach the controller and the
             # recorder (start_gate); without it, under the real `ros2 launch` 4 of 20 bags lacked
             # the first smoothed message and one run stalled 50 s

@@ -230,3 +230,20 @@ def test_sphere_formulation_publishes_radii_and_markers(spawn, peer, tmp_path):
     assert {m.ns for m in last} == {"real/obstacle_1", "smoothed/obstacle_1"}
     assert all(m.header.frame_id == "world" and m.type == m.SPHERE for m in last)
     assert stop_process(proc) == 0
+
+
+def test_free_running_answers_the_first_preview_at_once(spawn, peer, tmp_path):
+    """free_running (real time): the first preview of each kind is answered at its stamp before
+    sim time moves at all (the sim's step 0 waits for the controller's first command, which
+    waits for these bounds); later ones only on the timer, every T of sim time."""
+    proc = start(spawn, tmp_path, "per_axis", "-p", "free_running:=true", "-p",
+                 "start_gate:=['constraints/smoothed_obstacles=1', 'constraints/smoothed_force_limits=1']")
+    assert peer.connected(), "the node's topics and parameter service did not appear"
+    fp0, op0 = previews(0.0)
+    peer.tick(0.0, bm.force_preview_to_msg(fp0), bm.obstacle_preview_to_msg(op0))
+    assert wait_for(lambda: 0.0 in peer.obst and 0.0 in peer.force, 20.0), \
+        (sorted(peer.obst), sorted(peer.force))
+    peer.tick(0.0, bm.force_preview_to_msg(fp0), bm.obstacle_preview_to_msg(op0))
+    time.sleep(0.5)                       # a second preview at the same time: no answer of its own
+    assert sorted(peer.obst) == [0.0] and sorted(peer.force) == [0.0]
+    assert proc.poll() is None

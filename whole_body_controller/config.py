@@ -114,7 +114,8 @@ class ControllerConfig(NodeConfig):
     polishing: bool = parameter(True, "OSQP solution polishing (exact active-set solution; "
                                 "qp_solver osqp)")
     lockstep: bool = parameter(True, "wait for the smoothed bounds of the current MPC step before "
-                               "answering a state (docs/lockstep_protocol.md)")
+                               "answering a state (docs/lockstep_protocol.md); false: answer at "
+                               "once, only the first state waiting for the first bounds")
     lockstep_wait_radii: bool = parameter(False, "in lockstep also wait for "
                                           "/constraints/smoothed_obstacle_radii (automatic once "
                                           "one was received)")

@@ -6,7 +6,9 @@ the force limits in force mode, the radii once a radii message was seen (or with
 ``lockstep_wait_radii``). States are answered in arrival order. When the oldest one has waited
 longer than ``lockstep_timeout`` (wall time, the caller's clock), every waiting state is answered
 with what is held and marked late (the node then logs an ERROR: stale bounds are conservative).
-Without lockstep every state is answered at once.
+Without lockstep (real time) only the first state waits, for the first message of each of those
+topics (so the run's first command is not computed without its obstacles), up to the same
+timeout; every later state is answered at once.
 
 The node and the in-process loop (``system.closed_loop``) use the same gate.
 """
@@ -44,6 +46,7 @@ class LockstepGate:
         self.wait_radii = bool(wait_radii)
         self.held = dict.fromkeys(KINDS, -math.inf)   # newest accepted stamp per smoothed topic
         self.pending: deque[PendingState] = deque()
+        self.started = False                          # a state was answered (real time: no wait)
 
     def received(self, kind: str, stamp: float) -> None:
         """A smoothed message of ``kind`` stamped ``stamp`` was accepted."""
@@ -62,9 +65,10 @@ class LockstepGate:
         return need
 
     def ready(self, stamp: float) -> bool:
-        """The bounds of the MPC step of ``stamp`` are held (always, without lockstep)."""
+        """The bounds of the MPC step of ``stamp`` are held (without lockstep: after the first
+        answer always, before it once a message of each needed topic is held)."""
         if not self.enabled:
-            return True
+            return self.started or all(self.held[k] > -math.inf for k in self.needed())
         step = math.floor(stamp / self.mpc_step + 1e-6) * self.mpc_step - 1e-6
         return all(self.held[k] >= step for k in self.needed())
 
@@ -84,4 +88,5 @@ class LockstepGate:
             if not on_time and not force:
                 return
             self.pending.popleft()
+            self.started = True
             yield head, not on_time
