@@ -43,7 +43,7 @@ def _counting(loop):
 
     def counted(executor):
         passes.append((time.monotonic(), executor))
-        run(executor)
+        return run(executor)
     loop._run_slow = counted
     return passes
 
@@ -136,4 +136,36 @@ def test_a_flooded_subscription_does_not_starve_the_others(nodes):
             loop.spin_once(0.01)
         assert flood == [float(i) for i in range(n)]
     finally:
+        loop.close()
+
+
+def test_a_slow_callback_does_not_count_as_the_slow_passs_cost(nodes):
+    """A parameter change whose callback takes 50 ms: the pass's cost stays what the pass itself
+    takes (else every later pass would wait for a long-overdue slot)."""
+    node = nodes("slow_param")
+    node.declare_parameter("gain", 1.0)
+
+    def slow(_params):
+        time.sleep(0.05)
+        from rcl_interfaces.msg import SetParametersResult
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(slow)
+    loop = ReceiveLoop([node], slow_period=0.01)
+    client_node = nodes("slow_param_client")
+    client = AsyncParameterClient(client_node, "slow_param")
+    helper = SingleThreadedExecutor(context=client_node.context)
+    helper.add_node(client_node)
+    try:
+        assert client.wait_for_services(5.0)
+        from rclpy.parameter import Parameter
+        future = client.set_parameters([Parameter("gain", value=2.0)])
+        start = time.monotonic()
+        while not future.done() and time.monotonic() - start < 5.0:
+            loop.spin_once(0.2)
+            helper.spin_once(0.01)
+        assert future.done() and future.result().results[0].successful
+        assert node.get_parameter("gain").value == 2.0
+        assert loop.slow_cost < 0.04, loop.slow_cost
+    finally:
+        helper.shutdown(timeout_sec=0)
         loop.close()

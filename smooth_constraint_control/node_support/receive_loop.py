@@ -186,25 +186,32 @@ class ReceiveLoop:
         executor = self._slow[self._turn]
         self._turn = (self._turn + 1) % len(self._slow)
         self._next_slow = now + self.slow_period / len(self._slow)
+        handled = 0.0
         try:
-            self._run_slow(executor)
+            handled = self._run_slow(executor)
             self._refresh()
         finally:
-            self.slow_cost = max(0.9 * self.slow_cost, time.monotonic() - now)
+            # the pass's own cost, without the callbacks it ran (a parameter change that rebuilds
+            # a node's core must not keep every later pass out of the short waits)
+            self.slow_cost = max(0.9 * self.slow_cost, time.monotonic() - now - (handled or 0.0))
 
     @staticmethod
-    def _run_slow(executor: SingleThreadedExecutor) -> None:
-        """Every callback of the rest ready now (up to SLOW_BATCH), from one wait; an exception
-        of one propagates, as from ``spin_once``."""
+    def _run_slow(executor: SingleThreadedExecutor) -> float:
+        """Every callback of the rest ready now (up to SLOW_BATCH), from one wait; the seconds
+        spent in them. An exception of one propagates, as from ``spin_once``."""
+        handled = 0.0
         for _ in range(SLOW_BATCH):
             try:
                 handler, _entity, _node = executor.wait_for_ready_callbacks(timeout_sec=0)
             except TimeoutException:
-                return
+                return handled
+            t0 = time.monotonic()
             handler()
+            handled += time.monotonic() - t0
             exc = handler.exception()
             if exc is not None:
                 raise exc
+        return handled
 
     def close(self) -> None:
         """Release the handles (before the nodes are destroyed) and the executor."""
