@@ -14,24 +14,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
+import logging
 import time
 
 import numpy as np
 
+from sim_bridge.config import SimBridgeConfig
+from sim_bridge.sim_loop import RealtimePriority
+
+#: the sim loop's own default priority
+PRIORITY = SimBridgeConfig.spec("thread_priority").default
+
 
 def measure(steps: int = 4000, busy: float = 0.5e-3, fifo: bool = True, period: float = 1e-3) -> dict:
-    """{"overrun_share", "late_max_ms", "fifo"}: ``steps`` periods of ``busy`` s of work."""
-    before = None
-    if fifo:
-        try:
-            before = (os.sched_getscheduler(0), os.sched_getparam(0))
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
-        except (OSError, AttributeError):
-            before, fifo = None, False
+    """{"overrun_share", "late_max_ms", "fifo"}: ``steps`` periods of ``busy`` s of work (under
+    the sim's own RealtimePriority, at its default priority)."""
     a = np.ones(64)
     overruns, late = 0, 0.0
-    try:
+    with RealtimePriority(PRIORITY if fifo else 0, logging.getLogger("timer_floor")) as priority:
         deadline = time.monotonic()
         for _ in range(steps):
             t0 = time.monotonic()
@@ -46,9 +46,7 @@ def measure(steps: int = 4000, busy: float = 0.5e-3, fifo: bool = True, period: 
             else:
                 while (left := deadline - time.monotonic()) > 0:
                     time.sleep(left)
-    finally:
-        if before is not None:
-            os.sched_setscheduler(0, *before)
+        fifo = priority.applied
     return {"overrun_share": overruns / steps, "late_max_ms": late * 1e3, "fifo": fifo,
             "busy_ms": busy * 1e3, "steps": steps}
 

@@ -25,6 +25,11 @@ class RealtimePriority:
         self.priority, self.logger = priority, logger
         self._before = None
 
+    @property
+    def applied(self) -> bool:
+        """The thread runs under SCHED_FIFO (inside the block)."""
+        return self._before is not None
+
     def __enter__(self):
         if self.priority <= 0:
             return self

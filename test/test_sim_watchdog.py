@@ -96,10 +96,12 @@ def test_realtime_priority_inside_the_block_only_and_a_warning_when_refused(monk
     with RealtimePriority(0, log):
         assert os.sched_getscheduler(0) == before[0]
     assert log.lines == []
-    with RealtimePriority(7, log):
+    with RealtimePriority(7, log) as priority:
         inside = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        applied = priority.applied
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
-    if log.lines[0][0] == "info":
+    assert applied == (log.lines[0][0] == "info")
+    if applied:
         assert inside == (os.SCHED_FIFO, 7)
     else:
         assert inside == before and "not permitted" in log.lines[0][1]
