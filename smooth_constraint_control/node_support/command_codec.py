@@ -59,16 +59,13 @@ class CommandCodec:
                 pass
         self._label_length = struct.Struct("<I").unpack_from
 
-    def _shape(self, digits: int) -> _Shape | None:
-        return self._shapes.get(digits)
-
     def encode(self, tau: np.ndarray, stamp: float | None) -> bytes:
         """The bytes of ``command_to_msg(tau, stamp)``."""
         tau = np.asarray(tau, dtype=float)
         if stamp is not None and tau.shape == (self.n,):
             sec, nanosec = divmod(int(round(stamp * 1e9)), NS)    # bound_msgs.time_to_msg
             text = f"{sec}.{nanosec:09d}".encode()
-            shape = self._shape(len(text) - 10) if sec >= 0 else None
+            shape = self._shapes.get(len(text) - 10) if sec >= 0 else None
             if shape is not None:
                 shape.buffer[shape.digits] = text
                 shape.floats[:] = tau
@@ -81,7 +78,7 @@ class CommandCodec:
         if len(data) < 12:
             return None
         # the label's length (with its NUL): after the header and the dimension count
-        shape = self._shape(self._label_length(data, 8)[0] - 1 - len(_PREFIX) - 10)
+        shape = self._shapes.get(self._label_length(data, 8)[0] - 1 - len(_PREFIX) - 10)
         if shape is None or len(data) != shape.size:
             return None
         for a, b, want in shape.runs:

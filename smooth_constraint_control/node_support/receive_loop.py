@@ -193,7 +193,7 @@ class ReceiveLoop:
         finally:
             # the pass's own cost, without the callbacks it ran (a parameter change that rebuilds
             # a node's core must not keep every later pass out of the short waits)
-            self.slow_cost = max(0.9 * self.slow_cost, time.monotonic() - now - (handled or 0.0))
+            self.slow_cost = max(0.9 * self.slow_cost, time.monotonic() - now - handled)
 
     @staticmethod
     def _run_slow(executor: SingleThreadedExecutor) -> float:

@@ -31,8 +31,7 @@ SMOOTHER = "constraint_smoother"
 #: The topics each node subscribes to (use_sim_time adds /clock).
 SUBSCRIBES = {
     RECORDER: frozenset(topics.RECORDED_TOPICS),
-    SMOOTHER: frozenset({topics.CLOCK, topics.FORCE_LIMIT_PREVIEW,
-                                      topics.OBSTACLE_PREVIEW}),
+    SMOOTHER: frozenset({topics.CLOCK, topics.FORCE_LIMIT_PREVIEW, topics.OBSTACLE_PREVIEW}),
     "whole_body_controller": frozenset({topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
                                         topics.SMOOTHED_OBSTACLES, topics.SMOOTHED_OBSTACLE_RADII,
                                         topics.SMOOTHED_FORCE_LIMITS}),

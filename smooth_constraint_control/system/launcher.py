@@ -188,7 +188,7 @@ def _run(system: SystemDescription, groups, folders: RunFolders, wall_timeout: f
         if probe is not None:
             probe.close()
     codes = {sim.name: sim.popen.returncode}
-    if bag is not None and not sim.name == CONTAINER:   # a container settles itself
+    if bag is not None and sim.name != CONTAINER:   # a container settles itself
         time.sleep(END_SETTLE)
     for name in ("whole_body_controller", "constraint_smoother", "recorder"):
         for p in procs:
