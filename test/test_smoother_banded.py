@@ -142,3 +142,52 @@ def test_the_daqp_fallback_gives_the_same_plan(monkeypatch):
     np.testing.assert_allclose(r1.x, ref.x, atol=1e-7)
     np.testing.assert_allclose(r2.x, ref.x, atol=1e-7)
     assert np.all(side * r1.x >= b) and np.all(side * r1.x <= cap)
+
+
+def test_the_fallback_reuses_its_daqp_model_with_the_answers_of_a_cold_solve(monkeypatch):
+    """Every step on the fallback (no banded iteration allowed), the reference moving and a
+    variable fixed (l = u) on some steps: each plan is the cold ``daqp.solve`` of the same
+    reduced problem (to rounding), with the same iterations, and DAQP's set-up (the dense
+    factorisation) ran once per set of fixed variables, not once per step."""
+    monkeypatch.setattr(obstacle_qp, "BANDED_ITER", 0)
+    N, side, rho = 60, -1.0, 1e-5 / T**6
+    qp = AxisQp(N, rho, side, "banded")
+    setups = []
+    real_model = daqp.Model
+
+    class CountingModel(real_model):
+        def setup(self, *args, **kwargs):
+            setups.append(args[0].shape[0])
+            return super().setup(*args, **kwargs)
+
+    monkeypatch.setattr(obstacle_qp.daqp, "Model", CountingModel)
+    cold = []
+    real_solve = daqp.solve
+    P0, w = np.full(3, 0.4), np.ones(N)
+    for k in range(12):
+        xm = np.where(np.arange(N) < 40 - k, 0.4, 0.2)
+        b = side * np.where(np.arange(N) < 37 - k, 0.4, 0.2)
+        cap = np.full(N, -0.1)                           # p ≥ 0.1: not binding with b
+        if k % 3 == 2:
+            cap[N - 1] = b[N - 1]                        # the last point fixed: another model
+        g1, g2 = qp.model.gradient(P0, xm, w)
+        warm = None if qp._last is None else obstacle_qp._shift(qp._last, [N]).astype(np.int8)
+        res = qp.solve(P0, xm, w, b, cap)
+        # the same reduced problem, cold (lo, hi of s·p turned into bounds on p: side < 0)
+        l, u = -cap, -b
+        fixed = l == u
+        keep = np.flatnonzero(~fixed)
+        H = qp.model.hessian(w)
+        g = (g1 + g2)[keep] + H[np.ix_(keep, np.flatnonzero(fixed))] @ l[fixed]
+        sense = np.zeros(keep.size, np.intc)
+        if warm is not None:
+            sense[warm[keep] == box.LOWER] = 3
+            sense[warm[keep] == box.UPPER] = 1
+        x, _f, flag, info = real_solve(H[np.ix_(keep, keep)], g, np.zeros((0, keep.size)),
+                                       np.minimum(u[keep], 1e30), np.maximum(l[keep], -1e30), sense)
+        cold.append(info["iterations"])
+        assert res.ok and flag == 1 and res.iterations == info["iterations"]
+        np.testing.assert_allclose(res.x[keep], np.clip(x, l[keep], u[keep]), rtol=0, atol=1e-10)
+        np.testing.assert_array_equal(res.x[fixed], l[fixed])
+    assert qp.fallbacks == 12 and setups == [N, N - 1]
+    assert max(cold) > 0          # warm starts that still had work to do

@@ -48,6 +48,7 @@ from .osqp_problem import INF, FixedQp, QpResult, QuadraticPattern
 
 SOLVERS = ("banded", "daqp", "osqp_sparse", "osqp_condensed")
 BANDED_ITER = 10   # banded active-set iterations before the DAQP fallback
+MODELS = 4         # DAQP models kept per axis (one per set of fixed variables)
 FEAS_TOL = 1e-12   # the unconstrained optimum on a bound up to rounding counts as feasible
 
 
@@ -127,6 +128,7 @@ class AxisQp:
             pat.build()
             self.qp = FixedQp(pat, A, eps=eps, max_iter=max_iter)
         self._H = self._H_w = self._band = self._band_w = None
+        self._models: dict[bytes, daqp.Model] = {}   # _reduced_model's, by the fixed variables
         self._last = None
         self.fallbacks = 0          # banded: solves that went to DAQP
 
@@ -185,27 +187,25 @@ class AxisQp:
 
     def _solve_reduced_daqp(self, g, l, u, warm, it0) -> QpResult:
         """DAQP on the variables with l < u (the others are fixed at l = u), warm-started with
-        the partition ``warm``."""
-        m, N = self.model, self.N
-        if self._H is None or not np.array_equal(self._band_w, self._H_w):
-            self._H, self._H_w = m.hessian(self._band_w), self._band_w.copy()
+        the partition ``warm``, in a ``daqp.Model`` set up once per Hessian and set of free
+        variables (:meth:`_reduced_model`)."""
+        N = self.N
         fixed = l == u
         keep = np.flatnonzero(~fixed)
         x = np.where(fixed, l, 0.0)
         part = np.full(N, box.LOWER, dtype=np.int8)
         it = it0
         if keep.size:
-            H = self._H[np.ix_(keep, keep)]
-            gr = g[keep] + self._H[np.ix_(keep, np.flatnonzero(fixed))] @ l[fixed]
+            H = self._reduced_hessian()
+            gr = g[keep] + H[np.ix_(keep, np.flatnonzero(fixed))] @ l[fixed]
             sense = np.zeros(keep.size, dtype=np.intc)
             if warm is not None:
                 wk = warm[keep]
                 sense[wk == box.LOWER] = daqp_sense.ACTIVE | daqp_sense.LOWER
                 sense[wk == box.UPPER] = daqp_sense.ACTIVE
             big = 1e30
-            xr, _f, flag, info = daqp.solve(H, gr, np.zeros((0, keep.size)),
-                                            np.minimum(u[keep], big), np.maximum(l[keep], -big),
-                                            sense)
+            flag, xr, info = self._reduced_model(H, keep, fixed, gr, np.minimum(u[keep], big),
+                                                 np.maximum(l[keep], -big), sense)
             it += int(info["iterations"])
             if flag != daqp_sense.OPTIMAL or not np.all(np.isfinite(xr)):
                 self._last = None
@@ -215,6 +215,36 @@ class AxisQp:
             part[keep] = np.where(lam < 0, box.LOWER, np.where(lam > 0, box.UPPER, box.FREE))
         self._last = part
         return QpResult(True, "solved", x, -(g + box.band_matvec(self._band, x)), it)
+
+    def _reduced_hessian(self) -> np.ndarray:
+        """The dense H of the banded solve's weights (recomputed, and the models of
+        :meth:`_reduced_model` dropped, when the weights changed)."""
+        if self._H is None or not np.array_equal(self._band_w, self._H_w):
+            self._H, self._H_w = self.model.hessian(self._band_w), self._band_w.copy()
+            self._models.clear()
+        return self._H
+
+    def _reduced_model(self, H, keep, fixed, f, bu, bl, sense):
+        """(exit flag, x, info) of DAQP on H[keep, keep]: a ``daqp.Model`` per set of free
+        variables (the last ``MODELS``), set up once -- DAQP's set-up factorises the dense
+        Hessian, ≈ 0.7 ms at N = 150, 97 % of a cold ``daqp.solve`` -- then only updated
+        (f, bounds, warm start): the same iterations and x to rounding as ``daqp.solve``."""
+        key = fixed.tobytes()
+        model = self._models.pop(key, None)
+        if model is None:
+            model = daqp.Model()
+            flag, _ = model.setup(H[np.ix_(keep, keep)], f, np.zeros((0, keep.size)), bu, bl, sense)
+        else:
+            flag = model.update(f=f, bupper=bu, blower=bl, sense=sense)
+        if flag < 0:
+            return flag, None, {"iterations": 0}
+        self._models[key] = model                      # the most recently used last
+        while len(self._models) > MODELS:
+            self._models.pop(next(iter(self._models)))
+        x, _f, flag, info = model.solve()
+        if flag != daqp_sense.OPTIMAL:
+            self._models.pop(key)                      # set up afresh next time
+        return flag, x, info
 
     def _solve_osqp(self, P0, xm, w, b, cap) -> QpResult:
         m, N, s = self.model, self.N, self.side
