@@ -209,15 +209,17 @@ class WholeBodyController:
             return self.safe_command(f"exception in tick: {type(exc).__name__}: {exc}", q, qd, t0=t0)
 
     def _tick(self, t, q, qd, obstacles, force_limits, t0) -> TickResult:
+        centres, radii = {}, {}
         for oid, o in obstacles.items():
             if not _obstacle_finite(o):
                 return self.safe_command(f"non-finite state of obstacle '{oid}'", q, qd, t0=t0)
-        if not all(math.isfinite(v) for v in force_limits.values()):
+            centres[oid], radii[oid] = o.centre, o.radius
+        if force_limits and not math.isfinite(sum(force_limits.values())) \
+                and not all(math.isfinite(v) for v in force_limits.values()):
             return self.safe_command("non-finite force limit", q, qd, t0=t0)
-        self.last_good_q = q.copy()
         st = self.state
-        st.update(q, qd, {k: o.centre for k, o in obstacles.items()},
-                  {k: o.radius for k, o in obstacles.items()})
+        st.update(q, qd, centres, radii)
+        self.last_good_q = st.q          # the state's own copy of q (a new array every update)
         min_distance, task_error = self.build_qp(t, obstacles, force_limits)
         pb = self.problem
         res = self.solver.solve(pb)
@@ -240,13 +242,15 @@ class WholeBodyController:
         if not math.isfinite(tau.dot(tau)) and not np.all(np.isfinite(tau)):
             return self.safe_command("non-finite torque from the QP", q, qd, t0=t0,
                                      solve_time=solve_time, status=status)
-        tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)   # clip to ±τ_max
+        tau = np.maximum(tau, self._neg_tau_max)          # clip to ±τ_max (a new array)
+        np.minimum(tau, self.tau_max, out=tau)
         self.tau_prev = tau.copy()
-        self.qdd_prev = x[s_qdd].copy()
+        qdd = x[s_qdd].copy()
+        self.qdd_prev = qdd.copy()
         self._last_solution = (x, res.slack)
         slack_max = float(np.max(np.abs(res.slack))) if res.slack is not None and res.slack.size else 0.0
         return TickResult(
-            tau=tau, qdd=x[s_qdd].copy(), forces=x[s_force].reshape(-1, 3).copy(),
+            tau=tau, qdd=qdd, forces=x[s_force].reshape(-1, 3).copy(),
             status=status, fallback=fallback, solve_time=solve_time,
             tick_time=time.perf_counter() - t0, iterations=iters, slack_max=slack_max,
             active=self.active_set(x, res.slack) if self.report_active else [],

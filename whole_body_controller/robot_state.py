@@ -289,7 +289,8 @@ class RobotState:
     def _pairs_compiled(self, present, radii) -> None:
         """The same quantities by the compiled kernel, into the stacked buffers: coal's results
         read once into them, one kernel call per obstacle."""
-        d, kernel = self.data, self.kernels.obstacle_pairs
+        kernel = self.kernels.obstacle_pairs
+        J, dJ = self.J_world, self.dJ_world     # data.J, data.dJ (each attribute read: a new view)
         S, qd, reach = self._support_f, self.qd, self.activation_distance
         min_distance, nearest = self._min_distance_of, self._nearest_point_of
         for oid, c in present:
@@ -299,11 +300,11 @@ class RobotState:
                 dist[:] = list(map(min_distance, res_k))
                 np.concatenate(list(map(nearest, res_k)), out=self._witness_flat[oid])
             radius = radii.get(oid, 0.0)
-            if not kernel(c, dist, p_, d.J, d.dJ, S, qd, radius, reach, nrm, jac, vel, bias, active,
+            if not kernel(c, dist, p_, J, dJ, S, qd, radius, reach, nrm, jac, vel, bias, active,
                           self._scratch):
                 U = S * qd
                 ref = self._pairs_numpy(np.asarray(c, float), dist.copy(), p_.copy(), res_k,
-                                        U @ d.J.T, U @ d.dJ.T, radius)
+                                        U @ J.T, U @ dJ.T, radius)
                 for name in ("normal", "jacobian", "velocity", "bias", "active"):
                     np.copyto(getattr(self._pair_views[oid], name), getattr(ref, name))
             self.obstacles[oid] = self._pair_views[oid]
