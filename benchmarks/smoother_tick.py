@@ -10,17 +10,20 @@ keep entering the preview. Each (N, form) is run ``reps`` times over ``duration`
 the timing is of ``step_force`` + ``step_obstacles`` only (previews are built outside it).
 Forms: the force MPC in OSQP ``sparse`` (states and inputs as variables, dynamics as equality
 rows) or ``condensed`` (inputs only); the obstacle QP with ``daqp`` (condensed, active set) or
-OSQP ``osqp_sparse`` / ``osqp_condensed``.
+OSQP ``osqp_sparse`` / ``osqp_condensed``; the default forms (``banded``, both) also with the
+banded box QP's NumPy reference loop in place of its compiled loop (``banded (NumPy loop)``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 
 import numpy as np
 
 from constraint_smoother.config import SmootherConfig
+from constraint_smoother.solvers import banded_box_qp as box
 from constraint_smoother.smoother import ConstraintSmoother, preview_of
 from smooth_constraint_control.contract.bounds import ForceLimitPreview, ObstaclePreview
 
@@ -34,11 +37,17 @@ O_C = np.array([[C0], [C0 - [0.0, 0.35, 0.0]], [C0]])
 # scenario's, SmootherConfig)
 IDS = dict(force_bound_ids=("contact_normal",), obstacle_ids=("obstacle_1",), obstacle_radii=(0.05,))
 
-COMBOS = [("sparse", "osqp_sparse"), ("condensed", "osqp_condensed"), ("banded", "banded"),
-          ("sparse", "daqp"), ("condensed", "daqp")]
+COMBOS = [("sparse", "osqp_sparse"), ("condensed", "osqp_condensed"),
+          ("banded", "banded (NumPy loop)"), ("banded", "banded"), ("sparse", "daqp"),
+          ("condensed", "daqp")]
+#: the default forms with banded_box_qp's NumPy reference loop instead of its compiled loop
+NUMPY_LOOP = "banded (NumPy loop)"
 
 
 def run(N: int, force_form: str, solver: str, duration: float, method: str, ratio: float):
+    if solver == NUMPY_LOOP:
+        with numpy_loop():
+            return run(N, force_form, "banded", duration, method, ratio)
     cfg = SmootherConfig(method=method, horizon=N * 0.01, alpha=ratio, beta=1.0,
                          force_form=force_form, obstacle_solver=solver, **IDS)
     s = ConstraintSmoother(cfg)
@@ -59,6 +68,17 @@ def run(N: int, force_form: str, solver: str, duration: float, method: str, rati
         path.append(o.positions[0, 0].copy())
         events += s.pop_events()
     return np.array(tf), np.array(to), np.array(path), events
+
+
+@contextlib.contextmanager
+def numpy_loop():
+    """banded_box_qp's reference loop (NumPy) in place of its compiled loop, for the block."""
+    solve = box.solve_box_qp
+    box.solve_box_qp = box.solve_box_qp_reference
+    try:
+        yield
+    finally:
+        box.solve_box_qp = solve
 
 
 def main():

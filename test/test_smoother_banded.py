@@ -39,8 +39,19 @@ def kkt_residual(H, g, l, u, x) -> float:
     return max(feas, (stat + sign) / scale)
 
 
+SOLVES = {"compiled": box.solve_box_qp, "reference": box.solve_box_qp_reference}
+
+
+@pytest.fixture(params=sorted(SOLVES))
+def solve_box(request):
+    """Each path of the box QP: the compiled loop (numba) and the NumPy reference."""
+    if request.param == "compiled" and not box.warm_up():
+        pytest.skip("numba is not installed: the reference path only")
+    return SOLVES[request.param]
+
+
 @pytest.mark.parametrize("seed", range(30))
-def test_box_qp_optimum_satisfies_kkt_and_equals_daqp(seed):
+def test_box_qp_optimum_satisfies_kkt_and_equals_daqp(seed, solve_box):
     rng = np.random.default_rng(seed)
     n, k = int(rng.integers(1, 60)), int(rng.integers(1, 4))
     H = random_band(rng, n, k)
@@ -52,7 +63,7 @@ def test_box_qp_optimum_satisfies_kkt_and_equals_daqp(seed):
     fix = rng.random(n) < 0.1
     u[fix] = l[fix] = np.where(np.isfinite(l[fix]), l[fix], 0.0)   # some fixed (l = u)
     ab = box.band_of([np.diagonal(H, d).copy() if d < n else np.zeros(0) for d in range(k + 1)])
-    res = box.solve_box_qp(ab, g, l, u, max_iter=200)
+    res = solve_box(ab, g, l, u, max_iter=200)
     assert res.ok
     assert kkt_residual(H, g, l, u, res.x) < 1e-10
     big = 1e30
@@ -61,9 +72,49 @@ def test_box_qp_optimum_satisfies_kkt_and_equals_daqp(seed):
     assert flag == 1
     np.testing.assert_allclose(res.x, x, atol=1e-8)
     # warm-started with its own partition it stops after one iteration
-    again = box.solve_box_qp(ab, g, l, u, res.partition)
+    again = solve_box(ab, g, l, u, res.partition)
     assert again.ok and again.iterations == 1
     np.testing.assert_array_equal(again.x, res.x)
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_the_compiled_loop_takes_the_reference_loops_steps(seed):
+    """The same iterates as the NumPy loop, bit for bit: partition, iterations, x (the same
+    LAPACK routine on the same numbers, the sums in the same order), from cold and warm starts,
+    bandwidths 1 (LAPACK's ptsv), 2 and 3 (pbsv), the free set in runs and scattered, also when
+    it does not converge in the iterations allowed."""
+    if not box.warm_up():
+        pytest.skip("numba is not installed")
+    rng = np.random.default_rng(100 + seed)
+    n, k = int(rng.integers(1, 120)), 1 + seed % 3
+    H = random_band(rng, n, k)
+    ab = box.band_of([np.diagonal(H, d).copy() if d < n else np.zeros(0) for d in range(k + 1)])
+    g = rng.normal(size=n) * 10
+    l = rng.normal(size=n) - 0.5
+    u = l + np.abs(rng.normal(size=n))
+    u[rng.random(n) < 0.15] = np.inf
+    fix = rng.random(n) < 0.1
+    u[fix] = l[fix]
+    warm = None if seed % 2 else rng.integers(-1, 2, n).astype(np.int8)
+    if warm is not None:
+        warm[(warm == box.UPPER) & np.isinf(u)] = box.FREE      # a start at a finite bound
+    max_iter = 2 if seed % 5 == 0 else 100
+    ref = box.solve_box_qp_reference(ab, g, l, u, warm, max_iter=max_iter)
+    got = box.solve_box_qp(ab, g, l, u, warm, max_iter=max_iter)
+    assert (got.ok, got.iterations) == (ref.ok, ref.iterations)
+    if ref.x is None:
+        assert got.x is None and got.partition is None
+    else:
+        np.testing.assert_array_equal(got.x, ref.x)
+        np.testing.assert_array_equal(got.partition, ref.partition)
+
+
+def test_a_matrix_not_positive_definite_fails_on_both_paths(solve_box):
+    """H with a negative pivot on the free set: no point, on either path (LAPACK's info > 0)."""
+    H = np.diag([1.0, -1.0, 2.0, 3.0])
+    ab = box.band_of([np.diagonal(H, d).copy() for d in range(2)])
+    res = solve_box(ab, np.ones(4), np.full(4, -5.0), np.full(4, 5.0))
+    assert not res.ok and res.x is None
 
 
 def test_band_helpers_match_the_dense_matrix():
@@ -78,14 +129,19 @@ def test_band_helpers_match_the_dense_matrix():
     for d in range(4):
         dense += np.diag(sub[3 - d, d:], d) + (np.diag(sub[3 - d, d:], -d) if d else 0)
     np.testing.assert_allclose(dense, H[np.ix_(idx, idx)])
+    run = np.arange(3, 9)                         # a run of variables: the band's own columns
+    sub = box.sub_band(ab, run)
+    for d in range(4):
+        np.testing.assert_array_equal(sub[3 - d, d:], np.diagonal(H[np.ix_(run, run)], d))
+    np.testing.assert_array_equal(box.dense_of(ab), H)
 
 
-def test_a_failure_to_converge_is_reported_not_returned():
+def test_a_failure_to_converge_is_reported_not_returned(solve_box):
     """Too few iterations for a cold start with many active bounds: ok False, no point."""
     rng = np.random.default_rng(3)
     H = random_band(rng, 40, 3)
     g = rng.normal(size=40) * 50
-    res = box.solve_box_qp(box.band_of([np.diagonal(H, d).copy() for d in range(4)]), g,
+    res = solve_box(box.band_of([np.diagonal(H, d).copy() for d in range(4)]), g,
                            np.full(40, -0.1), np.full(40, 0.1), max_iter=1)
     assert not res.ok and res.x is None
 

@@ -17,7 +17,7 @@ torques of the closed loop to 1e-9 N m):
   around ``daqp.solve`` (``DaqpSolver.solve``);
 - :func:`daqp_solve`: DAQP's C ``daqp_quadprog`` on those buffers, warm then cold as
   ``DaqpSolver.solve`` (qp_support.daqp_native: the structs, filled once), called through its
-  address by :func:`_call_c3`, so the solve needs no Python either.
+  address (qp_support.native_call.call_c), so the solve needs no Python either.
 
 Numba is imported here only; :mod:`.compiled_build` loads this module when numba is installed.
 """
@@ -28,13 +28,10 @@ import math
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba.core import types
-from numba.extending import intrinsic
-
 from smooth_constraint_control.qp_support.daqp_native import (RESULT_EXITFLAG, RESULT_ITER,
                                                               RESULT_SETUP_TIME, RESULT_SOLVE_TIME,
                                                               RESULT_VALUES)
+from smooth_constraint_control.qp_support.native_call import call_c
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -298,23 +295,6 @@ def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev, has_
     return True, False, 0, 0, 0.0
 
 
-@intrinsic
-def _call_c3(typingctx, fn, a, b, c):
-    """``void (*fn)(void*, void*, void*)`` at the address ``fn`` called on the addresses a, b, c
-    (all int64): a C function known by its address at run time, so the caller stays cacheable."""
-    if not all(isinstance(v, types.Integer) for v in (fn, a, b, c)):
-        return None
-
-    def codegen(context, builder, signature, args):
-        ptr = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr])
-        target = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(target, [builder.inttoptr(v, ptr) for v in args[1:]])
-        return context.get_dummy_value()
-
-    return types.void(fn, a, b, c), codegen
-
-
 @_jit
 def daqp_solve(native, words, sense, base, has_last, x, lam, last):
     """DAQP on the prepared buffers (``native``: daqp_native.NativeQP.pointers; its problem
@@ -332,7 +312,7 @@ def daqp_solve(native, words, sense, base, has_last, x, lam, last):
         if attempt == 1:
             sense[:] = base
         words[RESULT_VALUES:] = 0
-        _call_c3(native[FN], native[RES], native[PROB], native[SET])
+        call_c(native[FN], (native[RES], native[PROB], native[SET]))
         flag = words[RESULT_EXITFLAG]
         iters += words[RESULT_ITER]
         seconds += times[RESULT_SOLVE_TIME] + times[RESULT_SETUP_TIME]

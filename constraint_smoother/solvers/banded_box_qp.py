@@ -31,6 +31,7 @@ import numpy as np
 import scipy.linalg as sla
 
 LOWER, FREE, UPPER = -1, 0, 1
+_PBSV, _PTSV = sla.get_lapack_funcs(("pbsv", "ptsv"), (np.zeros((2, 2)),))   # float64
 
 
 class BoxResult(NamedTuple):
@@ -50,6 +51,16 @@ def band_of(H_diagonals: list[np.ndarray]) -> np.ndarray:
     return ab
 
 
+def dense_of(ab: np.ndarray) -> np.ndarray:
+    """The symmetric matrix of an upper banded storage (the inverse of :func:`band_of`)."""
+    k, n = ab.shape[0] - 1, ab.shape[1]
+    H = np.diag(ab[k])
+    for d in range(1, k + 1):
+        i = np.arange(n - d)
+        H[i, i + d] = H[i + d, i] = ab[k - d, d:]
+    return H
+
+
 def band_matvec(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
     """H x for H in upper banded storage."""
     k = ab.shape[0] - 1
@@ -65,6 +76,8 @@ def sub_band(ab: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Banded storage of the principal submatrix H[idx][:, idx] (idx increasing): it keeps the
     bandwidth, and its entry (i, j) is H's entry of distance idx[j] - idx[i] (zero beyond k)."""
     k, m = ab.shape[0] - 1, idx.size
+    if m and idx[-1] - idx[0] == m - 1:  # a run of variables: the band's own columns (the top
+        return ab[:, idx[0]:idx[0] + m]  # left corner, outside the submatrix, is never read)
     out = np.zeros((k + 1, m))
     out[k] = ab[k, idx]
     for d in range(1, min(k, m - 1) + 1):
@@ -80,7 +93,14 @@ def _solve(ab: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         if not ab[-1, 0] > 0:
             raise np.linalg.LinAlgError("not positive definite")
         return rhs / ab[-1]
-    return sla.solveh_banded(ab, rhs, check_finite=False)
+    # the LAPACK calls of scipy.linalg.solveh_banded, without its ≈ 15 µs of argument checks
+    if ab.shape[0] == 2:
+        _d, _e, x, info = _PTSV(ab[1], ab[0, 1:].conj(), rhs, False, False, False)
+    else:
+        _c, x, info = _PBSV(ab, rhs, lower=0, overwrite_ab=0, overwrite_b=0)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"banded Cholesky failed (LAPACK info {info})")
+    return x
 
 
 def solve_box_qp(ab: np.ndarray, g: np.ndarray, l: np.ndarray, u: np.ndarray,
@@ -90,7 +110,57 @@ def solve_box_qp(ab: np.ndarray, g: np.ndarray, l: np.ndarray, u: np.ndarray,
     None). ``l`` may hold -inf and ``u`` +inf (no bound); l ≤ u is required. A variable with
     l = u is fixed and never free. ``tol`` (relative to the bound) is a hysteresis on the
     partition rule, so that rounding cannot flip a degenerate variable (on its bound with a zero
-    multiplier) back and forth: entering L takes y < l - tol, staying in L y < l + tol (U alike)."""
+    multiplier) back and forth: entering L takes y < l - tol, staying in L y < l + tol (U alike).
+
+    By the compiled loop (:mod:`.compiled_box_qp`) when numba is installed, else by
+    :func:`solve_box_qp_reference`: the same iterates either way."""
+    kernel = _compiled()
+    if kernel is None:
+        return solve_box_qp_reference(ab, g, l, u, partition, max_iter, tol)
+    n = g.size
+    part = np.zeros(n, dtype=np.int8) if partition is None else partition.astype(np.int8)
+    x = np.empty(n)
+    status, it = kernel.solve(np.ascontiguousarray(ab, float), np.ascontiguousarray(g, float),
+                              np.ascontiguousarray(l, float), np.ascontiguousarray(u, float),
+                              part, int(max_iter), float(tol), x, kernel.ROUTINES)
+    if status == kernel.CONVERGED:
+        return BoxResult(True, x, part, it)
+    if status == kernel.NOT_FINITE:
+        return BoxResult(False, x, part, it)
+    return BoxResult(False, None, None, it)
+
+
+_KERNEL: list = []
+
+
+def _compiled():
+    """The compiled module, or None without numba: imported, and its loop compiled (or loaded
+    from numba's cache: ≈ 3 s the first time in a fresh clone, ≈ 0.1 s after) by one solve of a
+    2-variable problem, on the first call (:func:`warm_up`)."""
+    if not _KERNEL:
+        try:
+            from . import compiled_box_qp   # lazy: numba is optional
+        except ImportError:
+            compiled_box_qp = None
+        _KERNEL.append(compiled_box_qp)
+        if compiled_box_qp is not None:
+            x = np.empty(2)
+            compiled_box_qp.solve(np.array([[0.0, -1.0], [2.0, 2.0]]), np.ones(2), np.zeros(2),
+                                  np.full(2, np.inf), np.zeros(2, np.int8), 5, 1e-12, x,
+                                  compiled_box_qp.ROUTINES)
+    return _KERNEL[0]
+
+
+def warm_up() -> bool:
+    """Compile the loop before the first real solve (a node pays it at start-up, not in its
+    first answer); True if the compiled loop is used."""
+    return _compiled() is not None
+
+
+def solve_box_qp_reference(ab: np.ndarray, g: np.ndarray, l: np.ndarray, u: np.ndarray,
+                           partition: np.ndarray | None = None, max_iter: int = 30,
+                           tol: float = 1e-12) -> BoxResult:
+    """:func:`solve_box_qp` with NumPy (the reference of the compiled loop)."""
     n = g.size
     fixed = l == u
     part = np.zeros(n, dtype=np.int8) if partition is None else partition.astype(np.int8)

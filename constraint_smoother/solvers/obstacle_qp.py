@@ -73,19 +73,35 @@ class AxisModel:
         self.FxT, self.FjT = self.Fx.T.tocsr(), self.Fj.T.tocsr()
         self.HJ = (rho * (self.FjT @ self.Fj)).toarray()
         self._HJ_band = box.band_of([np.diagonal(self.HJ, d).copy() for d in range(4)])
+        self._band_map = self._tracking_band_map(Fx[:, 3:].toarray())
+
+    @staticmethod
+    def _tracking_band_map(F: np.ndarray) -> sp.csr_matrix:
+        """The linear map a -> upper banded storage (4, N), flattened, of Fᵀ diag(a) F: its
+        entry (d, i) (H[i, i + d], at ``ab[3 - d, i + d]``) is Σ_j a_j F[j, i] F[j, i + d]."""
+        N = F.shape[1]
+        rows, cols, vals = [], [], []
+        for d in range(4):
+            prod = F[:, :N - d] * F[:, d:]          # (j, i): F[j, i] F[j, i + d]
+            j, i = np.nonzero(prod)
+            rows.append((3 - d) * N + d + i)
+            cols.append(j)
+            vals.append(prod[j, i])
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(4 * N, F.shape[0]))
 
     def gradient(self, P0, xm, w):
         """(tracking part, jerk part) of the gradient at p = 0 (condensed form: their sum)."""
         return self.FxT @ (w * (self.Ex @ P0 - xm)), self.rho * (self.FjT @ (self.Ej @ P0))
 
     def hessian(self, w) -> np.ndarray:
-        """Dense H = Fxᵀ diag(a) Fx + ρ FjᵀFj of the condensed problem."""
-        return (self.FxT @ sp.diags(w) @ self.Fx).toarray() + self.HJ
+        """Dense H = Fxᵀ diag(a) Fx + ρ FjᵀFj of the condensed problem (from its band)."""
+        return box.dense_of(self.band(w))
 
     def band(self, w) -> np.ndarray:
-        """H in upper banded storage (4, N) (bandwidth 3: a jerk row spans 4 control points)."""
-        HW = self.FxT @ sp.diags(w) @ self.Fx
-        return self._HJ_band + box.band_of([HW.diagonal(d) for d in range(4)])
+        """H in upper banded storage (4, N) (bandwidth 3: a jerk row spans 4 control points);
+        the tracking part by one sparse product with the weights (``_tracking_band_map``)."""
+        return self._HJ_band + (self._band_map @ w).reshape(4, self.N)
 
     def unconstrained(self, P0, xm, w) -> np.ndarray:
         """argmin of the cost without the bound (banded Cholesky): H p = -g."""
@@ -128,6 +144,8 @@ class AxisQp:
             pat.build()
             self.qp = FixedQp(pat, A, eps=eps, max_iter=max_iter)
         self._H = self._H_w = self._band = self._band_w = None
+        if solver == "banded":
+            box.warm_up()              # the compiled loop ready before the first step
         self._models: dict[bytes, daqp.Model] = {}   # _reduced_model's, by the fixed variables
         self._last = None
         self.fallbacks = 0          # banded: solves that went to DAQP
