@@ -43,6 +43,30 @@ def test_smoothed_obstacle_evaluates_the_triple_integrator_between_samples():
     assert s.at(2.0 + T)[0][0] == pytest.approx(x1, abs=1e-12)
 
 
+def test_smoothed_obstacle_evaluation_is_the_models_sums_in_their_order_and_read_only():
+    """At random times on random plans (one point, several, past the last): bit for bit the
+    eq. 16 model written term by term (x_k + ẋ_k τ + ẍ_k τ²/2 + j_k τ³/6, ...); a second call at
+    the same t gives the same arrays, which cannot be written."""
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        P, n = int(rng.integers(1, 30)), int(rng.integers(1, 4))
+        times = np.cumsum(np.r_[0.0, rng.uniform(0.001, 0.02, P - 1)])
+        x, v, a = (rng.normal(size=(P, n, 3)) * s for s in (1.0, 1.0, 100.0))
+        s = SmoothedObstacles(rng.uniform(0, 10), [f"o{i}" for i in range(n)], times, x, v, a)
+        for t in s.stamp + rng.uniform(-0.01, times[-1] + 0.05, 10):
+            k = max(int(np.searchsorted(times, t - s.stamp + 0.5e-9, side="right")) - 1, 0)
+            tau = (t - s.stamp) - times[k]
+            j = (a[k + 1] - a[k]) / (times[k + 1] - times[k]) if k + 1 < P else np.zeros((n, 3))
+            want = (x[k] + v[k] * tau + a[k] * tau**2 / 2 + j * tau**3 / 6,
+                    v[k] + a[k] * tau + j * tau**2 / 2, a[k] + j * tau)
+            got = s.at(t)
+            for g, w in zip(got, want):
+                np.testing.assert_array_equal(g, w)
+                with pytest.raises(ValueError):
+                    g[0, 0] = 1.0
+            assert s.at(t) is got
+
+
 def test_smoothed_force_first_order_model():
     s = SmoothedForceLimits(5.0, ["f"], [0.0, 0.01], [[20.0], [19.0]], [[-100.0], [-50.0]])
     s = bm.smoothed_force_from_msg(bm.smoothed_force_to_msg(s))

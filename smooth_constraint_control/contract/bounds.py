@@ -41,7 +41,7 @@ _HALF_NS = 0.5e-9
 
 def _segment(times: np.ndarray, tau: float) -> int:
     """Index of the last breakpoint whose time is <= tau (0 if tau is before the first)."""
-    return max(int(np.searchsorted(times, tau + _HALF_NS, side="right")) - 1, 0)
+    return max(int(times.searchsorted(tau + _HALF_NS, side="right")) - 1, 0)
 
 
 @dataclass(frozen=True)
@@ -134,19 +134,42 @@ class SmoothedObstacles:
             object.__setattr__(self, "radius_rates", _ro(np.reshape(rates, (P, n))))
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(position, velocity, acceleration), each (n, 3), at absolute time t (eq. 16 model)."""
+        """(position, velocity, acceleration), each (n, 3), at absolute time t (eq. 16 model):
+
+            x = x_k + ẋ_k τ + ẍ_k τ²/2 + j_k τ³/6,  ẋ = ẋ_k + ẍ_k τ + j_k τ²/2,  ẍ = ẍ_k + j_k τ,
+
+        each sum in this order, the position and the velocity (and their terms) as one stacked
+        array (:meth:`_terms`). The arrays are read-only; the last evaluation is kept, so a second
+        call at the same t (the in-process loop's record after the controller) returns it."""
+        last = self.__dict__.get("_last_at")
+        if last is not None and last[0] == t:
+            return last[1]
+        terms = self.__dict__.get("_terms_k") or self._terms()
         tau = t - self.stamp
         j = _segment(self.times, tau)
         dt = tau - self.times[j]
-        p, v, a = self.positions[j], self.velocities[j], self.accelerations[j]
-        if j + 1 < len(self.times):
-            jerk = (self.accelerations[j + 1] - a) / (self.times[j + 1] - self.times[j])
-        else:
-            jerk = np.zeros_like(a)
-        pos = p + v * dt + a * dt**2 / 2 + jerk * dt**3 / 6
-        vel = v + a * dt + jerk * dt**2 / 2
-        acc = a + jerk * dt
-        return pos, vel, acc
+        x, aj = terms[0][j], terms[1][j]         # [x_k, ẋ_k, ẍ_k], [ẍ_k, j_k]
+        pv = x[:2] + x[1:] * dt                  # [x_k + ẋ_k τ, ẋ_k + ẍ_k τ]
+        pv += aj * dt**2 / 2                     # + [ẍ_k τ²/2, j_k τ²/2]
+        pv[0] += aj[1] * dt**3 / 6               # + j_k τ³/6
+        acc = x[2] + aj[1] * dt
+        pv.setflags(write=False)
+        acc.setflags(write=False)
+        out = (pv[0], pv[1], acc)
+        object.__setattr__(self, "_last_at", (t, out))
+        return out
+
+    def _terms(self) -> tuple[np.ndarray, np.ndarray]:
+        """([x_k, ẋ_k, ẍ_k], [ẍ_k, j_k]) per plan point k, stacked (P, 3 | 2, n, 3), with the jerk
+        j_k = (ẍ_{k+1} - ẍ_k)/(t_{k+1} - t_k) of each interval (0 after the last point); once."""
+        acc = self.accelerations
+        jerk = np.zeros_like(acc)
+        if len(self.times) > 1:
+            jerk[:-1] = (acc[1:] - acc[:-1]) / np.diff(self.times)[:, None, None]
+        terms = (np.stack((self.positions, self.velocities, acc), axis=1),
+                 np.stack((acc, jerk), axis=1))
+        object.__setattr__(self, "_terms_k", terms)
+        return terms
 
     def radius_at(self, t: float, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(r̄, ṙ) at absolute time t; the raw radii (and zero rate) when no radius is published."""
