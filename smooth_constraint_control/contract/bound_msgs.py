@@ -219,7 +219,12 @@ def _durations_as_sent(times, what: str) -> np.ndarray:
 
 
 def _stamp_as_sent(t: float) -> float:
-    return time_from_msg(time_to_msg(t))
+    """``time_from_msg(time_to_msg(t))`` without building the message (the same integers, the
+    same float sum), and the message's own error for a stamp outside its int32 seconds."""
+    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    if not -2**31 <= sec < 2**31:
+        return time_from_msg(time_to_msg(t))
+    return sec + nanosec * 1e-9
 
 
 def _finite(a, shape, what: str, field_name: str) -> np.ndarray:
