@@ -102,8 +102,9 @@ def peers_section(repetitions: int, tsid_python: str | None) -> dict:
 
 
 def _call_measure(module, repetitions: int):
-    """module.measure / module.run with the repetitions (or a quick flag) if the module has one."""
-    for name in ("measure", "run_all", "run"):
+    """module.measure / module.run_all with the repetitions (or a quick flag) if the module has
+    one (smoother_tick.py has neither: its printed table is read)."""
+    for name in ("measure", "run_all"):
         fn = getattr(module, name, None)
         if callable(fn):
             params = inspect.signature(fn).parameters
@@ -122,7 +123,7 @@ def smoother_section(repetitions: int, quick: bool) -> dict:
     """benchmarks/smoother_tick.py (owned by the smoother's helper): its numbers if it has a
     function returning them, else its printed table; smoother_methods.py's printed table."""
     out = {}
-    for stem, args in (("smoother_tick", ["--repetitions", str(repetitions)] if quick else []),
+    for stem, args in (("smoother_tick", ["--quick", "--N", "50"] if quick else []),
                        ("smoother_methods", ["--duration-scale", "0.1"] if quick else [])):
         path = HERE / f"{stem}.py"
         if not path.exists():

@@ -117,6 +117,9 @@ def test_bench_quick_writes_json(tmp_path, capsys):
     assert len(r["machine_start"]["loadavg"]) == 3 and len(r["machine_end"]["loadavg"]) == 3
     for section in ("controller", "peers", "smoother", "sim", "closed_loop_in_process"):
         assert section in r and "error" not in r[section], (section, r.get(section))
+    tick = r["smoother"]["smoother_tick"]
+    assert tick["returncode"] == 0, tick["stderr"]
+    assert tick["default"]["N=50"]["p99_ms"] > 0            # the default forms' row, parsed
     ip = r["closed_loop_in_process"]
     assert ip["steps"] == 500 and ip["real_time_factor"] > 0 and ip["controller_fallbacks"] == 0
     names = [t["target"] for t in r["targets"]]
