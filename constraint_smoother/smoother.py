@@ -26,6 +26,7 @@ from .force_limit_mpc import ForceLimitMpc
 from .obstacle_mpc import ObstacleMpc
 from .preview_check import force_preview_problem, obstacle_preview_problem
 from .sampling import interval_values
+from .solvers import banded_box_qp as box
 
 # tuning of the alternatives on an obstacle axis (their force defaults are in alternatives.py)
 OBSTACLE_ALTERNATIVE = dict(ramp_rate=1.0, v_max=1.0, a_max=10.0, j_max=200.0)
@@ -37,6 +38,8 @@ class ConstraintSmoother:
 
     def __init__(self, config: SmootherConfig):
         self.cfg = config
+        if "banded" in (config.force_form, config.obstacle_solver):
+            box.warm_up()    # the compiled box-QP loop loaded before the first step, not in it
         self.force_preview: ForceLimitPreview | None = None
         self.obstacle_preview: ObstaclePreview | None = None
         self.events: list[str] = []

@@ -247,3 +247,16 @@ def test_the_fallback_reuses_its_daqp_model_with_the_answers_of_a_cold_solve(mon
         np.testing.assert_array_equal(res.x[fixed], l[fixed])
     assert qp.fallbacks == 12 and setups == [N, N - 1]
     assert max(cold) > 0          # warm starts that still had work to do
+
+
+def test_a_smoother_loads_the_compiled_loop_when_it_is_built(monkeypatch):
+    """The compiled loop is imported (and compiled or loaded from numba's cache: seconds in a
+    fresh clone) when a smoother with a banded form is built, so a node pays it at start-up and
+    not in its first MPC step; not for a smoother without a banded form."""
+    from constraint_smoother.config import SmootherConfig
+    from constraint_smoother.smoother import ConstraintSmoother
+    monkeypatch.setattr(box, "_KERNEL", [])
+    ConstraintSmoother(SmootherConfig(force_form="sparse", obstacle_solver="daqp"))
+    assert box._KERNEL == []
+    ConstraintSmoother(SmootherConfig())
+    assert len(box._KERNEL) == 1
