@@ -245,7 +245,7 @@ class AxisQp:
     def _reduced_model(self, H, keep, fixed, f, bu, bl, sense):
         """(exit flag, x, info) of DAQP on H[keep, keep]: a ``daqp.Model`` per set of free
         variables (the last ``MODELS``), set up once -- DAQP's set-up factorises the dense
-        Hessian, ≈ 0.7 ms at N = 150, 97 % of a cold ``daqp.solve`` -- then only updated
+        Hessian, ≈ 0.72 ms of a cold ``daqp.solve``'s 0.77 ms at N = 150 -- then only updated
         (f, bounds, warm start): the same iterations and x to rounding as ``daqp.solve``."""
         key = fixed.tobytes()
         model = self._models.pop(key, None)
