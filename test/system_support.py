@@ -157,14 +157,17 @@ class Participant(ThreadedParticipant):
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
-    def listen(self, topic: str, raw: bool = False) -> None:
+    def listen(self, topic: str, raw: bool = False, depth: int = 1000) -> None:
+        """Store every message of ``topic``; ``depth``: the reader's history, which must hold
+        what arrives while this participant's thread is behind (a test that counts every
+        message of a 1 kHz topic on a loaded machine wants more than 1 s of it)."""
         cls = contract.message_class(contract.TOPIC_TYPES[topic])
 
         def store(msg, topic=topic):
             with self.cond:
                 self.got[topic].append(msg)
                 self.cond.notify_all()
-        self.node.create_subscription(cls, topic, store, self.qos(), raw=raw)
+        self.node.create_subscription(cls, topic, store, self.qos(depth), raw=raw)
 
     def publisher(self, topic: str):
         if topic not in self.pubs:

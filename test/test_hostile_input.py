@@ -113,7 +113,10 @@ def test_a_hostile_participant_in_a_lockstep_system(spawn, tmp_path, robot):
     with Intruder("intruder") as p:
         for topic in (topics.CLOCK, topics.JOINT_STATES, topics.EFFORT_COMMANDS,
                       topics.SIM_DIAGNOSTICS, topics.CONTROLLER_DIAGNOSTICS):
-            p.listen(topic)
+            # every command and state is counted below: a history of the whole run (≈ 3 000 at
+            # 1 kHz, more with the intruder's own), not 1 s of it, so a listener thread behind on
+            # a loaded machine loses none (it once held 879 of 881 with 1 000)
+            p.listen(topic, depth=20000)
         for topic in (topics.OBSTACLE_PREVIEW, topics.JOINT_STATES, topics.SMOOTHED_OBSTACLES):
             p.publisher(topic)
         smoother = spawn(node_cmd("constraint_smoother", SCENARIO, tmp_path))
