@@ -105,8 +105,52 @@ def test_the_compiled_loop_takes_the_reference_loops_steps(seed):
     if ref.x is None:
         assert got.x is None and got.partition is None
     else:
-        np.testing.assert_array_equal(got.x, ref.x)
+        np.testing.assert_array_equal(got.x.view(np.uint64), ref.x.view(np.uint64))  # the bits
         np.testing.assert_array_equal(got.partition, ref.partition)
+
+
+def test_signed_zeros_nan_bounds_and_read_only_inputs_on_both_paths(solve_box):
+    """x = 0 on a bound at 0 comes back as np.clip gives it (its sign bit included); a NaN bound
+    is no point on either path; read-only inputs (SmoothedObstacles' arrays are) give the same
+    answer, and the compiled loop is not compiled again for them."""
+    ab = np.array([[1.0]])
+    ref = box.solve_box_qp_reference(ab, np.zeros(1), np.zeros(1), np.ones(1))
+    res = solve_box(ab, np.zeros(1), np.zeros(1), np.ones(1))
+    assert res.ok and res.x.view(np.uint64)[0] == ref.x.view(np.uint64)[0]
+    nan = solve_box(ab, np.zeros(1), np.full(1, np.nan), np.ones(1))
+    assert not nan.ok and nan.x is None
+    H = random_band(np.random.default_rng(5), 20, 3)
+    args = [box.band_of([np.diagonal(H, d).copy() for d in range(4)]), np.linspace(-3, 3, 20),
+            np.full(20, -0.2), np.full(20, 0.2)]
+    want = solve_box(*args)
+    for a in args:
+        a.setflags(write=False)
+    got = solve_box(*args)
+    assert got.ok and np.array_equal(got.x, want.x)
+    kernel = box._compiled()
+    if kernel is not None and solve_box is box.solve_box_qp:
+        assert len(kernel.solve.signatures) == 1
+
+
+def test_a_compiled_loop_that_fails_to_load_leaves_the_numpy_loop(monkeypatch):
+    """A broken numba (here: the warm-up solve raising) warns and falls back, not a crash."""
+    import constraint_smoother.solvers as solvers
+
+    class Broken:
+        ROUTINES = None
+
+        @staticmethod
+        def solve(*args):
+            raise RuntimeError("no LLVM here")
+
+    monkeypatch.setattr(solvers, "compiled_box_qp", Broken, raising=False)
+    monkeypatch.setattr(box, "_KERNEL", [])
+    with pytest.warns(RuntimeWarning, match="NumPy loop solves instead"):
+        assert not box.warm_up()
+    H = np.diag([2.0, 3.0])
+    res = box.solve_box_qp(box.band_of([np.diagonal(H, d).copy() for d in range(2)]),
+                           np.array([-2.0, 3.0]), np.zeros(2), np.full(2, 5.0))
+    assert res.ok and np.allclose(res.x, [1.0, 0.0])
 
 
 def test_a_matrix_not_positive_definite_fails_on_both_paths(solve_box):

@@ -25,6 +25,7 @@ not converged after ``max_iter`` iterations the result says so and the caller us
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -120,9 +121,8 @@ def solve_box_qp(ab: np.ndarray, g: np.ndarray, l: np.ndarray, u: np.ndarray,
     n = g.size
     part = np.zeros(n, dtype=np.int8) if partition is None else partition.astype(np.int8)
     x = np.empty(n)
-    status, it = kernel.solve(np.ascontiguousarray(ab, float), np.ascontiguousarray(g, float),
-                              np.ascontiguousarray(l, float), np.ascontiguousarray(u, float),
-                              part, int(max_iter), float(tol), x, kernel.ROUTINES)
+    status, it = kernel.solve(_plain(ab), _plain(g), _plain(l), _plain(u), part, int(max_iter),
+                              float(tol), x, kernel.ROUTINES)
     if status == kernel.CONVERGED:
         return BoxResult(True, x, part, it)
     if status == kernel.NOT_FINITE:
@@ -130,24 +130,39 @@ def solve_box_qp(ab: np.ndarray, g: np.ndarray, l: np.ndarray, u: np.ndarray,
     return BoxResult(False, None, None, it)
 
 
+def _plain(a) -> np.ndarray:
+    """``a`` as the array type the loop was compiled for (float64, C order, writeable: numba
+    compiles a read-only array as another type, which would compile again in the middle of a
+    run), copied only when it is not one."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous \
+            and a.flags.writeable:
+        return a
+    return np.array(a, dtype=float, order="C")
+
+
 _KERNEL: list = []
 
 
 def _compiled():
     """The compiled module, or None without numba: imported, and its loop compiled (or loaded
-    from numba's cache: ≈ 3 s the first time in a fresh clone, ≈ 0.1 s after) by one solve of a
-    2-variable problem, on the first call (:func:`warm_up`)."""
+    from numba's cache: ≈ 4 s the first time in a fresh clone, ≈ 0.5 s with the import after)
+    by one solve of a 2-variable problem, on the first call (:func:`warm_up`). Any failure to
+    import or compile it (a broken numba, a SciPy without ``cython_lapack``) leaves the NumPy
+    loop in use, with a warning."""
     if not _KERNEL:
+        kernel = None
         try:
-            from . import compiled_box_qp   # lazy: numba is optional
-        except ImportError:
-            compiled_box_qp = None
-        _KERNEL.append(compiled_box_qp)
-        if compiled_box_qp is not None:
+            from . import compiled_box_qp as kernel   # lazy: numba is optional
             x = np.empty(2)
-            compiled_box_qp.solve(np.array([[0.0, -1.0], [2.0, 2.0]]), np.ones(2), np.zeros(2),
-                                  np.full(2, np.inf), np.zeros(2, np.int8), 5, 1e-12, x,
-                                  compiled_box_qp.ROUTINES)
+            kernel.solve(np.array([[0.0, -1.0], [2.0, 2.0]]), np.ones(2), np.zeros(2),
+                         np.full(2, np.inf), np.zeros(2, np.int8), 5, 1e-12, x, kernel.ROUTINES)
+        except ImportError:
+            kernel = None
+        except Exception as exc:  # noqa: BLE001 - the reference loop is always there
+            warnings.warn(f"the compiled box-QP loop is not used ({type(exc).__name__}: {exc}); "
+                          "the NumPy loop solves instead", RuntimeWarning, stacklevel=2)
+            kernel = None
+        _KERNEL.append(kernel)
     return _KERNEL[0]
 
 
@@ -160,7 +175,10 @@ def warm_up() -> bool:
 def solve_box_qp_reference(ab: np.ndarray, g: np.ndarray, l: np.ndarray, u: np.ndarray,
                            partition: np.ndarray | None = None, max_iter: int = 30,
                            tol: float = 1e-12) -> BoxResult:
-    """:func:`solve_box_qp` with NumPy (the reference of the compiled loop)."""
+    """:func:`solve_box_qp` with NumPy (the reference of the compiled loop). A NaN bound: no
+    point (nothing is solved)."""
+    if np.isnan(l).any() or np.isnan(u).any():
+        return BoxResult(False, None, None, 0)
     n = g.size
     fixed = l == u
     part = np.zeros(n, dtype=np.int8) if partition is None else partition.astype(np.int8)

@@ -5,10 +5,13 @@ division), called from compiled code through SciPy's ``cython_lapack`` by its ad
 (qp_support.native_call), and every sum in the same order, so both give the same iterates: the
 same partitions, iterations and x (test_smoother_banded.py checks it on random problems).
 
-Why: a PDAS iteration at N = 150 costs ≈ 85 µs of NumPy calls (the band's matrix-vector
+Why: a PDAS iteration at N = 150 costs ≈ 100 µs of NumPy calls (the band's matrix-vector
 products, the sub-band of the free set, the partition rule) around a ≈ 12 µs banded
-factorisation; compiled, ≈ 15 µs (``benchmarks/smoother_tick.py`` measures the smoother tick
-with and without it). :mod:`.banded_box_qp` uses this module when numba is installed.
+factorisation; compiled, ≈ 19 µs (10 iterations: 1025 → 191 µs; ``benchmarks/smoother_tick.py``
+measures the smoother tick with and without it). :mod:`.banded_box_qp` uses this module when
+numba is installed. numba's cache follows this file only: a change of
+:mod:`smooth_constraint_control.qp_support.native_call` needs this file touched (or the cache
+in ``__pycache__`` removed) to be compiled in.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from numba.extending import get_cython_function_address
 from smooth_constraint_control.qp_support.native_call import call_c
 
 LOWER, FREE, UPPER = -1, 0, 1
-CONVERGED, NOT_CONVERGED, FACTORISATION_FAILED, NOT_FINITE = 1, 0, -1, -2
+CONVERGED, NOT_CONVERGED, FACTORISATION_FAILED, NOT_FINITE, NAN_BOUND = 1, 0, -1, -2, -3
 #: LAPACK's banded solvers in SciPy (the ones scipy.linalg.solveh_banded calls)
 ROUTINES = np.array([get_cython_function_address("scipy.linalg.cython_lapack", name)
                      for name in ("dpbsv", "dptsv")], dtype=np.int64)
@@ -84,8 +87,12 @@ def solve(ab, g, l, u, part, max_iter, tol, x, routines):
     """The box QP from the start partition ``part`` (int8, rewritten: the final partition),
     x the optimum clipped onto [l, u] when converged. Returns (status, iterations): CONVERGED,
     NOT_FINITE (converged on a non-finite x), NOT_CONVERGED in max_iter, FACTORISATION_FAILED
-    (H on the free set not positive definite), as banded_box_qp.solve_box_qp_reference."""
+    (H on the free set not positive definite), NAN_BOUND (a bound is NaN: nothing solved), as
+    banded_box_qp.solve_box_qp_reference."""
     k, n = ab.shape[0] - 1, g.size
+    for i in range(n):
+        if l[i] != l[i] or u[i] != u[i]:
+            return NAN_BOUND, 0
     fixed = np.empty(n, np.bool_)
     eps_l, eps_u, dinv = np.empty(n), np.empty(n), np.empty(n)
     for i in range(n):
@@ -138,7 +145,9 @@ def solve(ab, g, l, u, part, max_iter, tol, x, routines):
             finite = True
             for i in range(n):
                 finite = finite and math.isfinite(x[i])
-                x[i] = min(max(x[i], l[i]), u[i])
+                # np.clip's rule (np.maximum, then np.minimum), signed zeros and NaN included
+                c = x[i] if (x[i] > l[i] or x[i] != x[i]) else l[i]
+                x[i] = c if (c < u[i] or c != c) else u[i]
             return (CONVERGED if finite else NOT_FINITE), it
         part[:] = new
     return NOT_CONVERGED, max_iter

@@ -4,7 +4,9 @@ compiled hot paths import this module).
 :func:`call_c` emits a direct call of ``void (*fn)(void *, ...)`` on integer addresses, so a
 kernel that calls a C library (DAQP's ``daqp_quadprog``, LAPACK's ``dpbsv`` from SciPy's
 ``cython_lapack``) gets the function's address as an argument at run time and stays cacheable
-by numba (a ctypes function object as a global would make it uncacheable)."""
+by numba (a ctypes function object as a global would make it uncacheable). numba's cache of a
+kernel follows the kernel's own file, not this one: after a change here, touch the kernels'
+files (whole_body_controller/compiled.py, constraint_smoother/solvers/compiled_box_qp.py)."""
 
 from __future__ import annotations
 
