@@ -76,7 +76,6 @@ class ForceLimitMpc:
                              "sparse" if form == "banded" else form)
         if self.banded:
             self._band = self._tridiagonal(n)
-            box.warm_up()              # the compiled loop ready before the first step
         self.state: np.ndarray | None = None
         self._partition = None
 

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from smooth_constraint_control.system.bag_check import bag_problems
+from smooth_constraint_control.system.description import resolve_layout
 from smooth_constraint_control.system.run_config import scenario_for_run
 
 SCENARIO = "e2_obstacle.yaml"
@@ -38,7 +39,7 @@ def main(argv=None) -> int:
     ap.add_argument("--composed", action="store_true", help="the same as --layout composed")
     ap.add_argument("--timeout", type=float, default=300.0)
     args = ap.parse_args(argv)
-    layout = "composed" if args.composed else args.layout
+    layout = resolve_layout(args.layout, args.composed)
     if shutil.which("ros2") is None:
         print("no ros2 on PATH (source a Jazzy setup first)", file=sys.stderr)
         return 2

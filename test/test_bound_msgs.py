@@ -67,6 +67,16 @@ def test_smoothed_obstacle_evaluation_is_the_models_sums_in_their_order_and_read
             assert s.at(t) is got
 
 
+def test_a_stamp_as_sent_is_the_time_message_round_trip_bit_for_bit():
+    """stamp_as_sent (the in-process loop's clock and the values' stamps) equals
+    time_from_msg(time_to_msg(t)) on random times, near nanosecond ties and negative ones."""
+    rng = np.random.default_rng(3)
+    ts = np.r_[rng.uniform(-5, 5, 5000), rng.uniform(0, 1e6, 5000), np.arange(0, 5, 0.001),
+               np.arange(10) * 1e-9 + 0.5e-9, [0.0, -0.0, 2147483647.4]]
+    for t in map(float, ts):
+        assert bm.stamp_as_sent(t) == bm.time_from_msg(bm.time_to_msg(t)), t
+
+
 def test_smoothed_force_first_order_model():
     s = SmoothedForceLimits(5.0, ["f"], [0.0, 0.01], [[20.0], [19.0]], [[-100.0], [-50.0]])
     s = bm.smoothed_force_from_msg(bm.smoothed_force_to_msg(s))

@@ -144,8 +144,6 @@ class AxisQp:
             pat.build()
             self.qp = FixedQp(pat, A, eps=eps, max_iter=max_iter)
         self._H = self._H_w = self._band = self._band_w = None
-        if solver == "banded":
-            box.warm_up()              # the compiled loop ready before the first step
         self._models: dict[bytes, daqp.Model] = {}   # _reduced_model's, by the fixed variables
         self._last = None
         self.fallbacks = 0          # banded: solves that went to DAQP

@@ -27,9 +27,14 @@ class MessageError(ValueError):
 
 
 # -- time ------------------------------------------------------------------------------------------
+def time_parts(t: float) -> tuple[int, int]:
+    """(sec, nanosec) of the Time / Duration message carrying t [s]: the nearest nanosecond."""
+    return divmod(int(round(t * 1e9)), 1_000_000_000)
+
+
 def time_to_msg(t: float) -> Time:
-    ns = int(round(t * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = time_parts(t)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def time_from_msg(msg: Time) -> float:
@@ -218,10 +223,10 @@ def _durations_as_sent(times, what: str) -> np.ndarray:
                         + (ns % 1_000_000_000).astype(float) * 1e-9, what)
 
 
-def _stamp_as_sent(t: float) -> float:
+def stamp_as_sent(t: float) -> float:
     """``time_from_msg(time_to_msg(t))`` without building the message (the same integers, the
     same float sum), and the message's own error for a stamp outside its int32 seconds."""
-    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    sec, nanosec = time_parts(t)
     if not -2**31 <= sec < 2**31:
         return time_from_msg(time_to_msg(t))
     return sec + nanosec * 1e-9
@@ -255,7 +260,7 @@ def as_received(value):
         raise TypeError(f"as_received: no message for {kind.__name__}")
     what, arrays = _AS_RECEIVED[kind]
     shape = (len(value.times), len(value.ids))
-    return kind(_stamp_as_sent(value.stamp), value.ids, _durations_as_sent(value.times, what),
+    return kind(stamp_as_sent(value.stamp), value.ids, _durations_as_sent(value.times, what),
                 *(_finite(getattr(value, name), shape + tail, what, field_name)
                   for name, tail, field_name in arrays))
 

@@ -23,6 +23,7 @@ the latest not after t (the plan carries position, velocity and acceleration at 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -139,12 +140,12 @@ class SmoothedObstacles:
             x = x_k + ẋ_k τ + ẍ_k τ²/2 + j_k τ³/6,  ẋ = ẋ_k + ẍ_k τ + j_k τ²/2,  ẍ = ẍ_k + j_k τ,
 
         each sum in this order, the position and the velocity (and their terms) as one stacked
-        array (:meth:`_terms`). The arrays are read-only; the last evaluation is kept, so a second
+        array (:attr:`_terms`). The arrays are read-only; the last evaluation is kept, so a second
         call at the same t (the in-process loop's record after the controller) returns it."""
         last = self.__dict__.get("_last_at")
         if last is not None and last[0] == t:
             return last[1]
-        terms = self.__dict__.get("_terms_k") or self._terms()
+        terms = self._terms
         tau = t - self.stamp
         j = _segment(self.times, tau)
         dt = tau - self.times[j]
@@ -159,6 +160,7 @@ class SmoothedObstacles:
         object.__setattr__(self, "_last_at", (t, out))
         return out
 
+    @cached_property
     def _terms(self) -> tuple[np.ndarray, np.ndarray]:
         """([x_k, ẋ_k, ẍ_k], [ẍ_k, j_k]) per plan point k, stacked (P, 3 | 2, n, 3), with the jerk
         j_k = (ẍ_{k+1} - ẍ_k)/(t_{k+1} - t_k) of each interval (0 after the last point); once."""
@@ -166,10 +168,8 @@ class SmoothedObstacles:
         jerk = np.zeros_like(acc)
         if len(self.times) > 1:
             jerk[:-1] = (acc[1:] - acc[:-1]) / np.diff(self.times)[:, None, None]
-        terms = (np.stack((self.positions, self.velocities, acc), axis=1),
-                 np.stack((acc, jerk), axis=1))
-        object.__setattr__(self, "_terms_k", terms)
-        return terms
+        return (np.stack((self.positions, self.velocities, acc), axis=1),
+                np.stack((acc, jerk), axis=1))
 
     def radius_at(self, t: float, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(r̄, ṙ) at absolute time t; the raw radii (and zero rate) when no radius is published."""

@@ -21,9 +21,10 @@ import struct
 import numpy as np
 from rclpy.serialization import serialize_message
 
+from smooth_constraint_control.contract.bound_msgs import time_parts
 from smooth_constraint_control.contract.command_msgs import LABEL_PREFIX, command_to_msg
 
-from .cdr_layout import NS, LayoutError, Markers, layout_of
+from .cdr_layout import LayoutError, Markers, layout_of
 
 _PREFIX = f"{LABEL_PREFIX}@".encode()
 MAX_DIGITS = 9                       # seconds < 1e9: a builtin_interfaces Time (int32) holds them
@@ -63,7 +64,7 @@ class CommandCodec:
         """The bytes of ``command_to_msg(tau, stamp)``."""
         tau = np.asarray(tau, dtype=float)
         if stamp is not None and tau.shape == (self.n,):
-            sec, nanosec = divmod(int(round(stamp * 1e9)), NS)    # bound_msgs.time_to_msg
+            sec, nanosec = time_parts(stamp)
             text = f"{sec}.{nanosec:09d}".encode()
             shape = self._shapes.get(len(text) - 10) if sec >= 0 else None
             if shape is not None:

@@ -89,8 +89,6 @@ class LoopRecord:
         return path
 
 
-def _exact_time(t: float) -> float:
-    return bm.time_from_msg(bm.time_to_msg(t))
 
 
 def build_cores(scenario: Scenario, configs: dict[str, Any]):
@@ -192,7 +190,7 @@ def run_in_process(scenario_file: str | Path | Scenario, *, method: str | None =
                             if k != "meta" and not k.startswith("_")}
     held = _Smoothed()
     for k in range(scenario.n_steps):
-        t = _exact_time(player.time(k))
+        t = bm.stamp_as_sent(player.time(k))
         if player.is_mpc_step(k):
             _mpc_step(k, t, scenario, player, smoother, runtime, held, rec)
         q, qd = world.q, world.qd
