@@ -19,7 +19,8 @@ check-python:
 	  echo "error: $(PYTHON) is not Python 3.11 (found: $$($(PYTHON) --version 2>&1)); the pinned" \
 	       "requirements are for 3.11: make PYTHON=/path/to/python3.11 ..." >&2; exit 1; }
 
-$(STAMP): $(REQ) requirements/constraints.txt setup.py setup.cfg package.xml
+$(STAMP): $(REQ) requirements/constraints.txt setup.py setup.cfg package.xml \
+		whole_body_controller/native/model_update.cpp
 	@$(MAKE) --no-print-directory check-python PYTHON="$(PYTHON)"
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip

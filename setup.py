@@ -1,10 +1,53 @@
 """ament_python build of smooth_constraint_control (colcon on a Jazzy install, or pip)."""
 
+import sys
 from glob import glob
+from pathlib import Path
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "smooth_constraint_control"
+
+
+def _cmeel_prefix() -> Path | None:
+    """The prefix of the cmeel wheels (pin, coal, Boost; Eigen from cmeel-eigen), if installed."""
+    for entry in map(Path, sys.path):
+        prefix = entry / "cmeel.prefix"
+        if (prefix / "include" / "pinocchio").is_dir() and (prefix / "include" / "eigen3").is_dir():
+            return prefix
+    return None
+
+
+def native_extensions() -> list[Extension]:
+    """The controller's model update in C++ (whole_body_controller/native/model_update.cpp):
+    optional. It is built over the headers and libraries of the pin/coal wheels the package
+    imports (the same Pinocchio, hence the same objects); where they or a C++ compiler are
+    missing (a Jazzy install with apt's Pinocchio, a machine without g++) the build warns and the
+    controller runs its Python path (whole_body_controller/native_update.py)."""
+    prefix = _cmeel_prefix()
+    if prefix is None:
+        print("setup.py: no cmeel prefix with Pinocchio and Eigen headers: the controller's "
+              "native model update is not built (its Python path runs)", file=sys.stderr)
+        return []
+    lib = str(prefix / "lib")
+    return [Extension(
+        "whole_body_controller._model_update",
+        sources=["whole_body_controller/native/model_update.cpp"],
+        include_dirs=[str(prefix / "include"), str(prefix / "include" / "eigen3")],
+        # what the pinocchio/coal CMake targets of the wheels give their users
+        define_macros=[(m, None) for m in (
+            "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "PINOCCHIO_WITH_COLLISION",
+            "PINOCCHIO_WITH_HPP_FCL", "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+            "COAL_BACKWARD_COMPATIBILITY_WITH_HPP_FCL", "COAL_HAS_OCTOMAP", "COAL_HAVE_OCTOMAP")]
+        + [("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+           ("BOOST_FUSION_INVOKE_MAX_ARITY", "12")],
+        # no -march: the objects' layout must be the wheels' (Eigen's alignment follows the ISA)
+        extra_compile_args=["-std=c++17", "-g0", "-Wno-deprecated-declarations"],
+        library_dirs=[lib], runtime_library_dirs=[lib],
+        libraries=["pinocchio_default", "pinocchio_collision", "coal",
+                   f"boost_python{sys.version_info.major}{sys.version_info.minor}"],
+        language="c++", optional=True)]
+
 
 setup(
     name=PACKAGE,
@@ -15,6 +58,7 @@ setup(
         "whole_body_controller", "whole_body_controller.*",
         "sim_bridge", "sim_bridge.*",
     ]),
+    ext_modules=native_extensions(),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

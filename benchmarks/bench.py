@@ -395,7 +395,7 @@ def table(r: dict) -> str:
          f"{r['machine_start']['np_eye7_us']:.2f} µs (an idle desktop: ≈ 0.5 µs).", "",
          "| what | median / p99 [µs] | floor (same run) | median / p99 [µs] | overhead over the floor |",
          "|---|---|---|---|---|"]
-    for cfg in ("E2", "E2/numpy", "E1", "E2/osqp"):
+    for cfg in ("E2", "E2/python-update", "E2/numpy", "E1", "E2/osqp"):
         c = _get(r, "controller", cfg)
         if not c or "tick" not in c:
             continue
@@ -404,7 +404,8 @@ def table(r: dict) -> str:
         tick, pf = c["tick"], c["floor_pinocchio"]
         of = c["floor_osqp"] if osqp_cfg else c["floor_daqp"]
         floor = pf["median_us"] + of["median_us"]
-        path = "compiled" if c.get("compiled") else "NumPy"
+        path = ("compiled + native update" if c.get("native_update") else "compiled") \
+            if c.get("compiled") else "NumPy"
         oc = c.get("floor_osqp_c" if osqp_cfg else "floor_daqp_c")
         over_c = (f" ({tick['median_us'] / (pf['median_us'] + oc['median_us']):.2f}× over the "
                   f"solver's C timers)" if oc else "")
@@ -415,6 +416,11 @@ def table(r: dict) -> str:
                  f"coal calls of it | {fmt(pf)} (computeAllTerms {c['floor_dynamics']['median_us']:.1f}, "
                  f"coal result reads {c['floor_reads']['median_us']:.1f}) "
                  f"| {c['model_update']['median_us'] / pf['median_us']:.2f}× |")
+        if c.get("native_update") and "floor_native" in c:
+            nf = c["floor_native"]
+            L.append(f"| ↳ the same library calls in the native update's one C call {cfg} | "
+                     f"{fmt(nf)} | (the floor without bindings: tick / (this + the solver's C "
+                     f"timers)) | - | {tick['median_us'] / (nf['median_us'] + oc['median_us']):.2f}× |")
         L.append(f"| ↳ QP build (build_qp, without the solve) {cfg} | {fmt(c['qp_build'])} | - | - | - |")
         if osqp_cfg:
             floor_what = (f"OSQP update + solve (C timers) | {fmt(of)} "

@@ -6,7 +6,10 @@ and velocity limits, obstacle avoidance, contact force bound, a coupled force bo
 
 - ``E2``: motion mode, sinusoid tracking, the sphere obstacle 5 cm from the path (its rows active,
   about 10 robot primitives inside the activation distance), the default path (compiled when
-  numba is installed), ``qp_solver: daqp``;
+  numba is installed, with the native model update when its extension is built),
+  ``qp_solver: daqp``;
+- ``E2/python-update``: the compiled path with the model update by Pinocchio's Python calls
+  (``native=False``): what the native update (native_update.py) gains;
 - ``E2/numpy``: the same with the NumPy reference path (``compiled=False``): what the tick costs
   with Python/NumPy alone, the benchmark that motivates the compiled path;
 - ``E1``: force mode, rigid contact and force bound active, the same obstacle nearby;
@@ -21,7 +24,9 @@ the compiled path DAQP's C function is called inside the build, and its time is 
 timers, set-up + solve), and of its floors
 measured in the same loop (benchmarks/floors.py): the Pinocchio/coal calls of ``RobotState.update``
 alone (``floor_pinocchio``, coal's result reads included; ``floor_reads`` = those reads alone,
-``floor_dynamics`` = ``computeAllTerms`` alone), DAQP alone on the tick's own call
+``floor_dynamics`` = ``computeAllTerms`` alone; ``floor_native``: the same library calls made
+by the native update's one C call, through ctypes, the floor without any binding; 0 where it is
+not built), DAQP alone on the tick's own call
 (``floor_daqp``: ``daqp.solve``'s wall time; ``floor_daqp_c``: DAQP's own timers in it), OSQP alone on the tick's own QP (``floor_osqp``: update + solve through the
 extension; ``floor_osqp_c``: OSQP's C timers), all wall time. :func:`measure` returns the
 statistics (bench.py).
@@ -49,11 +54,14 @@ from whole_body_controller.config import ControllerConfig  # noqa: E402
 from whole_body_controller.controller import TickContext, WholeBodyController  # noqa: E402
 
 PARTS = ("tick", "tick_cpu", "model_update", "qp_build", "solve", "floor_pinocchio",
-         "floor_reads", "floor_dynamics", "floor_osqp", "floor_osqp_c", "floor_daqp",
-         "floor_daqp_c")
-#: the configurations measured: name -> (task mode, qp_solver, compiled: None = if numba is there)
-CONFIGS = {"E2": ("motion", "daqp", None), "E2/numpy": ("motion", "daqp", False),
-           "E1": ("force", "daqp", None), "E2/osqp": ("motion", "osqp", None)}
+         "floor_reads", "floor_dynamics", "floor_native", "floor_osqp", "floor_osqp_c",
+         "floor_daqp", "floor_daqp_c")
+#: the configurations measured: name -> (task mode, qp_solver, compiled: None = if numba is
+#: there, native model update where built)
+CONFIGS = {"E2": ("motion", "daqp", None, True),
+           "E2/python-update": ("motion", "daqp", None, False),
+           "E2/numpy": ("motion", "daqp", False, False),
+           "E1": ("force", "daqp", None, True), "E2/osqp": ("motion", "osqp", None, True)}
 
 Q0 = np.array([0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0])
 
@@ -65,11 +73,12 @@ def _config(mode: str, solver: str = "daqp") -> ControllerConfig:
 
 
 def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
-        solver: str = "daqp", compiled: bool | None = None) -> dict[str, np.ndarray]:
+        solver: str = "daqp", compiled: bool | None = None,
+        native: bool = True) -> dict[str, np.ndarray]:
     """Samples [µs] of every part of PARTS over ``repetitions`` ticks of the closed loop; the last
     tick's QPProblem is saved to ``save_qp`` if given (``QPProblem.save``)."""
     robot = load_robot_model(required_frames=["tool_tip"])
-    ctrl = WholeBodyController(robot, _config(mode, solver), compiled=compiled)
+    ctrl = WholeBodyController(robot, _config(mode, solver), compiled=compiled, native=native)
     ctrl.report_active = False     # as the node runs it (runtime.py): the set only when published
     pin_floor, osqp_floor = PinocchioFloor(ctrl.state), OsqpFloor(ctrl)
     daqp_floor = DaqpFloor(ctrl)
@@ -118,6 +127,12 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
         ctrl.solver.native = native
         times["model_update"].append(t1 - t0)
         times["qp_build"].append(t2 - t1)
+        # the native update's C call alone, on the state just written (the same inputs)
+        call = ctrl.state.native._call if ctrl.state.native is not None else None
+        t0 = time.perf_counter()
+        if call is not None:
+            call()
+        times["floor_native"].append(time.perf_counter() - t0 if call is not None else 0.0)
         if mode == "force":
             # rigid normal contact: Pinocchio's constrained forward dynamics
             fid = m.getFrameId("tool_tip")
@@ -136,18 +151,20 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
     out["active_rows"] = len(ctrl.last_active_set())
     out["compiled"] = ctrl.compiled is not None
     out["native_daqp"] = ctrl.solver.native is not None     # the solve inside the compiled build
+    out["native_update"] = ctrl.state.native is not None
     return out
 
 
 def measure(repetitions: int = 2000, save_qp: str | Path | None = None) -> dict:
     """{config: {part: stats, 'fallbacks', 'floor_failures', 'active_rows'}} for E2 and E1."""
     out = {}
-    for name, (mode, solver, compiled) in CONFIGS.items():
-        r = run(mode, repetitions, save_qp if name == "E2" else None, solver, compiled)
+    for name, (mode, solver, compiled, native) in CONFIGS.items():
+        r = run(mode, repetitions, save_qp if name == "E2" else None, solver, compiled, native)
         out[name] = {part: stats(r[part] * 1e-6) for part in PARTS}
         out[name].update(fallbacks=int(r["fallbacks"]), floor_failures=int(r["floor_failures"]),
                          active_rows=int(r["active_rows"]), compiled=bool(r["compiled"]),
-                         native_daqp=bool(r["native_daqp"]), solver=solver)
+                         native_daqp=bool(r["native_daqp"]),
+                         native_update=bool(r["native_update"]), solver=solver)
     return out
 
 
@@ -160,21 +177,27 @@ def main(argv=None) -> int:
     print(f"machine calibration: np.eye(7) takes {calibration_us():.2f} µs (a fraction of a µs on an "
           f"idle desktop; the tick scales with it)")
     print(f"whole_body_controller tick, {args.repetitions} ticks per configuration [µs]")
-    print(f"{'config':<8} {'part':<15} {'median':>9} {'p99':>9}")
+    print(f"{'config':<16} {'part':<15} {'median':>9} {'p99':>9}")
     for name in args.config:
-        mode, solver, compiled = CONFIGS[name]
-        r = run(mode, args.repetitions, solver=solver, compiled=compiled)
+        mode, solver, compiled, native = CONFIGS[name]
+        r = run(mode, args.repetitions, solver=solver, compiled=compiled, native=native)
         for part in PARTS:
             v = r[part]
-            print(f"{name:<8} {part:<15} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
+            print(f"{name:<16} {part:<15} {np.median(v):9.1f} {np.percentile(v, 99):9.1f}")
         floor = np.median(r["floor_pinocchio"]) + np.median(r["floor_osqp" if solver == "osqp"
                                                               else "floor_daqp"])
         floor_c = np.median(r["floor_pinocchio"]) + np.median(r["floor_osqp_c" if solver == "osqp"
                                                                 else "floor_daqp_c"])
-        print(f"{name:<8} compiled path {r['compiled']}, tick / floor (medians) "
+        print(f"{name:<16} compiled path {r['compiled']}, native update {r['native_update']}, "
+              f"tick / floor (medians) "
               f"{np.median(r['tick']) / floor:.2f}; over the solver's own C timers "
               f"{np.median(r['tick']) / floor_c:.2f}")
-        print(f"{name:<8} hard QP failures {r['fallbacks']}, active rows at the end "
+        if r["native_update"]:
+            lib = np.median(r["floor_native"]) + np.median(r["floor_daqp_c" if solver == "daqp"
+                                                             else "floor_osqp_c"])
+            print(f"{name:<16} tick / the libraries' own work (native update's C call + the "
+                  f"solver's C timers) {np.median(r['tick']) / lib:.2f}")
+        print(f"{name:<16} hard QP failures {r['fallbacks']}, active rows at the end "
               f"{r['active_rows']}, floor solver failures {r['floor_failures']}")
     return 0
 

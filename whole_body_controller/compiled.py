@@ -41,7 +41,7 @@ KP_POS, KD_POS, KP_ROT, KD_ROT, MAX_ERR, POST_KP, POST_KD, POST_W, JERK_W, FORCE
 # lay: dimensions, row offsets, the offsets of CompiledBuild's workspace (CompiledBuild.__init__)
 NV, NC, NX, NROWS, R_EOM, R_RIGID, R_POS, R_VEL, R_OBS, R_FB, R_CB, NPAIR, NOBS, NCB, TASK_FRAME, \
     IN_CONTACT, ON0, ON1, ON2, W_PAR, W_VEC, W_NORMALS, W_BASES, W_LIMITS, W_OBS, W_PRESENT, \
-    W_ERR, W_DMIN, W_DSIG, W_SCR, W_END, DAQP, CONTACT_FRAMES = range(33)
+    W_ERR, W_DMIN, W_DSIG, W_SCR, W_END, DAQP, ROTATION_ERROR, CONTACT_FRAMES = range(34)
 # lay[DAQP]: what build_qp does for the solver after the rows
 NO_SOLVER, DAQP_PREPARE, DAQP_SOLVE = 0, 1, 2
 # daqp_native's pointers: function, result, problem, settings
@@ -246,12 +246,14 @@ def _force_rows(l, u, limits, lay):
 
 
 @_jit
-def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev, has_prev, dist,
-             normal, jac, vel, bias, active, flat, lu, lu_clip, sense, base, last, has_last,
+def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, Rf, R_ref, W, e_rot, qdd_prev, has_prev,
+             dist, normal, jac, vel, bias, active, flat, lu, lu_clip, sense, base, last, has_last,
              native, words, x, lam):
     """The QP of eq. 10 for this tick into the problem's buffers (``flat`` = [P, q, A], ``lu`` =
     [l; u]): the cost (zeroed, then the tasks) and the rows; then for DAQP (lay[DAQP]) its
-    inputs (:func:`daqp_prepare`) and, with DAQP_SOLVE, the solve (:func:`daqp_solve`).
+    inputs (:func:`daqp_prepare`) and, with DAQP_SOLVE, the solve (:func:`daqp_solve`). The
+    orientation error ``e_rot`` = log3(R_ref R_f^T) is given, or written here by Pinocchio's
+    log3 when lay[ROTATION_ERROR] holds the address of native_update's C function.
     Returns (data finite, solved: optimal with a finite x, DAQP's exit flag, iterations, DAQP's
     time [s]); flag 0 (no DAQP exit flag is 0): not solved here."""
     nv, nc, nx, m = lay[NV], lay[NC], lay[NX], lay[NROWS]
@@ -281,6 +283,8 @@ def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, W, e_rot, qdd_prev, has_
             ref[1, i] = amp * w * c * ax[i]
             ref[2, i] = -amp * w * w * s * ax[i]
     tf = lay[TASK_FRAME]
+    if lay[ROTATION_ERROR] != 0:
+        call_c(lay[ROTATION_ERROR], (R_ref.ctypes.data, Rf[tf].ctypes.data, e_rot.ctypes.data))
     _frame_task(P, f, Jf[tf], Vf[tf], Af[tf], W, Rpos[tf], e_rot, ref, par, err, WE, cmd)
     _diagonal_tasks(P, f, q, qd, qdd_prev, vec, normals, par, lay, has_prev)
     _dynamics_rows(A, l, u, q, qd, M, h, Jf, Af, vec, bases, lay, par)

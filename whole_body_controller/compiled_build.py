@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from . import native_update
 from .bound_inputs import ObstacleState
 
 
@@ -57,14 +58,15 @@ class CompiledBuild:
     """Buffers and packed values of ``compiled.build_qp`` for one controller."""
 
     @classmethod
-    def create(cls, ctrl, kernels):
+    def create(cls, ctrl, kernels, native: bool = False):
         """The compiled build of ``ctrl``, or None (no kernels, or a state the kernels do not
-        cover: obstacles on a robot with meshes)."""
+        cover: obstacles on a robot with meshes); ``native``: the orientation error by the
+        extension's log3 when it is built (:mod:`.native_update`)."""
         if kernels is None or not cls.supports(ctrl):
             return None
-        return cls(ctrl, kernels)
+        return cls(ctrl, kernels, native and native_update.available())
 
-    def __init__(self, ctrl, kernels):
+    def __init__(self, ctrl, kernels, native: bool = False):
         self.k = k = kernels
         self.ctrl = ctrl
         var, st, cfg = ctrl.var, ctrl.state, ctrl.config
@@ -109,7 +111,11 @@ class CompiledBuild:
         self._bound_ids = list(ctrl.force_bound.bound_ids) + list(ctrl.coupled_bound.bound_ids)
         self._zeros = np.zeros(nv)
         self._mode = None          # the contact mode whose constants the pieces wrote
-        self._packed = None        # (posture target, reference centre) packed into vec
+        self._packed = None        # (posture target, reference centre, rotation) packed
+        # the orientation error by Pinocchio's C++ log3 inside the kernel (native_update), else
+        # by pin.log3 here; R_ref: the reference rotation, row-major, packed with the targets
+        lay[k.ROTATION_ERROR] = native_update.rotation_error_address() if native else 0
+        self.rotation_ref, self.e_rot = np.zeros((3, 3)), np.zeros(3)
         # DAQP's inputs prepared by the same kernel call, and the solve too where DAQP's C
         # function is bound to the controller's problem (DaqpSolver.bind, .prepared)
         self.solver = ctrl.solver if getattr(ctrl.solver, "kernels", None) is not None else None
@@ -163,11 +169,14 @@ class CompiledBuild:
         pt, ref = c.posture_task, c.reference
         if pt.weight > 0.0 and pt.q_ref is None:
             pt.q_ref = c.state.q.copy()          # as PostureTask.add: the first state it sees
-        key = (pt.q_ref, ref.centre)
-        if self._packed is None or key[0] is not self._packed[0] or key[1] is not self._packed[1]:
+        key = (pt.q_ref, ref.centre, ref.rotation)
+        packed = self._packed
+        if packed is None or key[0] is not packed[0] or key[1] is not packed[1] \
+                or key[2] is not packed[2]:
             nv = c.var.nv
             self.vec[:nv] = 0.0 if pt.q_ref is None else pt.q_ref
             self.vec[5 * nv + c.var.n:5 * nv + c.var.n + 3] = ref.centre
+            self.rotation_ref[:] = ref.rotation
             self._packed = key
 
     def build(self, t: float, obstacles: dict, force_limits: dict, qdd_prev, pb):
@@ -186,8 +195,11 @@ class CompiledBuild:
                 row = obs[k]
                 row[0:3], row[3:6], row[6:9] = o.centre, o.velocity, o.acceleration
                 row[9:11] = o.radius, o.radius_rate
-        fs = st.frames[c.config.task_frame]
-        e_rot = pin.log3(c.reference.rotation.dot(fs.rotation.T))   # .dot: @'s product, less overhead
+        if self.lay[self.k.ROTATION_ERROR]:
+            e_rot = self.e_rot                  # written by the kernel (Pinocchio's log3)
+        else:
+            fs = st.frames[c.config.task_frame]
+            e_rot = pin.log3(c.reference.rotation.dot(fs.rotation.T))   # .dot: @'s, less overhead
         has_prev = qdd_prev is not None
         s, k = self.solver, self.k
         if s is not None:
@@ -197,7 +209,8 @@ class CompiledBuild:
             lu_clip, sense, base, last, has_last, solve, native, words, x, lam = self._no_solver
         ok, solved, flag, iters, seconds = k.build_qp(
             self.lay, self.ws, t, st.q, st.qd, st.M, st.h, st.frame_jacobian, st.frame_velocity,
-            st.frame_bias, st.frame_position, c.frame_task.weight_matrix(), e_rot,
+            st.frame_bias, st.frame_position, st.frame_rotation, self.rotation_ref,
+            c.frame_task.weight_matrix(), e_rot,
             qdd_prev if has_prev else self._zeros, has_prev, st.pair_distance, st.pair_normal,
             st.pair_jacobian, st.pair_velocity, st.pair_bias, st.pair_active, pb._flat, pb._lu,
             lu_clip, sense, base, last, has_last, native, words, x, lam)

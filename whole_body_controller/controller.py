@@ -84,10 +84,10 @@ class WholeBodyController:
     """The QP (eq. 10) over χ = [q̈, τ, F_c] of one fixed-base robot."""
 
     def __init__(self, robot: RobotModel, config: ControllerConfig | None = None, *,
-                 compiled: bool | None = None):
-        """``compiled``: the compiled hot path (:mod:`.compiled`, numba) — None = when numba is
-        installed, True = required (ImportError without numba), False = the reference NumPy path.
-        Both compute the same τ (to ~1e-13 N m, test_controller_compiled.py)."""
+                 compiled: bool | None = None, native: bool = True):
+        """``compiled``: the compiled hot path (:mod:`.compiled`, numba): None = if numba is
+        installed, True = required, False = the NumPy reference (the same τ to ~1e-13 N m).
+        ``native``: on it, the model update and log3 in C++ where built (:mod:`.native_update`)."""
         self.robot = robot
         self.config = cfg = config or ControllerConfig()
         nv = robot.nv
@@ -98,7 +98,7 @@ class WholeBodyController:
         if compiled and kernels is None:
             raise ImportError("compiled=True needs numba (the compiled hot path)")
         self.state = RobotState(robot, frames, cfg.obstacle_ids, cfg.obstacle_activation_distance,
-                                kernels=kernels)
+                                kernels=kernels, native=native and kernels is not None)
         normals = cfg.normals()
         joints = robot.joint_names
         self.frame_task = FrameTask(self.var, cfg.task_frame)
@@ -155,12 +155,13 @@ class WholeBodyController:
         self.report_active = True
         self._last_solution = None
         #: the compiled QP build (None: the pieces build every tick)
-        self.compiled = CompiledBuild.create(self, kernels)
+        self.compiled = CompiledBuild.create(self, kernels, native=self.state.native is not None)
         self._configure(cfg)
         if kernels is not None and not warm_up(type(self), robot, cfg):
             if compiled:
                 raise RuntimeError("the compiled hot path failed its warm-up tick")
             self.compiled = self.state.kernels = self.solver.kernels = None  # the reference path
+            self.state.native = None
             self.solver.native = None
 
     # -- run-time tuning ---------------------------------------------------------------------------

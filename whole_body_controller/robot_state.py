@@ -43,6 +43,8 @@ import pinocchio as pin
 
 from smooth_constraint_control.models.robot_model import RobotModel
 
+from . import native_update
+
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _PRIMITIVES = (coal.Sphere, coal.Cylinder, coal.Capsule, coal.Box, coal.Ellipsoid, coal.Cone)
 
@@ -75,7 +77,10 @@ class RobotState:
     """Pinocchio model + data + geometry of one robot, refreshed once per control tick."""
 
     def __init__(self, robot: RobotModel, frames: list[str], obstacle_ids: list[str] = (),
-                 activation_distance: float = 0.2, kernels=None):
+                 activation_distance: float = 0.2, kernels=None, native: bool = False):
+        """``kernels``: the compiled eq. 8 kernels (None: NumPy); ``native``: the model update in
+        one C call (:mod:`.native_update`) where built and covering this state (no obstacle, or
+        primitives with ``kernels``): the same buffers bit for bit."""
         self.activation_distance = float(activation_distance)
         self.robot = robot
         self.model = robot.model
@@ -103,6 +108,10 @@ class RobotState:
         self._setup_geometry()
         #: the compiled eq. 8 kernel (whole_body_controller.compiled), None = NumPy (the reference)
         self.kernels = kernels if self.obstacle_ids and self._primitives_only else None
+        #: the model update in C (None: the Python calls below, the reference)
+        self.native = None
+        if native and (not self.obstacle_ids or self.kernels is not None):
+            self.native = native_update.create(self)
 
     # -- set-up ------------------------------------------------------------------------------------
     def _setup_geometry(self) -> None:
@@ -209,6 +218,14 @@ class RobotState:
         m, d = self.model, self.data
         self.q = q = np.array(q, dtype=float)
         self.qd = qd = np.array(qd, dtype=float)
+        if self.native is not None:
+            present = self.native.update(q, qd, obstacle_centres or {})
+            if present is not None:       # (None: it threw; the Python calls below raise)
+                if self.geom_model is not None:
+                    self.obstacles = {}
+                    if present:
+                        self._pairs_compiled(present, obstacle_radii or {}, results_read=True)
+                return
         pin.computeAllTerms(m, d, q, qd)   # M (symmetric), nle, J, dJ, bias accelerations
         pos, rot, jac = self.frame_position, self.frame_rotation, self.frame_jacobian
         vel, acc = self.frame_velocity, self.frame_bias
@@ -286,9 +303,10 @@ class RobotState:
         return ObstacleDistances(distance=dist, normal=n_, witness=p_, jacobian=jac, velocity=vel,
                                  bias=bias, active=active)
 
-    def _pairs_compiled(self, present, radii) -> None:
+    def _pairs_compiled(self, present, radii, results_read: bool = False) -> None:
         """The same quantities by the compiled kernel, into the stacked buffers: coal's results
-        read once into them, one kernel call per obstacle."""
+        read once into them (unless ``results_read``: the native update wrote them), one kernel
+        call per obstacle."""
         kernel = self.kernels.obstacle_pairs
         J, dJ = self.J_world, self.dJ_world     # data.J, data.dJ (each attribute read: a new view)
         S, qd, reach = self._support_f, self.qd, self.activation_distance
@@ -296,7 +314,7 @@ class RobotState:
         for oid, c in present:
             res_k = self._results[oid]
             dist, p_, nrm, jac, vel, bias, active = self._pair_rows[oid]
-            if res_k:       # (a robot without collision primitives has no pair)
+            if res_k and not results_read:   # (a robot without collision primitives has no pair)
                 dist[:] = list(map(min_distance, res_k))
                 np.concatenate(list(map(nearest, res_k)), out=self._witness_flat[oid])
             radius = radii.get(oid, 0.0)

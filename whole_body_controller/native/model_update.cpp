@@ -1,0 +1,191 @@
+// The controller's per-tick model update (whole_body_controller/robot_state.py, RobotState.update)
+// in one C call: the same Pinocchio and coal functions the Python path calls through their
+// bindings, on the same Model/Data/GeometryModel/GeometryData objects, writing into the state's
+// NumPy buffers. What it saves is the bindings' glue (about twenty calls and the per-pair result
+// reads a tick), not library work: benchmarks/controller_tick.py ("native_update" row).
+//
+// Built by setup.py as the optional extension whole_body_controller._model_update (a compiler and
+// the cmeel headers: Pinocchio, coal, Boost, Eigen from cmeel-eigen); without it the Python path
+// runs (test_native_model_update.py checks both give the same buffers bit for bit).
+//
+// The Python side (whole_body_controller/native_update.py) takes the C++ objects' addresses from
+// Boost.Python (the pin module registered their converters), builds one Context and calls
+// scc_model_update(context) through ctypes each tick.
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/geometry.hpp>
+#include <pinocchio/algorithm/compute-all-terms.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/geometry.hpp>
+#include <pinocchio/collision/distance.hpp>
+#include <pinocchio/spatial.hpp>
+
+#include <boost/python.hpp>
+
+#include <cstdint>
+#include <exception>
+#include <vector>
+
+namespace bp = boost::python;
+namespace pin = pinocchio;
+
+namespace {
+
+using Address = std::uintptr_t;
+
+template <typename T> T* pointer(Address a) { return reinterpret_cast<T*>(a); }
+
+template <typename T> Address address_of(const bp::object& o) {
+  return reinterpret_cast<Address>(&static_cast<T&>(bp::extract<T&>(o)));
+}
+
+std::vector<long> longs(const bp::object& seq) {
+  std::vector<long> out;
+  for (long i = 0, n = bp::len(seq); i < n; ++i) out.push_back(bp::extract<long>(seq[i]));
+  return out;
+}
+
+/// Everything one tick reads and writes: the Pinocchio objects (owned by the Python RobotState,
+/// which outlives this context) and its buffers (C-ordered float64 NumPy arrays).
+struct Context {
+  const pin::Model* model;
+  pin::Data* data;
+  const pin::GeometryModel* geom_model;   // null: no obstacle
+  pin::GeometryData* geom_data;
+  const double* q;         // (nq,)
+  const double* qd;        // (nv,)
+  std::vector<pin::FrameIndex> frames;
+  double* position;        // (F, 3)
+  double* rotation;        // (F, 3, 3)
+  double* jacobian;        // (F, 6, nv)
+  double* velocity;        // (F, 6)
+  double* bias;            // (F, 6)
+  std::vector<pin::GeomIndex> obstacle_geoms;   // (K,) the obstacle centre's geometry object
+  std::vector<std::size_t> pair_first;          // (K,) its first collision pair
+  std::size_t pairs;                            // P pairs per obstacle
+  const double* centres;   // (K, 3)
+  const std::uint8_t* present;   // (K,) bool: the obstacle's centre is given this tick
+  double* distance;        // (K, P)
+  double* witness;         // (K, P, 3)
+  pin::Data::Matrix6x frame_jacobian;   // scratch for getFrameJacobian
+};
+
+/// The tick. RobotState.update's steps in its order: computeAllTerms with M symmetrised (as the
+/// binding's computeAllTerms does), each frame's placement, LOCAL_WORLD_ALIGNED Jacobian,
+/// velocity and classical acceleration; with obstacles, the geometry placements, each present
+/// obstacle's centre as its placement's translation, computeDistances over every pair, and the
+/// present obstacles' distances and robot witness points. Returns 0, or 1 if Pinocchio or coal
+/// threw (the caller then runs the Python path, which raises the same error with its message).
+extern "C" int scc_model_update(Context* c) {
+  try {
+    const pin::Model& m = *c->model;
+    pin::Data& d = *c->data;
+    const long nv = m.nv;
+    Eigen::Map<const Eigen::VectorXd> q(c->q, m.nq), qd(c->qd, nv);
+    d.M.fill(0.0);
+    pin::computeAllTerms(m, d, q, qd);
+    d.M.triangularView<Eigen::StrictlyLower>() = d.M.transpose().triangularView<Eigen::StrictlyLower>();
+    const auto lwa = pin::LOCAL_WORLD_ALIGNED;
+    for (std::size_t i = 0; i < c->frames.size(); ++i) {
+      const pin::FrameIndex f = c->frames[i];
+      const pin::SE3& oMf = pin::updateFramePlacement(m, d, f);
+      double* pos = c->position + 3 * i;
+      double* rot = c->rotation + 9 * i;
+      for (int r = 0; r < 3; ++r) {
+        pos[r] = oMf.translation()[r];
+        for (int k = 0; k < 3; ++k) rot[3 * r + k] = oMf.rotation()(r, k);
+      }
+      c->frame_jacobian.setZero();
+      pin::getFrameJacobian(m, d, f, lwa, c->frame_jacobian);
+      double* jac = c->jacobian + 6 * nv * i;
+      for (int r = 0; r < 6; ++r)
+        for (long k = 0; k < nv; ++k) jac[nv * r + k] = c->frame_jacobian(r, k);
+      const pin::Motion v = pin::getFrameVelocity(m, d, f, lwa);
+      const pin::Motion a = pin::getFrameClassicalAcceleration(m, d, f, lwa);
+      for (int r = 0; r < 6; ++r) {
+        c->velocity[6 * i + r] = v.toVector()[r];
+        c->bias[6 * i + r] = a.toVector()[r];
+      }
+    }
+    if (c->geom_model == nullptr) return 0;
+    pin::GeometryData& gd = *c->geom_data;
+    pin::updateGeometryPlacements(m, d, *c->geom_model, gd);
+    bool any = false;
+    for (std::size_t k = 0; k < c->obstacle_geoms.size(); ++k) {
+      if (!c->present[k]) continue;
+      any = true;
+      gd.oMg[c->obstacle_geoms[k]].translation(Eigen::Map<const Eigen::Vector3d>(c->centres + 3 * k));
+    }
+    if (!any) return 0;
+    pin::computeDistances(*c->geom_model, gd);
+    const std::size_t P = c->pairs;
+    for (std::size_t k = 0; k < c->obstacle_geoms.size(); ++k) {
+      if (!c->present[k]) continue;
+      for (std::size_t p = 0; p < P; ++p) {
+        const auto& res = gd.distanceResults[c->pair_first[k] + p];
+        c->distance[P * k + p] = res.min_distance;
+        for (int r = 0; r < 3; ++r) c->witness[3 * (P * k + p) + r] = res.nearest_points[0][r];
+      }
+    }
+    return 0;
+  } catch (const std::exception&) {
+    return 1;
+  }
+}
+
+/// The frame task's orientation error log3(R_ref R^T) (eq. of FrameTask: ω̇^cmd's K_p,R term) by
+/// Pinocchio's log3, for the compiled QP build (whole_body_controller/compiled.py calls it by its
+/// address): ``ref`` and ``rot`` row-major 3x3, ``out`` (3,).
+extern "C" void scc_rotation_error(const double* ref, const double* rot, double* out) {
+  using Rotation = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+  const Eigen::Matrix3d r = Eigen::Map<const Rotation>(ref) * Eigen::Map<const Rotation>(rot).transpose();
+  Eigen::Map<Eigen::Vector3d> error(out);
+  error = pin::log3(r);
+}
+
+/// A new Context (its address; free it with free_context). ``buffers``: the addresses of q, q̇,
+/// position, rotation, jacobian, velocity, bias, centres, present, distance, witness, in that
+/// order; ``geom_model``/``geom_data`` None without obstacles.
+Address make_context(const bp::object& model, const bp::object& data, const bp::object& geom_model,
+                     const bp::object& geom_data, const bp::object& frames,
+                     const bp::object& obstacle_geoms, const bp::object& pair_first,
+                     std::size_t pairs, const bp::object& buffers) {
+  auto* c = new Context();
+  c->model = pointer<const pin::Model>(address_of<pin::Model>(model));
+  c->data = pointer<pin::Data>(address_of<pin::Data>(data));
+  const bool geometry = !geom_model.is_none();
+  c->geom_model = geometry ? pointer<const pin::GeometryModel>(address_of<pin::GeometryModel>(geom_model)) : nullptr;
+  c->geom_data = geometry ? pointer<pin::GeometryData>(address_of<pin::GeometryData>(geom_data)) : nullptr;
+  for (long f : longs(frames)) c->frames.push_back(static_cast<pin::FrameIndex>(f));
+  for (long g : longs(obstacle_geoms)) c->obstacle_geoms.push_back(static_cast<pin::GeomIndex>(g));
+  for (long p : longs(pair_first)) c->pair_first.push_back(static_cast<std::size_t>(p));
+  c->pairs = pairs;
+  const std::vector<long> b = longs(buffers);
+  c->q = pointer<const double>(b.at(0));
+  c->qd = pointer<const double>(b.at(1));
+  c->position = pointer<double>(b.at(2));
+  c->rotation = pointer<double>(b.at(3));
+  c->jacobian = pointer<double>(b.at(4));
+  c->velocity = pointer<double>(b.at(5));
+  c->bias = pointer<double>(b.at(6));
+  c->centres = pointer<const double>(b.at(7));
+  c->present = pointer<const std::uint8_t>(b.at(8));
+  c->distance = pointer<double>(b.at(9));
+  c->witness = pointer<double>(b.at(10));
+  c->frame_jacobian = pin::Data::Matrix6x::Zero(6, c->model->nv);
+  return reinterpret_cast<Address>(c);
+}
+
+void free_context(Address c) { delete pointer<Context>(c); }
+
+Address update_address() { return reinterpret_cast<Address>(&scc_model_update); }
+
+Address rotation_error_address() { return reinterpret_cast<Address>(&scc_rotation_error); }
+
+}  // namespace
+
+BOOST_PYTHON_MODULE(_model_update) {
+  bp::def("make_context", make_context);
+  bp::def("free_context", free_context);
+  bp::def("update_address", update_address);
+  bp::def("rotation_error_address", rotation_error_address);
+}

@@ -1,0 +1,137 @@
+"""The model update of one tick (:meth:`RobotState.update <.robot_state.RobotState.update>`) in
+one C call: the optional extension ``whole_body_controller._model_update``
+(``native/model_update.cpp``, built by setup.py when a compiler and the cmeel headers are there).
+
+It calls the same Pinocchio and coal functions as the Python path (``computeAllTerms`` with M
+symmetrised as the binding does, each frame's placement, LOCAL_WORLD_ALIGNED Jacobian, velocity
+and classical acceleration, the geometry placements, ``computeDistances``, then each present
+obstacle's pair distances and robot witness points) on the state's own Pinocchio objects and into
+its own buffers: the same numbers bit for bit (test_native_model_update.py), without the ~20
+binding calls and the per-pair result reads of the Python path (benchmarks/controller_tick.py).
+The eq. 8 pair quantities stay with the compiled kernel (:mod:`.compiled`). Without the
+extension (:func:`available` is False) every tick takes the Python path.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import warnings
+
+import numpy as np
+
+try:  # the extension is optional: a machine without a compiler runs the Python path
+    from . import _model_update
+except ImportError:  # pragma: no cover - depends on the build
+    _model_update = None
+
+
+def available() -> bool:
+    """True if the extension was built and imports."""
+    return _model_update is not None
+
+
+def create(state):
+    """The native update of ``state`` (a RobotState it covers: no obstacle, or primitives with
+    the compiled pair kernel), or None without the extension or if it disagrees with the Python
+    calls on a probe state (:func:`agrees_with_python`; then a RuntimeWarning)."""
+    if _model_update is None:
+        return None
+    native = state.native = NativeUpdate(state)
+    try:
+        agrees = agrees_with_python(state)
+    finally:
+        state.native = None
+    if agrees:
+        return native
+    warnings.warn("the native model update disagrees with Pinocchio's Python calls (an extension "
+                  "built against other headers?): using the Python path", RuntimeWarning,
+                  stacklevel=3)
+    return None
+
+
+#: the RobotState buffers the native update writes (agrees_with_python compares them)
+OUTPUTS = ("M", "h", "J_world", "dJ_world", "frame_position", "frame_rotation", "frame_jacobian",
+           "frame_velocity", "frame_bias", "pair_distance", "pair_witness")
+
+
+def agrees_with_python(state) -> bool:
+    """One probe state (q between the limits, q̇ ≠ 0, each obstacle near the arm) through the
+    state's native update and through the Python calls: the same numbers (to 1e-12; measured:
+    bit for bit). Guards against an extension whose view of the objects is not the wheels'."""
+    lo, hi = state.robot.limits.q_min, state.robot.limits.q_max
+    q = np.where(np.isfinite(lo) & np.isfinite(hi), 0.3 * lo + 0.7 * hi, 0.3)
+    qd = np.linspace(0.2, -0.3, state.nv)
+    centres = {oid: np.array([0.3, 0.1 * k, 0.6]) for k, oid in enumerate(state.obstacle_ids)}
+    radii = dict.fromkeys(state.obstacle_ids, 0.05)
+    state.update(q, qd, centres, radii)
+    got = [np.array(getattr(state, name)) for name in OUTPUTS]
+    native, state.native = state.native, None
+    try:
+        state.update(q, qd, centres, radii)
+    finally:
+        state.native = native
+    return all(np.allclose(g, getattr(state, name), rtol=1e-12, atol=1e-12)
+               for g, name in zip(got, OUTPUTS))
+
+
+def rotation_error_address() -> int:
+    """The address of ``scc_rotation_error(R_ref, R, out)``: out = log3(R_ref R^T) by
+    Pinocchio (row-major 3x3 inputs), called from the compiled QP build (:mod:`.compiled`)."""
+    return int(_model_update.rotation_error_address())
+
+
+class NativeUpdate:
+    """One :class:`RobotState`'s context in the extension: its Pinocchio objects, frames, pairs
+    and buffers, fixed at construction (the state keeps this object and outlives nothing it
+    points to)."""
+
+    def __init__(self, state):
+        if _model_update is None:
+            raise ImportError("whole_body_controller._model_update was not built")
+        self._state = state            # keeps the Pinocchio objects and buffers alive
+        self._q = np.zeros(state.model.nq)
+        self._qd = np.zeros(state.nv)
+        K = len(state.obstacle_ids)
+        self._centres = np.zeros((K, 3))
+        self._present = np.zeros(K, dtype=np.uint8)
+        self._index = {oid: k for k, oid in enumerate(state.obstacle_ids)}
+        geometry = state.geom_model is not None
+        buffers = (self._q, self._qd, state.frame_position, state.frame_rotation,
+                   state.frame_jacobian, state.frame_velocity, state.frame_bias, self._centres,
+                   self._present, state.pair_distance, state.pair_witness)
+        for b in buffers:
+            if not (b.flags.c_contiguous and b.flags.writeable):
+                raise ValueError("the native update needs C-contiguous writeable buffers")
+        self._buffers = buffers
+        self._context = _model_update.make_context(
+            state.model, state.data, state.geom_model if geometry else None,
+            state.geom_data if geometry else None, [int(f) for f in state._fids],
+            [int(state._obstacle_geom[oid]) for oid in state.obstacle_ids] if geometry else [],
+            [state._pairs[oid].start for oid in state.obstacle_ids] if geometry else [],
+            len(state.pair_names), [b.ctypes.data for b in buffers])
+        update = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p)(_model_update.update_address())
+        context = ctypes.c_void_p(self._context)
+        self._call = lambda: update(context)
+
+    def __del__(self):
+        context, self._context = getattr(self, "_context", None), None
+        if context and _model_update is not None:
+            _model_update.free_context(context)
+
+    def update(self, q: np.ndarray, qd: np.ndarray, centres: dict[str, np.ndarray]):
+        """One tick for (q, q̇) and the centres {id: (3,)}: the state's frame buffers (and its
+        pair distance/witness rows of the present obstacles) written. Returns the present
+        obstacles [(id, centre)] in ``centres``' order, or None if Pinocchio or coal threw (the
+        caller then runs the Python path, which raises the error)."""
+        np.copyto(self._q, q)
+        np.copyto(self._qd, qd)
+        present = []
+        flags, index = self._present, self._index
+        flags.fill(0)
+        for oid, c in centres.items():
+            k = index.get(oid)
+            if k is not None:
+                self._centres[k] = c
+                flags[k] = 1
+                present.append((oid, c))
+        return None if self._call() else present
