@@ -68,8 +68,9 @@ def ros_run(duration: float, layout: str = "processes", recorder: bool = True,
 
 def in_process_rate(duration: float) -> float:
     from smooth_constraint_control.system.closed_loop import run_in_process
+    run_in_process(SCENARIO, method=METHOD, duration=0.001)   # the process's one-time loads
     t0 = time.perf_counter()
-    run_in_process(SCENARIO, method=METHOD, duration=0.001)
+    run_in_process(SCENARIO, method=METHOD, duration=0.001)   # the set-up of every run
     setup = time.perf_counter() - t0
     t0 = time.perf_counter()
     run_in_process(SCENARIO, method=METHOD, duration=duration)

@@ -108,8 +108,8 @@ def test_a_failed_c_call_falls_back_to_the_python_calls():
 def test_a_disagreeing_extension_is_not_used(monkeypatch):
     real = native_update.NativeUpdate.update
 
-    def off_by_a_bit(self, q, qd, centres):
-        out = real(self, q, qd, centres)
+    def off_by_a_bit(self, centres):
+        out = real(self, centres)
         self._state.frame_position[0, 0] += 1e-6
         return out
 
@@ -166,3 +166,24 @@ def test_the_same_torques_with_and_without_it_on_the_closed_loop(mode):
         q = q + DT * qd
     assert worst <= 1e-9
     assert rows_on > 100          # the obstacle's rows were in the QP on many ticks
+
+
+def test_the_bound_kernel_arguments_follow_the_solvers_binding():
+    """The compiled build binds its arrays once per (problem, weights, DAQP binding): a build with
+    DAQP's C call unbound in between (as controller_tick.py's stage timing does) neither solves
+    nor breaks the next ticks, which give the torques of a controller never unbound."""
+    robot = lwr()
+    cfg = ControllerConfig(obstacle_ids=["obstacle_1"], obstacle_radii=[0.05])
+    a, b = (WholeBodyController(robot, cfg, compiled=True) for _ in range(2))
+    centre = tip_pose(robot, Q0).translation + np.array([0.0, 0.12, 0.0])
+    obstacles = {"obstacle_1": ObstacleState(centre, np.zeros(3), np.zeros(3), 0.05, 0.0)}
+    for k in range(20):
+        t = k * DT
+        ra, rb = a.tick(t, Q0, np.zeros(7), obstacles), b.tick(t, Q0, np.zeros(7), obstacles)
+        assert ra.fallback == rb.fallback == "none"
+        np.testing.assert_array_equal(ra.tau, rb.tau)
+        bound, a.solver.native = a.solver.native, None
+        a.build_qp(t, obstacles, {})           # prepares only: DAQP's C call is not bound now
+        assert a.compiled.lay[a.compiled.k.DAQP] == a.compiled.k.DAQP_PREPARE
+        a.solver.discard_prepared()
+        a.solver.native = bound

@@ -11,13 +11,12 @@ torques of the closed loop to 1e-9 N m):
 - :func:`obstacle_pairs`: the eq. 8 quantities of every robot primitive for one obstacle
   (``RobotState._update_distances_primitives``);
 - :func:`build_qp`: every task's cost term (eq. 10) and every constraint's per-tick rows
-  (eq. 2, 4-6, 8, 9/12 and the rigid contact) into the QPProblem's buffers (the pieces' ``add``
-  / ``write``; the constant entries stay as the pieces wrote them once);
+  (eq. 2, 4-6, 8, 9/12, rigid contact) into the QPProblem's buffers (the pieces' ``add`` /
+  ``write``), called as :func:`build_qp_bound` on its arrays bound once (:class:`BuildArgs`);
 - :func:`daqp_prepare` / :func:`active_set`: the checks, clipped bounds and DAQP sense flags
   around ``daqp.solve`` (``DaqpSolver.solve``);
 - :func:`daqp_solve`: DAQP's C ``daqp_quadprog`` on those buffers, warm then cold as
-  ``DaqpSolver.solve`` (qp_support.daqp_native: the structs, filled once), called through its
-  address (qp_support.native_call.call_c), so the solve needs no Python either.
+  ``DaqpSolver.solve`` (qp_support.daqp_native), called through its address (call_c).
 
 Numba is imported here only; :mod:`.compiled_build` loads this module when numba is installed.
 """
@@ -28,6 +27,8 @@ import math
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 from smooth_constraint_control.qp_support.daqp_native import (RESULT_EXITFLAG, RESULT_ITER,
                                                               RESULT_SETUP_TIME, RESULT_SOLVE_TIME,
                                                               RESULT_VALUES)
@@ -294,9 +295,35 @@ def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, Rf, R_ref, W, e_rot, qdd
         return True, False, 0, 0, 0.0
     if not daqp_prepare(flat, lu, lu_clip, sense, base, last, has_last):
         return False, False, 0, 0, 0.0
-    if lay[DAQP] == DAQP_SOLVE:
+    if lay[DAQP] == DAQP_SOLVE and native[FN] != 0:     # (never a call of address 0)
         return daqp_solve(native, words, sense, base, has_last, x, lam, last)
     return True, False, 0, 0, 0.0
+
+
+@structref.register
+class BuildArgsType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class BuildArgs(structref.StructRefProxy):
+    """:func:`build_qp`'s 31 arrays in one object: :func:`build_qp_bound` takes one argument (numba's
+    dispatch costs ≈ 0.08 µs per array argument: ≈ 2.4 µs of the tick, controller_tick.py)."""
+
+
+structref.define_proxy(BuildArgs, BuildArgsType, [
+    "lay", "ws", "q", "qd", "M", "h", "Jf", "Vf", "Af", "Rpos", "Rf", "R_ref", "W", "e_rot",
+    "qdd_prev", "dist", "normal", "jac", "vel", "bias", "active", "flat", "lu", "lu_clip",
+    "sense", "base", "last", "native", "words", "x", "lam"])
+
+
+@_jit
+def build_qp_bound(a, t, has_prev, has_last):
+    """:func:`build_qp` on the arrays of ``a`` (a :class:`BuildArgs`) and this tick's scalars."""
+    return build_qp(a.lay, a.ws, t, a.q, a.qd, a.M, a.h, a.Jf, a.Vf, a.Af, a.Rpos, a.Rf, a.R_ref,
+                    a.W, a.e_rot, a.qdd_prev, has_prev, a.dist, a.normal, a.jac, a.vel, a.bias,
+                    a.active, a.flat, a.lu, a.lu_clip, a.sense, a.base, a.last, has_last,
+                    a.native, a.words, a.x, a.lam)
 
 
 @_jit

@@ -109,13 +109,14 @@ class CompiledBuild:
         self.present, self.err = view(k.W_PRESENT, k.W_ERR), view(k.W_ERR, k.W_DMIN)
         self.dmin, self.dsig = view(k.W_DMIN, k.W_DSIG), view(k.W_DSIG, k.W_SCR, (K, P))
         self._bound_ids = list(ctrl.force_bound.bound_ids) + list(ctrl.coupled_bound.bound_ids)
-        self._zeros = np.zeros(nv)
         self._mode = None          # the contact mode whose constants the pieces wrote
         self._packed = None        # (posture target, reference centre, rotation) packed
         # the orientation error by Pinocchio's C++ log3 inside the kernel (native_update), else
         # by pin.log3 here; R_ref: the reference rotation, row-major, packed with the targets
         lay[k.ROTATION_ERROR] = native_update.rotation_error_address() if native else 0
         self.rotation_ref, self.e_rot = np.zeros((3, 3)), np.zeros(3)
+        self.qdd_prev = np.zeros(nv)       # the last tick's q̈ (zeros before the first)
+        self._args = {}                    # ids of the key -> (key, lay[DAQP], BuildArgs)
         # DAQP's inputs prepared by the same kernel call, and the solve too where DAQP's C
         # function is bound to the controller's problem (DaqpSolver.bind, .prepared)
         self.solver = ctrl.solver if getattr(ctrl.solver, "kernels", None) is not None else None
@@ -179,6 +180,36 @@ class CompiledBuild:
             self.rotation_ref[:] = ref.rotation
             self._packed = key
 
+    def _bound_args(self, pb):
+        """The kernel's arrays for ``pb`` in one ``compiled.BuildArgs``, made again only when one
+        of them is another array (the frame task's weights after a live change, another
+        problem, DAQP's C call bound or unbound): every other buffer is written in place."""
+        c, st, s, k = self.ctrl, self.ctrl.state, self.solver, self.k
+        W = c.frame_task.weight_matrix()
+        key = (pb, W, s.native if s is not None else None)   # (DAQP's C call bound or not)
+        ids = tuple(map(id, key))
+        held = self._args.get(ids)
+        if held is not None:
+            self.lay[k.DAQP] = held[1]          # what the kernel does for DAQP with these arrays
+            return held[2]
+        if s is not None:
+            lu_clip, sense, base, last, _, solve, native, words, x, lam = s.prepare_buffers(pb)
+            mode = k.DAQP_SOLVE if solve else k.DAQP_PREPARE
+        else:
+            lu_clip, sense, base, last, _, solve, native, words, x, lam = self._no_solver
+            mode = k.NO_SOLVER
+        self.lay[k.DAQP] = mode
+        args = k.BuildArgs(
+            self.lay, self.ws, st.q_now, st.qd_now, st.M, st.h, st.frame_jacobian,
+            st.frame_velocity, st.frame_bias, st.frame_position, st.frame_rotation,
+            self.rotation_ref, W, self.e_rot, self.qdd_prev, st.pair_distance, st.pair_normal,
+            st.pair_jacobian, st.pair_velocity, st.pair_bias, st.pair_active, pb._flat, pb._lu,
+            lu_clip, sense, base, last, native, words, x, lam)
+        if len(self._args) >= 4:
+            self._args.clear()
+        self._args[ids] = (key, mode, args)  # (the key's objects held: their ids stay theirs)
+        return args
+
     def build(self, t: float, obstacles: dict, force_limits: dict, qdd_prev, pb):
         """Write this tick's QP into ``pb``; returns ({obstacle id: min d}, task error e)."""
         c, st = self.ctrl, self.ctrl.state
@@ -195,25 +226,16 @@ class CompiledBuild:
                 row = obs[k]
                 row[0:3], row[3:6], row[6:9] = o.centre, o.velocity, o.acceleration
                 row[9:11] = o.radius, o.radius_rate
-        if self.lay[self.k.ROTATION_ERROR]:
-            e_rot = self.e_rot                  # written by the kernel (Pinocchio's log3)
-        else:
+        if not self.lay[self.k.ROTATION_ERROR]:     # (else the kernel writes it: C++ log3)
             fs = st.frames[c.config.task_frame]
-            e_rot = pin.log3(c.reference.rotation.dot(fs.rotation.T))   # .dot: @'s, less overhead
+            self.e_rot[:] = pin.log3(c.reference.rotation.dot(fs.rotation.T))  # .dot: less overhead
         has_prev = qdd_prev is not None
+        if has_prev:
+            self.qdd_prev[:] = qdd_prev
         s, k = self.solver, self.k
-        if s is not None:
-            lu_clip, sense, base, last, has_last, solve, native, words, x, lam = s.prepare_buffers(pb)
-            self.lay[k.DAQP] = k.DAQP_SOLVE if solve else k.DAQP_PREPARE
-        else:
-            lu_clip, sense, base, last, has_last, solve, native, words, x, lam = self._no_solver
-        ok, solved, flag, iters, seconds = k.build_qp(
-            self.lay, self.ws, t, st.q, st.qd, st.M, st.h, st.frame_jacobian, st.frame_velocity,
-            st.frame_bias, st.frame_position, st.frame_rotation, self.rotation_ref,
-            c.frame_task.weight_matrix(), e_rot,
-            qdd_prev if has_prev else self._zeros, has_prev, st.pair_distance, st.pair_normal,
-            st.pair_jacobian, st.pair_velocity, st.pair_bias, st.pair_active, pb._flat, pb._lu,
-            lu_clip, sense, base, last, has_last, native, words, x, lam)
+        has_last = s is not None and s.has_last()
+        ok, solved, flag, iters, seconds = k.build_qp_bound(self._bound_args(pb), t, has_prev,
+                                                            has_last)
         if s is not None:
             s.prepared(pb, ok, solved, flag, iters, seconds)
         c.frame_task.last_error = self.err

@@ -80,6 +80,10 @@ class DaqpSolver:
         return (self._lu_clip, self._sense, self._base, self._last_buf, self._last is not None,
                 solve, *native)
 
+    def has_last(self) -> bool:
+        """A last active set to warm-start from (the compiled build's ``has_last``)."""
+        return self._last is not None
+
     def prepared(self, pb: QPProblem, ok: bool, solved: bool = False, flag: int = 0,
                  iterations: int = 0, seconds: float = 0.0) -> None:
         """The compiled build just filled the buffers for ``pb`` (``ok``: the data is finite) and,

@@ -89,14 +89,12 @@ class NativeUpdate:
         if _model_update is None:
             raise ImportError("whole_body_controller._model_update was not built")
         self._state = state            # keeps the Pinocchio objects and buffers alive
-        self._q = np.zeros(state.model.nq)
-        self._qd = np.zeros(state.nv)
         K = len(state.obstacle_ids)
         self._centres = np.zeros((K, 3))
         self._present = np.zeros(K, dtype=np.uint8)
         self._index = {oid: k for k, oid in enumerate(state.obstacle_ids)}
         geometry = state.geom_model is not None
-        buffers = (self._q, self._qd, state.frame_position, state.frame_rotation,
+        buffers = (state.q_now, state.qd_now, state.frame_position, state.frame_rotation,
                    state.frame_jacobian, state.frame_velocity, state.frame_bias, self._centres,
                    self._present, state.pair_distance, state.pair_witness)
         for b in buffers:
@@ -118,13 +116,11 @@ class NativeUpdate:
         if context and _model_update is not None:
             _model_update.free_context(context)
 
-    def update(self, q: np.ndarray, qd: np.ndarray, centres: dict[str, np.ndarray]):
-        """One tick for (q, q̇) and the centres {id: (3,)}: the state's frame buffers (and its
-        pair distance/witness rows of the present obstacles) written. Returns the present
-        obstacles [(id, centre)] in ``centres``' order, or None if Pinocchio or coal threw (the
-        caller then runs the Python path, which raises the error)."""
-        np.copyto(self._q, q)
-        np.copyto(self._qd, qd)
+    def update(self, centres: dict[str, np.ndarray]):
+        """One tick for the state's (q, q̇) (its ``q_now``, ``qd_now``) and the centres {id: (3,)}:
+        the state's frame buffers (and its pair distance/witness rows of the present obstacles)
+        written. Returns the present obstacles [(id, centre)] in ``centres``' order, or None if
+        Pinocchio or coal threw (the caller then runs the Python path, which raises the error)."""
         present = []
         flags, index = self._present, self._index
         flags.fill(0)

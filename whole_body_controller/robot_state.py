@@ -101,6 +101,8 @@ class RobotState:
             for i, name in enumerate(self.frame_names)}
         self.q = pin.neutral(self.model)
         self.qd = np.zeros(nv)
+        #: this tick's (q, q̇) in fixed buffers (for the C and compiled code that binds them once)
+        self.q_now, self.qd_now = self.q.copy(), self.qd.copy()
         # views of Pinocchio's own buffers (computeAllTerms writes them in place, never resizes)
         self.M, self.h, self.J_world, self.dJ_world = d.M, d.nle, d.J, d.dJ
         self.obstacle_ids = list(obstacle_ids)
@@ -218,8 +220,10 @@ class RobotState:
         m, d = self.model, self.data
         self.q = q = np.array(q, dtype=float)
         self.qd = qd = np.array(qd, dtype=float)
+        np.copyto(self.q_now, q)
+        np.copyto(self.qd_now, qd)
         if self.native is not None:
-            present = self.native.update(q, qd, obstacle_centres or {})
+            present = self.native.update(obstacle_centres or {})
             if present is not None:       # (None: it threw; the Python calls below raise)
                 if self.geom_model is not None:
                     self.obstacles = {}
