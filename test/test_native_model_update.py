@@ -120,6 +120,19 @@ def test_a_disagreeing_extension_is_not_used(monkeypatch):
 
 
 @needs_native
+def test_an_extension_that_cannot_bind_the_objects_is_not_used(monkeypatch):
+    def no_converter(*args):
+        raise TypeError("No registered converter was able to extract a C++ reference")
+
+    monkeypatch.setattr(native_update._model_update, "make_context", no_converter)
+    with pytest.warns(RuntimeWarning, match="cannot bind"):
+        state = RobotState(lwr(), ["tool_tip"], [], native=True)
+    assert state.native is None
+    state.update(Q0, np.zeros(7))          # the Python path
+    assert np.isfinite(state.M).all()
+
+
+@needs_native
 def test_the_c_log3_is_pinocchios_log3():
     robot = lwr()
     ctrl = WholeBodyController(robot, ControllerConfig(), compiled=True)

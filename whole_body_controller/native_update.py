@@ -36,15 +36,17 @@ def create(state):
     calls on a probe state (:func:`agrees_with_python`; then a RuntimeWarning)."""
     if _model_update is None:
         return None
-    native = state.native = NativeUpdate(state)
-    try:
+    try:    # (a pin module of another build: Boost.Python finds no converter to its objects)
+        native = state.native = NativeUpdate(state)
         agrees = agrees_with_python(state)
+        why = "disagrees with Pinocchio's Python calls (built against other headers?)"
+    except Exception as exc:  # noqa: BLE001 - any failure here leaves the Python path
+        native, agrees, why = None, False, f"cannot bind this state ({type(exc).__name__}: {exc})"
     finally:
         state.native = None
     if agrees:
         return native
-    warnings.warn("the native model update disagrees with Pinocchio's Python calls (an extension "
-                  "built against other headers?): using the Python path", RuntimeWarning,
+    warnings.warn(f"the native model update {why}: using the Python path", RuntimeWarning,
                   stacklevel=3)
     return None
 
