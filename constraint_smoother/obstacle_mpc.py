@@ -188,7 +188,7 @@ class ObstacleMpc:
                 P[:, ax] = self._stop_axis(ax, seg, rep, t, "start_violated")
                 continue
             res = self._axes[ax].solve(P0[:, ax], xm[:, ax], w[:, ax], bnd[3:, ax],
-                                       np.full(N, cap[ax]))
+                                       np.full(N, cap[ax]), multipliers=False)
             if res.ok:
                 rep.iterations = max(rep.iterations, res.iterations)
                 free = res.x.copy()

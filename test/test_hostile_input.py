@@ -172,10 +172,14 @@ def test_a_hostile_participant_in_a_lockstep_system(spawn, tmp_path, robot):
         assert errors_mentioning(p, topics.CONTROLLER_DIAGNOSTICS, "velocity 1e+06 rad/s beyond")
         assert errors_mentioning(p, topics.CONTROLLER_DIAGNOSTICS,
                                  f"publishers on {topics.SMOOTHED_OBSTACLES}")
-        # every command and state from the start of the attack on (all heard: matched before)
+        # the commands and states from the start of the attack on (matched before). The sim's
+        # lockstep took one labelled command per step (it reached its end), but this listener,
+        # one Python thread beside the intruder's loop, missed a few of them while the whole
+        # suite loaded the machine (8 of 1099 once, 2 of 881 once; none when run alone): at
+        # least 98 % heard, and every one heard is checked
         attack = [m for m in list(p.got[topics.EFFORT_COMMANDS])
                   if (command_label(m) or -1.0) >= now]
-        assert len(attack) >= (duration - now) / 0.001 - 1
+        assert len(attack) >= 0.98 * ((duration - now) / 0.001 - 1)
         assert assert_commands_safe(p, robot) >= len(attack)
         sim_states = [m for m in list(p.got[topics.JOINT_STATES]) if max(m.velocity) < 1e5
                       and stamp_ns(m.header.stamp) >= now * NS - 1]

@@ -380,7 +380,7 @@ def test_obstacle_qp_failure_continues_the_previous_plan_then_stops_safely(monke
     s = ConstraintSmoother(smoother_config(method="mpc", horizon=0.3))
     run_obstacles(s, ("obstacle_1",), st, sc, 0.2)
     s.pop_events()
-    monkeypatch.setattr(AxisQp, "solve", lambda self, *a: QpResult(False, "daqp exit flag -4", None, None, 0))
+    monkeypatch.setattr(AxisQp, "solve", lambda self, *a, **kw: QpResult(False, "daqp exit flag -4", None, None, 0))
     out = run_obstacles(s, ("obstacle_1",), st, sc, 0.8, t_start=0.2)
     ev = s.pop_events()
     assert any("previous plan continued" in e for e in ev)

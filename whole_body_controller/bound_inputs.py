@@ -207,7 +207,8 @@ class BoundInputs:
                 radius, rate = self.raw_radius[oid], 0.0
             if radius < self.raw_radius[oid]:  # never less conservative than the raw sphere
                 radius, rate = self.raw_radius[oid], 0.0
-            st = ObstacleState(pos[i].copy(), vel[i].copy(), acc[i].copy(), radius, rate)
+            # (rows of at()'s read-only arrays: nobody can write them, so no copies)
+            st = ObstacleState(pos[i], vel[i], acc[i], radius, rate)
             out[oid] = st
             self._last_obstacle[oid] = st
         return out

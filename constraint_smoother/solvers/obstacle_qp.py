@@ -152,14 +152,15 @@ class AxisQp:
         self._last = None
 
     def solve(self, P0: np.ndarray, xm: np.ndarray, w: np.ndarray, b: np.ndarray,
-              cap: np.ndarray | None = None) -> QpResult:
+              cap: np.ndarray | None = None, *, multipliers: bool = True) -> QpResult:
         """Free control points p (``x`` of the result) for fixed P0 (3,), references x^m (N,),
         weights a (N,), lower bounds b (N,) on s·p and upper bounds ``cap`` (N,, ≥ b) on s·p
-        (none when ``None``)."""
+        (none when ``None``). ``multipliers=False``: the banded solver leaves the result's ``y``
+        None (the bound's multipliers -(g + H p): two banded products the MPC does not use)."""
         if cap is None:
             cap = np.full(self.N, INF)
         if self.solver == "banded":
-            return self._solve_banded(P0, xm, w, b, cap)
+            return self._solve_banded(P0, xm, w, b, cap, multipliers)
         if self.solver == "daqp":
             return self._solve_daqp(P0, xm, w, b, cap)
         return self._solve_osqp(P0, xm, w, b, cap)
@@ -184,7 +185,7 @@ class AxisQp:
         self._last = daqp_sense.active_set(lam)
         return QpResult(True, "solved", np.asarray(x, float), lam, it)
 
-    def _solve_banded(self, P0, xm, w, b, cap) -> QpResult:
+    def _solve_banded(self, P0, xm, w, b, cap, multipliers: bool = True) -> QpResult:
         m, N, s = self.model, self.N, self.side
         if self._band is None or not np.array_equal(w, self._band_w):
             self._band, self._band_w = m.band(w), w.copy()
@@ -196,12 +197,16 @@ class AxisQp:
         res = box.solve_box_qp(self._band, g, l, u, warm, max_iter=BANDED_ITER)
         if res.ok:
             self._last = res.partition
-            return QpResult(True, "solved", res.x, -(g + box.band_matvec(self._band, res.x)),
+            return QpResult(True, "solved", res.x, self._multipliers(g, res.x, multipliers),
                             res.iterations)
         self.fallbacks += 1
-        return self._solve_reduced_daqp(g, l, u, warm, res.iterations)
+        return self._solve_reduced_daqp(g, l, u, warm, res.iterations, multipliers)
 
-    def _solve_reduced_daqp(self, g, l, u, warm, it0) -> QpResult:
+    def _multipliers(self, g, x, wanted: bool):
+        """The bound's multipliers -(g + H x) of the banded solve's H, or None if not wanted."""
+        return -(g + box.band_matvec(self._band, x)) if wanted else None
+
+    def _solve_reduced_daqp(self, g, l, u, warm, it0, multipliers: bool = True) -> QpResult:
         """DAQP on the variables with l < u (the others are fixed at l = u), warm-started with
         the partition ``warm``, in a ``daqp.Model`` set up once per Hessian and set of free
         variables (:meth:`_reduced_model`)."""
@@ -230,7 +235,7 @@ class AxisQp:
             x[keep] = np.clip(xr, l[keep], u[keep])
             part[keep] = np.where(lam < 0, box.LOWER, np.where(lam > 0, box.UPPER, box.FREE))
         self._last = part
-        return QpResult(True, "solved", x, -(g + box.band_matvec(self._band, x)), it)
+        return QpResult(True, "solved", x, self._multipliers(g, x, multipliers), it)
 
     def _reduced_hessian(self) -> np.ndarray:
         """The dense H of the banded solve's weights (recomputed, and the models of
