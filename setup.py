@@ -1,5 +1,6 @@
 """ament_python build of smooth_constraint_control (colcon on a Jazzy install, or pip)."""
 
+import importlib.util
 import sys
 from glob import glob
 from pathlib import Path
@@ -10,11 +11,15 @@ PACKAGE = "smooth_constraint_control"
 
 
 def _cmeel_prefix() -> Path | None:
-    """The prefix of the cmeel wheels (pin, coal, Boost; Eigen from cmeel-eigen), if installed."""
-    for entry in map(Path, sys.path):
-        prefix = entry / "cmeel.prefix"
-        if (prefix / "include" / "pinocchio").is_dir() and (prefix / "include" / "eigen3").is_dir():
-            return prefix
+    """The cmeel prefix of the pinocchio this interpreter imports (pin, coal, Boost there; Eigen
+    from cmeel-eigen), if it has the headers (found without importing pinocchio)."""
+    spec = importlib.util.find_spec("pinocchio")
+    if spec is None or spec.origin is None:
+        return None
+    # <prefix>/lib/python3.X/site-packages/pinocchio/__init__.py
+    prefix = Path(spec.origin).resolve().parents[4]
+    if (prefix / "include" / "pinocchio").is_dir() and (prefix / "include" / "eigen3").is_dir():
+        return prefix
     return None
 
 
@@ -40,8 +45,10 @@ def native_extensions() -> list[Extension]:
             "PINOCCHIO_WITH_HPP_FCL", "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
             "COAL_BACKWARD_COMPATIBILITY_WITH_HPP_FCL", "COAL_HAS_OCTOMAP", "COAL_HAVE_OCTOMAP")]
         + [("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
-           ("BOOST_FUSION_INVOKE_MAX_ARITY", "12")],
-        # no -march: the objects' layout must be the wheels' (Eigen's alignment follows the ISA)
+           ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
+           # the objects' layout must be the wheels' (x86-64 baseline: 16-byte alignment), also
+           # if CFLAGS bring -march=... (Eigen's alignment would follow the ISA)
+           ("EIGEN_MAX_ALIGN_BYTES", "16")],
         extra_compile_args=["-std=c++17", "-g0", "-Wno-deprecated-declarations"],
         library_dirs=[lib], runtime_library_dirs=[lib],
         libraries=["pinocchio_default", "pinocchio_collision", "coal",

@@ -78,6 +78,68 @@ def test_the_native_update_writes_what_the_python_calls_write_bit_for_bit():
 
 
 @needs_native
+def test_several_frames_obstacles_and_an_unknown_id_bit_for_bit():
+    robot = lwr()
+    frames = ["link_2", "link_4", "link_5", "link_6", "link_7", "tool_tip"]
+    ids = ["a", "b", "c"]
+    native = RobotState(robot, frames, ids, kernels=numba_kernels, native=True)
+    python = RobotState(robot, frames, ids, kernels=numba_kernels)
+    assert native.native is not None and len(native.frame_names) == 6
+    rng = np.random.default_rng(5)
+    for k, (q, qd, c) in enumerate(_states(robot, 100, 4)):
+        centres = {oid: c + 0.1 * i for i, oid in enumerate(ids) if rng.random() < 0.6}
+        centres["not_an_obstacle_of_this_state"] = c     # ignored by both
+        radii = dict.fromkeys(ids, 0.05)
+        native.update(q, qd, centres, radii)
+        python.update(q, qd, centres, radii)
+        assert native.obstacles.keys() == python.obstacles.keys() == set(centres) - {
+            "not_an_obstacle_of_this_state"}
+        _assert_same_buffers(native, python, k)
+
+
+@needs_native
+def test_a_state_of_the_wrong_shape_raises_instead_of_broadcasting():
+    state = RobotState(lwr(), ["tool_tip"], [], native=True)
+    with pytest.raises(ValueError, match="shape"):
+        state.update(np.zeros(1), np.zeros(7))
+
+
+@needs_native
+def test_a_build_of_another_source_or_pin_is_not_used(monkeypatch):
+    assert native_update._matches_this_install()
+    monkeypatch.setattr(native_update._model_update, "build_info",
+                        lambda: (native_update.ABI - 1, "4.1.0", "3.0.3"))
+    assert not native_update._matches_this_install()
+    import pinocchio
+    monkeypatch.setattr(native_update._model_update, "build_info",
+                        lambda: (native_update.ABI, pinocchio.__version__ + ".dev", "3.0.3"))
+    assert not native_update._matches_this_install()
+
+
+@needs_native
+def test_objects_seen_otherwise_from_cpp_raise_before_any_write(monkeypatch):
+    real = native_update._model_update.make_context
+
+    def other_view(*args):
+        *rest, expect = args
+        return real(*rest, [expect[0], expect[1], expect[2] + 8, expect[3]])   # data.M elsewhere
+
+    monkeypatch.setattr(native_update._model_update, "make_context", other_view)
+    with pytest.warns(RuntimeWarning, match="not the ones seen from Python"):
+        state = RobotState(lwr(), ["tool_tip"], ["o"], kernels=numba_kernels, native=True)
+    assert state.native is None
+
+
+def test_the_warm_up_compiles_the_pair_kernel_for_read_only_centres_too():
+    """The runtime's obstacle centres are rows of SmoothedObstacles.at's read-only arrays: numba
+    compiles a kernel per mutability, so the warm-up must have made that one (not a real tick)."""
+    WholeBodyController(lwr(), ControllerConfig(obstacle_ids=["o"], obstacle_radii=[0.05]),
+                        compiled=True)
+    centres = [sig[0] for sig in numba_kernels.obstacle_pairs.signatures]
+    assert any(not c.mutable for c in centres) and any(c.mutable for c in centres)
+
+
+@needs_native
 def test_the_native_update_without_obstacles_on_a_second_robot():
     robot = panda()
     frame = panda_frame(robot)
@@ -110,7 +172,8 @@ def test_a_disagreeing_extension_is_not_used(monkeypatch):
 
     def off_by_a_bit(self, centres):
         out = real(self, centres)
-        self._state.frame_position[0, 0] += 1e-6
+        objects, buffers = self._held
+        buffers[2][0, 0] += 1e-6                # the state's frame_position
         return out
 
     monkeypatch.setattr(native_update.NativeUpdate, "update", off_by_a_bit)

@@ -43,11 +43,15 @@ def warm_up(controller_class, robot, cfg) -> bool:
     _WARM_UP.append(True)
     nv, far = robot.nv, np.full(3, 1e3)
     cfg = cfg.replace(obstacle_ids=("warm_up",), obstacle_radii=(0.05,))
-    obstacles = {"warm_up": ObstacleState(far, np.zeros(3), np.zeros(3), 0.05, 0.0)}
+    # a writable centre, and a read-only one (the runtime's: rows of SmoothedObstacles.at's
+    # arrays): numba compiles the pair kernel once for each, here, not in a real tick
+    fixed = far.copy()
+    fixed.setflags(write=False)
     ctrl = controller_class(robot, cfg, compiled=True)
     q = pin.neutral(robot.model)
     ok = ctrl.compiled is not None
-    for k in range(2):
+    for k, centre in enumerate((far, fixed, fixed)):
+        obstacles = {"warm_up": ObstacleState(centre, np.zeros(3), np.zeros(3), 0.05, 0.0)}
         res = ctrl.tick(k * cfg.dt, q, np.zeros(nv), obstacles, {})
         ok = ok and res.fallback == "none"
     _WARM_UP[0] = ok

@@ -17,7 +17,13 @@ from __future__ import annotations
 import ctypes
 import warnings
 
+import coal
 import numpy as np
+import pinocchio
+
+#: the layout of the extension's make_context and Context (model_update.cpp's ABI): a build from
+#: an older source (the .so is built in place and not tracked) is not used
+ABI = 2
 
 try:  # the extension is optional: a machine without a compiler runs the Python path
     from . import _model_update
@@ -25,8 +31,25 @@ except ImportError:  # pragma: no cover - depends on the build
     _model_update = None
 
 
+def _matches_this_install() -> bool:
+    """The extension's ABI is this module's, and it was built against the headers of the pin and
+    coal that are imported (a `pip install -U pin` without a rebuild: the Python path)."""
+    try:
+        abi, pin_version, coal_version = _model_update.build_info()
+    except AttributeError:    # built from a source before build_info
+        return False
+    return (abi, pin_version, coal_version) == (ABI, pinocchio.__version__, coal.__version__)
+
+
+if _model_update is not None and not _matches_this_install():
+    warnings.warn("whole_body_controller._model_update was built from another source or against "
+                  "another pin/coal: not used (pip install -e . rebuilds it)", RuntimeWarning,
+                  stacklevel=2)
+    _model_update = None
+
+
 def available() -> bool:
-    """True if the extension was built and imports."""
+    """True if the extension was built, imports, and matches this source and this pin/coal."""
     return _model_update is not None
 
 
@@ -72,8 +95,13 @@ def agrees_with_python(state) -> bool:
         state.update(q, qd, centres, radii)
     finally:
         state.native = native
-    return all(np.allclose(g, getattr(state, name), rtol=1e-12, atol=1e-12)
-               for g, name in zip(got, OUTPUTS))
+    agrees = all(np.allclose(g, getattr(state, name), rtol=1e-12, atol=1e-12)
+                 for g, name in zip(got, OUTPUTS))
+    for name in ("pair_distance", "pair_witness", "pair_normal", "pair_jacobian",
+                 "pair_velocity", "pair_bias", "pair_active"):
+        getattr(state, name).fill(0)          # no probe values left in the rows
+    state.obstacles = {}
+    return agrees
 
 
 def rotation_error_address() -> int:
@@ -84,13 +112,12 @@ def rotation_error_address() -> int:
 
 class NativeUpdate:
     """One :class:`RobotState`'s context in the extension: its Pinocchio objects, frames, pairs
-    and buffers, fixed at construction (the state keeps this object and outlives nothing it
-    points to)."""
+    and buffers, fixed at construction; this object holds every one of them (the C++ side keeps
+    their addresses), not the state."""
 
     def __init__(self, state):
         if _model_update is None:
             raise ImportError("whole_body_controller._model_update was not built")
-        self._state = state            # keeps the Pinocchio objects and buffers alive
         K = len(state.obstacle_ids)
         self._centres = np.zeros((K, 3))
         self._present = np.zeros(K, dtype=np.uint8)
@@ -102,14 +129,19 @@ class NativeUpdate:
         for b in buffers:
             if not (b.flags.c_contiguous and b.flags.writeable):
                 raise ValueError("the native update needs C-contiguous writeable buffers")
-        self._buffers = buffers
+        objects = (state.model, state.data, state.geom_model if geometry else None,
+                   state.geom_data if geometry else None)
+        self._held = (objects, buffers)       # alive as long as the context that points to them
+        # what Python sees of the objects, which the C++ side compares before it writes anything
+        expect = [state.model.nq, state.nv, state.M.ctypes.data,
+                  len(state.geom_data.distanceResults) if geometry else 0]
         self._context = _model_update.make_context(
-            state.model, state.data, state.geom_model if geometry else None,
-            state.geom_data if geometry else None, [int(f) for f in state._fids],
+            *objects, [int(f) for f in state._fids],
             [int(state._obstacle_geom[oid]) for oid in state.obstacle_ids] if geometry else [],
             [state._pairs[oid].start for oid in state.obstacle_ids] if geometry else [],
-            len(state.pair_names), [b.ctypes.data for b in buffers])
-        update = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p)(_model_update.update_address())
+            len(state.pair_names), [b.ctypes.data for b in buffers], expect)
+        # PYFUNCTYPE: called with the GIL held (the buffers change in one step for other threads)
+        update = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p)(_model_update.update_address())
         context = ctypes.c_void_p(self._context)
         self._call = lambda: update(context)
 

@@ -79,8 +79,7 @@ class RobotState:
     def __init__(self, robot: RobotModel, frames: list[str], obstacle_ids: list[str] = (),
                  activation_distance: float = 0.2, kernels=None, native: bool = False):
         """``kernels``: the compiled eq. 8 kernels (None: NumPy); ``native``: the model update in
-        one C call (:mod:`.native_update`) where built and covering this state (no obstacle, or
-        primitives with ``kernels``): the same buffers bit for bit."""
+        one C call (:mod:`.native_update`) where built and covering this state, bit for bit."""
         self.activation_distance = float(activation_distance)
         self.robot = robot
         self.model = robot.model
@@ -220,6 +219,8 @@ class RobotState:
         m, d = self.model, self.data
         self.q = q = np.array(q, dtype=float)
         self.qd = qd = np.array(qd, dtype=float)
+        if q.shape != self.q_now.shape or qd.shape != self.qd_now.shape:   # (no broadcast)
+            raise ValueError(f"q has shape {q.shape}, q̇ {qd.shape}: ({self.model.nq},), ({self.nv},)")
         np.copyto(self.q_now, q)
         np.copyto(self.qd_now, qd)
         if self.native is not None:

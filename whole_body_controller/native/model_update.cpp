@@ -19,10 +19,14 @@
 #include <pinocchio/collision/distance.hpp>
 #include <pinocchio/spatial.hpp>
 
+#include <coal/config.hh>
+
 #include <boost/python.hpp>
 
 #include <cstdint>
-#include <exception>
+#include <memory>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace bp = boost::python;
@@ -31,6 +35,10 @@ namespace pin = pinocchio;
 namespace {
 
 using Address = std::uintptr_t;
+
+/// The layout of make_context's arguments and of Context: native_update.ABI must equal it (a
+/// stale build from an older source is then not used). Bump both on any change of either.
+constexpr int ABI = 2;
 
 template <typename T> T* pointer(Address a) { return reinterpret_cast<T*>(a); }
 
@@ -127,7 +135,7 @@ extern "C" int scc_model_update(Context* c) {
       }
     }
     return 0;
-  } catch (const std::exception&) {
+  } catch (...) {   // nothing may cross the C boundary
     return 1;
   }
 }
@@ -144,12 +152,15 @@ extern "C" void scc_rotation_error(const double* ref, const double* rot, double*
 
 /// A new Context (its address; free it with free_context). ``buffers``: the addresses of q, q̇,
 /// position, rotation, jacobian, velocity, bias, centres, present, distance, witness, in that
-/// order; ``geom_model``/``geom_data`` None without obstacles.
+/// order; ``geom_model``/``geom_data`` None without obstacles. ``expect``: what the Python side
+/// sees of the same objects (nq, nv, the address of data.M's NumPy view, the number of distance
+/// results), compared before anything is written: a build whose view of the objects is not the
+/// wheels' (another pin, other Eigen alignment) raises instead of writing anywhere.
 Address make_context(const bp::object& model, const bp::object& data, const bp::object& geom_model,
                      const bp::object& geom_data, const bp::object& frames,
                      const bp::object& obstacle_geoms, const bp::object& pair_first,
-                     std::size_t pairs, const bp::object& buffers) {
-  auto* c = new Context();
+                     std::size_t pairs, const bp::object& buffers, const bp::object& expect) {
+  auto c = std::make_unique<Context>();
   c->model = pointer<const pin::Model>(address_of<pin::Model>(model));
   c->data = pointer<pin::Data>(address_of<pin::Data>(data));
   const bool geometry = !geom_model.is_none();
@@ -171,8 +182,19 @@ Address make_context(const bp::object& model, const bp::object& data, const bp::
   c->present = pointer<const std::uint8_t>(b.at(8));
   c->distance = pointer<double>(b.at(9));
   c->witness = pointer<double>(b.at(10));
+  const std::vector<long> e = longs(expect);
+  const std::size_t results = geometry ? c->geom_data->distanceResults.size() : 0;
+  if (e.size() != 4 || e[0] != c->model->nq || e[1] != c->model->nv
+      || static_cast<Address>(e[2]) != reinterpret_cast<Address>(c->data->M.data())
+      || static_cast<std::size_t>(e[3]) != results)
+    throw std::runtime_error("the objects seen from C++ are not the ones seen from Python "
+                             "(nq, nv, data.M, distance results differ): another pin build?");
+  for (long f : longs(frames))
+    if (f < 0 || f >= c->model->nframes) throw std::out_of_range("frame index");
+  for (std::size_t k = 0; k < c->pair_first.size(); ++k)
+    if (c->pair_first[k] + pairs > results) throw std::out_of_range("collision pair index");
   c->frame_jacobian = pin::Data::Matrix6x::Zero(6, c->model->nv);
-  return reinterpret_cast<Address>(c);
+  return reinterpret_cast<Address>(c.release());
 }
 
 void free_context(Address c) { delete pointer<Context>(c); }
@@ -181,6 +203,9 @@ Address update_address() { return reinterpret_cast<Address>(&scc_model_update); 
 
 Address rotation_error_address() { return reinterpret_cast<Address>(&scc_rotation_error); }
 
+/// (ABI, the Pinocchio and coal versions of the headers this was built against).
+bp::tuple build_info() { return bp::make_tuple(ABI, std::string(PINOCCHIO_VERSION), std::string(COAL_VERSION)); }
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(_model_update) {
@@ -188,4 +213,5 @@ BOOST_PYTHON_MODULE(_model_update) {
   bp::def("free_context", free_context);
   bp::def("update_address", update_address);
   bp::def("rotation_error_address", rotation_error_address);
+  bp::def("build_info", build_info);
 }
