@@ -106,4 +106,7 @@ def test_executable_runs_like_ros2_run(workspace, exe, spawn):
     finally:
         rclpy.shutdown(context=ctx)
     proc.send_signal(signal.SIGINT)
-    assert proc.wait(15) == 0, proc.stdout.read()
+    # the node is in the graph before its controller is built: in this fresh install numba
+    # compiles the tick's kernels first (≈ 15 s cold here, more on a loaded machine), and the
+    # interrupt is handled when that returns to Python
+    assert proc.wait(120) == 0, proc.stdout.read()
