@@ -19,6 +19,8 @@
     real_time_factor: 1.0
     # realtime mode: SCHED_FIFO priority (1-99) of the thread of the sim's loop while it runs (in a container also the callbacks it executes), as ros2_control's controller_manager thread_priority; not permitted (no CAP_SYS_NICE or rtprio limit) or one CPU only: a warning and the default scheduler; 0 = the default scheduler; [0, 99]
     thread_priority: 50
+    # realtime mode, with thread_priority applied: SCHED_FIFO priority (1-99) of the process's middleware threads (those Python did not start: Fast DDS's reception, event and discovery threads) while the loop runs; they deliver the commands the loop takes and hold the locks its publishes need; 0 = left alone; [0, 99]
+    middleware_priority: 49
     # viscous damping of every joint in MuJoCo [N m s/rad]; [0, 100]
     joint_damping: 0.0
     # Coulomb friction (frictionloss) of every joint in MuJoCo [N m]; [0, 100]

@@ -41,6 +41,13 @@ class SimBridgeConfig(NodeConfig):
                                      "CAP_SYS_NICE or rtprio limit) or one CPU only: a warning "
                                      "and the default scheduler; 0 = the default scheduler",
                                      min=0, max=99)
+    middleware_priority: int = parameter(49, "realtime mode, with thread_priority applied: "
+                                         "SCHED_FIFO priority (1-99) of the process's middleware "
+                                         "threads (those Python did not start: Fast DDS's "
+                                         "reception, event and discovery threads) while the loop "
+                                         "runs; they deliver the commands the loop takes and hold "
+                                         "the locks its publishes need; 0 = left alone",
+                                         min=0, max=99)
     joint_damping: float = parameter(0.0, "viscous damping of every joint in MuJoCo [N m s/rad]",
                                      min=0.0, max=100.0)
     joint_friction: float = parameter(0.0, "Coulomb friction (frictionloss) of every joint in "

@@ -127,6 +127,11 @@ def test_launcher_refuses_bad_arguments(tmp_path, capsys):
     with pytest.raises(SystemExit):                  # argparse: not a layout
         run_main(["--layout", "split"])
     assert "invalid choice: 'split'" in capsys.readouterr().err
+    scenario = scenario_for_run("e2_obstacle.yaml", None)   # run_system(sets=) by node name
+    with pytest.raises(ConfigError, match=r"unknown section 'sim_bridge'.*'sim'"):
+        node_overrides(scenario, {"sim_bridge": {"middleware_priority": 0}})
+    assert node_overrides(scenario, {"sim": {"middleware_priority": 0}})["sim_bridge"][
+        "middleware_priority"] == 0
 
 
 def test_the_layouts_group_every_node_once_the_sims_process_last():

@@ -50,7 +50,7 @@ def warm_up(controller_class, robot, cfg) -> bool:
     ctrl = controller_class(robot, cfg, compiled=True)
     q = pin.neutral(robot.model)
     ok = ctrl.compiled is not None
-    for k, centre in enumerate((far, fixed, fixed)):
+    for k, centre in enumerate((far, fixed)):
         obstacles = {"warm_up": ObstacleState(centre, np.zeros(3), np.zeros(3), 0.05, 0.0)}
         res = ctrl.tick(k * cfg.dt, q, np.zeros(nv), obstacles, {})
         ok = ok and res.fallback == "none"
@@ -65,10 +65,11 @@ class CompiledBuild:
     def create(cls, ctrl, kernels, native: bool = False):
         """The compiled build of ``ctrl``, or None (no kernels, or a state the kernels do not
         cover: obstacles on a robot with meshes); ``native``: the orientation error by the
-        extension's log3 when it is built (:mod:`.native_update`)."""
+        extension's log3 (:mod:`.native_update`; the caller's state runs the native update, so
+        the extension is built)."""
         if kernels is None or not cls.supports(ctrl):
             return None
-        return cls(ctrl, kernels, native and native_update.available())
+        return cls(ctrl, kernels, native)
 
     def __init__(self, ctrl, kernels, native: bool = False):
         self.k = k = kernels
@@ -176,8 +177,7 @@ class CompiledBuild:
             pt.q_ref = c.state.q.copy()          # as PostureTask.add: the first state it sees
         key = (pt.q_ref, ref.centre, ref.rotation)
         packed = self._packed
-        if packed is None or key[0] is not packed[0] or key[1] is not packed[1] \
-                or key[2] is not packed[2]:
+        if packed is None or not all(a is b for a, b in zip(key, packed)):
             nv = c.var.nv
             self.vec[:nv] = 0.0 if pt.q_ref is None else pt.q_ref
             self.vec[5 * nv + c.var.n:5 * nv + c.var.n + 3] = ref.centre

@@ -147,7 +147,10 @@ def node_overrides(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = 
                        "run"),
     }
     for section, values in (sets or {}).items():
-        node = SECTION_NODE[section]
+        node = SECTION_NODE.get(section)
+        if node is None:
+            raise ConfigError(f"sets: unknown section {section!r}; the sections are "
+                              f"{sorted(SECTION_NODE)}")
         sections[node] = ({**sections[node][0], **values}, f"--set {section}")
     out = {}
     for node, (values, where) in sections.items():

@@ -1,0 +1,103 @@
+"""The sim's real-time loop raises the process's middleware threads with itself
+(``sim_bridge`` ``middleware_priority``, sim_loop.RealtimePriority): inside the block every
+thread Python did not start (Fast DDS's, of a live rclpy node) runs under SCHED_FIFO at that
+priority, the loop's own thread at ``thread_priority``, Python's other threads as they were; after
+the block every thread as before. The policies are read from /proc (the kernel's view), not
+through the calls the code makes."""
+
+from __future__ import annotations
+
+import os
+import threading
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from sim_bridge.sim_loop import RealtimePriority, middleware_threads  # noqa: E402
+
+pytestmark = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="Linux only")
+
+
+class _Log:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text):
+        self.lines.append(("info", text))
+
+    def warning(self, text):
+        self.lines.append(("warning", text))
+
+
+def _policy(tid: int) -> tuple[int, int]:
+    """(policy, rt_priority) of a thread of this process, from /proc/self/task/TID/stat
+    (fields 41 and 40; the command name in parentheses may hold spaces)."""
+    stat = Path(f"/proc/self/task/{tid}/stat").read_text()
+    fields = stat[stat.rindex(")") + 2:].split()   # fields[0] is field 3 (state)
+    return int(fields[41 - 3]), int(fields[40 - 3])
+
+
+def _all_policies() -> dict[int, tuple[int, int]]:
+    out = {}
+    for tid in map(int, os.listdir("/proc/self/task")):
+        try:
+            out[tid] = _policy(tid)
+        except FileNotFoundError:    # ended meanwhile
+            pass
+    return out
+
+
+@pytest.fixture
+def node():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    n = rclpy.create_node("realtime_priority_probe", context=context)
+    try:
+        yield n
+    finally:
+        n.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def test_the_middleware_threads_run_under_fifo_with_the_loop_and_are_restored(node):
+    python_thread = threading.Thread(target=threading.Event().wait, args=(30.0,), daemon=True)
+    python_thread.start()
+    me = threading.get_native_id()
+    before = _all_policies()
+    native = middleware_threads()
+    assert native, "a live rclpy node has middleware threads"
+    assert me not in native and python_thread.native_id not in native
+    log = _Log()
+    with RealtimePriority(7, log, middleware=5) as priority:
+        inside = _all_policies()
+        raised = list(priority.middleware_threads)
+        applied = priority.applied
+    after = _all_policies()
+    if not applied:      # the host refuses SCHED_FIFO: one warning, nothing changed
+        assert [kind for kind, _ in log.lines] == ["warning"]
+        assert inside == before and raised == []
+        return
+    assert inside[me] == (os.SCHED_FIFO, 7)
+    assert inside[python_thread.native_id] == before[python_thread.native_id]
+    assert sorted(raised) == sorted(t for t in native if t in inside)
+    for tid in raised:
+        assert inside[tid] == (os.SCHED_FIFO, 5), tid
+    assert f"{len(raised)} middleware threads under 5" in log.lines[0][1]
+    assert {t: p for t, p in after.items() if t in before} == \
+        {t: p for t, p in before.items() if t in after}
+
+
+def test_middleware_zero_leaves_them_alone(node):
+    before = _all_policies()
+    with RealtimePriority(7, _Log(), middleware=0) as priority:
+        inside = _all_policies()
+        applied = priority.applied
+    me = threading.get_native_id()
+    assert priority.middleware_threads == []
+    for tid in middleware_threads():
+        if tid in before and tid in inside:
+            assert inside[tid] == before[tid]
+    if applied:
+        assert inside[me] == (os.SCHED_FIFO, 7)
