@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from sim_bridge.config import SimBridgeConfig
-from sim_bridge.sim_loop import RealtimePriority
+from smooth_constraint_control.node_support.realtime import RealtimePriority
 
 #: the sim loop's own default priority
 PRIORITY = SimBridgeConfig.spec("thread_priority").default

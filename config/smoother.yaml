@@ -38,6 +38,8 @@
     obstacle_solver: banded
     # step on a sim-time timer every T instead of once per preview (real-time mode)
     free_running: false
+    # free_running: SCHED_FIFO priority (1-99) of the node's thread and its middleware threads while it spins, below the sim's (50, 49): its MPC steps are not held back by the controller's and the recorder's processes on a shared core; not permitted or one CPU only: a warning and the default scheduler; 0 = the default scheduler; [0, 99]
+    thread_priority: 1
     # a preview stamped later than sim time by more is refused [s] (one MPC step: in lockstep /clock and the preview of a step may arrive in either order); [0, 1]; live
     future_tolerance: 0.01
     # a preview with more points is refused (each breakpoint is a point; the scenarios send 1-4); [1, 1e+06]; live

@@ -76,6 +76,12 @@ class SmootherConfig(NodeConfig):
                                      "(solvers/obstacle_qp.py)", choices=SOLVERS, live=True)
     free_running: bool = parameter(False, "step on a sim-time timer every T instead of once per "
                                    "preview (real-time mode)")
+    thread_priority: int = parameter(1, "free_running: SCHED_FIFO priority (1-99) of the node's "
+                                     "thread and its middleware threads while it spins, below "
+                                     "the sim's (50, 49): its MPC steps are not held back by the "
+                                     "controller's and the recorder's processes on a shared core; "
+                                     "not permitted or one CPU only: a warning and the default "
+                                     "scheduler; 0 = the default scheduler", min=0, max=99)
     future_tolerance: float = parameter(0.01, "a preview stamped later than sim time by more is "
                                         "refused [s] (one MPC step: in lockstep /clock and the "
                                         "preview of a step may arrive in either order)",

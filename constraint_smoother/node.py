@@ -35,8 +35,9 @@ from smooth_constraint_control.contract.bound_msgs import (MessageError, force_p
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits
 from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec
 from smooth_constraint_control.node_support.graph import PublisherWatch
-from smooth_constraint_control.node_support.lifecycle import run_node
+from smooth_constraint_control.node_support.lifecycle import StopSignals, run_node, spin_until_stopped
 from smooth_constraint_control.node_support.parameters import ConfigParameters
+from smooth_constraint_control.node_support.realtime import RealtimePriority
 from smooth_constraint_control.node_support.start_gate import ReadersGate
 
 from .config import SmootherConfig
@@ -226,8 +227,19 @@ class ConstraintSmootherNode(Node):
         self._diagnostics(t)
 
 
+def _spin(node: ConstraintSmootherNode, stop: StopSignals) -> int:
+    """Until a stop signal; free running, under SCHED_FIFO ``thread_priority`` with the
+    process's middleware threads (node_support.realtime; the sim's loop stays above it). In
+    3 interleaved pairs of 20 s real-time E2 runs: 0, 0, 0 stale-bounds errors at the controller
+    against 0, 3, 3 at normal priority, the same overruns (docs/bench.md, "Step 6")."""
+    cfg = node.core.cfg
+    priority = cfg.thread_priority if cfg.free_running else 0
+    with RealtimePriority(priority, node.get_logger(), middleware=priority):
+        return spin_until_stopped(node, stop)
+
+
 def main(args=None) -> int:
-    return run_node(ConstraintSmootherNode, args, "constraint_smoother")
+    return run_node(ConstraintSmootherNode, args, "constraint_smoother", _spin)
 
 
 if __name__ == "__main__":

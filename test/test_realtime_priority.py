@@ -15,7 +15,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from sim_bridge.sim_loop import RealtimePriority, middleware_threads  # noqa: E402
+from smooth_constraint_control.node_support.realtime import RealtimePriority, middleware_threads  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="Linux only")
 
@@ -101,3 +101,34 @@ def test_middleware_zero_leaves_them_alone(node):
             assert inside[tid] == before[tid]
     if applied:
         assert inside[me] == (os.SCHED_FIFO, 7)
+
+
+@pytest.mark.parametrize("free_running, expected", [(True, 1), (False, 0)])
+def test_a_free_running_smoother_spins_under_its_thread_priority(monkeypatch, free_running, expected):
+    """constraint_smoother's spin: ``thread_priority`` (default 1, below the sim's 50 / 49) for
+    its thread and its middleware threads when free running (real-time mode), the default
+    scheduler in lockstep; the spin itself is the package's (it returns on a stop signal)."""
+    import constraint_smoother.node as smoother_node
+    from rclpy.parameter import Parameter
+    from smooth_constraint_control.node_support.lifecycle import StopSignals
+    seen = []
+
+    class Recorded(RealtimePriority):
+        def __init__(self, priority, logger, middleware=0):
+            seen.append((priority, middleware))
+            super().__init__(priority, logger, middleware)
+
+    monkeypatch.setattr(smoother_node, "RealtimePriority", Recorded)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = smoother_node.ConstraintSmootherNode(context=context, parameter_overrides=[
+        Parameter("free_running", value=free_running)])
+    stop = StopSignals()
+    stop.requested.set()
+    try:
+        assert smoother_node._spin(node, stop) == 0
+    finally:
+        stop.ignore()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert seen == [(expected, expected)]

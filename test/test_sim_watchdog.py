@@ -90,7 +90,7 @@ def test_realtime_priority_inside_the_block_only_and_a_warning_when_refused(monk
     (root here, or not: then the warning path), the thread's policy as before after it; 0 leaves
     the scheduler alone; a refused change is one warning, never an error."""
     import os
-    from sim_bridge.sim_loop import RealtimePriority
+    from smooth_constraint_control.node_support.realtime import RealtimePriority
     before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
     log = _Log()
     with RealtimePriority(0, log):

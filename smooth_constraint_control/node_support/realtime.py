@@ -1,0 +1,104 @@
+"""A thread (and its process's middleware threads) under SCHED_FIFO for the duration of a
+real-time loop: :class:`RealtimePriority`, the ``thread_priority`` / ``middleware_priority``
+parameters of the sim_bridge and the ``thread_priority`` of a free-running constraint_smoother,
+as ros2_control's controller_manager ``thread_priority``. No ROS import."""
+
+from __future__ import annotations
+
+import os
+import threading
+
+
+def middleware_threads() -> list[int]:
+    """The native ids of this process's threads that Python did not start (the middleware's:
+    Fast DDS's reception, event and discovery threads); none where /proc is not there."""
+    python = {t.native_id for t in threading.enumerate()}
+    try:
+        return [tid for tid in map(int, os.listdir("/proc/self/task")) if tid not in python]
+    except OSError:
+        return []
+
+
+class RealtimePriority:
+    """The calling thread under SCHED_FIFO ``priority`` inside the ``with`` block, and the
+    process's middleware threads (:func:`middleware_threads`) under SCHED_FIFO ``middleware``
+    (0: left alone); every thread's policy as before after it (``priority`` 0: nothing changed).
+    Not permitted here (no CAP_SYS_NICE, an rtprio limit, not Linux), or a single CPU (the loop
+    would take it from the nodes it waits for): one warning and the threads keep their
+    scheduler.
+
+    Why the middleware threads too: the loop waits for the command a Fast DDS reception thread
+    delivers, and its publishes take locks that thread and the event thread hold; at normal
+    priority on a busy 2-core host they waited milliseconds for a CPU while the loop, under
+    SCHED_FIFO, waited for them (docs/bench.md, "Step 6": about half the overruns of the
+    loop alone under SCHED_FIFO). The loops: sim_bridge.sim_loop (the sim's real-time loop),
+    constraint_smoother.node (a free-running smoother's spin). Threads the middleware starts inside the block keep the
+    default scheduler."""
+
+    def __init__(self, priority: int, logger, middleware: int = 0):
+        self.priority, self.middleware, self.logger = priority, middleware, logger
+        self._before = None
+        self._others: list[tuple[int, int, os.sched_param]] = []
+
+    @property
+    def applied(self) -> bool:
+        """The thread runs under SCHED_FIFO (inside the block)."""
+        return self._before is not None
+
+    @property
+    def middleware_threads(self) -> list[int]:
+        """The middleware threads under SCHED_FIFO ``middleware`` (inside the block)."""
+        return [tid for tid, _, _ in self._others]
+
+    def __enter__(self):
+        if self.priority <= 0:
+            return self
+        if len(os.sched_getaffinity(0)) < 2:
+            # the loop at RT priority would take the one CPU from the nodes it waits for
+            self.logger.warning(f"thread_priority {self.priority}: one CPU only; the loop runs "
+                                "under the default scheduler")
+            return self
+        try:
+            before = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+        except (OSError, AttributeError) as exc:
+            self.logger.warning(f"thread_priority {self.priority}: SCHED_FIFO not permitted "
+                                f"({exc}); the loop runs under the default scheduler")
+            return self
+        self._before = before
+        if self.middleware > 0:
+            self._raise_middleware()
+        self.logger.info(f"the loop's thread runs under SCHED_FIFO priority {self.priority}"
+                         + (f", {len(self._others)} middleware threads under {self.middleware}"
+                            if self._others else ""))
+        return self
+
+    def _raise_middleware(self) -> None:
+        for tid in middleware_threads():
+            try:
+                before = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(self.middleware))
+            except ProcessLookupError:    # the thread ended meanwhile
+                continue
+            except OSError as exc:
+                self.logger.warning(f"middleware_priority {self.middleware}: thread {tid} not "
+                                    f"raised ({exc})")
+                continue
+            self._others.append((tid, *before))
+
+    def __exit__(self, *_exc) -> None:
+        for tid, policy, param in self._others:
+            try:
+                os.sched_setscheduler(tid, policy, param)
+            except ProcessLookupError:
+                pass
+            except OSError as exc:
+                self.logger.warning(f"middleware thread {tid}'s scheduler not restored: {exc}")
+        self._others = []
+        if self._before is not None:
+            policy, param = self._before
+            try:
+                os.sched_setscheduler(0, policy, param)
+            except OSError as exc:
+                self.logger.warning(f"the loop's scheduler not restored: {exc}")
+            self._before = None
