@@ -70,7 +70,7 @@ def _on_exit(name, sim):
 
 
 def _system(context):
-    from smooth_constraint_control.system.dds import profile_settings
+    from smooth_constraint_control.system.dds import profile_settings, unless_set
     from smooth_constraint_control.system.description import (SIM, describe, process_groups,
                                                               resolve_layout)
     from smooth_constraint_control.system.launcher import param_files
@@ -90,12 +90,15 @@ def _system(context):
     share = get_package_share_directory(PACKAGE)
     actions = [SetEnvironmentVariable(k, v) for k, v in profile_settings(os.environ).items()]
     for group in groups:
+        # the process's own variables (the sim's in real time: description.REALTIME_SIM_ENV)
+        env = unless_set(os.environ, system.environment(group))
+        own = {"additional_env": env} if env else {}
         if group.composed:
             # the container takes parameter files (the launcher's own, written for this launch)
             folder = tempfile.mkdtemp(prefix="scc_launch_")
             files = param_files(system, Path(folder))
             node = Node(package=PACKAGE, executable=CONTAINER_EXECUTABLE, output="screen",
-                        arguments=container_arguments({n: files[n] for n in group.nodes}))
+                        arguments=container_arguments({n: files[n] for n in group.nodes}), **own)
             actions.append(RegisterEventHandler(OnShutdown(
                 on_shutdown=lambda event, context, f=folder: shutil.rmtree(f, ignore_errors=True))))
         else:
@@ -103,7 +106,7 @@ def _system(context):
             params = [os.path.join(share, "config", spec.config)] if spec.config else []
             params.append({k: _plain(v) for k, v in spec.parameters.items()})
             node = Node(package=PACKAGE, executable=spec.name, name=spec.name, output="screen",
-                        parameters=params)
+                        parameters=params, **own)
         ends = SIM in group.nodes        # the sim's process: its end is the scenario's
         actions += [node, RegisterEventHandler(OnProcessExit(
             target_action=node, on_exit=_on_exit(group.name, group.name if ends else SIM)))]

@@ -24,7 +24,7 @@ from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.paths import config_path
 from smooth_constraint_control.system.description import describe
 from smooth_constraint_control.system.launcher import param_files
-from smooth_constraint_control.system.processes import END_SETTLE
+from smooth_constraint_control.system.processes import CONTAINER, END_SETTLE
 from smooth_constraint_control.system.run_config import parse_sets
 
 LAUNCH_FILE = REPO / "launch" / "bringup.launch.py"
@@ -200,3 +200,54 @@ def test_layout_composed_is_composed_true_and_two_layouts_are_refused(monkeypatc
         _launch(monkeypatch, layout="two", composed="true")
     with pytest.raises(ConfigError, match="layout 'two'"):
         _launch(monkeypatch, layout="two")
+
+
+def test_the_process_environment_is_the_launchers(monkeypatch):
+    """Real time: the sim's own process gets description.REALTIME_SIM_ENV (Fast DDS publishing
+    from its own thread), as the pip launcher gives it, unless the user set the variable;
+    lockstep, the container and the other nodes: nothing of their own."""
+    from smooth_constraint_control.system.description import REALTIME_SIM_ENV, process_groups
+    monkeypatch.delenv("RMW_FASTRTPS_PUBLICATION_MODE", raising=False)
+    assert REALTIME_SIM_ENV == {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}
+    for mode, composed in (("realtime", "false"), ("realtime", "true"), ("lockstep", "false")):
+        _, actions = _launch(monkeypatch, mode=mode, composed=composed)
+        nodes = [a for a in actions if type(a).__name__ == "Node"]
+        system = describe("e2_obstacle.yaml", mode=mode)
+        groups = process_groups(system.names, "composed" if composed == "true" else "processes")
+        assert [n.kwargs.get("additional_env", {}) for n in nodes] == \
+            [system.environment(g) for g in groups]
+        assert nodes[-1].kwargs.get("additional_env", {}) == \
+            (REALTIME_SIM_ENV if mode == "realtime" and composed == "false" else {})
+        assert all("additional_env" not in n.kwargs for n in nodes[:-1])
+    monkeypatch.setenv("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")    # the user's own
+    _, actions = _launch(monkeypatch, mode="realtime")
+    assert all("additional_env" not in a.kwargs for a in actions if type(a).__name__ == "Node")
+
+
+def test_the_pip_launcher_gives_the_sims_process_its_environment(monkeypatch, tmp_path):
+    """run_system starts each process with the run's environment plus its own
+    (``SystemDescription.environment``): the sim's own process in real time ASYNCHRONOUS
+    publishing, nothing else."""
+    from smooth_constraint_control.system import launcher
+
+    class Started(Exception):
+        pass
+
+    seen = {}
+
+    def start_process(name, _files, _logs, env, cmd=None):
+        seen[name] = env.get("RMW_FASTRTPS_PUBLICATION_MODE")
+        if name in ("sim_bridge", CONTAINER):
+            raise Started
+        return types.SimpleNamespace(stop=lambda: 0)
+
+    monkeypatch.delenv("RMW_FASTRTPS_PUBLICATION_MODE", raising=False)
+    monkeypatch.setattr(launcher, "start_process", start_process)
+    for mode, layout, sim in (("realtime", "processes", "ASYNCHRONOUS"), ("lockstep", "processes", None),
+                              ("realtime", "composed", None)):
+        seen.clear()
+        with pytest.raises(Started):
+            launcher.run_system("e2_obstacle.yaml", duration=0.01, mode=mode, layout=layout,
+                                log_dir=tmp_path / f"{mode}_{layout}")
+        assert seen.pop("sim_bridge" if layout == "processes" else CONTAINER) == sim
+        assert set(seen.values()) <= {None}, seen

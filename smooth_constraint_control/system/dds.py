@@ -40,6 +40,11 @@ def profile_settings(env: Mapping[str, str]) -> dict[str, str]:
     return out
 
 
+def unless_set(env: Mapping[str, str], wanted: Mapping[str, str]) -> dict[str, str]:
+    """The variables of ``wanted`` that ``env`` does not set already (a user's own win)."""
+    return {k: v for k, v in wanted.items() if not env.get(k)}
+
+
 def environment() -> dict:
     """The environment of the run's processes: ``os.environ``, :func:`profile_settings` and
     unbuffered output."""

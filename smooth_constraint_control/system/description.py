@@ -1,5 +1,5 @@
-"""The system a run brings up, described once: its nodes, each one's parameters and the sim's
-start gate. The pip launcher (``launcher.py``) starts it as processes, ``launch/bringup.launch.py``
+"""The system a run brings up, described once: its nodes, each one's parameters, the sim's
+start gate and the environment of each node's process. The pip launcher (``launcher.py``) starts it as processes, ``launch/bringup.launch.py``
 as launch_ros ``Node`` actions; both from :func:`describe`, so they cannot drift apart
 (``test/test_launch_file.py`` runs the launch file against the launcher's description).
 
@@ -46,6 +46,15 @@ SMOOTHER_PUBLISHES = (topics.SMOOTHED_FORCE_LIMITS, topics.SMOOTHED_OBSTACLES,
                       topics.SMOOTHED_OBSTACLE_RADII)
 #: What the controller publishes: its first command waits for these topics' readers
 CONTROLLER_PUBLISHES = (topics.EFFORT_COMMANDS, topics.CONTROLLER_DIAGNOSTICS)
+#: The environment of the sim's process in real-time mode (each variable unless the user set
+#: it, ``dds.unless_set``): Fast DDS sends the sim's samples from its own thread, the loop only
+#: hands them over. Published from the loop's thread (rmw_fastrtps' default, SYNCHRONOUS) the
+#: step's messages took 130 µs of each period (median; p99 0.6 ms), and a slow publish was in
+#: three quarters of the overrun periods; three interleaved triples of 10 s real-time E2 runs:
+#: 0.69 / 1.57 / 1.06 % of the steps overran, 0.42 / 0.31 / 0.28 % with this (docs/bench.md
+#: "Step 6"). Lockstep keeps the default: there each message is awaited, a hand-over to another
+#: thread is only latency. Its own process only (``SystemDescription.environment``).
+REALTIME_SIM_ENV = {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}
 
 
 @dataclass(frozen=True)
@@ -56,6 +65,7 @@ class NodeSpec:
     name: str
     config: str | None
     parameters: dict[str, Any] = field(default_factory=dict)
+    env: dict[str, str] = field(default_factory=dict)     # of its process, unless the user set it
 
     @property
     def module(self) -> str:
@@ -75,6 +85,13 @@ class SystemDescription:
 
     def node(self, name: str) -> NodeSpec:
         return next(n for n in self.nodes if n.name == name)
+
+    def environment(self, group: "ProcessGroup") -> dict[str, str]:
+        """The variables ``group``'s process adds to the run's environment (unless the user set
+        them): a node's ``env`` in its own process; none in the container, where the sim's
+        samples to the other nodes stay in the process (ASYNCHRONOUS there: 13.0 / 11.8 / 9.8 %
+        of the steps overran in three 3 s real-time runs, 5.3 / 9.7 / 10.2 % without)."""
+        return {} if group.composed else dict(self.node(group.name).env)
 
     @property
     def names(self) -> list[str]:
@@ -181,5 +198,6 @@ def describe(scenario_file: str | Path | Scenario, *, method: str | None = None,
         extra = {"start_gate": readers_gate(names, published)}
         nodes.append(NodeSpec(name, NODE_CONFIG[name], {**over[name], "use_sim_time": True, **extra}))
     gate = start_gate(names)
-    nodes.append(NodeSpec(SIM, NODE_CONFIG[SIM], {**over[SIM], "start_gate": gate}))
+    nodes.append(NodeSpec(SIM, NODE_CONFIG[SIM], {**over[SIM], "start_gate": gate},
+                          dict(REALTIME_SIM_ENV) if mode == "realtime" else {}))
     return SystemDescription(scenario, mode, tuple(nodes))

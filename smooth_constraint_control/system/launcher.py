@@ -44,7 +44,7 @@ from smooth_constraint_control.contract.paths import config_path
 from smooth_constraint_control.contract.scenario import Scenario
 
 from .bag_check import bag_problems
-from .dds import environment, remove_zombie_segments
+from .dds import environment, remove_zombie_segments, unless_set
 from .description import SystemDescription, describe, process_groups, resolve_layout
 from .launch_probe import Probe, check_alive
 from .processes import CONTAINER, END_SETTLE, Process, RunError, container_command, start_process
@@ -172,11 +172,12 @@ def _run(system: SystemDescription, groups, folders: RunFolders, wall_timeout: f
         if bag is not None:
             bag.parent.mkdir(parents=True, exist_ok=True)
         for group in groups:
+            own = {**env, **unless_set(env, system.environment(group))}
             if group.composed:
                 cmd = container_command({n: files[n] for n in group.nodes})
-                procs.append(start_process(CONTAINER, [], logs, env, cmd=cmd))
+                procs.append(start_process(CONTAINER, [], logs, own, cmd=cmd))
             else:
-                procs.append(start_process(group.name, files[group.name], logs, env))
+                procs.append(start_process(group.name, files[group.name], logs, own))
         sim = procs[-1]
         probe = Probe(env, follow_clock=progress)
         wall, span = _wait_for_sim(sim, procs, system.scenario, probe, wall_timeout, progress)
