@@ -132,3 +132,29 @@ def test_a_free_running_smoother_spins_under_its_thread_priority(monkeypatch, fr
         node.destroy_node()
         rclpy.shutdown(context=context)
     assert seen == [(expected, expected)]
+
+
+def test_a_thread_that_ended_inside_the_block_is_not_touched_after(monkeypatch):
+    """Its id may be another process's thread by the block's end: no sched_setscheduler on it
+    (the others are restored as before)."""
+    import smooth_constraint_control.node_support.realtime as realtime
+    done = threading.Event()
+    short = threading.Thread(target=done.wait, args=(5.0,))
+    short.start()
+    calls = []
+    real = os.sched_setscheduler
+
+    def recording(tid, policy, param):
+        calls.append(tid)
+        return real(tid, policy, param)
+
+    monkeypatch.setattr(realtime, "middleware_threads", lambda: [short.native_id])
+    monkeypatch.setattr(realtime.os, "sched_setscheduler", recording)
+    tid = short.native_id
+    with RealtimePriority(7, _Log(), middleware=5) as priority:
+        raised = list(priority.middleware_threads)
+        done.set()
+        short.join()
+        calls.clear()
+    if raised:     # the host permits SCHED_FIFO: the thread was raised, and is left alone after
+        assert raised == [tid] and tid not in calls and calls == [0]

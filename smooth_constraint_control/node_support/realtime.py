@@ -32,8 +32,9 @@ class RealtimePriority:
     priority on a busy 2-core host they waited milliseconds for a CPU while the loop, under
     SCHED_FIFO, waited for them (docs/bench.md, "Step 6": about half the overruns of the
     loop alone under SCHED_FIFO). The loops: sim_bridge.sim_loop (the sim's real-time loop),
-    constraint_smoother.node (a free-running smoother's spin). Threads the middleware starts inside the block keep the
-    default scheduler."""
+    constraint_smoother.node (a free-running smoother's spin). Threads the middleware starts
+    inside the block keep the default scheduler; one that ended inside it is not touched after
+    (its id may be another process's thread by then)."""
 
     def __init__(self, priority: int, logger, middleware: int = 0):
         self.priority, self.middleware, self.logger = priority, middleware, logger
@@ -88,6 +89,8 @@ class RealtimePriority:
 
     def __exit__(self, *_exc) -> None:
         for tid, policy, param in self._others:
+            if not os.path.exists(f"/proc/self/task/{tid}"):
+                continue              # ended: the id may belong to another process's thread now
             try:
                 os.sched_setscheduler(tid, policy, param)
             except ProcessLookupError:
