@@ -56,6 +56,21 @@ def _assert_same_buffers(a: RobotState, b: RobotState, where):
 
 
 @needs_native
+def test_the_start_up_probe_leaves_no_values_in_the_pair_buffers():
+    """native_update.create's probe (agrees_with_python) ran the state on a probe q near two
+    obstacles: afterwards every eq. 8 buffer is zero and no obstacle is held, as in a state
+    that never saw the probe."""
+    robot = lwr()
+    probed = RobotState(robot, ["tool_tip"], ["obstacle_1", "obstacle_2"], kernels=numba_kernels,
+                        native=True)
+    assert probed.native is not None
+    for name in ("pair_distance", "pair_witness", "pair_normal", "pair_jacobian",
+                 "pair_velocity", "pair_bias", "pair_active"):
+        assert not np.any(getattr(probed, name)), name
+    assert probed.obstacles == {}
+
+
+@needs_native
 def test_the_native_update_writes_what_the_python_calls_write_bit_for_bit():
     robot = lwr()
     native = RobotState(robot, ["tool_tip"], ["obstacle_1", "obstacle_2"], kernels=numba_kernels,

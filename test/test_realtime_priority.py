@@ -1,5 +1,6 @@
-"""The sim's real-time loop raises the process's middleware threads with itself
-(``sim_bridge`` ``middleware_priority``, sim_loop.RealtimePriority): inside the block every
+"""node_support.realtime.RealtimePriority: the loop's thread under SCHED_FIFO inside the block
+only, a warning where refused; and the process's middleware threads raised with it (the sim's
+``middleware_priority``, a free-running smoother's ``thread_priority``): inside the block every
 thread Python did not start (Fast DDS's, of a live rclpy node) runs under SCHED_FIFO at that
 priority, the loop's own thread at ``thread_priority``, Python's other threads as they were; after
 the block every thread as before. The policies are read from /proc (the kernel's view), not
@@ -17,7 +18,7 @@ rclpy = pytest.importorskip("rclpy")
 
 from smooth_constraint_control.node_support.realtime import RealtimePriority, middleware_threads  # noqa: E402
 
-pytestmark = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="Linux only")
+needs_proc = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="Linux only")
 
 
 class _Log:
@@ -49,6 +50,41 @@ def _all_policies() -> dict[int, tuple[int, int]]:
     return out
 
 
+def test_realtime_priority_inside_the_block_only_and_a_warning_when_refused(monkeypatch):
+    """thread_priority: SCHED_FIFO at that priority inside the block where the host permits it
+    (root here, or not: then the warning path), the thread's policy as before after it; 0 leaves
+    the scheduler alone; a refused change is one warning, never an error."""
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    log = _Log()
+    with RealtimePriority(0, log):
+        assert os.sched_getscheduler(0) == before[0]
+    assert log.lines == []
+    with RealtimePriority(7, log) as priority:
+        inside = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        applied = priority.applied
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    assert applied == (log.lines[0][0] == "info")
+    if applied:
+        assert inside == (os.SCHED_FIFO, 7)
+    else:
+        assert inside == before and "not permitted" in log.lines[0][1]
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: {0})    # one CPU: left alone
+    log = _Log()
+    with RealtimePriority(50, log):
+        assert os.sched_getscheduler(0) == before[0]
+    assert [kind for kind, _ in log.lines] == ["warning"] and "one CPU" in log.lines[0][1]
+    monkeypatch.undo()
+
+    def refuse(*_args):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    log = _Log()
+    with RealtimePriority(50, log):
+        assert os.sched_getscheduler(0) == before[0]
+    assert [kind for kind, _ in log.lines] == ["warning"] and "SCHED_FIFO not permitted" in log.lines[0][1]
+
+
 @pytest.fixture
 def node():
     context = rclpy.Context()
@@ -61,6 +97,7 @@ def node():
         rclpy.shutdown(context=context)
 
 
+@needs_proc
 def test_the_middleware_threads_run_under_fifo_with_the_loop_and_are_restored(node):
     python_thread = threading.Thread(target=threading.Event().wait, args=(30.0,), daemon=True)
     python_thread.start()
@@ -89,6 +126,7 @@ def test_the_middleware_threads_run_under_fifo_with_the_loop_and_are_restored(no
         {t: p for t, p in before.items() if t in after}
 
 
+@needs_proc
 def test_middleware_zero_leaves_them_alone(node):
     before = _all_policies()
     with RealtimePriority(7, _Log(), middleware=0) as priority:
@@ -134,6 +172,7 @@ def test_a_free_running_smoother_spins_under_its_thread_priority(monkeypatch, fr
     assert seen == [(expected, expected)]
 
 
+@needs_proc
 def test_a_thread_that_ended_inside_the_block_is_not_touched_after(monkeypatch):
     """Its id may be another process's thread by the block's end: no sched_setscheduler on it
     (the others are restored as before)."""
