@@ -42,6 +42,8 @@
     thread_priority: 1
     # a preview stamped later than sim time by more is refused [s] (one MPC step: in lockstep /clock and the preview of a step may arrive in either order); [0, 1]; live
     future_tolerance: 0.01
+    # free_running: a preview stamped ahead of sim time by more than future_tolerance but at most this is held and taken when sim time reaches it, farther ahead refused [s] (the node's /clock can lag the sim's previews after a stretch without a CPU); [0, 1]; live
+    future_hold: 0.1
     # a preview with more points is refused (each breakpoint is a point; the scenarios send 1-4); [1, 1e+06]; live
     max_preview_points: 1000
     # a preview message larger than this is refused before it is decoded [bytes]; [1000, 1e+09]; live

@@ -86,6 +86,11 @@ class SmootherConfig(NodeConfig):
                                         "refused [s] (one MPC step: in lockstep /clock and the "
                                         "preview of a step may arrive in either order)",
                                         min=0.0, max=1.0, live=True)
+    future_hold: float = parameter(0.1, "free_running: a preview stamped ahead of sim time by "
+                                   "more than future_tolerance but at most this is held and "
+                                   "taken when sim time reaches it, farther ahead refused [s] "
+                                   "(the node's /clock can lag the sim's previews after a "
+                                   "stretch without a CPU)", min=0.0, max=1.0, live=True)
     max_preview_points: int = parameter(1000, "a preview with more points is refused (each "
                                         "breakpoint is a point; the scenarios send 1-4)",
                                         min=1, max=1_000_000, live=True)

@@ -42,6 +42,7 @@ from smooth_constraint_control.node_support.start_gate import ReadersGate
 
 from .config import SmootherConfig
 from .messages import diagnostics_msg, markers_msg
+from .preview_hold import PreviewHold
 from .smoother import ConstraintSmoother
 
 LOG_THROTTLE = 1.0   # [s] wall time between two logs of the same kind
@@ -76,7 +77,8 @@ class ConstraintSmootherNode(Node):
                     (MultiDOFJointTrajectory, topics.OBSTACLE_PREVIEW, self._on_obst))]
         self._watch = PublisherWatch(self, subs)
         self._conflicts: list[str] = []
-        self._counts = {"steps": 0, "refused": 0, "events": 0}
+        self._counts = {"steps": 0, "refused": 0, "held": 0, "events": 0}
+        self._hold = PreviewHold()           # free running: previews ahead of a lagging clock
         self._issues: list[tuple[int, str]] = []
         self._step_times: list[float] = []
         self._answered: set[str] = set()     # the preview kinds answered once
@@ -149,7 +151,9 @@ class ConstraintSmootherNode(Node):
         """Size-check, decode, validate (a bad preview is logged and the last good one kept)
         and, in lockstep, step at the message's stamp -- also after a refusal, from the last
         good preview, so the controller waiting for this MPC step is answered -- unless the
-        stamp is ahead of sim time by more than future_tolerance (not a step of this run)."""
+        stamp is ahead of sim time by more than future_tolerance (not a step of this run).
+        Free running, a preview ahead of the node's lagging clock by at most future_hold is held
+        for the timer instead (:mod:`.preview_hold`)."""
         cfg = self.core.cfg
         if len(data) > cfg.max_preview_bytes:
             self._refused(f"{what} refused: {len(data)} bytes, more than max_preview_bytes = "
@@ -159,11 +163,18 @@ class ConstraintSmootherNode(Node):
         now = self._now()
         stamp = time_from_msg(msg.header.stamp)
         try:
-            why = keep(from_msg(msg), now)
+            preview = from_msg(msg)
         except MessageError as e:
-            why = f"{what} refused: {e}; last good preview kept"
+            preview, why = None, f"{what} refused: {e}; last good preview kept"
+        else:
+            if cfg.free_running and self._hold.offer(cfg, what, preview, now):
+                self._counts["held"] += 1          # taken by the timer when sim time reaches it
+                return
+            why = keep(preview, now)
         if why:
             self._refused(why)
+        else:
+            self._hold.taken(what, preview.stamp)
         # lockstep: every preview answered at once; free running: the first of each kind too
         # (the controller's first command waits for it; the timer only steps after one T)
         first = what not in self._answered
@@ -178,7 +189,15 @@ class ConstraintSmootherNode(Node):
             publish(stamp)
 
     def _on_timer(self) -> None:
+        """Free running: the held previews now due (:mod:`.preview_hold`) kept, checked as any
+        other, then one MPC step of each bound at sim time."""
         t = self._now()
+        for what, keep in (("force_limit_preview", self.core.set_force_preview),
+                           ("obstacle_preview", self.core.set_obstacle_preview)):
+            held = self._hold.due(self.core.cfg, what, t)
+            why = None if held is None else keep(held, t)
+            if why:
+                self._refused(why)
         self._publish_force(t)
         self._publish_obstacles(t)
 

@@ -247,3 +247,36 @@ def test_free_running_answers_the_first_preview_at_once(spawn, peer, tmp_path):
     time.sleep(0.5)                       # a second preview at the same time: no answer of its own
     assert sorted(peer.obst) == [0.0] and sorted(peer.force) == [0.0]
     assert proc.poll() is None
+
+
+def test_free_running_holds_a_preview_ahead_of_its_lagging_clock(spawn, peer, tmp_path):
+    """free_running: the sim's preview can reach the node before the /clock of its time (both in
+    one executor, after a stretch without a CPU). Stamped 30 ms ahead of the node's clock
+    (more than future_tolerance, at most future_hold) it is held, not refused, and the timer's
+    steps take it when sim time reaches it: the smoothed sphere goes to the new raw centre's
+    robot side (y <= 0.1, obstacle side -1). A preview 0.9 s ahead is still refused."""
+    proc = start(spawn, tmp_path, "per_axis", "-p", "free_running:=true", "-p",
+                 "start_gate:=['constraints/smoothed_obstacles=1']", force=False)
+    assert peer.connected(), "the node's topics and parameter service did not appear"
+    op0 = previews(0.0)[1]
+    assert wait_for(lambda: peer.tick(0.0, None, bm.obstacle_preview_to_msg(op0))
+                    or 0.0 in peer.obst, 30.0, period=0.1), "no answer to the first preview"
+    c = [[0.5, 0.1, 0.2]]
+    news = ObstaclePreview(0.08, OIDS, [0.0, 0.3], [c, c])
+    far = ObstaclePreview(0.95, OIDS, [0.0, 0.3], [[[0.5, -0.4, 0.2]]] * 2)
+    for k in range(1, 21):
+        t = round(k * T, 9)
+        peer.tick(t)
+        if k == 5:     # the node's sim time is 0.05 s
+            time.sleep(0.05)
+            peer.pub_o.publish(bm.obstacle_preview_to_msg(news))
+            peer.pub_o.publish(bm.obstacle_preview_to_msg(far))
+            time.sleep(0.05)
+    assert wait_for(lambda: any(s >= 0.15 for s in peer.obst), 10.0), sorted(peer.obst)
+    late = {s: bm.smoothed_obstacles_from_msg(m) for s, m in peer.obst.items() if s >= 0.09}
+    assert late and all(o.positions[0, 0, 1] <= 0.1 + 1e-9 for o in late.values()), \
+        {s: o.positions[0, 0, 1] for s, o in late.items()}
+    code = stop_process(proc)
+    log = proc.stdout.read()
+    assert code == 0, log
+    assert "stamp 0.950 s is ahead of sim time" in log and "stamp 0.080" not in log, log

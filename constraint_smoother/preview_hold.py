@@ -1,0 +1,53 @@
+"""Previews stamped ahead of a lagging sim clock, held until it reaches them (free running).
+
+A free-running smoother steps on its own view of sim time, rclpy's ``/clock`` subscription, which
+is taken in the same executor as the previews: after a stretch without a CPU the node can hold
+the sim's preview of t_k while its clock still says t_k - 20 ms (measured: "stamp 12.880 s is
+ahead of sim time 12.869 s", docs/bench.md "Step 6"). :mod:`.preview_check` refuses a preview
+stamped more than ``future_tolerance`` ahead (so that one early stamp never locks later on-time
+previews out), and the sim's own preview would be lost with its news (an obstacle's jump). Such
+a preview, at most ``future_hold`` ahead, is held here instead -- the newest one per kind -- and
+offered again to the core once sim time + ``future_tolerance`` reaches its stamp, where it is
+checked like any other; farther ahead it is refused at once as before (a 0.9 s-ahead preview of a
+careless publisher). An on-time preview as new or newer drops the held one (it says more).
+"""
+
+from __future__ import annotations
+
+from .config import SmootherConfig
+
+
+class PreviewHold:
+    """The held preview of each kind (``"force_limit_preview"``, ``"obstacle_preview"``)."""
+
+    def __init__(self) -> None:
+        self._held: dict[str, object] = {}
+
+    def offer(self, cfg: SmootherConfig, kind: str, preview, now: float) -> bool:
+        """Hold ``preview`` (True) if it is stamped after ``now + future_tolerance`` and at most
+        ``future_hold`` after ``now``, unless a newer one of its kind is held already."""
+        ahead = preview.stamp - now
+        if not cfg.future_tolerance + 1e-9 < ahead <= cfg.future_hold + 1e-9:
+            return False
+        held = self._held.get(kind)
+        if held is None or preview.stamp >= held.stamp:
+            self._held[kind] = preview
+        return True
+
+    def taken(self, kind: str, stamp: float) -> None:
+        """A preview of ``kind`` stamped ``stamp`` was kept: a held one no newer is dropped."""
+        held = self._held.get(kind)
+        if held is not None and held.stamp <= stamp + 1e-9:
+            del self._held[kind]
+
+    def due(self, cfg: SmootherConfig, kind: str, now: float):
+        """The held preview of ``kind`` (no longer held) if ``now + future_tolerance`` reached its
+        stamp, else None."""
+        held = self._held.get(kind)
+        if held is None or held.stamp > now + cfg.future_tolerance + 1e-9:
+            return None
+        del self._held[kind]
+        return held
+
+    def __len__(self) -> int:
+        return len(self._held)
