@@ -126,8 +126,9 @@ class SmootherConfig(NodeConfig):
         s = self.obstacle_sides
         return tuple(float(x) for x in (s[3 * k:3 * k + 3] if len(s) > 3 else s))
 
-    @property
+    @cached_property
     def gate(self) -> dict[str, int | tuple[str, ...]]:
+        """start_gate parsed (once: the node asks at every answer)."""
         return parse_start_gate(self.start_gate)
 
     def check(self) -> None:

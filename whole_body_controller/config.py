@@ -10,6 +10,7 @@ applied by :meth:`~.controller.WholeBodyController.reconfigure`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -146,8 +147,9 @@ class ControllerConfig(NodeConfig):
     log_throttle: float = parameter(1.0, "minimum wall time between two logs of the same kind [s]",
                                     min=0.0, max=3600.0, live=True)
 
-    @property
+    @cached_property
     def gate(self) -> dict[str, int | tuple[str, ...]]:
+        """start_gate parsed (once: the node asks at every answer)."""
         return parse_start_gate(self.start_gate)
 
     def check(self) -> None:

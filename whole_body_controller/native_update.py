@@ -97,10 +97,7 @@ def agrees_with_python(state) -> bool:
         state.native = native
     agrees = all(np.allclose(g, getattr(state, name), rtol=1e-12, atol=1e-12)
                  for g, name in zip(got, OUTPUTS))
-    for name in ("pair_distance", "pair_witness", "pair_normal", "pair_jacobian",
-                 "pair_velocity", "pair_bias", "pair_active"):
-        getattr(state, name).fill(0)          # no probe values left in the rows
-    state.obstacles = {}
+    state.clear_pairs()                       # no probe values left in the rows
     return agrees
 
 

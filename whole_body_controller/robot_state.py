@@ -44,6 +44,8 @@ import pinocchio as pin
 from smooth_constraint_control.models.robot_model import RobotModel
 
 from . import native_update
+from .obstacle_pairs import EPS as _EPS
+from .obstacle_pairs import PAIR_BUFFERS, ObstacleDistances, pair_quantities
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _PRIMITIVES = (coal.Sphere, coal.Cylinder, coal.Capsule, coal.Box, coal.Ellipsoid, coal.Cone)
@@ -58,19 +60,6 @@ class FrameState:
     jacobian: np.ndarray      # (6, nv) [linear; angular], LOCAL_WORLD_ALIGNED
     velocity: np.ndarray      # (6,) [m/s; rad/s]
     bias_acceleration: np.ndarray  # (6,) classical J̇q̇ [m/s²; rad/s²]
-
-
-@dataclass
-class ObstacleDistances:
-    """Robot-primitive to obstacle-centre distances of one obstacle (one entry per pair)."""
-
-    distance: np.ndarray   # (P,) distance primitive - centre [m] (subtract the radius for d)
-    normal: np.ndarray     # (P, 3) unit, from the obstacle centre to the robot
-    witness: np.ndarray    # (P, 3) robot witness points [m]
-    jacobian: np.ndarray   # (P, nv) n^T J_p
-    velocity: np.ndarray   # (P,) n^T J_p q̇ [m/s]
-    bias: np.ndarray       # (P,) n^T J̇_p q̇ [m/s²]
-    active: np.ndarray     # (P,) bool: computed (inside the activation distance)
 
 
 class RobotState:
@@ -183,24 +172,27 @@ class RobotState:
         self._setup_pair_buffers()
 
     def _setup_pair_buffers(self) -> None:
-        """Stacked eq. 8 buffers, obstacle k of obstacle_ids in row k (the compiled path writes
-        them in place; its ObstacleDistances hold views of row k)."""
-        K, P, nv = len(self.obstacle_ids), len(self.pair_names), self.nv
-        self.pair_distance, self.pair_witness = np.zeros((K, P)), np.zeros((K, P, 3))
-        self.pair_normal, self.pair_jacobian = np.zeros((K, P, 3)), np.zeros((K, P, nv))
-        self.pair_velocity, self.pair_bias = np.zeros((K, P)), np.zeros((K, P))
-        self.pair_active = np.zeros((K, P), dtype=bool)
-        self._pair_views = {oid: ObstacleDistances(
-            self.pair_distance[k], self.pair_normal[k], self.pair_witness[k], self.pair_jacobian[k],
-            self.pair_velocity[k], self.pair_bias[k], self.pair_active[k])
-            for k, oid in enumerate(self.obstacle_ids)}
+        """Stacked eq. 8 buffers (:data:`PAIR_BUFFERS`), obstacle k of obstacle_ids in row k (the
+        compiled path writes them in place; its ObstacleDistances hold views of row k)."""
+        K, P = len(self.obstacle_ids), len(self.pair_names)
+        for name, (tail, dtype) in PAIR_BUFFERS.items():
+            setattr(self, name, np.zeros((K, P, *(self.nv if d == "nv" else d for d in tail)), dtype))
+        # per obstacle: its row of every buffer (views taken once), in PAIR_BUFFERS' order for
+        # the kernel, by field for its ObstacleDistances
+        self._pair_rows = {oid: tuple(getattr(self, name)[k] for name in PAIR_BUFFERS)
+                           for k, oid in enumerate(self.obstacle_ids)}
+        self._pair_views = {oid: ObstacleDistances(**{name[5:]: row for name, row in
+                                                      zip(PAIR_BUFFERS, self._pair_rows[oid])})
+                            for oid in self.obstacle_ids}
         self._scratch = np.zeros(12)
-        # per obstacle: its row of every buffer, for the kernel (views taken once)
-        self._pair_rows = {oid: (self.pair_distance[k], self.pair_witness[k], self.pair_normal[k],
-                                 self.pair_jacobian[k], self.pair_velocity[k], self.pair_bias[k],
-                                 self.pair_active[k]) for k, oid in enumerate(self.obstacle_ids)}
         self._witness_flat = {oid: self.pair_witness[k].reshape(-1)
                               for k, oid in enumerate(self.obstacle_ids)}
+
+    def clear_pairs(self) -> None:
+        """Every pair buffer zero and no obstacle held (as before any update)."""
+        for name in PAIR_BUFFERS:
+            getattr(self, name).fill(0)
+        self.obstacles = {}
 
     # -- per tick ----------------------------------------------------------------------------------
     def update(self, q: np.ndarray, qd: np.ndarray,
@@ -286,27 +278,8 @@ class RobotState:
 
     def _pairs_numpy(self, c, dist, p_, res_k, V, Acc, radius) -> ObstacleDistances:
         """The eq. 8 quantities of one obstacle's pairs with NumPy (the reference)."""
-        Jw, S, eps = self.data.J, self._support_f, _EPS
-        n_ = p_ - c
-        nn = np.sqrt(np.einsum("ij,ij->i", n_, n_))
-        if nn.min() < 1e-9:  # the centre is on/inside a primitive: coal's normal (robot -> obstacle)
-            for i in np.flatnonzero(nn < 1e-9):
-                n_[i] = -np.asarray(res_k[i].normal)
-                nn[i] = 1.0
-        n_ /= nn[:, None]
-        rows = np.empty((len(dist), 6))
-        rows[:, :3] = n_
-        np.einsum("ijk,pj,pk->pi", eps, p_, n_, out=rows[:, 3:])   # p x n = -(n x p)
-        jac = rows @ Jw
-        jac *= S                                                    # n^T J_p
-        vel = np.einsum("pi,pi->p", rows, V)                        # n^T J_p q̇
-        w = V[:, 3:]
-        vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", eps, w, p_)      # witness point velocity
-        wxv = np.einsum("ijk,pj,pk->pi", eps, w, vp)
-        bias = np.einsum("pi,pi->p", rows, Acc) + np.einsum("pi,pi->p", n_, wxv)
-        active = dist - radius < self.activation_distance
-        return ObstacleDistances(distance=dist, normal=n_, witness=p_, jacobian=jac, velocity=vel,
-                                 bias=bias, active=active)
+        return pair_quantities(self.data.J, self._support_f, self.activation_distance, c, dist,
+                               p_, res_k, V, Acc, radius)
 
     def _pairs_compiled(self, present, radii, results_read: bool = False) -> None:
         """The same quantities by the compiled kernel, into the stacked buffers: coal's results
@@ -388,13 +361,3 @@ class RobotState:
             self.obstacles[oid] = ObstacleDistances(
                 distance=dist, normal=nrm, witness=wit, jacobian=jac, velocity=vel, bias=bias,
                 active=active)
-
-
-def _levi_civita() -> np.ndarray:
-    e = np.zeros((3, 3, 3))
-    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        e[i, j, k], e[i, k, j] = 1.0, -1.0
-    return e
-
-
-_EPS = _levi_civita()  # cross products as one einsum: (a x b)_i = ε_ijk a_j b_k

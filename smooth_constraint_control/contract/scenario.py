@@ -38,6 +38,8 @@ instant, never one step early or late through rounding.
 
 from __future__ import annotations
 
+import bisect
+
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -126,8 +128,9 @@ class Schedule:
     values: np.ndarray  # (K, d)
 
     def index(self, t_ns: int) -> int:
-        """Index of the entry in force at t_ns (the last whose time is <= t_ns)."""
-        return max(int(np.searchsorted(self.times_ns, t_ns, side="right")) - 1, 0)
+        """Index of the entry in force at t_ns (the last whose time is <= t_ns); bisect on the
+        sorted tuple (np.searchsorted would convert it to an array at every call)."""
+        return max(bisect.bisect_right(self.times_ns, t_ns) - 1, 0)
 
     def at(self, t_ns: int) -> np.ndarray:
         return self.values[self.index(t_ns)]

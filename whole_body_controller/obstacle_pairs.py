@@ -1,0 +1,69 @@
+"""The eq. 8 quantities of the robot-primitive / obstacle-centre pairs, one obstacle at a time:
+the values (:class:`ObstacleDistances`), the layout of RobotState's stacked buffers
+(:data:`PAIR_BUFFERS`, which the compiled kernel and the native update write in place), and the
+NumPy reference (:func:`pair_quantities`) that the compiled kernel (``compiled.obstacle_pairs``)
+equals. The derivation is in :mod:`.robot_state`'s module docstring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class ObstacleDistances:
+    """Robot-primitive to obstacle-centre distances of one obstacle (one entry per pair)."""
+
+    distance: np.ndarray   # (P,) distance primitive - centre [m] (subtract the radius for d)
+    normal: np.ndarray     # (P, 3) unit, from the obstacle centre to the robot
+    witness: np.ndarray    # (P, 3) robot witness points [m]
+    jacobian: np.ndarray   # (P, nv) n^T J_p
+    velocity: np.ndarray   # (P,) n^T J_p q̇ [m/s]
+    bias: np.ndarray       # (P,) n^T J̇_p q̇ [m/s²]
+    active: np.ndarray     # (P,) bool: computed (inside the activation distance)
+
+
+#: the stacked eq. 8 buffers of RobotState, (K obstacles, P pairs, *tail): name -> (tail, dtype)
+PAIR_BUFFERS = {"pair_distance": ((), float), "pair_witness": ((3,), float),
+                "pair_normal": ((3,), float), "pair_jacobian": (("nv",), float),
+                "pair_velocity": ((), float), "pair_bias": ((), float), "pair_active": ((), bool)}
+
+
+def pair_quantities(Jw, S, activation_distance, c, dist, p_, res_k, V, Acc,
+                    radius) -> ObstacleDistances:
+    """The eq. 8 quantities of one obstacle's pairs with NumPy: ``Jw`` Pinocchio's WORLD joint
+    Jacobian, ``S`` the support masks (P, nv) as floats, ``c`` the centre, ``dist`` / ``p_`` coal's
+    distances and witness points, ``res_k`` its results (their normals where the centre is on a
+    primitive), ``V`` / ``Acc`` the (v, ω) / (a, α) of each primitive's chain at the world origin."""
+    n_ = p_ - c
+    nn = np.sqrt(np.einsum("ij,ij->i", n_, n_))
+    if nn.min() < 1e-9:  # the centre is on/inside a primitive: coal's normal (robot -> obstacle)
+        for i in np.flatnonzero(nn < 1e-9):
+            n_[i] = -np.asarray(res_k[i].normal)
+            nn[i] = 1.0
+    n_ /= nn[:, None]
+    rows = np.empty((len(dist), 6))
+    rows[:, :3] = n_
+    np.einsum("ijk,pj,pk->pi", EPS, p_, n_, out=rows[:, 3:])   # p x n = -(n x p)
+    jac = rows @ Jw
+    jac *= S                                                    # n^T J_p
+    vel = np.einsum("pi,pi->p", rows, V)                        # n^T J_p q̇
+    w = V[:, 3:]
+    vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", EPS, w, p_)      # witness point velocity
+    wxv = np.einsum("ijk,pj,pk->pi", EPS, w, vp)
+    bias = np.einsum("pi,pi->p", rows, Acc) + np.einsum("pi,pi->p", n_, wxv)
+    active = dist - radius < activation_distance
+    return ObstacleDistances(distance=dist, normal=n_, witness=p_, jacobian=jac, velocity=vel,
+                             bias=bias, active=active)
+
+
+def _levi_civita() -> np.ndarray:
+    e = np.zeros((3, 3, 3))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        e[i, j, k], e[i, k, j] = 1.0, -1.0
+    return e
+
+
+EPS = _levi_civita()  # cross products as one einsum: (a x b)_i = ε_ijk a_j b_k
