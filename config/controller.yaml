@@ -92,7 +92,7 @@
     lockstep: true
     # in lockstep also wait for /constraints/smoothed_obstacle_radii (automatic once one was received)
     lockstep_wait_radii: false
-    # before the first lockstep command wait (at most 5 s) until, for each entry 'topic=node+node' of its command or diagnostics topic, these nodes' subscriptions are in the graph and every one there is matched (system.description writes it); [''] = every subscription the graph shows, at most 2 s
+    # before the first command wait (at most 5 s) until, for each entry 'topic=node+node' of its command or diagnostics topic, these nodes' subscriptions are in the graph and every one there is matched (system.description writes it); [''] = every subscription the graph shows, at most 2 s
     start_gate: ['']
     # wall time to wait for smoothed bounds before answering with what is held [s]; [0.001, 60]; live
     lockstep_timeout: 0.5

@@ -54,5 +54,5 @@
     max_obstacle_distance: 100.0
     # publish /constraint_smoother/diagnostics every N MPC steps (and on each refusal or event); [1, 100000]; live
     diagnostics_every: 10
-    # before the first lockstep answer wait (at most 5 s) until, for each entry 'topic=node+node' of a smoothed topic, these nodes' subscriptions are in the graph and every one there is matched (system.description writes it); [''] = every subscription the graph shows, at most 2 s
+    # before the first answer wait (at most 5 s) until, for each entry 'topic=node+node' of a smoothed topic, these nodes' subscriptions are in the graph and every one there is matched (system.description writes it); [''] = every subscription the graph shows, at most 2 s
     start_gate: ['']

@@ -4,6 +4,7 @@ the MPC step; every bad input gets a finite command within the limits and a diag
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -118,6 +119,29 @@ def test_lockstep_waits_for_the_smoothed_bounds(rig_factory):
     assert rig.spin_until(lambda: len(rig.commands) == 1, 10.0)
     tau, stamp = command_from_msg(rig.commands[0], 7)
     assert stamp == pytest.approx(0.015, abs=1e-9)
+
+
+def test_real_time_the_first_command_waits_for_its_readers(rig_factory):
+    """Out of lockstep too, the sim's step 0 awaits the answer to its first state, and a command
+    sent before the sim's subscription is matched is lost (volatile): under a CPU hog the sim
+    then held for its startup_timeout (30 s) though the recorder had the command. The first
+    command waits for the readers its start_gate names (here one that subscribes 1.5 s late, after
+    the controller's wait for the first smoothed bounds, lockstep_timeout 0.5 s)."""
+    rig = rig_factory(lockstep=False, start_gate=["effort_controller/commands=late_sim"])
+    late = rclpy.create_node("late_sim", context=rig.ctx)
+    got = []
+    threading.Timer(1.5, lambda: late.create_subscription(
+        Float64MultiArray, "/effort_controller/commands", got.append, 100)).start()
+    try:
+        rig.pub_js.publish(joint_state(0.0, lwr().joint_names, Q0, np.zeros(7)))
+        assert rig.spin_until(lambda: rig.commands, 10.0)
+        assert not late.subscriptions or len(rig.commands) == 1
+        rig.ex.add_node(late)
+        assert rig.spin_until(lambda: got, 5.0), "the first command went out before its reader"
+        assert command_from_msg(got[0], 7)[1] == pytest.approx(0.0, abs=1e-9)
+    finally:
+        rig.ex.remove_node(late)
+        late.destroy_node()
 
 
 BAD_STATES = {

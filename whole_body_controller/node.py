@@ -203,9 +203,11 @@ class WholeBodyControllerNode(Node):
     # -- answers -----------------------------------------------------------------------------------
     def _answer(self, force: bool = False) -> None:
         for state, result, issues in self.runtime.answers(force):
-            # the first command waits until it reaches the sim and the recorder (start_gate);
-            # without it a real `ros2 launch` lost the recorder the first 18 commands of a run
-            missing = self._readers.wait(self.config.gate) if self.config.lockstep else []
+            # the first command waits until it reaches the sim and the recorder (start_gate), in
+            # real time too (the sim's step 0 awaits it there as well): without it a real `ros2
+            # launch` lost the recorder the first 18 commands of a run, and a real-time start
+            # under a CPU hog lost the sim its first command (a 30 s startup_timeout hold)
+            missing = self._readers.wait(self.config.gate)
             if missing:
                 self.get_logger().warning(f"first command without all of its readers: {'; '.join(missing)}")
             for i in issues[len(state.issues):]:

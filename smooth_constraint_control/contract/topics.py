@@ -94,7 +94,7 @@ def message_class(type_name: str) -> type:
 # -- start gates (sim_bridge before step 0, constraint_smoother before its first answer) -----
 NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
 #: the description of the smoother's and the controller's ``start_gate`` parameter
-START_GATE_TEXT = ("before the first lockstep {what} wait (at most 5 s) until, for each entry "
+START_GATE_TEXT = ("before the first {what} wait (at most 5 s) until, for each entry "
                    "'topic=node+node' of {topics}, these nodes' subscriptions are in the graph "
                    "and every one there is matched (system.description writes it); [''] = "
                    "every subscription the graph shows, at most 2 s")

@@ -65,7 +65,8 @@ class StartGate:
 
 def await_readers(node: Node, publishers: Sequence, entries: Mapping[str, int | tuple[str, ...]],
                   gate_timeout: float = 5.0, graph_timeout: float = 2.0) -> list[str]:
-    """Before a node's first lockstep message: until its ``publishers`` reach their readers —
+    """Before a node's first message (lockstep or real time: the sim's step 0 awaits it in both):
+    until its ``publishers`` reach their readers —
     with ``entries`` (a ``start_gate`` naming them) the :class:`StartGate` of those, at most
     ``gate_timeout`` s; without, every subscription the graph shows on each, at most
     ``graph_timeout`` s. A message sent before a subscription is matched is lost (volatile):
@@ -87,8 +88,8 @@ def await_readers(node: Node, publishers: Sequence, entries: Mapping[str, int | 
 
 
 class ReadersGate:
-    """:func:`await_readers` once, before a node's first lockstep message (the smoother's first
-    answer, the controller's first command); later calls return at once."""
+    """:func:`await_readers` once, before a node's first message (the smoother's first answer,
+    the controller's first command); later calls return at once."""
 
     def __init__(self, node: Node, publishers: Sequence):
         self._node, self._publishers = node, list(publishers)

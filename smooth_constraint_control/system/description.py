@@ -41,7 +41,7 @@ SUBSCRIBES = {
 SIM_PUBLISHES = (topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
                  topics.FORCE_LIMIT_PREVIEW, topics.OBSTACLE_PREVIEW, topics.SIM_DIAGNOSTICS)
 COMMANDER = {topics.EFFORT_COMMANDS: "whole_body_controller"}
-#: What the smoother publishes: its first lockstep answer waits for these topics' readers
+#: What the smoother publishes: its first answer waits for these topics' readers
 SMOOTHER_PUBLISHES = (topics.SMOOTHED_FORCE_LIMITS, topics.SMOOTHED_OBSTACLES,
                       topics.SMOOTHED_OBSTACLE_RADII)
 #: What the controller publishes: its first command waits for these topics' readers
