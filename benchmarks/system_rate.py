@@ -4,9 +4,9 @@ drifting load hits each alike; medians and the spread.
 
 - lockstep real-time factor: the in-process loop; over ROS four processes with and without the
   recorder; the four nodes composed in one process (with the recorder);
-- real-time mode (four processes, and composed; with the recorder): the share of overrun
-  steps and of safe-hold steps (the sim's final summary), the stale-bounds errors (the
-  controller's log) and the factor;
+- real-time mode (four processes, also beside a CPU hog, and composed; with the recorder): the
+  share of overrun steps and of safe-hold steps (the sim's final summary), the stale-bounds
+  errors (the controller's log) and the factor;
 - the floor: ``floor_loop.py``, a bare MuJoCo process and a lean Pinocchio + DAQP process in
   lockstep, with rclpy's ``SingleThreadedExecutor`` and with the package's receive loop; for the
   real-time mode ``timer_floor.py``, a bare 1 kHz Python loop with 0.5 ms of work per period (no
@@ -22,10 +22,12 @@ state; in process minus a one-step run's set-up).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import random
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -42,14 +44,29 @@ LOCKSTEP = {   # name: (layout, recorder)
     "four_processes_no_recorder": ("processes", False),
     "composed": ("composed", True),
 }
-#: name: layout (with the recorder)
-REALTIME = {"four_processes": "processes", "composed": "composed"}
+#: name: (layout, a CPU hog beside the run), with the recorder; the hog is one busy Python process
+#: at normal priority: the load of another job on the 2 cores, which the sim and the smoother
+#: (SCHED_FIFO 50 / 1) preempt and the controller and the recorder share a core with
+REALTIME = {"four_processes": ("processes", False), "composed": ("composed", False),
+            "four_processes_cpu_hog": ("processes", True)}
+
+
+@contextlib.contextmanager
+def cpu_hog(on: bool = True):
+    """One busy process (``while True: pass``) at normal priority while the block runs."""
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if on else None
+    try:
+        yield
+    finally:
+        if hog is not None:
+            hog.kill()
+            hog.wait()
 
 
 def ros_run(duration: float, layout: str = "processes", recorder: bool = True,
-            mode: str = "lockstep") -> dict:
+            mode: str = "lockstep", hog: bool = False) -> dict:
     from smooth_constraint_control.system.launcher import run_system
-    with tempfile.TemporaryDirectory(prefix="system_rate_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="system_rate_") as tmp, cpu_hog(hog):
         res = run_system(SCENARIO, method=METHOD, bag=Path(tmp) / "bag" if recorder else None,
                          duration=duration, layout=layout, mode=mode,
                          log_dir=Path(tmp) / "logs")
@@ -101,8 +118,8 @@ def measure(duration: float = 3.0, repetitions: int = 3) -> dict:
         rates["in_process"].append(in_process_rate(duration))
         for name, (layout, recorder) in LOCKSTEP.items():
             rates[name].append(ros_run(duration, layout, recorder)["real_time_factor"])
-        for name, layout in REALTIME.items():
-            realtime[name].append(ros_run(duration, layout, mode="realtime"))
+        for name, (layout, hog) in REALTIME.items():
+            realtime[name].append(ros_run(duration, layout, mode="realtime", hog=hog))
         rates["floor_single_threaded"].append(_floor("single", duration))
         rates["floor_receive_loop"].append(_floor("waitset", duration))
         timer.append(timer_floor.measure(round(duration * 1000), FLOOR_BUSY)["overrun_share"])

@@ -21,6 +21,8 @@
     thread_priority: 50
     # realtime mode, with thread_priority applied: SCHED_FIFO priority (1-99) of the process's middleware threads (those Python did not start: Fast DDS's reception, event and discovery threads) while the loop runs; they deliver the commands the loop takes and hold the locks its publishes need; 0 = left alone; [0, 99]
     middleware_priority: 49
+    # realtime mode: the CPU wake-up latency [us] requested from the kernel's PM QoS (/dev/cpu_dma_latency, as cyclictest does) while the loop runs; 0 = idle CPUs poll instead of halting, so the loop's wake-up never waits for a halted (virtual) CPU; -1 = no request; not permitted (not root): a warning; [-1, 2e+09]
+    cpu_dma_latency: 0
     # viscous damping of every joint in MuJoCo [N m s/rad]; [0, 100]
     joint_damping: 0.0
     # Coulomb friction (frictionloss) of every joint in MuJoCo [N m]; [0, 100]

@@ -48,6 +48,12 @@ class SimBridgeConfig(NodeConfig):
                                          "runs; they deliver the commands the loop takes and hold "
                                          "the locks its publishes need; 0 = left alone",
                                          min=0, max=99)
+    cpu_dma_latency: int = parameter(0, "realtime mode: the CPU wake-up latency [us] requested "
+                                     "from the kernel's PM QoS (/dev/cpu_dma_latency, as "
+                                     "cyclictest does) while the loop runs; 0 = idle CPUs poll "
+                                     "instead of halting, so the loop's wake-up never waits for "
+                                     "a halted (virtual) CPU; -1 = no request; not permitted "
+                                     "(not root): a warning", min=-1, max=2_000_000_000)
     joint_damping: float = parameter(0.0, "viscous damping of every joint in MuJoCo [N m s/rad]",
                                      min=0.0, max=100.0)
     joint_friction: float = parameter(0.0, "Coulomb friction (frictionloss) of every joint in "

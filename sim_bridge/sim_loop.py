@@ -10,7 +10,7 @@ import queue
 import time
 from typing import Callable
 
-from smooth_constraint_control.node_support.realtime import RealtimePriority
+from smooth_constraint_control.node_support.realtime import CpuLatency, RealtimePriority
 
 from .command_intake import Command, Verdict
 from .watchdog import Match
@@ -94,7 +94,9 @@ class SimLoop:
     def _run_realtime(self) -> None:
         self._wait_for_peers()
         cfg = self.config
-        with RealtimePriority(cfg.thread_priority, self.get_logger(), cfg.middleware_priority):
+        logger = self.get_logger()
+        with RealtimePriority(cfg.thread_priority, logger, cfg.middleware_priority), \
+                CpuLatency(cfg.cpu_dma_latency, logger):
             self._free_run()
 
     def _free_run(self) -> None:

@@ -1,12 +1,17 @@
-"""A thread (and its process's middleware threads) under SCHED_FIFO for the duration of a
-real-time loop: :class:`RealtimePriority`, the ``thread_priority`` / ``middleware_priority``
+"""For the duration of a real-time loop: a thread (and its process's middleware threads) under
+SCHED_FIFO, :class:`RealtimePriority` (the ``thread_priority`` / ``middleware_priority``
 parameters of the sim_bridge and the ``thread_priority`` of a free-running constraint_smoother,
-as ros2_control's controller_manager ``thread_priority``. No ROS import."""
+as ros2_control's controller_manager ``thread_priority``); and a CPU latency request,
+:class:`CpuLatency` (the sim_bridge's ``cpu_dma_latency``, as cyclictest's). No ROS import."""
 
 from __future__ import annotations
 
 import os
+import struct
 import threading
+
+#: the kernel's PM QoS interface for the CPU latency (Documentation/power/pm_qos_interface.rst)
+CPU_DMA_LATENCY = "/dev/cpu_dma_latency"
 
 
 def middleware_threads() -> list[int]:
@@ -105,3 +110,52 @@ class RealtimePriority:
             except OSError as exc:
                 self.logger.warning(f"the loop's scheduler not restored: {exc}")
             self._before = None
+
+
+class CpuLatency:
+    """A CPU latency request of ``microseconds`` held inside the ``with`` block (-1: none): the
+    value written to ``path`` as a binary int32, the file kept open (the kernel drops the
+    request when it is closed), as cyclictest does for its measurement.
+
+    Why: with 0 an idle CPU polls (cpuidle's POLL state) instead of halting. This VM's guest
+    halts at once (the haltpoll driver with guest_halt_poll_ns = 0), and waking a halted
+    virtual CPU is the host's business: a bare 1 kHz SCHED_FIFO loop with 0.5 ms of work per
+    period (benchmarks/timer_floor.py, 5000 periods) overran in 0.06-0.62 % of its periods
+    without, 0.02-0.06 % with the request (four interleaved pairs; docs/bench.md "Step 7").
+    The price: idle CPUs stay busy while the loop runs. Not permitted (not root) or no such
+    file: one warning, nothing changed."""
+
+    def __init__(self, microseconds: int, logger, path: str = CPU_DMA_LATENCY):
+        self.microseconds, self.logger, self.path = int(microseconds), logger, path
+        self._fd: int | None = None
+
+    @property
+    def applied(self) -> bool:
+        """The request is held (inside the block)."""
+        return self._fd is not None
+
+    def __enter__(self):
+        if self.microseconds < 0:
+            return self
+        try:
+            fd = os.open(self.path, os.O_WRONLY)
+        except OSError as exc:
+            self.logger.warning(f"cpu_dma_latency {self.microseconds}: {self.path} not "
+                                f"writable ({exc}); the CPUs keep their idle states")
+            return self
+        try:
+            os.write(fd, struct.pack("=i", self.microseconds))
+        except OSError as exc:
+            os.close(fd)
+            self.logger.warning(f"cpu_dma_latency {self.microseconds}: not accepted ({exc}); "
+                                "the CPUs keep their idle states")
+            return self
+        self._fd = fd
+        self.logger.info(f"CPU latency request {self.microseconds} us held while the loop runs "
+                         f"({self.path})")
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
