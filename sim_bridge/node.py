@@ -121,6 +121,7 @@ class SimBridgeNode(SimLoop, Node):
                             topics.FORCE_LIMIT_PREVIEW: self._force_pub,
                             topics.OBSTACLE_PREVIEW: self._obst_pub}
         self._codec = SimStateCodec(self.joint_names)   # the per-step messages as bytes
+        self._codec.prepare(self.player)                 # the run's preview shapes, now
         self._diag_pub = pub(DiagnosticArray, topics.SIM_DIAGNOSTICS)
         self._cmd_codec = CommandCodec(len(self.joint_names))   # the controller's commands
         self._cmd_sub = self.create_subscription(Float64MultiArray, topics.relative(COMMAND_TOPIC),

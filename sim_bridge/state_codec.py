@@ -41,6 +41,18 @@ class SimStateCodec:
         self._force_preview = force_preview_codec()
         self._obstacle_preview = obstacle_preview_codec()
 
+    def prepare(self, player) -> None:
+        """The layouts of every shape the run's previews take (ScenarioPlayer.preview_points),
+        made before the loop: each new shape cost ≈ 1 ms at the MPC step where it first came,
+        an overrun of every real-time E2 run at t = 2.3-2.4 s (the jump entering the horizon;
+        docs/bench.md "Step 7")."""
+        sc = player.scenario
+        force_points, obstacle_points = player.preview_points()
+        for points in sorted(force_points):
+            self._force_preview.prepare(sc.force_bound_ids, points)
+        for points in sorted(obstacle_points):
+            self._obstacle_preview.prepare(sc.obstacle_ids, points)
+
     def step(self, world: SimWorld, k: int, previews: bool = True) -> list[tuple[str, object]]:
         """What the node publishes for the state of step k, in the lockstep protocol's order
         (docs/lockstep_protocol.md): [(topic, bytes or message)] — /clock, the two previews on

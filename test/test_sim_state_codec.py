@@ -112,3 +112,38 @@ def test_a_step_is_published_in_the_protocols_order(lwr, scenario_file):
         assert [t for t, _ in codec.step(w, k, previews=False)] == [
             topics.CLOCK, topics.CONTACT_WRENCH, topics.JOINT_STATES]
         w.step(w.gravity())
+
+
+@pytest.mark.parametrize("scenario_file", ["e2_obstacle.yaml", "e1_force.yaml", "e2_onto_tool.yaml"])
+def test_prepare_makes_every_preview_layout_of_the_run_before_the_loop(lwr, scenario_file,
+                                                                      monkeypatch):
+    """A preview of a shape not seen before costs a layout (≈ 1 ms: in real time an overrun at
+    the MPC step where it first comes, e.g. E2's jump entering the horizon at 2.3 s). After
+    ``prepare`` the previews of every MPC step of the run (their own shapes, from the player)
+    are encoded without a new layout; without it, a new one is made during the run."""
+    import smooth_constraint_control.node_support.bound_codecs as bc
+    scenario = load_scenario(scenario_file, lwr)
+    player = SimWorld(scenario, lwr).player
+    steps = range(0, scenario.n_steps + 1, scenario.mpc_every)
+    made = []
+    layout_of = bc.layout_of
+    monkeypatch.setattr(bc, "layout_of", lambda *a, **kw: made.append(1) or layout_of(*a, **kw))
+    lazy = SimStateCodec(lwr.joint_names)
+    lazy._force_preview.encode(player.force_preview(0))
+    lazy._obstacle_preview.encode(player.obstacle_preview(0))
+    before = len(made)
+    for k in steps:
+        lazy._force_preview.encode(player.force_preview(k))
+        lazy._obstacle_preview.encode(player.obstacle_preview(k))
+    assert len(made) > before, "every preview of this run has the shape of step 0's"
+    codec = SimStateCodec(lwr.joint_names)
+    codec.prepare(player)
+    made.clear()
+    for k in steps:
+        for data, kind, msg in (
+                (codec._force_preview.encode(player.force_preview(k)), JointTrajectory,
+                 force_preview_to_msg(player.force_preview(k))),
+                (codec._obstacle_preview.encode(player.obstacle_preview(k)),
+                 MultiDOFJointTrajectory, obstacle_preview_to_msg(player.obstacle_preview(k)))):
+            assert isinstance(data, bytes) and deserialize_message(data, kind) == msg
+    assert made == [], f"{len(made)} layouts made during the run"

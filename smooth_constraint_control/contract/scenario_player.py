@@ -55,6 +55,18 @@ class ScenarioPlayer:
         """(n,) raw f_max in force at step k."""
         return np.array([s.at(self.t_ns(k))[0] for s in self.scenario.force_limits.values()])
 
+    def preview_points(self) -> tuple[set[int], set[int]]:
+        """The numbers of breakpoints the force-limit and the obstacle previews of this run
+        take, over its MPC steps from 0 to the final state's."""
+        force = list(self.scenario.force_limits.values())
+        obstacles = [o.schedule for o in self.scenario.obstacles]
+        f, o = set(), set()
+        for k in range(0, self.scenario.n_steps + 1, self._every):
+            t0 = self.t_ns(k)
+            f.add(len(self._breakpoints(force, t0)))
+            o.add(len(self._breakpoints(obstacles, t0)))
+        return f, o
+
     def _breakpoints(self, schedules, t0: int) -> list[int]:
         hi = t0 + self._horizon_ns
         pts = {t0}

@@ -13,7 +13,8 @@ publishes every MPC step (building and serializing the two messages took ~85-130
 
 One codec per message kind (:data:`SMOOTHED_OBSTACLES`, :data:`SMOOTHED_FORCE`,
 :data:`FORCE_PREVIEW`, :data:`OBSTACLE_PREVIEW`): the layouts of
-the last few shapes seen are kept (a live change of the horizon or the ids makes a new one).
+the last few shapes seen are kept (a live change of the horizon or the ids makes a new one);
+:meth:`BoundCodec.prepare` makes one before its first message.
 """
 
 from __future__ import annotations
@@ -70,6 +71,10 @@ class BoundCodec:
             if old is not None:
                 self._by_size[old.size] = [e for e in self._by_size[old.size] if e[0] != old_key]
         return layout
+
+    def prepare(self, ids, points: int) -> None:
+        """Make the layout of this shape now (≈ 1 ms: not at the first message of the shape)."""
+        self._layout(tuple(ids), int(points))
 
     # -- writing -----------------------------------------------------------------------------
     def encode(self, value) -> bytes:
