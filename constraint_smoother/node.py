@@ -42,7 +42,7 @@ from smooth_constraint_control.node_support.start_gate import ReadersGate
 
 from .config import SmootherConfig
 from .messages import diagnostics_msg, markers_msg
-from .preview_hold import PreviewHold
+from .preview_hold import HELD, PreviewHold
 from .smoother import ConstraintSmoother
 
 LOG_THROTTLE = 1.0   # [s] wall time between two logs of the same kind
@@ -167,8 +167,9 @@ class ConstraintSmootherNode(Node):
         except MessageError as e:
             preview, why = None, f"{what} refused: {e}; last good preview kept"
         else:
-            if cfg.free_running and self._hold.offer(cfg, what, preview, now):
-                self._counts["held"] += 1          # taken by the timer when sim time reaches it
+            held = self._hold.offer(cfg, what, preview, now) if cfg.free_running else None
+            if held is not None:                   # taken by the timer when sim time reaches it
+                self._counts["held"] += held == HELD
                 return
             why = keep(preview, now)
         if why:

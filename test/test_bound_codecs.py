@@ -165,3 +165,30 @@ def test_the_bytes_are_what_an_rclpy_publisher_of_the_message_sends(make_codec, 
     for data in got:
         same(make_codec().decode(data), expected)
         same(from_msg(deserialize_message(data, msg_type)), expected)
+
+
+def test_prepared_layouts_are_kept_and_the_others_are_the_last_few_seen(monkeypatch):
+    """``prepare`` makes a shape's layout before its first message and keeps it for the codec's
+    life, however many other shapes come; of the shapes not prepared the codec keeps the last
+    few (_KEPT) only: a shape seen again after more than that is laid out anew."""
+    import smooth_constraint_control.node_support.bound_codecs as bc
+    made = []
+    layout_of = bc.layout_of
+    monkeypatch.setattr(bc, "layout_of", lambda *a, **kw: made.append(1) or layout_of(*a, **kw))
+    codec = bc.force_preview_codec()
+    ids = ("contact_normal",)
+
+    def encode(points):
+        codec.encode(ForceLimitPreview(0.0, ids, np.arange(points) * 0.1, np.ones((points, 1))))
+
+    for points in range(1, 7):
+        codec.prepare(ids, points)
+    assert len(made) == 6
+    for points in range(7, 7 + 2 * bc._KEPT):   # more unprepared shapes than are kept
+        encode(points)
+    made.clear()
+    for points in range(1, 7):
+        encode(points)
+    assert made == []
+    encode(7)                                   # unprepared, long ago: laid out again
+    assert made == [1]

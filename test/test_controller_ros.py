@@ -130,18 +130,33 @@ def test_real_time_the_first_command_waits_for_its_readers(rig_factory):
     rig = rig_factory(lockstep=False, start_gate=["effort_controller/commands=late_sim"])
     late = rclpy.create_node("late_sim", context=rig.ctx)
     got = []
-    threading.Timer(1.5, lambda: late.create_subscription(
-        Float64MultiArray, "/effort_controller/commands", got.append, 100)).start()
+    timer = threading.Timer(1.5, lambda: late.create_subscription(
+        Float64MultiArray, "/effort_controller/commands", got.append, 100))
+    timer.start()
     try:
         rig.pub_js.publish(joint_state(0.0, lwr().joint_names, Q0, np.zeros(7)))
         assert rig.spin_until(lambda: rig.commands, 10.0)
-        assert not late.subscriptions or len(rig.commands) == 1
+        assert len(list(late.subscriptions)) == 1, "the first command went out before its reader"
+        assert len(rig.commands) == 1
         rig.ex.add_node(late)
-        assert rig.spin_until(lambda: got, 5.0), "the first command went out before its reader"
+        assert rig.spin_until(lambda: got, 5.0), "the first command did not reach its reader"
         assert command_from_msg(got[0], 7)[1] == pytest.approx(0.0, abs=1e-9)
     finally:
+        timer.cancel()
+        timer.join()
         rig.ex.remove_node(late)
         late.destroy_node()
+
+
+def test_a_start_gate_naming_a_topic_it_does_not_publish_is_reported_not_raised(rig_factory):
+    """A gate entry for a topic the controller does not publish (a hand-written start_gate):
+    the first command still goes out and the node keeps running, the gate reported as not
+    applied (before, the ConfigError escaped the callback and stopped the node's spin)."""
+    rig = rig_factory(lockstep=False, start_gate=["joint_states=whole_body_controller"])
+    rig.pub_js.publish(joint_state(0.0, lwr().joint_names, Q0, np.zeros(7)))
+    assert rig.spin_until(lambda: rig.commands, 10.0)
+    rig.pub_js.publish(joint_state(0.001, lwr().joint_names, Q0, np.zeros(7)))
+    assert rig.spin_until(lambda: len(rig.commands) >= 2, 10.0)
 
 
 BAD_STATES = {

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from constraint_smoother.preview_hold import PreviewHold
+from constraint_smoother.preview_hold import HELD, SUPERSEDED, PreviewHold
 from constraint_smoother.smoother import ConstraintSmoother
 from smooth_constraint_control.contract.bounds import ObstaclePreview
 from smoother_helpers import smoother_config
@@ -23,18 +23,31 @@ def preview(stamp: float, y: float = 0.3) -> ObstaclePreview:
 def test_only_previews_between_the_tolerance_and_the_hold_are_held():
     assert (CFG.future_tolerance, CFG.future_hold) == (0.01, 0.1)
     hold = PreviewHold()
-    assert not hold.offer(CFG, KIND, preview(1.01), 1.0)       # within the tolerance: kept at once
-    assert not hold.offer(CFG, KIND, preview(0.5), 1.0)        # in the past: not for the hold
-    assert not hold.offer(CFG, KIND, preview(1.9), 1.0)        # 0.9 s ahead: refused as before
+    assert hold.offer(CFG, KIND, preview(1.01), 1.0) is None   # within the tolerance: kept at once
+    assert hold.offer(CFG, KIND, preview(0.5), 1.0) is None    # in the past: not for the hold
+    assert hold.offer(CFG, KIND, preview(1.9), 1.0) is None    # 0.9 s ahead: refused as before
     assert len(hold) == 0
-    assert hold.offer(CFG, KIND, preview(1.03), 1.0) and len(hold) == 1
-    assert hold.offer(CFG, KIND, preview(1.1), 1.0)            # exactly future_hold ahead
+    assert hold.offer(CFG, KIND, preview(1.03), 1.0) == HELD and len(hold) == 1
+    assert hold.offer(CFG, KIND, preview(1.1), 1.0) == HELD    # exactly future_hold ahead
+
+
+def test_a_bad_preview_is_not_held_and_never_displaces_a_good_one():
+    """Bad but for its time (NaN, 200 m away): not for the hold (the node refuses it at once,
+    with its reason); the good one held before stays held."""
+    hold = PreviewHold()
+    good = preview(1.03)
+    assert hold.offer(CFG, KIND, good, 1.0) == HELD
+    nan = ObstaclePreview(1.05, ("obstacle_1",), [0.0, 0.3], [[[0.5, np.nan, 0.2]]] * 2)
+    far = preview(1.05, y=200.0)
+    assert hold.offer(CFG, KIND, nan, 1.0) is None and hold.offer(CFG, KIND, far, 1.0) is None
+    assert hold.due(CFG, KIND, 1.05) is good
 
 
 def test_the_newest_is_held_and_due_once_the_clock_reaches_it():
     hold = PreviewHold()
     newer, older = preview(1.05), preview(1.03)
-    assert hold.offer(CFG, KIND, newer, 1.0) and hold.offer(CFG, KIND, older, 1.0)
+    assert hold.offer(CFG, KIND, newer, 1.0) == HELD
+    assert hold.offer(CFG, KIND, older, 1.0) == SUPERSEDED
     assert hold.due(CFG, KIND, 1.02) is None                    # 1.05 > 1.02 + 0.01
     assert hold.due(CFG, "force_limit_preview", 1.05) is None   # per kind
     assert hold.due(CFG, KIND, 1.04) is newer                   # 1.05 <= 1.04 + 0.01
@@ -61,7 +74,7 @@ def test_the_due_preview_is_what_the_core_smooths_to():
     news = preview(0.08, y=0.1)
     assert "ahead of sim time" in lost.set_obstacle_preview(news, now=0.05)
     hold = PreviewHold()
-    assert hold.offer(CFG, KIND, news, 0.05)
+    assert hold.offer(CFG, KIND, news, 0.05) == HELD
     for k in range(6, 13):
         t = round(k * CFG.mpc_step, 9)
         due = hold.due(CFG, KIND, t)

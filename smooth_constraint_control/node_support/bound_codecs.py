@@ -14,7 +14,7 @@ publishes every MPC step (building and serializing the two messages took ~85-130
 One codec per message kind (:data:`SMOOTHED_OBSTACLES`, :data:`SMOOTHED_FORCE`,
 :data:`FORCE_PREVIEW`, :data:`OBSTACLE_PREVIEW`): the layouts of
 the last few shapes seen are kept (a live change of the horizon or the ids makes a new one);
-:meth:`BoundCodec.prepare` makes one before its first message.
+:meth:`BoundCodec.prepare` makes one before its first message and keeps it.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ class BoundCodec:
         self._arrays = arrays              # value field -> trailing shape after (points, ids)
         self._by_key: OrderedDict = OrderedDict()    # (ids, points) -> Layout (None: none for it)
         self._by_size: dict[int, list] = {}
+        self._pinned: set = set()          # the keys made by prepare: never evicted
 
     # -- layouts -----------------------------------------------------------------------------
     def _layout(self, ids: tuple, points: int) -> Layout | None:
@@ -66,15 +67,20 @@ class BoundCodec:
         self._by_key[key] = layout
         if layout is not None:
             self._by_size.setdefault(layout.size, []).append((key, layout))
-        if len(self._by_key) > _KEPT:
-            old_key, old = self._by_key.popitem(last=False)
+        evictable = [k for k in self._by_key if k not in self._pinned]
+        if len(evictable) > _KEPT:
+            old_key = evictable[0]
+            old = self._by_key.pop(old_key)
             if old is not None:
                 self._by_size[old.size] = [e for e in self._by_size[old.size] if e[0] != old_key]
         return layout
 
     def prepare(self, ids, points: int) -> None:
-        """Make the layout of this shape now (≈ 1 ms: not at the first message of the shape)."""
-        self._layout(tuple(ids), int(points))
+        """Make the layout of this shape now (≈ 1 ms: not at the first message of the shape),
+        kept for the codec's life (not one of the last few shapes seen)."""
+        key = (tuple(ids), int(points))
+        self._pinned.add(key)
+        self._layout(*key)
 
     # -- writing -----------------------------------------------------------------------------
     def encode(self, value) -> bytes:

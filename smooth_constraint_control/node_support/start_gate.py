@@ -96,8 +96,13 @@ class ReadersGate:
         self.passed = False
 
     def wait(self, entries: Mapping[str, int | tuple[str, ...]]) -> list[str]:
-        """What was still missing when the first wait ended (empty: all matched, or not the first)."""
+        """What was still missing when the first wait ended (empty: all matched, or not the
+        first); a gate that names a topic the node does not publish is reported there, not
+        raised from the node's callback."""
         if self.passed:
             return []
         self.passed = True
-        return await_readers(self._node, self._publishers, entries)
+        try:
+            return await_readers(self._node, self._publishers, entries)
+        except ConfigError as exc:     # a gate naming a topic the node does not publish
+            return [f"start_gate not applied ({exc})"]
