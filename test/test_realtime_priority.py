@@ -4,11 +4,16 @@ only, a warning where refused; and the process's middleware threads raised with 
 thread Python did not start (Fast DDS's, of a live rclpy node) runs under SCHED_FIFO at that
 priority, the loop's own thread at ``thread_priority``, Python's other threads as they were; after
 the block every thread as before. The policies are read from /proc (the kernel's view), not
-through the calls the code makes."""
+through the calls the code makes. And node_support.realtime.CpuLatency (the sim's
+``cpu_dma_latency``): the request written as the kernel's binary int32 and held only inside the
+block, read back from the kernel's own /dev/cpu_dma_latency where this machine lets us (its value
+is the strictest request held); -1 asks nothing; a file that cannot be written gives one
+warning, never an exception."""
 
 from __future__ import annotations
 
 import os
+import struct
 import threading
 from pathlib import Path
 
@@ -16,7 +21,8 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from smooth_constraint_control.node_support.realtime import RealtimePriority, middleware_threads  # noqa: E402
+from smooth_constraint_control.node_support.realtime import (CPU_DMA_LATENCY, CpuLatency,  # noqa: E402
+                                                             RealtimePriority, middleware_threads)
 
 needs_proc = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="Linux only")
 
@@ -197,3 +203,52 @@ def test_a_thread_that_ended_inside_the_block_is_not_touched_after(monkeypatch):
         calls.clear()
     if raised:     # the host permits SCHED_FIFO: the thread was raised, and is left alone after
         assert raised == [tid] and tid not in calls and calls == [0]
+
+
+def _kernel_latency() -> int:
+    fd = os.open(CPU_DMA_LATENCY, os.O_RDONLY)
+    try:
+        return struct.unpack("=i", os.read(fd, 4))[0]
+    finally:
+        os.close(fd)
+
+
+def _writable(path: str) -> bool:
+    return os.path.exists(path) and os.access(path, os.R_OK | os.W_OK)
+
+
+def test_the_request_is_written_as_an_int32_and_kept_open_inside_the_block(tmp_path):
+    path = tmp_path / "latency"
+    path.write_bytes(b"")
+    log = _Log()
+    with CpuLatency(25, log, path=str(path)) as request:
+        assert request.applied
+        assert struct.unpack("=i", path.read_bytes()) == (25,)
+    assert not request.applied
+    assert [kind for kind, _ in log.lines] == ["info"]
+
+
+def test_minus_one_asks_nothing(tmp_path):
+    path = tmp_path / "latency"
+    path.write_bytes(b"untouched")
+    with CpuLatency(-1, _Log(), path=str(path)) as request:
+        assert not request.applied
+    assert path.read_bytes() == b"untouched"
+
+
+def test_a_file_that_cannot_be_written_gives_a_warning(tmp_path):
+    log = _Log()
+    with CpuLatency(0, log, path=str(tmp_path / "no" / "such" / "file")) as request:
+        assert not request.applied
+    assert len(log.lines) == 1 and log.lines[0][0] == "warning"
+    assert "keep their idle states" in log.lines[0][1]
+
+
+@pytest.mark.skipif(not _writable(CPU_DMA_LATENCY), reason=f"{CPU_DMA_LATENCY} not writable here")
+def test_the_kernel_holds_the_request_inside_the_block_only():
+    before = _kernel_latency()
+    if before == 0:
+        pytest.skip("another process holds a 0 us request already")
+    with CpuLatency(0, _Log()) as request:
+        assert request.applied and _kernel_latency() == 0
+    assert _kernel_latency() == before
