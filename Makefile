@@ -29,11 +29,11 @@ $(STAMP): $(REQ) requirements/constraints.txt setup.py setup.cfg package.xml \
 	touch $@
 
 # `make demo`: the main job over ROS in lockstep, every row (E1, E2 Table I, the floor, the
-# alternatives), one bag per run -> results/table.md, results/metrics.json, results/*.png.
-# DEMO_ARGS passes options through (default: two runs at once, each one's nodes composed in one
-# process: one core per run), e.g. `make demo DEMO_ARGS="--quick"` (one run at a time, four
-# processes each).
-DEMO_ARGS ?= --jobs 2 --composed
+# alternatives), one bag per run -> results/table.md, results/metrics.json, results/*.png
+# (two runs at once, each one's nodes composed in one process: one core per run). DEMO_ARGS adds
+# options, e.g. `make demo DEMO_ARGS=--quick` (the same layout, shorter runs, into results/quick)
+# or DEMO_ARGS="--jobs 1 --no-composed" (one run at a time, four processes each).
+DEMO_ARGS ?=
 demo: $(STAMP)
 	$(PY) -m smooth_constraint_control.study.experiments $(DEMO_ARGS)
 

@@ -1,11 +1,14 @@
 """ament_python build of smooth_constraint_control (colcon on a Jazzy install, or pip)."""
 
 import importlib.util
+import os
+import subprocess
 import sys
 from glob import glob
 from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
+from setuptools.command.install import install
 
 PACKAGE = "smooth_constraint_control"
 
@@ -49,15 +52,38 @@ def native_extensions() -> list[Extension]:
            # the objects' layout must be the wheels' (x86-64 baseline: 16-byte alignment), also
            # if CFLAGS bring -march=... (Eigen's alignment would follow the ISA)
            ("EIGEN_MAX_ALIGN_BYTES", "16")],
-        extra_compile_args=["-std=c++17", "-g0", "-Wno-deprecated-declarations"],
+        # -ffp-contract=off: no fused multiply-add even where CFLAGS bring -march=native, so the
+        # model update rounds as on every other x86-64 CPU (docs/controller.md, "Portability")
+        extra_compile_args=["-std=c++17", "-g0", "-Wno-deprecated-declarations", "-ffp-contract=off"],
         library_dirs=[lib], runtime_library_dirs=[lib],
         libraries=["pinocchio_default", "pinocchio_collision", "coal",
                    f"boost_python{sys.version_info.major}{sys.version_info.minor}"],
         language="c++", optional=True)]
 
 
+class InstallAndPrecompile(install):
+    """``install`` (colcon build, ``pip install`` into a prefix), then the nodes' numba kernels
+    compiled into numba's cache beside the installed sources
+    (``smooth_constraint_control.system.precompile``): the first start of a node after an install
+    takes as long as the next. Not when installing into a staging root (a wheel being built)."""
+
+    def run(self):
+        super().run()
+        if self.root or os.environ.get("SMOOTH_CONSTRAINT_CONTROL_NO_PRECOMPILE"):
+            return
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [self.install_lib] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+        urdf = Path(__file__).resolve().parent / "urdf" / "kuka_lwr4plus.urdf"
+        done = subprocess.run([sys.executable, "-P", "-m", f"{PACKAGE}.system.precompile",
+                               "--urdf", str(urdf)], env=env, cwd=self.install_lib)
+        if done.returncode != 0:
+            print("setup.py: the numba kernels were not precompiled: each node compiles them at "
+                  "its first start instead", file=sys.stderr)
+
+
 setup(
     name=PACKAGE,
+    cmdclass={"install": InstallAndPrecompile},
     version="0.1.0",
     packages=find_packages(include=[
         PACKAGE, f"{PACKAGE}.*",

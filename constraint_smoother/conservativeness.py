@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from smooth_constraint_control.qp_support import fixed_order as fo
+
 TOL = 1e-9
 DT_CHECK = 1e-3
 
@@ -57,7 +59,7 @@ def obstacle_violations(sched_t, sched_c, outputs, t_end: float, *, sides=None, 
             bad += bool(np.any(np.asarray(sides) * (x - c) < -TOL))
         else:
             rb = o.radius_at(ti, np.full(len(o.ids), radius))[0][col]
-            bad += bool(rb < radius + np.linalg.norm(x - c) - TOL)
+            bad += bool(rb < radius + fo.norm(x - c) - TOL)
     return bad
 
 

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from smooth_constraint_control.qp_support import fixed_order as fo
 from smooth_constraint_control.contract.bounds import ForceLimitPreview, SmoothedForceLimits
 
 from .solvers import banded_box_qp as box
@@ -129,10 +130,10 @@ class ForceLimitMpc:
         f = w0.copy() if current is None else np.minimum(current, w0)
         f = np.maximum(f, 0.0)
         if self.coupling.shape[0]:
-            bad = self.coupling @ f > CHECK_TOL
+            bad = fo.matmul(self.coupling, f) > CHECK_TOL
             if np.any(bad):
                 f[np.any(self.coupling[bad] > 0, axis=0)] = 0.0
-                if np.any(self.coupling @ f > CHECK_TOL):
+                if np.any(fo.matmul(self.coupling, f) > CHECK_TOL):
                     f[:] = 0.0
         return f
 
@@ -142,12 +143,12 @@ class ForceLimitMpc:
         coupling row by the excess (a few passes; the exact check follows)."""
         f = np.clip(f, 0.0, hi)
         for _ in range(5):
-            ex = self.coupling @ f if self.coupling.shape[0] else np.zeros(0)
+            ex = fo.matmul(self.coupling, f) if self.coupling.shape[0] else np.zeros(0)
             if not np.any(ex > 0):
                 break
             for r in np.flatnonzero(ex > 0):
                 cp = np.maximum(self.coupling[r], 0.0)
-                f = np.clip(f - ex[r] * cp / (cp @ cp), 0.0, hi)
+                f = np.clip(f - ex[r] * cp / fo.dot(cp, cp), 0.0, hi)
         return f
 
     def step(self, preview: ForceLimitPreview, t: float) -> tuple[SmoothedForceLimits, StepReport]:

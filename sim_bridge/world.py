@@ -55,6 +55,7 @@ from smooth_constraint_control.models.mujoco_model import (ROBOT_CONTYPE, actuat
 from smooth_constraint_control.models.robot_model import RobotModel, load_robot_model
 from smooth_constraint_control.contract.scenario import Scenario
 from smooth_constraint_control.contract.scenario_player import ScenarioPlayer
+from smooth_constraint_control.qp_support import fixed_order as fo
 
 TOOL_FRAME = "tool_tip"
 BOX_NAME = "contact_box"
@@ -321,7 +322,7 @@ class SimWorld:
         q, qd = self.q, self.qd
         M = pin.crba(self.robot.model, self._pdata, q)
         M = np.triu(M) + np.triu(M, 1).T
-        return self.gravity(q) - self.settings.hold_damping * (M @ qd)
+        return self.gravity(q) - self.settings.hold_damping * fo.matmul(M, qd)
 
     def valid_command(self, tau) -> np.ndarray | None:
         """τ as a float array if it has n finite values, else None."""

@@ -5,15 +5,22 @@
   process a test starts; so concurrent test runs do not cross-talk.
 - Processes: ``spawn`` starts a process in its own process group and the fixture stops it (SIGINT,
   then SIGKILL) at teardown; at the end of the session no process started by a test is left.
+- A run of the whole suite (``make test``: every file of test/, no selection) leaves its counts,
+  wall time and the machine's load in ``results/tests.this_machine.json`` (not committed), from
+  which ``python -m smooth_constraint_control.study.report --readme-tests`` writes README's
+  section on the tests.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import platform
 import random
 import signal
 import subprocess
 import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 import pytest
@@ -70,7 +77,46 @@ def spawn():
         stop_process(proc)
 
 
+TEST_RUN = REPO / "results" / "tests.this_machine.json"
+
+
+def pytest_sessionstart(session):
+    session.config.stash.setdefault("scc_start", (time.monotonic(), os.getloadavg()))
+
+
+def _whole_suite(config) -> bool:
+    """The session collects every file of test/ with no -k/-m selection and no node ids."""
+    args = [Path(a).resolve() for a in config.args]
+    return (args == [REPO / "test"] and not config.getoption("keyword")
+            and not config.getoption("markexpr") and not config.getoption("lf", False))
+
+
+def _record_test_run(session) -> None:
+    t0, load0 = session.config.stash.get("scc_start", (time.monotonic(), (0.0,) * 3))
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    stats = reporter.stats if reporter is not None else {}
+    count = {k: len([r for r in stats.get(k, []) if getattr(r, "when", "call") in ("call", "setup")])
+             for k in ("passed", "failed", "skipped", "error")}
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, text=True,
+                                capture_output=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")), platform.processor()) \
+        if Path("/proc/cpuinfo").exists() else platform.processor()
+    TEST_RUN.parent.mkdir(exist_ok=True)
+    TEST_RUN.write_text(json.dumps({
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "commit": commit,
+        "collected": session.testscollected, **count, "wall_time": time.monotonic() - t0,
+        "load_average": {"start": [round(x, 2) for x in load0],
+                         "end": [round(x, 2) for x in os.getloadavg()]},
+        "cpus": os.cpu_count(), "cpu": cpu}, indent=1) + "\n")
+
+
 def pytest_sessionfinish(session, exitstatus):
+    if _whole_suite(session.config) and session.testscollected:
+        _record_test_run(session)
     left = [p for p in _STARTED if p.poll() is None]
     for p in left:
         stop_process(p, signal.SIGKILL)

@@ -4,6 +4,7 @@ in-process subscriber, which must receive the same messages in order and /clock 
 from __future__ import annotations
 
 import sys
+import time
 
 import pytest
 from rclpy.serialization import serialize_message
@@ -64,9 +65,11 @@ def listener_factory():
         lis.close()
 
 
-def player(spawn, bag, *params, remap=()):
+def player(spawn, bag, *params, remap=(), wait=("wait_for_topics:=[\"*\"]",)):
     cmd = [PY, "-m", "smooth_constraint_control.recording.player_node", "--ros-args",
            "-p", f"bag:={bag}", "-p", "wait_for_subscribers:=30.0"]
+    for p in wait:
+        cmd += ["-p", p]
     for p in params:
         cmd += ["-p", p]
     for r in remap:
@@ -106,6 +109,45 @@ def test_fast_replay_filtered_remapped_with_generated_clock(spawn, tmp_path, lis
     clock = lis.clock()  # generated from the log times: one per new time, strictly advancing
     assert clock == [clock_ns(k) for k in range(rounds)]
     assert lis.got[contract.JOINT_STATES] == [] and lis.got[contract.CONTACT_WRENCH] == []
+
+
+def test_by_default_it_waits_for_one_late_subscriber_and_says_so(spawn, tmp_path, listener_factory):
+    """wait_for_topics ["any"] (the default): a listener of /clock alone, started after the
+    player, gets every /clock of the bag; the player said what it waited for and what came."""
+    rounds = 50
+    bag = make_bag(tmp_path / "golden", rounds)
+    proc = player(spawn, bag, "rate:=0.0", wait=())
+    time.sleep(2.0)                      # the player is up and waiting, nobody listens yet
+    assert proc.poll() is None
+    lis = listener_factory({contract.CLOCK: contract.TOPIC_TYPES[contract.CLOCK]})
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0, out
+    assert "waiting up to 30 s for a subscriber on any replayed topic" in out, out
+    assert "subscribed: ['/clock']; playing" in out, out
+    assert wait_for(lambda: len(lis.got[contract.CLOCK]) >= rounds, timeout=20)
+    assert lis.clock() == [clock_ns(k) for k in range(rounds)]
+
+
+def test_a_listed_topic_without_subscriber_is_waited_for_then_named(spawn, tmp_path, listener_factory):
+    bag = make_bag(tmp_path / "golden", 5)
+    lis = listener_factory({contract.CLOCK: contract.TOPIC_TYPES[contract.CLOCK]})
+    proc = spawn([PY, "-m", "smooth_constraint_control.recording.player_node", "--ros-args",
+                  "-p", f"bag:={bag}", "-p", "wait_for_subscribers:=3.0", "-p", "rate:=0.0",
+                  "-p", "wait_for_topics:=[/joint_states, /not_in_the_bag]"])
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0, out
+    assert "not replayed, not waited for: ['/not_in_the_bag']" in out, out
+    assert "no subscriber after 3 s on ['/joint_states']; playing" in out, out
+    assert wait_for(lambda: len(lis.got[contract.CLOCK]) >= 1, timeout=20)
+
+
+@pytest.mark.parametrize("value", ['["any", "/clock"]', '["*", "any"]', '[""]'])
+def test_wait_for_topics_mixing_words_and_names_is_refused(spawn, tmp_path, value):
+    bag = make_bag(tmp_path / "golden", 2)
+    proc = spawn([PY, "-m", "smooth_constraint_control.recording.player_node", "--ros-args",
+                  "-p", f"bag:={bag}", "-p", f"wait_for_topics:={value}"])
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and "wait_for_topics" in out and "Traceback" not in out, out
 
 
 def test_missing_bag_is_an_error(spawn, tmp_path):

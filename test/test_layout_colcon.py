@@ -85,6 +85,18 @@ def test_ament_index_and_share_files(workspace):
     assert Path(out.stdout.strip()) == share / "urdf" / "kuka_lwr4plus.urdf"
 
 
+def test_the_install_step_precompiled_the_kernels(workspace):
+    """setup.py's install step compiled the numba kernels into numba's cache beside the installed
+    sources (system/precompile.py): a node's first start loads them instead of compiling them."""
+    ws, _, build = workspace
+    site = next((ws / "install" / PKG / "lib").glob("python3*/site-packages"))
+    for module in ("whole_body_controller/compiled", "constraint_smoother/solvers/compiled_box_qp"):
+        folder = site / Path(module).parent / "__pycache__"
+        index = list(folder.glob(f"{Path(module).name}.*.nbi"))
+        data = list(folder.glob(f"{Path(module).name}.*.nbc"))
+        assert index and data, f"no numba cache for {module} in {folder}"
+
+
 @pytest.mark.parametrize("exe", EXECUTABLES)
 def test_executable_runs_like_ros2_run(workspace, exe, spawn):
     ws, _, _ = workspace
@@ -106,7 +118,4 @@ def test_executable_runs_like_ros2_run(workspace, exe, spawn):
     finally:
         rclpy.shutdown(context=ctx)
     proc.send_signal(signal.SIGINT)
-    # the node is in the graph before its controller is built: in this fresh install numba
-    # compiles the tick's kernels first (≈ 15 s cold here, more on a loaded machine), and the
-    # interrupt is handled when that returns to Python
     assert proc.wait(120) == 0, proc.stdout.read()

@@ -316,3 +316,100 @@ def test_a_rerun_writes_the_same_table_and_metrics(tmp_path):
     doc = json.loads(texts[0][1])
     assert "controller_solve" not in doc["rows"]["e2_iv"]["metrics"]
     assert "wall_time" not in doc["rows"]["e2_iv"]
+
+
+def test_a_rerun_whose_numbers_agree_keeps_the_committed_files(tmp_path):
+    """What is committed is what any machine reproduces: a metrics.json whose numbers are within
+    report.AGREEMENT_* of a rerun's (another machine's last digits) is kept, and its table.md with
+    it; the rerun's own digits go to metrics.this_machine.json. A number further off, a changed
+    count or code hash, and the files are written."""
+    records, _ = runs.run_rows([rows.ROW_BY_KEY["e2_iv"]], tmp_path, in_process=True,
+                               duration=1.2, progress=False)
+    report.write_report(tmp_path, records, say=lambda _m: None)
+    machine = (tmp_path / report.MACHINE_METRICS).read_text()
+    assert (tmp_path / "metrics.json").read_text() == machine
+    doc = json.loads(machine)
+    m = doc["rows"]["e2_iv"]["metrics"]
+    assert isinstance(m["max_abs_tau_dot"], float) and m["max_abs_tau_dot"] > 1.0
+
+    def committed(change):
+        d = json.loads(machine)
+        change(d["rows"]["e2_iv"]["metrics"])
+        (tmp_path / "metrics.json").write_text(json.dumps(d, indent=1) + "\n")
+        (tmp_path / "table.md").write_text("the committed table\n")
+        return (tmp_path / "metrics.json").read_text()
+
+    said = []
+    other = committed(lambda m: m.update(max_abs_tau_dot=m["max_abs_tau_dot"] * (1 + 1e-12)))
+    report.write_report(tmp_path, records, say=said.append)
+    assert (tmp_path / "metrics.json").read_text() == other, "agreeing numbers: kept"
+    assert (tmp_path / "table.md").read_text() == "the committed table\n"
+    assert (tmp_path / report.MACHINE_METRICS).read_text() == machine
+    assert len(said) == 1 and "kept" in said[0] and "max_abs_tau_dot" in said[0], said
+    for change in (lambda m: m.update(max_abs_tau_dot=m["max_abs_tau_dot"] * (1 + 1e-6)),
+                   lambda m: m.update(qp_failures=m["qp_failures"] + 1)):
+        committed(change)
+        report.write_report(tmp_path, records, say=said.append)
+        assert (tmp_path / "metrics.json").read_text() == machine, "a real difference: written"
+        assert (tmp_path / "table.md").read_text() != "the committed table\n"
+    d = json.loads(machine)
+    d["rows"]["e2_iv"]["code"] = "another code"
+    (tmp_path / "metrics.json").write_text(json.dumps(d))
+    report.write_report(tmp_path, records, say=said.append)
+    assert (tmp_path / "metrics.json").read_text() == machine
+
+
+def test_largest_difference_compares_numbers_only_and_counts_exactly():
+    a = {"x": [1.0, 2.0, float("nan")], "n": 3, "s": "ok", "b": True, "none": None}
+    assert report.largest_difference(a, json.loads(json.dumps(a)))[0] == 0.0
+    near = report.largest_difference({"x": 1000.0}, {"x": 1000.0 + 1e-8})
+    assert near[0] <= 1.0 and near[1] == pytest.approx(1e-8) and near[2] == "x"
+    assert report.largest_difference({"x": 1000.0}, {"x": 1000.1})[0] > 1.0
+    for b in ({"n": 4}, {"n": 3.0001}, {"s": "no"}, {"b": False}, {"x": [1.0]},
+              {"x": float("inf")}, {"none": 0.0}):
+        key = next(iter(b))
+        assert report.largest_difference({key: a.get(key, 1.0)}, b) is None or \
+            report.largest_difference({key: a.get(key, 1.0)}, b)[0] > 1.0, b
+    assert report.largest_difference({"x": 1}, {"y": 1}) is None
+
+
+def test_check_says_which_rows_are_missing_or_partial(tmp_path, capsys):
+    records, _ = runs.run_rows([rows.ROW_BY_KEY["e2_iv"]], tmp_path, in_process=True,
+                               duration=1.2, progress=False)
+    report.write_report(tmp_path, records, say=lambda _m: None)
+    assert report.main(["--check", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "e2_iv: 1.2 s, not the scenario's 8.0 s" in out
+    assert "e2_i: missing" in out and "e1_baseline: missing" in out
+    assert report.main(["--check", str(tmp_path / "nothing")]) == 1
+
+
+def test_a_partial_run_goes_to_results_partial(tmp_path):
+    """--rows of some rows (or --duration, --set) without --results never writes over the full
+    results in results/: it goes to results/partial, and says so."""
+    import subprocess
+    proc = subprocess.run([*JOB, "--in-process", "--rows", "e2_iv", "--duration", "1.2",
+                           "--no-figures", "--no-progress"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "a partial run: its results go to results/partial" in proc.stdout
+    assert (tmp_path / "results" / "partial" / "metrics.json").is_file()
+    assert not (tmp_path / "results" / "metrics.json").exists()
+
+
+def test_a_figure_redrawn_to_the_same_picture_is_left_alone(tmp_path):
+    from smooth_constraint_control.study import plotting
+    path = tmp_path / "f.png"
+
+    def draw(y):
+        fig, ax = plotting.plt.subplots(figsize=(4, 3))
+        ax.plot([0.0, 1.0, 2.0], y)
+        return plotting.save(fig, path)
+
+    draw([0.0, 0.3, 1.0])
+    first = path.read_bytes()
+    mtime = path.stat().st_mtime_ns
+    draw([0.0, 0.3 + 1e-6, 1.0])             # a vertex 2e-4 px away: other bytes, the same picture
+    assert path.read_bytes() == first and path.stat().st_mtime_ns == mtime
+    draw([0.0, 0.31, 1.0])                   # 2 px away: another picture, written
+    assert path.read_bytes() != first

@@ -80,9 +80,9 @@ def test_box_qp_optimum_satisfies_kkt_and_equals_daqp(seed, solve_box):
 @pytest.mark.parametrize("seed", range(60))
 def test_the_compiled_loop_takes_the_reference_loops_steps(seed):
     """The same iterates as the NumPy loop, bit for bit: partition, iterations, x (the same
-    LAPACK routine on the same numbers, the sums in the same order), from cold and warm starts,
-    bandwidths 1 (LAPACK's ptsv), 2 and 3 (pbsv), the free set in runs and scattered, also when
-    it does not converge in the iterations allowed."""
+    banded Cholesky loop on the same numbers, the sums in the same order), from cold and warm
+    starts, bandwidths 1, 2 and 3, the free set in runs and scattered, also when it does not
+    converge in the iterations allowed."""
     if not box.warm_up():
         pytest.skip("numba is not installed")
     rng = np.random.default_rng(100 + seed)
@@ -137,8 +137,6 @@ def test_a_compiled_loop_that_fails_to_load_leaves_the_numpy_loop(monkeypatch):
     import constraint_smoother.solvers as solvers
 
     class Broken:
-        ROUTINES = None
-
         @staticmethod
         def solve(*args):
             raise RuntimeError("no LLVM here")
@@ -154,7 +152,7 @@ def test_a_compiled_loop_that_fails_to_load_leaves_the_numpy_loop(monkeypatch):
 
 
 def test_a_matrix_not_positive_definite_fails_on_both_paths(solve_box):
-    """H with a negative pivot on the free set: no point, on either path (LAPACK's info > 0)."""
+    """H with a negative pivot on the free set: no point, on either path (a pivot ≤ 0)."""
     H = np.diag([1.0, -1.0, 2.0, 3.0])
     ab = box.band_of([np.diagonal(H, d).copy() for d in range(2)])
     res = solve_box(ab, np.ones(4), np.full(4, -5.0), np.full(4, 5.0))

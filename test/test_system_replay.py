@@ -35,6 +35,8 @@ NAMES = sorted(golden_manifest())
 PREVIEWS = (contract.FORCE_LIMIT_PREVIEW, contract.OBSTACLE_PREVIEW)
 SMOOTHED = (contract.SMOOTHED_FORCE_LIMITS, contract.SMOOTHED_OBSTACLES,
             contract.SMOOTHED_OBSTACLE_RADII)
+#: the test is the only reader of the node's answers: its first answer waits for nobody else
+NO_GATE = ("start_gate:=['']",)
 
 
 def _by_stamp(bag, topic_list):
@@ -66,7 +68,10 @@ def _numbers(value, path=""):
 
 
 def max_difference(type_name: str, got: bytes, want: bytes) -> float:
-    """Max |difference| of the numbers of two serialized messages (same structure, same texts)."""
+    """Max |difference| of the numbers of two serialized messages (same structure, same texts);
+    0 for the same bytes (the usual case: the replay is bit-identical)."""
+    if bytes(got) == bytes(want):
+        return 0.0
     cls = contract.message_class(type_name)
     a = _numbers(readers.to_plain(deserialize_message(got, cls)))
     b = _numbers(readers.to_plain(deserialize_message(want, cls)))
@@ -99,7 +104,7 @@ def test_smoother_replay_gives_the_recorded_smoothed_topics(name, spawn, tmp_pat
     for topic in smoothed:
         p.listen(topic, raw=True)
     spawn(node_cmd("constraint_smoother", spec["scenario"], tmp_path, method=spec["method"],
-                   duration=spec["duration"]))
+                   duration=spec["duration"], params=NO_GATE))
     assert p.wait_matched({contract.CLOCK: 1, **{t: 1 for t in previews}},
                           {t: 1 for t in smoothed}), "constraint_smoother not discovered"
     p.wait(lambda: False, 0.5)  # the smoother's side of the matching too
@@ -133,7 +138,7 @@ def test_controller_replay_gives_the_recorded_commands(name, spawn, tmp_path, pa
     p = participant
     p.listen(contract.EFFORT_COMMANDS)
     spawn(node_cmd("whole_body_controller", spec["scenario"], tmp_path, method=spec["method"],
-                   duration=spec["duration"]))
+                   duration=spec["duration"], params=NO_GATE))
     assert p.wait_matched({contract.CLOCK: 1, contract.JOINT_STATES: 1, contract.CONTACT_WRENCH: 1,
                            **{t: 1 for t in smoothed}}, {contract.EFFORT_COMMANDS: 1}), \
         "whole_body_controller not discovered"

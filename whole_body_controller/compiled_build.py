@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from smooth_constraint_control.qp_support import fixed_order as fo
+
 from . import native_update
 from .bound_inputs import ObstacleState
 
@@ -232,7 +234,7 @@ class CompiledBuild:
                 row[9:11] = o.radius, o.radius_rate
         if not self.lay[self.k.ROTATION_ERROR]:     # (else the kernel writes it: C++ log3)
             fs = st.frames[c.config.task_frame]
-            self.e_rot[:] = pin.log3(c.reference.rotation.dot(fs.rotation.T))  # .dot: less overhead
+            self.e_rot[:] = pin.log3(fo.matmul(c.reference.rotation, fs.rotation.T))
         has_prev = qdd_prev is not None
         if has_prev:
             self.qdd_prev[:] = qdd_prev

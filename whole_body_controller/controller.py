@@ -30,6 +30,7 @@ import pinocchio as pin
 
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.models.robot_model import RobotModel
+from smooth_constraint_control.qp_support import fixed_order as fo
 
 from .bound_inputs import ObstacleState
 from .compiled_build import CompiledBuild, load_kernels, warm_up
@@ -298,7 +299,7 @@ class WholeBodyController:
         if self._pw_key != key:
             if cfg.in_contact:
                 n = cfg.normals()[0]
-                n = n / np.linalg.norm(n)
+                n = n / fo.norm(n)
                 self._pw = np.eye(3) - np.outer(n, n)
             else:
                 self._pw = np.eye(3)
@@ -316,7 +317,7 @@ class WholeBodyController:
         Infinite bounds are clipped to ±1e30 (OSQP's infinity), which no |A x| reaches, so they
         are never at a bound: the same set as masking them out, with fewer numpy calls."""
         pb = self.problem
-        ax = pb.A @ x
+        ax = fo.matmul(pb.A, x)
         if slack is not None:
             ax += slack
         lu = np.vstack((pb.l, pb.u)) if pb._lu is None else pb._lu

@@ -16,6 +16,7 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from smooth_constraint_control.contract.bound_msgs import WORLD_FRAME, time_from_msg
+from smooth_constraint_control.qp_support import fixed_order as fo
 
 from .bound_inputs import ERROR, OK, WARN, Issue
 from .lockstep import PendingState
@@ -103,7 +104,7 @@ def normal_force(force: np.ndarray, normal: np.ndarray, frame: str = WORLD_FRAME
     if frame not in (WORLD_FRAME, ""):
         return None, Issue(WARN, "contact_wrench",
                            f"contact_wrench: frame '{frame}' is not '{WORLD_FRAME}'; ignored")
-    return float(force @ (normal / np.linalg.norm(normal))), None
+    return fo.dot(force, normal / fo.norm(normal)), None
 
 
 def normal_force_from_msg(msg: WrenchStamped, normal: np.ndarray) -> tuple[float | None, Issue | None]:

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smooth_constraint_control.qp_support import fixed_order as fo
+
 
 @dataclass
 class ObstacleDistances:
@@ -47,7 +49,7 @@ def pair_quantities(Jw, S, activation_distance, c, dist, p_, res_k, V, Acc,
     rows = np.empty((len(dist), 6))
     rows[:, :3] = n_
     np.einsum("ijk,pj,pk->pi", EPS, p_, n_, out=rows[:, 3:])   # p x n = -(n x p)
-    jac = rows @ Jw
+    jac = fo.matmul(rows, Jw)
     jac *= S                                                    # n^T J_p
     vel = np.einsum("pi,pi->p", rows, V)                        # n^T J_p q̇
     w = V[:, 3:]

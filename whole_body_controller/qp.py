@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from smooth_constraint_control.qp_support import fixed_order as fo
+
 INF = np.inf
 
 
@@ -155,11 +157,11 @@ class QPProblem:
 
     def violation(self, x: np.ndarray) -> np.ndarray:
         """Per-row constraint violation max(l - Ax, Ax - u, 0) of a candidate x."""
-        ax = self.A @ x
+        ax = fo.matmul(self.A, x)
         return np.maximum(np.maximum(self.l - ax, ax - self.u), 0.0)
 
     def objective(self, x: np.ndarray) -> float:
-        return float(0.5 * x @ self.P @ x + self.q @ x)
+        return 0.5 * fo.dot(x, fo.matmul(self.P, x)) + fo.dot(self.q, x)
 
     def save(self, path) -> None:
         np.savez(path, P=self.P, q=self.q, A=self.A, l=self.l, u=self.u,

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smooth_constraint_control.qp_support import fixed_order as fo
+
 from .tasks.frame_task import FrameReference
 
 
@@ -25,7 +27,7 @@ class SinusoidReference:
 
     def __post_init__(self):
         a = np.asarray(self.axis, float)
-        n = np.linalg.norm(a)
+        n = fo.norm(a)
         self.axis = a / n if n > 0 else np.zeros(3)
 
     def configure(self, cfg) -> None:

@@ -42,6 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 from smooth_constraint_control.models.robot_model import RobotModel
+from smooth_constraint_control.qp_support import fixed_order as fo
 
 from . import native_update
 from .obstacle_pairs import EPS as _EPS
@@ -132,7 +133,7 @@ class RobotState:
                 rad.append(float(np.hypot(shape.radius, getattr(shape, "halfLength", 0.0))))
             elif isinstance(shape, coal.Box):
                 off.append(np.array(g.placement.translation))
-                rad.append(float(np.linalg.norm(shape.halfSide)))
+                rad.append(fo.norm(shape.halfSide))
             else:  # meshes and other shapes: their local AABB's bounding sphere
                 shape.computeLocalAABB()
                 off.append(np.array(g.placement.act(np.asarray(shape.aabb_center))))
@@ -267,8 +268,8 @@ class RobotState:
             return
         S = self._support_f
         U = S * self.qd                       # q̇ restricted to each primitive's chain
-        V = U @ d.J.T                         # (v at the world origin; ω) per primitive
-        Acc = U @ d.dJ.T                      # (a at the world origin; α) per primitive, q̈ = 0
+        V = fo.matmul(U, d.J.T)               # (v at the world origin; ω) per primitive
+        Acc = fo.matmul(U, d.dJ.T)            # (a at the world origin; α) per primitive, q̈ = 0
         for oid, c in present:
             res_k = self._results[oid]
             dist = np.array([r.min_distance for r in res_k])
@@ -300,7 +301,7 @@ class RobotState:
                           self._scratch):
                 U = S * qd
                 ref = self._pairs_numpy(np.asarray(c, float), dist.copy(), p_.copy(), res_k,
-                                        U @ J.T, U @ dJ.T, radius)
+                                        fo.matmul(U, J.T), fo.matmul(U, dJ.T), radius)
                 for name in ("normal", "jacobian", "velocity", "bias", "active"):
                     np.copyto(getattr(self._pair_views[oid], name), getattr(ref, name))
             self.obstacles[oid] = self._pair_views[oid]
@@ -345,15 +346,15 @@ class RobotState:
                 S = self._support[cand]
                 nv = self.nv
                 rows = np.hstack([n_, -np.einsum("ijk,pj,pk->pi", _EPS, n_, p_)])  # [n; -(n x p)]
-                R = rows @ np.hstack([Jw, dJw])
+                R = fo.matmul(rows, np.hstack([Jw, dJw]))
                 jk = R[:, :nv] * S                            # n^T J_p
                 # n^T J̇_p q̇ = [n; -(n x p)]^T J̇ S q̇ + n^T(ω x v_p)  (a_p formula above)
-                V = (S * qd) @ Jw.T                           # (v at the world origin, ω) per primitive
+                V = fo.matmul(S * qd, Jw.T)                   # (v at the world origin, ω) per primitive
                 w = V[:, 3:]
                 vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", _EPS, w, p_)  # witness point velocity
-                bias[cand] = (R[:, nv:] * S) @ qd + np.einsum("ijk,pi,pj,pk->p", _EPS, n_, w, vp)
+                bias[cand] = fo.matmul(R[:, nv:] * S, qd) + np.einsum("ijk,pi,pj,pk->p", _EPS, n_, w, vp)
                 jac[cand] = jk
-                vel[cand] = jk @ qd
+                vel[cand] = fo.matmul(jk, qd)
                 dist[cand] = dl
                 nrm[cand] = n_
                 wit[cand] = p_

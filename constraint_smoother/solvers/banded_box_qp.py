@@ -8,7 +8,8 @@ overshoot cap are bounds on the variables). A dense solver (DAQP) factorises the
 O(N²)–O(N³) per tick, 31× from N = 50 to 300 (``benchmarks/smoother_tick.py``). No solver on the
 package registries here exploits a band with box constraints exactly (PIQP's interior point,
 tried: plans up to 13 mm from the optimum at ρ ≈ 1e7), so the outer loop is written here and every
-linear solve is LAPACK's banded Cholesky (``scipy.linalg.solveh_banded``, ``pbsv``).
+linear solve is a banded Cholesky factorisation (:mod:`.banded_cholesky`: LAPACK's ``pbsv``
+arithmetic in one fixed order, so that the plans do not depend on the CPU's BLAS kernel).
 
 Method: the primal-dual active set (semismooth Newton) method of Hintermüller, Ito and Kunisch
 (SIAM J. Optim. 13(3), 2002). With a partition of the variables into L (at l), U (at u) and F:
@@ -29,10 +30,10 @@ import warnings
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg as sla
+
+from .banded_cholesky import solve_in_place
 
 LOWER, FREE, UPPER = -1, 0, 1
-_PBSV, _PTSV = sla.get_lapack_funcs(("pbsv", "ptsv"), (np.zeros((2, 2)),))   # float64
 
 
 class BoxResult(NamedTuple):
@@ -89,18 +90,10 @@ def sub_band(ab: np.ndarray, idx: np.ndarray) -> np.ndarray:
 
 
 def _solve(ab: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """H x = rhs by banded Cholesky (LAPACK ``pbsv``/``ptsv``; a 1×1 system directly)."""
-    if rhs.size == 1:
-        if not ab[-1, 0] > 0:
-            raise np.linalg.LinAlgError("not positive definite")
-        return rhs / ab[-1]
-    # the LAPACK calls of scipy.linalg.solveh_banded, without its ≈ 15 µs of argument checks
-    if ab.shape[0] == 2:
-        _d, _e, x, info = _PTSV(ab[1], ab[0, 1:].conj(), rhs, False, False, False)
-    else:
-        _c, x, info = _PBSV(ab, rhs, lower=0, overwrite_ab=0, overwrite_b=0)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"banded Cholesky failed (LAPACK info {info})")
+    """H x = rhs by the banded Cholesky factorisation (:mod:`.banded_cholesky`, on copies)."""
+    x = np.array(rhs, dtype=float)
+    if not solve_in_place(np.array(ab, dtype=float), ab.shape[1], x):
+        raise np.linalg.LinAlgError("not positive definite")
     return x
 
 
@@ -122,7 +115,7 @@ def solve_box_qp(ab: np.ndarray, g: np.ndarray, l: np.ndarray, u: np.ndarray,
     part = np.zeros(n, dtype=np.int8) if partition is None else partition.astype(np.int8)
     x = np.empty(n)
     status, it = kernel.solve(_plain(ab), _plain(g), _plain(l), _plain(u), part, int(max_iter),
-                              float(tol), x, kernel.ROUTINES)
+                              float(tol), x)
     if status == kernel.CONVERGED:
         return BoxResult(True, x, part, it)
     if status == kernel.NOT_FINITE:
@@ -147,7 +140,7 @@ def _compiled():
     """The compiled module, or None without numba: imported, and its loop compiled (or loaded
     from numba's cache: ≈ 4 s the first time in a fresh clone, ≈ 0.5 s with the import after)
     by one solve of a 2-variable problem, on the first call (:func:`warm_up`). Any failure to
-    import or compile it (a broken numba, a SciPy without ``cython_lapack``) leaves the NumPy
+    import or compile it (a broken numba) leaves the NumPy
     loop in use, with a warning."""
     if not _KERNEL:
         kernel = None
@@ -155,7 +148,7 @@ def _compiled():
             from . import compiled_box_qp as kernel   # lazy: numba is optional
             x = np.empty(2)
             kernel.solve(np.array([[0.0, -1.0], [2.0, 2.0]]), np.ones(2), np.zeros(2),
-                         np.full(2, np.inf), np.zeros(2, np.int8), 5, 1e-12, x, kernel.ROUTINES)
+                         np.full(2, np.inf), np.zeros(2, np.int8), 5, 1e-12, x)
         except ImportError:
             kernel = None
         except Exception as exc:  # noqa: BLE001 - the reference loop is always there

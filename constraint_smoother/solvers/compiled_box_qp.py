@@ -1,17 +1,15 @@
 """The banded box QP's active-set loop compiled (numba, optional): :func:`solve` is
-:func:`.banded_box_qp.solve_box_qp_reference` line for line, each linear solve the same LAPACK
-routine on the same numbers (``dpbsv``; ``dptsv`` for a bandwidth of 1; a 1×1 system by a
-division), called from compiled code through SciPy's ``cython_lapack`` by its address
-(qp_support.native_call), and every sum in the same order, so both give the same iterates: the
-same partitions, iterations and x (test_smoother_banded.py checks it on random problems).
+:func:`.banded_box_qp.solve_box_qp_reference` line for line, each linear solve the same banded
+Cholesky loop (:func:`.banded_cholesky.solve_in_place`, compiled here, run as Python there) on the
+same numbers, and every sum in the same order, so both give the same iterates: the same
+partitions, iterations and x (test_smoother_banded.py checks it on random problems).
 
 Why: a PDAS iteration at N = 150 costs ≈ 100 µs of NumPy calls (the band's matrix-vector
-products, the sub-band of the free set, the partition rule) around a ≈ 12 µs banded
-factorisation; compiled, ≈ 19 µs (10 iterations: 1025 → 191 µs; ``benchmarks/smoother_tick.py``
-measures the smoother tick with and without it). :mod:`.banded_box_qp` uses this module when
-numba is installed. numba's cache follows this file only: a change of
-:mod:`smooth_constraint_control.qp_support.native_call` needs this file touched (or the cache
-in ``__pycache__`` removed) to be compiled in.
+products, the sub-band of the free set, the partition rule) around the banded factorisation;
+compiled, ≈ 19 µs (``benchmarks/smoother_tick.py`` measures the smoother tick with and without
+it). :mod:`.banded_box_qp` uses this module when numba is installed. numba's cache follows this
+file only: a change of :mod:`.banded_cholesky` needs this file touched (or the cache in
+``__pycache__`` removed) to be compiled in.
 """
 
 from __future__ import annotations
@@ -20,18 +18,14 @@ import math
 
 import numba
 import numpy as np
-from numba.extending import get_cython_function_address
 
-from smooth_constraint_control.qp_support.native_call import call_c
+from .banded_cholesky import solve_in_place
 
 LOWER, FREE, UPPER = -1, 0, 1
 CONVERGED, NOT_CONVERGED, FACTORISATION_FAILED, NOT_FINITE, NAN_BOUND = 1, 0, -1, -2, -3
-#: LAPACK's banded solvers in SciPy (the ones scipy.linalg.solveh_banded calls)
-ROUTINES = np.array([get_cython_function_address("scipy.linalg.cython_lapack", name)
-                     for name in ("dpbsv", "dptsv")], dtype=np.int64)
-PBSV, PTSV = 0, 1
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+_cholesky = _jit(solve_in_place)
 
 
 @_jit
@@ -49,41 +43,21 @@ def _matvec(ab, x, y):
 
 
 @_jit
-def _factor_solve(ab, free, m, rhs, band, diag, off, ints, uplo, routines):
-    """rhs := H[free, free]^-1 rhs (the first m entries), as banded_box_qp._solve: LAPACK on the
-    sub-band (Fortran order in ``band``: column j of the free set, row k - d its entry at
-    distance d). False if the matrix is not positive definite."""
+def _factor_solve(ab, free, m, rhs, band):
+    """rhs := H[free, free]^-1 rhs (the first m entries), as banded_box_qp._solve: the sub-band of
+    the free set copied into ``band`` (its column j, row k - d: the entry at distance d), then
+    factorised there. False if the matrix is not positive definite."""
     k = ab.shape[0] - 1
-    if m == 1:
-        h = ab[k, free[0]]
-        if not h > 0.0:
-            return False
-        rhs[0] = rhs[0] / h
-        return True
-    if k == 1:          # dptsv(n, nrhs, d, e, b, ldb, info): d the diagonal, e the one above
-        for j in range(m):
-            diag[j] = ab[1, free[j]]
-        for j in range(1, m):
-            off[j - 1] = ab[0, free[j]] if free[j] - free[j - 1] == 1 else 0.0
-        ints[0], ints[1], ints[2], ints[3] = m, 1, m, 0
-        call_c(routines[PTSV], (ints[0:].ctypes.data, ints[1:].ctypes.data, diag.ctypes.data,
-                                off.ctypes.data, rhs.ctypes.data, ints[2:].ctypes.data,
-                                ints[3:].ctypes.data))
-        return ints[3] == 0
-    for j in range(m):   # dpbsv(uplo, n, kd, nrhs, ab, ldab, b, ldb, info)
-        band[j, k] = ab[k, free[j]]
+    for j in range(m):
+        band[k, j] = ab[k, free[j]]
         for d in range(1, k + 1):
             dist = free[j] - free[j - d] if j >= d else k + 1
-            band[j, k - d] = ab[k - dist, free[j]] if dist <= k else 0.0
-    ints[0], ints[1], ints[2], ints[3], ints[4], ints[5] = m, k, 1, k + 1, m, 0
-    call_c(routines[PBSV], (uplo.ctypes.data, ints[0:].ctypes.data, ints[1:].ctypes.data,
-                            ints[2:].ctypes.data, band.ctypes.data, ints[3:].ctypes.data,
-                            rhs.ctypes.data, ints[4:].ctypes.data, ints[5:].ctypes.data))
-    return ints[5] == 0
+            band[k - d, j] = ab[k - dist, free[j]] if dist <= k else 0.0
+    return _cholesky(band, m, rhs)
 
 
 @_jit
-def solve(ab, g, l, u, part, max_iter, tol, x, routines):
+def solve(ab, g, l, u, part, max_iter, tol, x):
     """The box QP from the start partition ``part`` (int8, rewritten: the final partition),
     x the optimum clipped onto [l, u] when converged. Returns (status, iterations): CONVERGED,
     NOT_FINITE (converged on a non-finite x), NOT_CONVERGED in max_iter, FACTORISATION_FAILED
@@ -105,10 +79,7 @@ def solve(ab, g, l, u, part, max_iter, tol, x, routines):
     hx, rhs = np.empty(n), np.empty(n)
     free = np.empty(n, np.int64)
     new = np.empty(n, np.int8)
-    band, diag, off = np.empty((n, k + 1)), np.empty(n), np.empty(n)
-    ints = np.empty(8, np.int32)          # LAPACK's integer arguments (by address)
-    uplo = np.empty(1, np.uint8)
-    uplo[0] = 85                          # 'U': the upper band
+    band = np.empty((k + 1, n))
     for it in range(1, max_iter + 1):
         m = 0
         for i in range(n):
@@ -124,7 +95,7 @@ def solve(ab, g, l, u, part, max_iter, tol, x, routines):
             _matvec(ab, x, hx)
             for j in range(m):
                 rhs[j] = -(g[free[j]] + hx[free[j]])
-            if not _factor_solve(ab, free, m, rhs, band, diag, off, ints, uplo, routines):
+            if not _factor_solve(ab, free, m, rhs, band):
                 return FACTORISATION_FAILED, it
             for j in range(m):
                 x[free[j]] = rhs[j]

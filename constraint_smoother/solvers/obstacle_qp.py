@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from smooth_constraint_control.qp_support import fixed_order as fo
 from smooth_constraint_control.qp_support import daqp_sense
 
 from . import banded_box_qp as box
@@ -92,7 +93,8 @@ class AxisModel:
 
     def gradient(self, P0, xm, w):
         """(tracking part, jerk part) of the gradient at p = 0 (condensed form: their sum)."""
-        return self.FxT @ (w * (self.Ex @ P0 - xm)), self.rho * (self.FjT @ (self.Ej @ P0))
+        return (self.FxT @ (w * (fo.matmul(self.Ex, P0) - xm)),
+                self.rho * (self.FjT @ fo.matmul(self.Ej, P0)))
 
     def hessian(self, w) -> np.ndarray:
         """Dense H = Fxᵀ diag(a) Fx + ρ FjᵀFj of the condensed problem (from its band)."""
@@ -113,7 +115,7 @@ class AxisModel:
         return sla.solveh_banded(ab, -(g1 + g2), check_finite=False)
 
     def scaled_jerk(self, P0, p):
-        return self.sr * (self.Ej @ P0 + self.Fj @ p)
+        return self.sr * (fo.matmul(self.Ej, P0) + self.Fj @ p)
 
 
 class AxisQp:
@@ -218,7 +220,7 @@ class AxisQp:
         it = it0
         if keep.size:
             H = self._reduced_hessian()
-            gr = g[keep] + H[np.ix_(keep, np.flatnonzero(fixed))] @ l[fixed]
+            gr = g[keep] + fo.matmul(H[np.ix_(keep, np.flatnonzero(fixed))], l[fixed])
             sense = np.zeros(keep.size, dtype=np.intc)
             if warm is not None:
                 wk = warm[keep]
@@ -275,7 +277,7 @@ class AxisQp:
                         and np.all(s * pu <= cap + FEAS_TOL * (1 + np.abs(b))))
         sparse = self.solver == "osqp_sparse"
         if sparse:
-            beq = m.sr * (m.Ej @ P0)
+            beq = m.sr * fo.matmul(m.Ej, P0)
             q = np.concatenate([g1, np.zeros(N)])
             l = np.concatenate([beq, b])
             u = np.concatenate([beq, cap])

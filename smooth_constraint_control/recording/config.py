@@ -61,9 +61,13 @@ class PlayerConfig(NodeConfig):
                             "possible", min=0.0, max=1e6)
     clock: str = parameter("auto", "/clock source: auto, generated, recorded or none",
                            choices=CLOCK_MODES)
-    wait_for_subscribers: float = parameter(0.0, "Max wait [s] for a subscriber on every replayed "
-                                            "topic before starting; 0 = start at once", min=0.0,
-                                            max=3600.0)
+    wait_for_subscribers: float = parameter(0.0, "Max wait [s] before the first message for the "
+                                            "subscribers of wait_for_topics; 0 = start at once",
+                                            min=0.0, max=3600.0)
+    wait_for_topics: tuple = parameter(["any"], "What wait_for_subscribers waits for: [\"any\"] = "
+                                       "one subscriber on any replayed topic (/clock included), "
+                                       "[\"*\"] = one on every replayed topic, or topic names "
+                                       "= one on each of them")
     qos_depth: int = parameter(1000, "Minimum history depth of each publisher (raised to the "
                                "topic's message count)", min=1, max=10000000)
     ack_timeout: float = parameter(10.0, "Max wait [s] at the end for subscribers to acknowledge",
@@ -72,3 +76,6 @@ class PlayerConfig(NodeConfig):
     def check(self) -> None:
         if not self.topics or not all(self.topics):
             raise ConfigError(f"topics {list(self.topics)!r}: give topic names or [\"*\"]")
+        w = list(self.wait_for_topics)
+        if not w or not all(w) or (len(w) > 1 and ({"any", "*"} & set(w))):
+            raise ConfigError(f"wait_for_topics {w!r}: [\"any\"], [\"*\"] or topic names")

@@ -10,8 +10,10 @@ CDR bytes (``Publisher.publish(bytes)`` on a publisher of the recorded type): no
   before the subscribers acknowledged it; at the end the player waits for every acknowledgement
   (``ack_timeout``) and exits 0. A subscriber whose history is shorter than a burst can still
   miss messages (as with ``ros2 bag play``): give it a deep history.
-- ``wait_for_subscribers`` > 0: before the first message, wait up to that many seconds until
-  every replayed topic has a subscriber.
+- ``wait_for_subscribers`` > 0: before the first message, wait up to that many seconds for the
+  subscribers ``wait_for_topics`` names: ``["any"]`` (the default) one subscriber on any replayed
+  topic, ``["*"]`` one on every replayed topic, else one on each listed topic. The player says
+  what it waits for, and what it got when the wait ends.
 - ``/clock``: ``clock`` = ``auto`` replays the recorded ``/clock`` if the bag has it (exact sim
   times), else generates it; ``generated`` publishes ``/clock`` = the log time before the
   messages of each new log time (and drops the recorded ``/clock``); ``recorded`` replays the
@@ -106,14 +108,35 @@ class BagPlayer(Node):
     def _all_publishers(self):
         return list(self._pubs.values()) + ([self._clock_pub] if self._clock_pub else [])
 
+    def _awaited(self) -> dict:
+        """{topic: publisher} whose subscribers the wait is for (every replayed one for "any" and
+        "*"; a listed topic not replayed is reported and not waited for)."""
+        pubs = dict(self._pubs)
+        if self._clock_pub is not None:
+            pubs[CLOCK] = self._clock_pub
+        wanted = self._p.wait_for_topics
+        if wanted in (("any",), ("*",)):
+            return pubs
+        missing = sorted(set(wanted) - set(pubs))
+        if missing:
+            self.get_logger().warn(f"wait_for_topics: not replayed, not waited for: {missing}")
+        return {t: p for t, p in pubs.items() if t in wanted}
+
     def _wait_for_subscribers(self, timeout: float) -> None:
+        pubs = self._awaited()
+        any_one = self._p.wait_for_topics == ("any",)
+        what = "a subscriber on any replayed topic" if any_one else \
+            f"a subscriber on each of {sorted(pubs)}"
+        self.get_logger().info(f"waiting up to {timeout:g} s for {what}")
         deadline = time.monotonic() + timeout
-        while self._running():
-            lonely = [t for t, p in self._pubs.items() if p.get_subscription_count() == 0]
-            if not lonely:
+        while self._running() and pubs:
+            heard = [t for t, p in pubs.items() if p.get_subscription_count() > 0]
+            if (heard and any_one) or len(heard) == len(pubs):
+                self.get_logger().info(f"subscribed: {sorted(heard)}; playing")
                 return
             if time.monotonic() > deadline:
-                self.get_logger().warn(f"no subscriber after {timeout} s on {lonely}; playing")
+                lonely = sorted(set(pubs) - set(heard))
+                self.get_logger().warn(f"no subscriber after {timeout:g} s on {lonely}; playing")
                 return
             time.sleep(0.02)
 

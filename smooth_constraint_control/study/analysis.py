@@ -27,6 +27,7 @@ import pinocchio as pin
 
 from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
 from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.qp_support import fixed_order as fo
 from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
 from whole_body_controller.references import SinusoidReference
 from whole_body_controller.config import ControllerConfig
@@ -108,8 +109,8 @@ def tracking_error(x: np.ndarray, ref: np.ndarray, params: dict) -> np.ndarray:
     e = x - ref
     if cfg.in_contact:
         n = np.asarray(cfg.contact_normals[:3], float)
-        n = n / np.linalg.norm(n)
-        e = e - np.outer(e @ n, n)
+        n = n / fo.norm(n)
+        e = e - np.outer(fo.matmul(e, n), n)
     return e
 
 
@@ -151,7 +152,7 @@ def bound_gaps(series: RunSeries, scenario) -> dict:
 def normal_force(series: RunSeries, params: dict) -> np.ndarray:
     """(K,) measured contact force along the first contact's normal n (on the robot) [N]."""
     n = np.asarray(ControllerConfig.from_parameters(params["whole_body_controller"]).contact_normals[:3], float)
-    return series.contact_force @ (n / np.linalg.norm(n))
+    return fo.matmul(series.contact_force, n / fo.norm(n))
 
 
 def run_metrics(series: RunSeries, params: dict, distance, error, t_start: float = T_START, *,

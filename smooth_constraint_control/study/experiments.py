@@ -1,7 +1,7 @@
 """The main job: the paper's experiments E1 and E2 (Table I) and the alternatives, in one command.
 
     python -m smooth_constraint_control.study.experiments [--in-process] [--quick] [--results DIR]
-        [--rows e2_i,e2_iv] [--jobs 2] [--composed] [--resume] [--set controller.obstacle_dt=0.1]
+        [--rows e2_i,e2_iv] [--jobs N] [--no-composed] [--resume] [--set controller.obstacle_dt=0.1]
         [--report-only] [--no-figures]
 
 Each row of :data:`ROWS` is one run: over ROS in lockstep (``smooth_constraint_control.system.run``,
@@ -22,11 +22,14 @@ row of one scenario runs the same controller; only the smoother differs.
 
 ``--quick``: the same rows cut at :data:`QUICK_DURATION` (after the events that matter: E1's
 drops at 5 s and 6 s, E2's jumps at 3.8 s and 5.8 s), into ``DIR`` = ``results/quick`` by default.
+A partial run (``--rows`` naming some rows only, ``--duration``, ``--set``) goes to
+``results/partial`` by default, never over the committed full results in ``results/``.
 
 Before each run a line ``run k of N: <row> (<label>; <scenario>, method <m>)``, then a progress
 bar per run in sim seconds; ``--jobs N`` runs N ROS runs at once, each in its own ROS domain
-(then one bar over all runs, ``runs k/N done``); ``--composed`` runs each one's nodes in one
-process (``system.container``; the same bags, one core per run). Ctrl-C stops the running runs cleanly (every process
+(then one bar over all runs, ``runs k/N done``; default: 2, or 1 on a one-core machine), each
+one's nodes composed in one process (``system.container``; the same bags, one core per run;
+``--no-composed``: four processes per run). Ctrl-C stops the running runs cleanly (every process
 stopped, their partial bags removed) and keeps what finished: the table and figures are made
 from the finished rows; ``--resume`` reuses the finished rows of an earlier invocation made with
 the same rows, run length, configuration files and code (a hash of them is kept with each run;
@@ -38,6 +41,7 @@ default ``results/`` also writes the table into README.md's results section
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
@@ -52,7 +56,24 @@ from .layout import Layout
 from .rows import QUICK_DURATION, ROW_BY_KEY, ROWS, select_rows, with_sets
 from .runs import run_rows
 
-def main(argv: Sequence[str] | None = None) -> int:
+#: Runs at once by default: two (each one's nodes composed: one core per run), one on one core.
+DEFAULT_JOBS = min(2, os.cpu_count() or 1)
+
+
+def _results_dir(args) -> tuple[Path, bool]:
+    """(the results folder, whether the run is partial): --results, else results/quick with
+    --quick, results/partial for some rows only or with --duration or --set (said), results/."""
+    partial = ({r.key for r in select_rows(args.rows)} != {r.key for r in ROWS}
+               or args.duration is not None or bool(args.set))
+    results = Path(args.results or ("results/quick" if args.quick else
+                                     "results/partial" if partial else "results"))
+    if partial and args.results is None and not args.quick:
+        print(f"a partial run: its results go to {results} (results/ holds the full job; "
+              "--results DIR to choose)")
+    return results, partial
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--in-process", action="store_true",
                         help="run the closed loop in one process, without ROS")
@@ -66,17 +87,30 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="run length of every row [sim s] (a smoke test; default: the scenario's)")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.NAME=VALUE",
                         help="parameter override for every row (SECTION: controller, smoother, sim)")
-    parser.add_argument("--jobs", type=int, default=1, help="ROS runs at once (own ROS domain each)")
-    parser.add_argument("--composed", action="store_true",
-                        help="each ROS run's nodes in one process (system.container): the same bags")
+    parser.add_argument("--jobs", type=int, default=DEFAULT_JOBS,
+                        help=f"ROS runs at once, each in its own ROS domain (default {DEFAULT_JOBS})")
+    parser.add_argument("--composed", action=argparse.BooleanOptionalAction, default=True,
+                        help="each ROS run's nodes in one process (system.container; the same "
+                             "bags); --no-composed: four processes per run")
     parser.add_argument("--resume", action="store_true",
                         help="keep finished runs of an earlier invocation with the same code and parameters")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: table, metrics and figures of the runs already in DIR")
     parser.add_argument("--no-figures", action="store_true", help="table and metrics only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
-    results = Path(args.results or ("results/quick" if args.quick else "results"))
+    if args.jobs < 1:
+        parser.error(f"--jobs {args.jobs}: at least 1")
+    try:
+        results, partial = _results_dir(args)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
 
     def on_signal(_signum, _frame):
         raise KeyboardInterrupt
@@ -113,8 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"table: {results / 'table.md'}")
     print(f"metrics: {results / 'metrics.json'}")
     failed = [r.key for r in records if r.status != "ok"]
-    complete = (not interrupted and not failed and not args.quick and args.duration is None
-                and not args.set and len(records) == len(ROWS))
+    complete = not (interrupted or failed or args.quick or partial) and len(records) == len(ROWS)
     if complete and args.results is None:   # the full job into results/: README shows this table
         readme = SOURCE_ROOT / "README.md"
         try:

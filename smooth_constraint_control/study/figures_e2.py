@@ -26,6 +26,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.qp_support import fixed_order as fo
 
 from .analysis import T_START, TAU_DOT_YARDSTICK, RunAnalysis, scenario_and_params
 from .plotting import (JOINT_COLOURS, PANEL, ROW_STYLE, ROW_TITLE, jump_times, mark, plt, rate,
@@ -39,7 +40,7 @@ def _params(a: RunAnalysis) -> dict:
 
 def _axis(a: RunAnalysis) -> np.ndarray:
     e = np.asarray(_params(a)["whole_body_controller"]["sinusoid_axis"], float)
-    return e / np.linalg.norm(e)
+    return e / fo.norm(e)
 
 
 def _radius(a: RunAnalysis) -> float:
@@ -49,15 +50,15 @@ def _radius(a: RunAnalysis) -> float:
 def _side(a: RunAnalysis, e: np.ndarray) -> float:
     """+1 if the sphere is on the +e side of the tool (its near surface is centre − r), else −1."""
     s = a.series
-    return float(np.sign(np.dot(np.nanmean(s.obstacles[:, 0, :] - a.tool, axis=0), e)) or 1.0)
+    return float(np.sign(fo.dot(np.nanmean(s.obstacles[:, 0, :] - a.tool, axis=0), e)) or 1.0)
 
 
 def _near(a: RunAnalysis, e: np.ndarray, smoothed: bool) -> np.ndarray:
     """The sphere's surface facing the tool, along e: centre ∓ radius."""
     s = a.series
     if smoothed:
-        return s.obstacles_smoothed[:, 0, :] @ e - _side(a, e) * s.radii_smoothed[:, 0]
-    return s.obstacles[:, 0, :] @ e - _side(a, e) * _radius(a)
+        return fo.matmul(s.obstacles_smoothed[:, 0, :], e) - _side(a, e) * s.radii_smoothed[:, 0]
+    return fo.matmul(s.obstacles[:, 0, :], e) - _side(a, e) * _radius(a)
 
 
 def _keys(an: dict[str, RunAnalysis], table: E2Table) -> list[str]:
@@ -171,15 +172,15 @@ def _along_axis(ax, an: dict[str, RunAnalysis], keys: list[str], jumps: list[flo
         a, tail = an[k], row_tail(k)
         st = ROW_STYLE.get(tail, {})
         floor = tail == "floor"
-        ax.plot(a.series.t[w], (a.tool @ e)[w], color=st.get("color"), ls=st.get("ls"),
+        ax.plot(a.series.t[w], fo.matmul(a.tool, e)[w], color=st.get("color"), ls=st.get("ls"),
                 lw=4.0 if floor else 1.6, alpha=0.35 if floor else 1.0, zorder=2 if floor else 3)
         if tail not in ("i", "floor"):
             ax.plot(a.series.t[w], _near(a, e, True)[w], color=st.get("color"), ls=st.get("ls"),
                     lw=0.9, alpha=0.8)
-    ax.plot(s0.t[w], (a0.reference @ e)[w], color="k", lw=0.8, ls=(0, (4, 3)), zorder=4)
+    ax.plot(s0.t[w], fo.matmul(a0.reference, e)[w], color="k", lw=0.8, ls=(0, (4, 3)), zorder=4)
     mark(ax, jumps, s0.t[0], window=False)
     after = _near(a0, e, False)[w][-1]
-    tool = np.concatenate([(an[k].tool @ e)[w] for k in keys])
+    tool = np.concatenate([fo.matmul(an[k].tool, e)[w] for k in keys])
     ax.set_ylim(min(np.nanmin(tool), after) - 0.015, max(np.nanmax(tool), after) + 0.015)
     ax.set_xlim(s0.t[w][0], s0.t[w][-1])
     ax.set_xlabel("t [s]")
@@ -214,11 +215,11 @@ def fig_e2_path(an: dict[str, RunAnalysis], table: E2Table, path: Path) -> Path 
 def _position(ax, a: RunAnalysis, jumps) -> None:
     e = _axis(a)
     s = a.series
-    ax.plot(s.t, a.tool @ e, color="k", lw=1.3)
-    ax.plot(s.t, a.reference @ e, color="0.55", ls=(0, (4, 3)), lw=1.0)
+    ax.plot(s.t, fo.matmul(a.tool, e), color="k", lw=1.3)
+    ax.plot(s.t, fo.matmul(a.reference, e), color="0.55", ls=(0, (4, 3)), lw=1.0)
     ax.plot(s.t, _near(a, e, True), color="C1", lw=1.5)
     ax.step(s.t, _near(a, e, False), where="post", color="C3", lw=1.0, ls="--")
-    ref = a.reference @ e
+    ref = fo.matmul(a.reference, e)
     ax.set_ylim(np.nanmin(ref) - 0.06, np.nanmax(ref) + 0.06)
     ax.set_ylabel("y [m]")
     mark(ax, jumps, s.t[0])

@@ -71,12 +71,15 @@ _ANALYSIS = "smooth_constraint_control/study"
 
 
 def code_hash() -> str:
-    """Hash of the code and model a run executes (the four packages' sources and the URDF; the
-    study, which only reads results, is left out)."""
+    """Hash of the code and model a run executes (the four packages' sources, the C++ model
+    update and setup.py, which compiles it; the URDF; the study, which only reads results, is
+    left out)."""
     h = hashlib.sha256()
     files = [p for d in ("smooth_constraint_control", "constraint_smoother", "whole_body_controller",
                          "sim_bridge") for p in sorted((SOURCE_ROOT / d).rglob("*.py"))
              if not p.relative_to(SOURCE_ROOT).as_posix().startswith(_ANALYSIS)]
+    files += sorted((SOURCE_ROOT / "whole_body_controller" / "native").glob("*.cpp"))
+    files += [SOURCE_ROOT / "setup.py"]
     for p in files + sorted((SOURCE_ROOT / "urdf").glob("*.urdf")):
         h.update(p.relative_to(SOURCE_ROOT).as_posix().encode())
         h.update(p.read_bytes())

@@ -4,6 +4,7 @@ README (figures 11.5 in wide at 100 dpi, so 10-11 pt text reads at about 9 pt in
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Sequence
 
@@ -62,7 +63,32 @@ def rate(series) -> tuple[np.ndarray, np.ndarray]:
     return series.t[1:], np.diff(series.tau, axis=0) / series.dt
 
 
+#: Largest change of a pixel's channel (of 1) for a redrawing to be the figure on disk: a line
+#: moved by a small fraction of a pixel (numbers that agree to rounding, report.AGREEMENT_ABS)
+#: changes the antialiasing of the pixels along it by 1-2 levels of 255; a line moved by 0.1
+#: pixel, a label or a colour changes some by far more (measured on a 400 × 300 px plot: a
+#: vertex moved by 2e-4 px changed 76 pixels by 1 level, by 2e-2 px 419 pixels by up to 7).
+SAME_PICTURE = 2.5 / 255
+
+
 def save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI)
+    """Write ``fig`` to ``path`` (PNG), unless the file there is already this picture (no pixel
+    further from it than :data:`SAME_PICTURE`): a rerun on another machine leaves it untouched."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
     plt.close(fig)
+    new = buf.getvalue()
+    path = Path(path)
+    if not (path.is_file() and _same_picture(path.read_bytes(), new)):
+        path.write_bytes(new)
     return path
+
+
+def _same_picture(old: bytes, new: bytes) -> bool:
+    if old == new:
+        return True
+    try:
+        a, b = plt.imread(io.BytesIO(old), format="png"), plt.imread(io.BytesIO(new), format="png")
+    except (OSError, ValueError, SyntaxError):
+        return False
+    return a.shape == b.shape and float(np.abs(a - b).max(initial=0.0)) <= SAME_PICTURE

@@ -3,10 +3,14 @@ results section of README.md.
 
 :func:`write_report` writes ``table.md`` (Table I's layout with the paper's numbers as a reference
 row, the ratio to the floor row and the 1000 N m/s per-joint yardstick; E1; the alternatives;
-the targets of the main job, each with its measured value) and ``metrics.json``.
+the targets of the main job, each with its measured value) and ``metrics.json``. Where a
+``metrics.json`` is there already with the same rows, code and parameters and every number within
+:data:`AGREEMENT` of the new ones, it and ``table.md`` are kept as they are (what is committed is
+what any machine reproduces; the new numbers, to the last digit, go to :data:`MACHINE_METRICS`,
+which is not committed).
 
     python -m smooth_constraint_control.study.report --readme results
-    python -m smooth_constraint_control.study.report --check results   # made by this code?
+    python -m smooth_constraint_control.study.report --check results   # complete, made by this code?
 """
 
 from __future__ import annotations
@@ -22,13 +26,26 @@ from smooth_constraint_control.contract.paths import SOURCE_ROOT
 
 from .layout import code_hash
 from .analysis import T_START, TAU_DOT_YARDSTICK, RunAnalysis, analyse_all
-from .rows import PAPER_TABLE_I
+from .rows import PAPER_TABLE_I, ROWS, scenario_duration
 from .table import render_table, render_timing
 from .targets import targets
 
+#: How far a rerun's number may be from the committed one for the committed file to stand:
+#: |a - b| ≤ AGREEMENT_ABS + AGREEMENT_REL · max(|a|, |b|), in the metric's own unit. On one machine
+#: a run is bit-identical under every BLAS kernel, NumPy dispatch level and numba target
+#: (test_portable_numerics.py); what may still differ between machines is the C library's
+#: sin/cos/exp, which Pinocchio and MuJoCo call: with glibc's variants for a CPU without FMA
+#: (GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX512F,-AVX2,-FMA,-AVX) the torques moved by 1.8e-11 N m and
+#: the main job's metrics (in process, all 20 rows) by at most 1.8e-9 in absolute value.
+AGREEMENT_ABS, AGREEMENT_REL = 1e-6, 1e-9
+#: This machine's metrics, every digit (not committed): written by every report.
+MACHINE_METRICS = "metrics.this_machine.json"
+
+
 def write_report(results: str | Path, records: Sequence, *, quick: bool = False,
-                 jobs: int | None = None) -> dict[str, RunAnalysis]:
-    """Analyse the finished runs; write ``table.md`` and ``metrics.json``; return the analyses."""
+                 jobs: int | None = None, say=print) -> dict[str, RunAnalysis]:
+    """Analyse the finished runs; write ``table.md`` and ``metrics.json`` (or keep them: module
+    docstring) and :data:`MACHINE_METRICS`; return the analyses."""
     root = Path(results)
     root.mkdir(parents=True, exist_ok=True)
     an = analyse_all(list(records), root, jobs)
@@ -36,8 +53,6 @@ def write_report(results: str | Path, records: Sequence, *, quick: bool = False,
     durations = {}
     for r in records:
         durations[r.row.scenario.removesuffix(".yaml")] = r.duration
-    (root / "table.md").write_text(render_table(an, mode=modes[0], quick=quick, durations=durations)
-                                   + "\n")
     (root / "timing.md").write_text(render_timing(an))
     timing = {k: {"wall_time": a.record.wall_time,
                   **{n: a.metrics.get(n) for n in WALL_CLOCK}} for k, a in an.items()}
@@ -52,8 +67,64 @@ def write_report(results: str | Path, records: Sequence, *, quick: bool = False,
                         "metrics": {n: v for n, v in a.metrics.items() if n not in WALL_CLOCK}}
                     for k, a in an.items()},
            "targets": [t.to_dict() for t in targets(an)]}
-    (root / "metrics.json").write_text(json.dumps(doc, indent=1, default=_json_default) + "\n")
+    text = json.dumps(doc, indent=1, default=_json_default) + "\n"
+    (root / MACHINE_METRICS).write_text(text)
+    table = render_table(an, mode=modes[0], quick=quick, durations=durations) + "\n"
+    kept = _agreement_with(root / "metrics.json", json.loads(text))
+    if kept is not None and (root / "table.md").exists():
+        worst, where = kept
+        say(f"metrics.json and table.md kept: every number agrees with theirs (largest "
+            f"difference {worst:.1e}{' in ' + where if where else ''}); this machine's digits "
+            f"in {root / MACHINE_METRICS}")
+        return an
+    (root / "table.md").write_text(table)
+    (root / "metrics.json").write_text(text)
     return an
+
+
+def _agreement_with(path: Path, new: dict) -> tuple[float, str] | None:
+    """(largest difference, where) if the document at ``path`` has the structure, texts and
+    counts of ``new`` and every number agrees (:data:`AGREEMENT_ABS`, :data:`AGREEMENT_REL`);
+    else None."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    found = largest_difference(old, new)
+    return (found[1], found[2]) if found is not None and found[0] <= 1.0 else None
+
+
+def largest_difference(a, b, where: str = "") -> tuple[float, float, str] | None:
+    """(largest |a - b| / (AGREEMENT_ABS + AGREEMENT_REL max(|a|, |b|)) over two JSON values'
+    floats, that |a - b|, its path); None if anything else differs: keys, lengths, texts,
+    booleans, integers (counts), a NaN or an inf against a number."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return None
+        items = [(a[k], b[k], f"{where}.{k}" if where else k) for k in a]
+    elif isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return None
+        items = [(x, y, f"{where}[{i}]") for i, (x, y) in enumerate(zip(a, b))]
+    elif isinstance(a, float) or isinstance(b, float):
+        if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, (int, float)) \
+                or not isinstance(b, (int, float)):
+            return None
+        if a == b or (a != a and b != b):
+            return 0.0, 0.0, ""
+        if not (np.isfinite(a) and np.isfinite(b)):
+            return None
+        diff = abs(a - b)
+        return diff / (AGREEMENT_ABS + AGREEMENT_REL * max(abs(a), abs(b))), diff, where
+    else:
+        return (0.0, 0.0, "") if a == b and type(a) is type(b) else None
+    worst = (0.0, 0.0, "")
+    for x, y, w in items:
+        d = largest_difference(x, y, w)
+        if d is None:
+            return None
+        worst = max(worst, d, key=lambda v: v[0])
+    return worst
 
 
 #: Metrics that depend on the machine, not on the loop's numbers: written to ``timing.json`` (not
@@ -73,19 +144,48 @@ README_BEGIN = "<!-- results: generated from results/table.md by `python -m smoo
 
 
 README_END = "<!-- end of results -->"
+TESTS_BEGIN = ("<!-- tests: generated from results/tests.this_machine.json by "
+               "`python -m smooth_constraint_control.study.report --readme-tests` -->")
+TESTS_END = "<!-- end of tests -->"
+
+
+def tests_section(run: dict) -> str:
+    """README's line on the last whole-suite test run (test/conftest.py records it)."""
+    minutes, seconds = divmod(round(run["wall_time"]), 60)
+    load = run["load_average"]
+    counts = ", ".join(f"{run[k]} {k}" for k in ("passed", "failed", "skipped", "error") if run.get(k))
+    return (f"The last full `make test` here: {counts} of {run['collected']} in {minutes} min "
+            f"{seconds:02d} s ({run['date']}, commit {run['commit'] or '?'}; {run['cpus']} × "
+            f"{run['cpu']}; load average {load['start'][0]:.1f} at the start, {load['end'][0]:.1f} "
+            f"at the end).")
+
+
+def _replace_between(text: str, begin: str, end: str, body: str, where: str) -> str:
+    if begin not in text or end not in text:
+        raise ValueError(f"{where}: no markers ({begin!r} ... {end!r})")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{body}\n{end}{tail}"
+
+
+def sync_readme_tests(run_json: str | Path, readme: str | Path) -> bool:
+    """Put :func:`tests_section` of ``run_json`` between README's test markers; True if changed."""
+    text = Path(readme).read_text()
+    new = _replace_between(text, TESTS_BEGIN, TESTS_END,
+                           tests_section(json.loads(Path(run_json).read_text())), str(readme))
+    if new != text:
+        Path(readme).write_text(new)
+        return True
+    return False
 
 
 def sync_readme(table: str | Path, readme: str | Path) -> bool:
     """Put ``table``'s text (below its title) between the README's result markers; True if the
     README changed. ValueError if the README has no markers."""
     text = Path(readme).read_text()
-    if README_BEGIN not in text or README_END not in text:
-        raise ValueError(f"{readme}: no results markers ({README_BEGIN!r} ... {README_END!r})")
     body = Path(table).read_text().split("\n", 1)[1].strip()   # drop the "# Results" title
     body = body.replace("\n## ", "\n### ")                    # one level below the README's section
-    head, rest = text.split(README_BEGIN, 1)
-    _, tail = rest.split(README_END, 1)
-    new = f"{head}{README_BEGIN}\n{body}\n{README_END}{tail}"
+    new = _replace_between(text, README_BEGIN, README_END, body, str(readme))
     if new != text:
         Path(readme).write_text(new)
         return True
@@ -100,23 +200,62 @@ def stale_rows(metrics_json: str | Path) -> dict[str, str]:
     return {k: r.get("code", "") for k, r in doc["rows"].items() if r.get("code", "") != now}
 
 
+def incomplete(metrics_json: str | Path) -> list[str]:
+    """Why ``metrics.json`` is not the whole main job, one reason per row (missing, failed, run
+    with other parameters or another run length) or for the file (``--quick``); empty if it is."""
+    doc = json.loads(Path(metrics_json).read_text())
+    why = ["made with --quick"] if doc.get("quick") else []
+    for row in ROWS:
+        got = doc["rows"].get(row.key)
+        if got is None:
+            why.append(f"{row.key}: missing")
+        elif got.get("status") != "ok":
+            why.append(f"{row.key}: {got.get('status')}")
+        elif got.get("spec") != row.spec():
+            why.append(f"{row.key}: made with other parameters ({got.get('spec')})")
+        elif got.get("duration") != scenario_duration(row, quick=False):
+            why.append(f"{row.key}: {got.get('duration')} s, not the scenario's "
+                       f"{scenario_duration(row, quick=False)} s")
+    return why
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Results table tools of the main job")
     parser.add_argument("--readme", metavar="RESULTS", default=None,
                         help="copy RESULTS/table.md into README.md's results section")
+    parser.add_argument("--readme-tests", metavar="RUN_JSON", nargs="?", default=None,
+                        const="results/tests.this_machine.json",
+                        help="write README.md's tests line from the last whole-suite test run "
+                             "(default results/tests.this_machine.json, written by make test)")
     parser.add_argument("--check", metavar="RESULTS", default=None,
-                        help="exit 1 if a row of RESULTS/metrics.json was made by other code")
+                        help="exit 1 unless RESULTS/metrics.json holds every row of the main job, "
+                             "each made by this checkout's code")
     args = parser.parse_args(argv)
     if args.check:
-        stale = stale_rows(Path(args.check) / "metrics.json")
-        if stale:
-            print(f"{len(stale)} row(s) of {args.check}/metrics.json made by other code than "
-                  f"this checkout's ({code_hash()[:12]}): {', '.join(sorted(stale))}; rerun make demo")
+        path = Path(args.check) / "metrics.json"
+        if not path.is_file():
+            print(f"{path}: no such file (make demo writes it)")
             return 1
-        print(f"every row of {args.check}/metrics.json was made by this code ({code_hash()[:12]})")
+        stale, missing = stale_rows(path), incomplete(path)
+        for why in missing:
+            print(f"{path}: {why}")
+        if stale:
+            print(f"{len(stale)} row(s) of {path} made by other code than this checkout's "
+                  f"({code_hash()[:12]}): {', '.join(sorted(stale))}; rerun make demo")
+        if stale or missing:
+            return 1
+        print(f"{path}: all {len(ROWS)} rows of the main job, each made by this code "
+              f"({code_hash()[:12]})")
     if args.readme:
         changed = sync_readme(Path(args.readme) / "table.md", SOURCE_ROOT / "README.md")
         print("README.md results section " + ("updated" if changed else "already up to date"))
+    if args.readme_tests:
+        try:
+            changed = sync_readme_tests(args.readme_tests, SOURCE_ROOT / "README.md")
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"README.md tests line not written: {exc}")
+            return 1
+        print("README.md tests line " + ("updated" if changed else "already up to date"))
     return 0
 
 

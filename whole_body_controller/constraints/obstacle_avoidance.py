@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from smooth_constraint_control.qp_support import fixed_order as fo
+
 from ..qp import QPProblem, QPStructure
 from .base import Constraint
 
@@ -63,8 +65,8 @@ class ObstacleAvoidance(Constraint):
                 continue
             d = dist.distance - obs.radius
             self.last_distance[oid] = d
-            d_dot = dist.velocity - dist.normal @ obs.velocity - obs.radius_rate
-            bias = dist.bias - dist.normal @ obs.acceleration
+            d_dot = dist.velocity - fo.matmul(dist.normal, obs.velocity) - obs.radius_rate
+            bias = dist.bias - fo.matmul(dist.normal, obs.acceleration)
             # eq. 8 divided by δt_c²/2 (same constraint; rows in m/s² are well scaled for OSQP)
             np.copyto(self._A_obs[k], dist.jacobian)
             with np.errstate(invalid="ignore"):

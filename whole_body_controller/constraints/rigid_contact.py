@@ -17,16 +17,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from smooth_constraint_control.qp_support import fixed_order as fo
+
 from ..qp import QPProblem, QPStructure
 from .base import Constraint
 
 
 def contact_basis(normal: np.ndarray) -> np.ndarray:
     """Rows [n; t1; t2], an orthonormal basis with n first."""
-    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    n = np.asarray(normal, float) / fo.norm(normal)
     a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     t1 = np.cross(n, a)
-    t1 /= np.linalg.norm(t1)
+    t1 /= fo.norm(t1)
     return np.vstack([n, t1, np.cross(n, t1)])
 
 
@@ -81,7 +83,7 @@ class RigidContact(Constraint):
             return
         for i, (f, B) in enumerate(zip(self.frames, self.bases)):
             fs = state.frames[f]
-            np.matmul(B, fs.jacobian[:3], out=self._A_acc[i])
-            rhs = self._neg_bases[i] @ fs.bias_acceleration[:3]
+            fo.matmul(B, fs.jacobian[:3], out=self._A_acc[i])
+            rhs = fo.matmul(self._neg_bases[i], fs.bias_acceleration[:3])
             rows = 6 * i + self._rows_on
             l[rows] = u[rows] = rhs[self._rows_on]

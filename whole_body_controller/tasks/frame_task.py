@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from smooth_constraint_control.qp_support import fixed_order as fo
 from ..qp import QPProblem, QPStructure
 from .base import Task
 
@@ -67,7 +68,7 @@ class FrameTask(Task):
         ``last_error`` keeps the unsaturated e."""
         e = np.empty(6)
         np.subtract(ref.position, fs.position, out=e[:3])
-        e[3:] = pin.log3(ref.rotation @ fs.rotation.T)
+        e[3:] = pin.log3(fo.matmul(ref.rotation, fs.rotation.T))
         self.last_error = e
         gains = (self.kp_pos, self.kd_pos, self.kp_rot, self.kd_rot)
         if gains != self._gains_key:
@@ -107,6 +108,6 @@ class FrameTask(Task):
         cmd = self.command(fs, ctx.frame_reference)
         cmd -= fs.bias_acceleration              # f = ẍ^cmd - J̇q̇:  T = J q̈ - f
         J = fs.jacobian
-        WE = self.weight_matrix() @ J
-        self._P_qdd += J.T @ WE                  # P += J^T Q J
-        self._q_qdd -= WE.T @ cmd                # q -= J^T Q f
+        WE = fo.matmul(self.weight_matrix(), J)
+        self._P_qdd += fo.matmul(J.T, WE)        # P += J^T Q J
+        self._q_qdd -= fo.matmul(WE.T, cmd)      # q -= J^T Q f

@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 5500000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 24259
+  message_count: 24314
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -29,28 +29,6 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
     message_count: 5501
-  - topic_metadata:
-      name: /constraints/force_limit_preview
-      type: trajectory_msgs/msg/JointTrajectory
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 550
   - topic_metadata:
       name: /joint_states
       type: sensor_msgs/msg/JointState
@@ -116,6 +94,28 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_3a18fd095292a65cfde8833c72985a30af981f3ec44494655c6267262b443a4a
+    message_count: 550
+  - topic_metadata:
+      name: /constraints/force_limit_preview
+      type: trajectory_msgs/msg/JointTrajectory
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
     message_count: 550
   - topic_metadata:
       name: /constraints/smoothed_force_limits
@@ -184,6 +184,28 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
     message_count: 550
   - topic_metadata:
+      name: /constraint_smoother/diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 55
+  - topic_metadata:
       name: /sim_bridge/diagnostics
       type: diagnostic_msgs/msg/DiagnosticArray
       serialization_format: cdr
@@ -215,6 +237,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 5500000000
-    message_count: 24259
+    message_count: 24314
   custom_data: {}
   ros_distro: jazzy

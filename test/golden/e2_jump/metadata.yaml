@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 4200000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 18946
+  message_count: 18988
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -206,6 +206,28 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
     message_count: 420
   - topic_metadata:
+      name: /constraint_smoother/diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 42
+  - topic_metadata:
       name: /sim_bridge/diagnostics
       type: diagnostic_msgs/msg/DiagnosticArray
       serialization_format: cdr
@@ -237,6 +259,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 4200000000
-    message_count: 18946
+    message_count: 18988
   custom_data: {}
   ros_distro: jazzy
