@@ -53,7 +53,7 @@ def native_extensions() -> list[Extension]:
            # if CFLAGS bring -march=... (Eigen's alignment would follow the ISA)
            ("EIGEN_MAX_ALIGN_BYTES", "16")],
         # -ffp-contract=off: no fused multiply-add even where CFLAGS bring -march=native, so the
-        # model update rounds as on every other x86-64 CPU (docs/controller.md, "Portability")
+        # model update rounds as on every other x86-64 CPU (docs/architecture.md, "Same numbers")
         extra_compile_args=["-std=c++17", "-g0", "-Wno-deprecated-declarations", "-ffp-contract=off"],
         library_dirs=[lib], runtime_library_dirs=[lib],
         libraries=["pinocchio_default", "pinocchio_collision", "coal",

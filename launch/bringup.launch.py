@@ -4,7 +4,7 @@ parameters and the same start gate), the run's Fast DDS profile (loopback only) 
 set; the launch ends when the scenario ends, and with exit code 1 when a node fails.
 
     ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml \\
-        method:=mpc_dynamic bag:=results/e2_iv [duration:=4.3] [mode:=realtime] \\
+        method:=mpc_dynamic bag:=/tmp/e2_run [duration:=4.3] [mode:=realtime] \\
         [set:="smoother.alpha=1e5 sim.real_time_factor=0.5"] [record_params:="compression:=zstd"] \
         [layout:=processes|composed]
 

@@ -9,8 +9,11 @@ by 3.7e-8 m between the Haswell and the SkylakeX kernel of one machine, and the 
 carried it into every metric. Here each sum runs from the lowest index up, no step is fused or
 vectorised (numba without ``fastmath`` keeps IEEE order; Python's floats are the same doubles),
 so the compiled loop (:mod:`.compiled_box_qp`) and the NumPy reference get the same x on any
-x86-64 CPU (``test_portable_numerics.py``). Cost O(n k²): ≈ 4 µs at n = 150, k = 3 compiled,
-against ≈ 12 µs for ``dpbsv`` (``benchmarks/smoother_tick.py``).
+x86-64 CPU (``test_portable_numerics.py``). Cost O(n k²). The smoother tick with it
+(``benchmarks/smoother_tick.py --N 150 --reps 2 --duration 4 --method mpc_dynamic``, two runs
+interleaved with the same code on ``dpbsv``): compiled, median 0.43 ms / p99 0.67-0.77 ms against
+0.41-0.57 / 0.75-1.07 ms; the NumPy reference loop (numba not installed), where this runs as
+Python, 1.45-1.51 / 6.7-6.9 ms against 0.67 / 1.6-2.2 ms.
 
 Storage: LAPACK's upper band, ``ab[k - d, j] = H[j - d, j]`` (d = 0..k); the factorisation
 overwrites it with U in the same places. The algorithm (column j of U from the columns before it):

@@ -2,7 +2,7 @@
 composed in one: ``description.LAYOUTS``).
 
     python -m smooth_constraint_control.system.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
-        --bag results/e2_iv [--duration 4.3] [--mode realtime] [--progress] \\
+        --bag /tmp/e2_run [--duration 4.3] [--mode realtime] [--progress] \\
         [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0] [--layout composed]
 
 It is what ``ros2 launch smooth_constraint_control bringup.launch.py`` does on a Jazzy install,

@@ -1,7 +1,7 @@
 """Run the system over ROS on the pip path (the command line of :mod:`.launcher`).
 
     python -m smooth_constraint_control.system.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
-        --bag results/e2_iv [--duration 4.3] [--mode realtime] [--progress] \\
+        --bag /tmp/e2_run [--duration 4.3] [--mode realtime] [--progress] \\
         [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0] \\
         [--layout processes|composed]
 
