@@ -140,6 +140,12 @@ def test_a_hostile_participant_in_a_lockstep_system(spawn, tmp_path, robot):
                                   robot.frame_position(Q0, "tool_tip")[None, None],
                                   np.zeros((1, 1, 3)), np.zeros((1, 1, 3)))
         names = robot.joint_names
+        # one absurd state and one rogue bound at once, whatever the loop below manages: on a
+        # loaded machine the matching above can take most of the run, and the loop then ran
+        # once or not at all (the controller, which diagnoses every state, then had none to
+        # diagnose: seen once in a whole-suite run)
+        p.publisher(topics.JOINT_STATES).publish(joint_state(now, names, Q0, np.full(7, 1e6)))
+        p.publisher(topics.SMOOTHED_OBSTACLES).publish(smoothed_obstacles_to_msg(rogue))
         k = 0
         while sim.poll() is None and sim_time(p) < duration - 0.3:
             t = sim_time(p)
