@@ -257,8 +257,8 @@ def profile_section(duration: float) -> dict:
     E2 loop with MPC smoothing (the top functions by cumulative time, fractions of the total)."""
     import cProfile
     from smooth_constraint_control.system.closed_loop import run_in_process
-    robot = peers.load_robot_model(required_frames=["tool_tip"])
-    cfg = peers.e2_config()
+    robot = peers.load_robot_model()
+    cfg = peers.e2_config(robot)
     obstacles = peers.e2_obstacle(robot)
     limits = {"contact_normal": 50.0, "contact_total": 50.0}
     states = peers.closed_loop_states(robot, cfg, obstacles, limits, 1000)

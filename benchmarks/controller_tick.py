@@ -77,7 +77,7 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
         native: bool = True) -> dict[str, np.ndarray]:
     """Samples [µs] of every part of PARTS over ``repetitions`` ticks of the closed loop; the last
     tick's QPProblem is saved to ``save_qp`` if given (``QPProblem.save``)."""
-    robot = load_robot_model(required_frames=["tool_tip"])
+    robot = load_robot_model()
     ctrl = WholeBodyController(robot, _config(mode, solver), compiled=compiled, native=native)
     ctrl.report_active = False     # as the node runs it (runtime.py): the set only when published
     pin_floor, osqp_floor = PinocchioFloor(ctrl.state), OsqpFloor(ctrl)
@@ -86,7 +86,7 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
     m = robot.model
     d = m.createData()
     pin.framesForwardKinematics(m, d, Q0)
-    tip = d.oMf[m.getFrameId("tool_tip")].translation.copy()
+    tip = d.oMf[m.getFrameId(robot.tip_frame)].translation.copy()
     obstacle = {"obstacle_1": ObstacleState(tip + np.array([0.0, 0.12, 0.0]), np.zeros(3),
                                             np.zeros(3), 0.05, 0.0)}
     limits = {"contact_normal": 50.0, "contact_total": 50.0}
@@ -135,7 +135,7 @@ def run(mode: str, repetitions: int, save_qp: str | Path | None = None,
         times["floor_native"].append(time.perf_counter() - t0 if call is not None else 0.0)
         if mode == "force":
             # rigid normal contact: Pinocchio's constrained forward dynamics
-            fid = m.getFrameId("tool_tip")
+            fid = m.getFrameId(robot.tip_frame)
             pin.forwardKinematics(m, d, q, qd, np.zeros(7))
             pin.computeJointJacobians(m, d, q)
             Jn = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[2:3]

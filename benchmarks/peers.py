@@ -62,11 +62,13 @@ QPSOLVERS = ("daqp", "proxqp", "quadprog", "osqp")
 BIG = 1e10  # "no bound" for solvers that want finite numbers
 
 
-def e2_config() -> ControllerConfig:
-    """The E2 configuration of benchmarks/controller_tick.py (every constraint in the QP)."""
-    return ControllerConfig(task_mode="motion", coupled_bound_matrix=[1.0],
-                            coupled_bound_ids=["contact_total"], obstacle_ids=["obstacle_1"],
-                            obstacle_radii=[0.05])
+def e2_config(robot=None) -> ControllerConfig:
+    """The E2 configuration of benchmarks/controller_tick.py (every constraint in the QP), its
+    frames named on ``robot`` (default: the package's LWR; the task frame its URDF's tip)."""
+    cfg = ControllerConfig(task_mode="motion", coupled_bound_matrix=[1.0],
+                           coupled_bound_ids=["contact_total"], obstacle_ids=["obstacle_1"],
+                           obstacle_radii=[0.05])
+    return cfg.with_frames(robot if robot is not None else load_robot_model())
 
 
 def e2_obstacle(robot) -> dict[str, ObstacleState]:
@@ -74,7 +76,7 @@ def e2_obstacle(robot) -> dict[str, ObstacleState]:
     m = robot.model
     d = m.createData()
     pin.framesForwardKinematics(m, d, Q0)
-    tip = d.oMf[m.getFrameId("tool_tip")].translation.copy()
+    tip = d.oMf[m.getFrameId(robot.tip_frame)].translation.copy()
     return {"obstacle_1": ObstacleState(tip + np.array([0.0, 0.12, 0.0]), np.zeros(3), np.zeros(3),
                                         0.05, 0.0)}
 
@@ -448,8 +450,8 @@ def compare(repetitions: int = 3000, with_tsid: bool = True, warmup: int = 20,
     """Ours and every peer on the same closed-loop states (see the module doc), in blocks of
     ``block`` consecutive ticks per controller, the controllers taking turns block after block
     (rotating order): each one runs warm, as alone, and a load change hits them all alike."""
-    robot = load_robot_model(required_frames=["tool_tip"])
-    cfg = e2_config()
+    robot = load_robot_model()
+    cfg = e2_config(robot)
     obstacles = e2_obstacle(robot)
     obs = obstacles["obstacle_1"]
     limits = {"contact_normal": 50.0, "contact_total": 50.0}

@@ -43,7 +43,7 @@ def push_controller(w: SimWorld):
     and orientation
     (the controller of test/test_sim_world.py; computed outside the timed region)."""
     m, d = w.robot.model, w.robot.model.createData()
-    fid = w.robot.frame_id("tool_tip")
+    fid = w.robot.frame_id(w.tool_frame)
     pin.framesForwardKinematics(m, d, w.scenario.q0)
     x0, R0 = d.oMf[fid].translation.copy(), d.oMf[fid].rotation.copy()
 

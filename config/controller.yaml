@@ -3,17 +3,13 @@
 # edit the config class, not this file. Pass it (or a copy with your values) with
 #   ros2 run smooth_constraint_control whole_body_controller --ros-args --params-file config/<this file>
 # See docs/parameters.md for ranges and docs/ for what each one does.
-# From the scenario (scenario_file), not set here: dt, obstacle_ids, obstacle_radii, mpc_step.
+# From the scenario (scenario_file), not set here: robot_description_file, mesh_paths, locked_joints, task_frame, contact_frames, dt, obstacle_ids, obstacle_radii, mpc_step.
 /**:
   ros__parameters:
-    # URDF path; empty = the package's KUKA LWR 4+
-    robot_description_file: ''
-    # scenario whose timing and obstacles the controller takes (a name in config/ or a path)
-    scenario_file: e2_obstacle.yaml
+    # scenario whose robot, timing, obstacles and force bounds the controller takes (a name in config/ or a path); empty = none: they are this node's own parameters
+    scenario_file: ''
     # 'motion' (E2: the frame tracks the sinusoid) or 'force' (E1: push with force_reference along the contact normal, hold the tangential position); one of motion, force
     task_mode: motion
-    # frame of the position/orientation task
-    task_frame: tool_tip
     # constraint time step δt_c of eq. 4-5 [s] (> dt, §III.C); [1e-05, 10]; live
     joint_limit_dt: 0.1
     # constraint time step δt_c of eq. 8 [s] (> dt, §III.C); [1e-05, 10]; live
@@ -56,8 +52,6 @@
     sinusoid_axis: [0.0, 1.0, 0.0]
     # F_ref [N]: normal contact force on the robot in force mode; [0, 500]; live
     force_reference: 20.0
-    # contact frames (one 3-D force each)
-    contact_frames: [tool_tip]
     # outward surface normal n per contact (world), 3 values per contact frame; [-1000, 1000]
     contact_normals: [0.0, 0.0, 1.0]
     # smoothed force-limit id bounding each contact's normal force (eq. 9/12)

@@ -8,6 +8,8 @@ duration: 11.0
 # timing: the paper's (dt 1 ms, mpc_step T 10 ms, preview_horizon N_T 1.5 s), the defaults of
 # contract/scenario.py; a scenario sets dt, mpc_step, preview_horizon only to differ
 robot:
+  task_frame: tool_tip         # the LWR's tool point (its URDF's tip)
+  contact_frames: [tool_tip]   # pushes on the box
   q0: [0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0]
   qd0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 # The obstacles (none here), the force bound "contact_normal" and the timing are the scenario's:
@@ -16,7 +18,6 @@ robot:
 controller:                    # whole_body_controller parameters
   task_mode: force             # push with force_reference along the contact normal, hold tangential position and orientation
   force_reference: 20.0        # n^T F_c on the robot [N]
-  contact_frames: [tool_tip]
   contact_normals: [0.0, 0.0, 1.0]   # the box's top-face normal (world)
   force_bound_ids: [contact_normal]
   min_jerk_weight: 0.001       # baseline W of W||qdd - qdd_prev||^2 (paper §IV.A)

@@ -6,6 +6,7 @@ duration: 8.0
 # timing: the paper's (dt 1 ms, mpc_step T 10 ms, preview_horizon N_T 1.5 s), the defaults of
 # contract/scenario.py; a scenario sets dt, mpc_step, preview_horizon only to differ
 robot:
+  task_frame: tool_tip         # the LWR's tool point (its URDF's tip)
   q0: [0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0]
   qd0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 controller:                    # whole_body_controller parameters (as in e2_onto_tool.yaml)

@@ -3,18 +3,19 @@
 # edit the config class, not this file. Pass it (or a copy with your values) with
 #   ros2 run smooth_constraint_control sim_bridge --ros-args --params-file config/<this file>
 # See docs/parameters.md for ranges and docs/ for what each one does.
+# From the scenario (scenario_file), not set here: robot_description_file, mesh_paths, locked_joints, task_frame, contact_frames, dt, mpc_step, preview_horizon.
 /**:
   ros__parameters:
-    # URDF path; empty = the package's KUKA LWR 4+
-    robot_description_file: ''
-    # scenario YAML: a name in the package's config/ or a path
-    scenario_file: e2_obstacle.yaml
+    # scenario YAML the sim plays (a name in the package's config/ or a path); empty = none: the robot of these parameters alone, from initial_positions, until stopped
+    scenario_file: ''
+    # without a scenario_file: the start q0 [rad or m], URDF joint order; [0.0] = each joint at 0, moved into its limits
+    initial_positions: [0.0]
     # lockstep (wait for each step's command) or realtime (1/dt Hz wall clock); one of lockstep, realtime
     mode: lockstep
     # wall seconds without a valid command before the watchdog's safe hold engages; [0.001, 60]; live
     command_timeout: 0.5
-    # wall seconds to wait for the peers before step 0 (and, lockstep, for the first command); [0, 3600]
-    startup_timeout: 30.0
+    # wall seconds to wait for the peers before step 0 (and, lockstep, for the first command), saying what it waits for; 0 = as long as it takes; [0, 3600]
+    startup_timeout: 0.0
     # realtime mode (and lockstep on the safe hold): sim seconds per wall second; [0.01, 100]; live
     real_time_factor: 1.0
     # realtime mode: SCHED_FIFO priority (1-99) of the thread of the sim's loop while it runs (in a container also the callbacks it executes), as ros2_control's controller_manager thread_priority; not permitted (no CAP_SYS_NICE or rtprio limit) or one CPU only: a warning and the default scheduler; 0 = the default scheduler; [0, 99]
@@ -31,7 +32,7 @@
     hold_damping: 20.0
     # sim seconds between diagnostics messages; [0.001, 10]; live
     diagnostics_period: 0.1
-    # run length [sim s] instead of the scenario's; 0 = the scenario's; [0, 1e+06]
+    # run length [sim s] instead of the scenario's; 0 = the scenario's (without one: until stopped); [0, 1e+06]
     duration: 0.0
     # take commands without the joints@<stamp> label (a ros2_control-style forward command client); false: refused and counted, so no other participant drives the arm; live
     accept_unlabelled_commands: false

@@ -6,8 +6,8 @@
 # From the scenario (scenario_file), not set here: mpc_step, horizon, force_bound_ids, obstacle_ids, obstacle_radii.
 /**:
   ros__parameters:
-    # scenario whose timing, obstacles and force bounds the smoother takes (a name in config/ or a path)
-    scenario_file: e2_obstacle.yaml
+    # scenario whose timing, obstacles and force bounds the smoother takes (a name in config/ or a path); empty = none: they are this node's own parameters
+    scenario_file: ''
     # smoothing method: none (the raw bound, the baseline), mpc (eq. 14 / 19), mpc_dynamic (eq. 14 / 20-21) or an alternative; one of none, mpc, mpc_dynamic, linear_ramp, quintic, ruckig, lowpass; live
     method: mpc
     # obstacle tracking weight alpha (eq. 19); [1e-12, 1e+12]; live

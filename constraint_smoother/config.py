@@ -14,7 +14,7 @@ import numpy as np
 
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.parameters import NodeConfig, parameter
-from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO, MPC_STEP, PREVIEW_HORIZON
+from smooth_constraint_control.contract.scenario import MPC_STEP, PREVIEW_HORIZON
 from smooth_constraint_control.contract.topics import START_GATE_TEXT, parse_start_gate
 
 from .alternatives import ALTERNATIVES
@@ -30,8 +30,9 @@ FORCE_FORMS = ("banded",) + FORMS
 class SmootherConfig(NodeConfig):
     """The constraint_smoother's parameters (the MPCs of eq. 14 and eq. 19-21)."""
 
-    scenario_file: str = parameter(DEFAULT_SCENARIO, "scenario whose timing, obstacles and force "
-                                   "bounds the smoother takes (a name in config/ or a path)")
+    scenario_file: str = parameter("", "scenario whose timing, obstacles and force bounds the "
+                                   "smoother takes (a name in config/ or a path); empty = none: "
+                                   "they are this node's own parameters")
     method: str = parameter("mpc", "smoothing method: none (the raw bound, the baseline), mpc "
                             "(eq. 14 / 19), mpc_dynamic (eq. 14 / 20-21) or an alternative",
                             choices=METHODS, live=True)

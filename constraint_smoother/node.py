@@ -87,7 +87,7 @@ class ConstraintSmootherNode(Node):
         if cfg.free_running:
             self.create_timer(cfg.mpc_step, self._on_timer)
         self.get_logger().info(f"constraint_smoother started: method {cfg.method}, N = {cfg.N}, "
-                               f"{cfg.obstacle_formulation}, scenario {cfg.scenario_file}")
+                               f"{cfg.obstacle_formulation}, scenario {cfg.scenario_file or '(none)'}")
 
     def _apply(self, config: SmootherConfig) -> None:
         """A live parameter change (checked like at start-up by ConfigParameters): a new core,

@@ -1,8 +1,9 @@
 """Every parameter of the sim_bridge, declared once (``contract.parameters``).
 
 The node's ROS parameters, ``config/sim_bridge.yaml`` and ``docs/parameters.md`` derive from
-:class:`SimBridgeConfig`. The timing, the obstacles and the schedules are the scenario's
-(``scenario_file``), which the sim plays.
+:class:`SimBridgeConfig`. The robot, the timing, the obstacles and the schedules are the
+scenario's (``scenario_file``), which the sim plays; without one the sim simulates the robot of
+its own parameters alone, from ``initial_positions``, until stopped (or for ``duration``).
 """
 
 from __future__ import annotations
@@ -10,28 +11,39 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.contract.parameters import NodeConfig, parameter
-from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO
+from smooth_constraint_control.contract.parameters import parameter
+from smooth_constraint_control.contract.robot_config import RobotParameters
+from smooth_constraint_control.contract.scenario import DT, MPC_STEP, PREVIEW_HORIZON
 from smooth_constraint_control.contract.topics import parse_start_gate
 
 MODES = ("lockstep", "realtime")
 
 
 @dataclass(frozen=True)
-class SimBridgeConfig(NodeConfig):
-    """The sim_bridge's parameters (the MuJoCo world, its pace, its watchdog, its start gate)."""
+class SimBridgeConfig(RobotParameters):
+    """The sim_bridge's parameters (the robot's, RobotParameters, first; the MuJoCo world, its
+    pace, its watchdog, its start gate)."""
 
-    robot_description_file: str = parameter("", "URDF path; empty = the package's KUKA LWR 4+")
-    scenario_file: str = parameter(DEFAULT_SCENARIO, "scenario YAML: a name in the package's "
-                                   "config/ or a path")
+    scenario_file: str = parameter("", "scenario YAML the sim plays (a name in the package's "
+                                   "config/ or a path); empty = none: the robot of these "
+                                   "parameters alone, from initial_positions, until stopped")
+    initial_positions: tuple = parameter([0.0], "without a scenario_file: the start q0 [rad or "
+                                         "m], URDF joint order; [0.0] = each joint at 0, moved "
+                                         "into its limits", none=True)
+    dt: float = parameter(DT, "control and simulation step [s]", min=1e-5, max=1.0,
+                          scenario="dt")
+    mpc_step: float = parameter(MPC_STEP, "MPC step T [s]: the previews' period", min=1e-4,
+                                max=1.0, scenario="mpc_step")
+    preview_horizon: float = parameter(PREVIEW_HORIZON, "preview horizon N_T [s]", min=0.04,
+                                       max=10.0, scenario="preview_horizon")
     mode: str = parameter("lockstep", "lockstep (wait for each step's command) or realtime "
                           "(1/dt Hz wall clock)", choices=MODES)
     command_timeout: float = parameter(0.5, "wall seconds without a valid command before the "
                                        "watchdog's safe hold engages", min=1e-3, max=60.0,
                                        live=True)
-    startup_timeout: float = parameter(30.0, "wall seconds to wait for the peers before step 0 "
-                                       "(and, lockstep, for the first command)", min=0.0,
-                                       max=3600.0)
+    startup_timeout: float = parameter(0.0, "wall seconds to wait for the peers before step 0 "
+                                       "(and, lockstep, for the first command), saying what it "
+                                       "waits for; 0 = as long as it takes", min=0.0, max=3600.0)
     real_time_factor: float = parameter(1.0, "realtime mode (and lockstep on the safe hold): sim "
                                         "seconds per wall second", min=0.01, max=100.0, live=True)
     thread_priority: int = parameter(50, "realtime mode: SCHED_FIFO priority (1-99) of the "
@@ -63,7 +75,7 @@ class SimBridgeConfig(NodeConfig):
     diagnostics_period: float = parameter(0.1, "sim seconds between diagnostics messages",
                                           min=0.001, max=10.0, live=True)
     duration: float = parameter(0.0, "run length [sim s] instead of the scenario's; 0 = the "
-                                "scenario's", min=0.0, max=1e6)
+                                "scenario's (without one: until stopped)", min=0.0, max=1e6)
     accept_unlabelled_commands: bool = parameter(False, "take commands without the joints@<stamp> "
                                                  "label (a ros2_control-style forward command "
                                                  "client); false: refused and counted, so no other "
@@ -83,6 +95,7 @@ class SimBridgeConfig(NodeConfig):
                                   "started without after startup_timeout", none=True)
 
     def check(self) -> None:
+        super().check()
         parse_start_gate(self.start_gate)
 
     def check_step(self, dt: float) -> None:

@@ -2,7 +2,7 @@
 
 Stamps are sim time. ``/joint_states``: names and order of the URDF's actuated joints; position,
 velocity now and the effort applied during the last step. ``/contact_wrench``: the force on the
-robot in the world frame (``frame_id = "world"``), torque about the tool_tip point in world axes.
+robot in the world frame (``frame_id = "world"``), torque about the tool point in world axes.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Publishes (reliable, KEEP_LAST 1000; stamps = sim time; parameters: :class:`.config.SimBridgeConfig`):
 ``/clock`` (rosgraph_msgs/Clock), ``/joint_states`` (URDF joint names and order; position, velocity,
 effort applied during the last step), ``/contact_wrench`` (geometry_msgs/WrenchStamped, force on the
-robot, frame ``world``, torque about tool_tip), ``/constraints/force_limit_preview`` and
+robot, frame ``world``, torque about the tool point), ``/constraints/force_limit_preview`` and
 ``/constraints/obstacle_preview`` every MPC step T (the scenario's previews over [t_k, t_k + N_T]),
 ``/sim_bridge/diagnostics`` (diagnostic_msgs/DiagnosticArray: watchdog, rejected/stale commands, overruns).
 Subscribes ``/effort_controller/commands`` (std_msgs/Float64MultiArray, parsed with
@@ -33,6 +33,7 @@ publishing the final state at t = duration) and on SIGINT.
 
 from __future__ import annotations
 
+import math
 import queue
 import sys
 import threading
@@ -62,8 +63,7 @@ from smooth_constraint_control.node_support.lifecycle import (CallerSpin, StopSi
 from smooth_constraint_control.node_support.receive_loop import ReceiveLoop
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.node_support.start_gate import StartGate
-from smooth_constraint_control.models.robot_model import load_robot_model
-from smooth_constraint_control.contract.scenario_file import load_scenario
+from smooth_constraint_control.models.robot_model import scenario_robot_model
 
 from .command_intake import Command, CommandIntake
 from .config import SimBridgeConfig
@@ -71,7 +71,8 @@ from .messages import ERROR, OK, WARN, diagnostics_msg
 from .sim_loop import SimLoop
 from .state_codec import SimStateCodec
 from .watchdog import Watchdog
-from .world import TOOL_FRAME, SimWorld, WorldSettings
+from .scenario_source import sim_scenario
+from .world import SimWorld, WorldSettings
 
 COMMAND_TOPIC = topics.EFFORT_COMMANDS
 STOP_ACK_TIMEOUT = 1.0   # [s] the last samples' delivery after a stop signal
@@ -84,6 +85,10 @@ def _qos() -> QoSProfile:
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
+#: [wall s] how often a waiting sim says again what it waits for
+WAIT_REPORT = 10.0
+
+
 class SimBridgeNode(SimLoop, Node):
     """The simulation node. Its loop runs in a thread of its own (ROS callbacks in the caller's
     executor), or with ``own_thread=False`` in the caller's thread, :meth:`run_here`, executing
@@ -94,10 +99,8 @@ class SimBridgeNode(SimLoop, Node):
         super().__init__("sim_bridge", **node_kwargs)
         self.parameters = ConfigParameters(self, SimBridgeConfig, self._apply)
         cfg = self.parameters.config
-        robot = load_robot_model(cfg.robot_description_file or None, required_frames=[TOOL_FRAME])
-        scenario = load_scenario(cfg.scenario_file, robot)
-        if cfg.duration > 0.0:
-            scenario = replace(scenario, duration=cfg.duration)
+        robot = scenario_robot_model(cfg.robot_spec(), "sim_bridge", section="")
+        scenario = sim_scenario(cfg, robot)
         cfg.check_step(scenario.dt)
         self.world = SimWorld(scenario, robot, WorldSettings(
             joint_damping=cfg.joint_damping, joint_friction=cfg.joint_friction,
@@ -145,9 +148,11 @@ class SimBridgeNode(SimLoop, Node):
         self._thread = (threading.Thread(target=self._run, name="sim_bridge_loop", daemon=True)
                         if own_thread else None)
         self.get_logger().info(
-            f"scenario '{scenario.name}' ({scenario.path}): {scenario.n_steps} steps of "
-            f"{scenario.dt} s, mode {self.config.mode}, obstacles {list(scenario.obstacle_ids)}, "
-            f"force bounds {list(scenario.force_bound_ids)}")
+            f"scenario '{scenario.name}' ({scenario.path}): "
+            f"{'until stopped' if math.isinf(scenario.duration) else f'{scenario.n_steps} steps'}"
+            f" of {scenario.dt} s, robot {robot.name} ({len(self.joint_names)} joints), mode "
+            f"{self.config.mode}, obstacles {list(scenario.obstacle_ids)}, force bounds "
+            f"{list(scenario.force_bound_ids)}")
         if self._thread is not None:
             self._thread.start()
 
@@ -258,14 +263,22 @@ class SimBridgeNode(SimLoop, Node):
                          {topics.relative(t): n for t, n in defaults.items()})
 
     def _wait_for_peers(self) -> None:
-        """Until the start gate is open; an explicit one not met within ``startup_timeout`` is
-        an error, the default one a warning and a start without the peers."""
+        """Until the start gate is open, saying what it waits for (at once, then every
+        WAIT_REPORT s); an explicit one not met within ``startup_timeout`` (0: no limit) is an
+        error, the default one a warning and a start without the peers."""
         explicit, gate = bool(self.config.gate), self._gate
-        deadline = time.monotonic() + self.config.startup_timeout
+        deadline = time.monotonic() + (self.config.startup_timeout or math.inf)
+        report = time.monotonic()
         while not self._stop.is_set():
             missing = gate.missing()
             if not missing:
                 return
+            if time.monotonic() >= report:
+                limit = self.config.startup_timeout
+                self.get_logger().info(
+                    f"waiting for {'; '.join(missing)} before step 0 "
+                    f"({f'up to {limit:g} s' if limit else 'as long as it takes: startup_timeout 0'})")
+                report = time.monotonic() + WAIT_REPORT
             if time.monotonic() > deadline:
                 if explicit:
                     raise RuntimeError(f"start gate not met within startup_timeout = "

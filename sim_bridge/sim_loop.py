@@ -6,6 +6,7 @@ with the latest valid command). The loop runs in the node's own thread or in the
 
 from __future__ import annotations
 
+import math
 import queue
 import time
 from typing import Callable
@@ -59,7 +60,11 @@ class SimLoop:
         if wd.engaged:
             wait = self.scenario.dt / self.config.real_time_factor
         else:
-            wait = (self.config.startup_timeout if k == 0 else self.config.command_timeout)
+            wait = ((self.config.startup_timeout or math.inf) if k == 0
+                    else self.config.command_timeout)
+            if k == 0:
+                self.get_logger().info("waiting for the controller's command for step 0"
+                                       + ("" if math.isinf(wait) else f" (up to {wait:g} s)"))
         deadline = time.monotonic() + wait
         while not self._stop.is_set():
             remaining = deadline - time.monotonic()

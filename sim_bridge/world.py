@@ -21,11 +21,12 @@ M(q) q̈ + h(q, q̇) = τ + J_c(q)^T F_c − D q̇ (D = joint damping).
 
 Contact wrench (:meth:`SimWorld.contact_wrench`): measured by two MuJoCo contact sensors in the
 same MjSpec (``mjSENS_CONTACT``, computed by ``mj_step`` itself from ``mj_contactForce``):
-``tool_box_contact`` matches the contacts between the box and the body carrying the ``tool_tip``
-site (``link_7`` with the probe), reduced to their net wrench (``reduce = netforce``: the force on
-the second match, the tool, in the WORLD frame, and its torque about the force-weighted centroid),
-``box_contacts`` counts every contact of the box. The step turns the torque to the ``tool_tip``
-point, τ_tip = τ_c + (p_c − p_tip) × f, in world axes. It is the force that acted during the last
+``tool_box_contact`` matches the contacts between the box and the body carrying the site of the
+tool frame (:func:`tool_frame`: the scenario's first contact frame, else its task frame, else the
+URDF's tip; the LWR's ``tool_tip`` on ``link_7`` with the probe), reduced to their net wrench
+(``reduce = netforce``: the force on the second match, the tool, in the WORLD frame, and its
+torque about the force-weighted centroid), ``box_contacts`` counts every contact of the box. The
+step turns the torque to the tool point, τ_tip = τ_c + (p_c − p_tip) × f, in world axes. It is the force that acted during the last
 step (the sensors are evaluated at the state the last ``mj_step`` started from, with its contacts
 and constraint forces), like a sensor sampled at the step: published with the state at t_k it is
 the force over [t_{k-1}, t_k]; zero at t = 0. Contacts of other links with the box are counted
@@ -52,12 +53,11 @@ import pinocchio as pin
 
 from smooth_constraint_control.models.mujoco_model import (ROBOT_CONTYPE, actuator_name, arm_spec,
                                                     qpos_indices, site_name)
-from smooth_constraint_control.models.robot_model import RobotModel, load_robot_model
+from smooth_constraint_control.models.robot_model import RobotModel, scenario_robot_model
 from smooth_constraint_control.contract.scenario import Scenario
 from smooth_constraint_control.contract.scenario_player import ScenarioPlayer
 from smooth_constraint_control.qp_support import fixed_order as fo
 
-TOOL_FRAME = "tool_tip"
 BOX_NAME = "contact_box"
 TOOL_CONTACT_SENSOR = "tool_box_contact"   # net wrench box -> tool body (found, force, torque, pos)
 BOX_CONTACT_SENSOR = "box_contacts"        # every contact of the box (found)
@@ -110,7 +110,7 @@ class WorldSettings:
 
 @dataclass(frozen=True)
 class ContactWrench:
-    """Contact wrench on the robot, world frame: force [N], torque about tool_tip [N m]."""
+    """Contact wrench on the robot, world frame: force [N], torque about the tool point [N m]."""
 
     force: np.ndarray
     torque: np.ndarray
@@ -128,9 +128,17 @@ def _read_only_zeros(n: int) -> np.ndarray:
 NO_CONTACT = ContactWrench(_read_only_zeros(3), _read_only_zeros(3), 0, 0)
 
 
+def tool_frame(scenario: Scenario, robot: RobotModel) -> str:
+    """The frame whose body's contacts with the box are measured and about which their wrench
+    is given: the scenario's first contact frame, else its task frame (the URDF's tip for "")."""
+    spec = scenario.robot
+    return spec.contact_frames[0] if spec.contact_frames else robot.task_frame(spec.task_frame)
+
+
 def world_spec(robot: RobotModel, scenario: Scenario, settings: WorldSettings) -> mujoco.MjSpec:
     """The MjSpec of the arm plus the scenario's box and obstacles, with the solver settings."""
-    spec = arm_spec(robot, timestep=scenario.dt, frames=[TOOL_FRAME])
+    tool = tool_frame(scenario, robot)
+    spec = arm_spec(robot, timestep=scenario.dt, frames=[tool])
     opt = spec.option
     opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
@@ -157,7 +165,7 @@ def world_spec(robot: RobotModel, scenario: Scenario, settings: WorldSettings) -
         g.solref = np.array(CONTACT_SOLREF)
         g.solimp = np.array(CONTACT_SOLIMP)
         g.rgba = np.array([0.6, 0.6, 0.6, 1.0])
-        _add_box_sensors(spec)
+        _add_box_sensors(spec, tool)
     for obs in scenario.obstacles:
         body = spec.worldbody.add_body()
         body.name = obstacle_body_name(obs.id)
@@ -178,11 +186,11 @@ _NET_WRENCH = (mujoco.mjtConDataField.mjCONDATA_FOUND, mujoco.mjtConDataField.mj
 _REDUCE_NETFORCE = 3     # the contact sensor's reduce="netforce" (intprm[1]; MJCF XML reference)
 
 
-def _add_box_sensors(spec: mujoco.MjSpec) -> None:
+def _add_box_sensors(spec: mujoco.MjSpec, tool: str) -> None:
     """The two contact sensors of the module docstring (MJCF ``<contact geom1=box body2=tool
     data="found force torque pos" reduce="netforce"/>`` and ``<contact geom1=box/>``): the tool's
-    body is the body of the ``tool_tip`` site."""
-    tool_body = spec.site(site_name(TOOL_FRAME)).parent.name
+    body is the body of the tool frame's site."""
+    tool_body = spec.site(site_name(tool)).parent.name
     for name, body, fields in ((TOOL_CONTACT_SENSOR, tool_body, _NET_WRENCH),
                                (BOX_CONTACT_SENSOR, None, _NET_WRENCH[:1])):
         s = spec.add_sensor()
@@ -201,7 +209,8 @@ class SimWorld:
     def __init__(self, scenario: Scenario, robot: RobotModel | None = None,
                  settings: WorldSettings | None = None):
         self.scenario = scenario
-        self.robot = robot if robot is not None else load_robot_model(required_frames=[TOOL_FRAME])
+        self.robot = robot if robot is not None else scenario_robot_model(scenario.robot)
+        self.tool_frame = tool_frame(scenario, self.robot)
         self.settings = settings or WorldSettings()
         self.player = ScenarioPlayer(scenario)
         self.model = world_spec(self.robot, scenario, self.settings).compile()
@@ -210,7 +219,8 @@ class SimWorld:
         self._qa, self._va = qpos_indices(self.model, self.robot.joint_names)
         self._act = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR,
                                                 actuator_name(j)) for j in self.robot.joint_names])
-        self._site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, site_name(TOOL_FRAME))
+        self._site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE,
+                                       site_name(self.tool_frame))
         self._sensors = self._box_sensor_views()
         self._mocap = np.array([self.model.body_mocapid[mujoco.mj_name2id(
             self.model, mujoco.mjtObj.mjOBJ_BODY, obstacle_body_name(o.id))]
@@ -288,7 +298,7 @@ class SimWorld:
         return sd[a:a + 1], sd[a + 1:a + 4], sd[a + 4:a + 7], sd[a + 7:a + 10], sd[b:b + 1]
 
     def _measure_wrench(self) -> ContactWrench:
-        """Box → tool-body contact wrench on the robot (world frame; torque about tool_tip) from
+        """Box → tool-body contact wrench on the robot (world frame; torque about the tool point) from
         the contact sensors, evaluated by the last ``mj_step`` at the state it started from (the
         site position read here is of the same state: ``mj_step`` integrates after it)."""
         if self._sensors is None:

@@ -67,6 +67,7 @@ def rig_factory():
     rigs = []
 
     def make(**params):
+        params.setdefault("scenario_file", "e2_obstacle.yaml")   # its obstacle and timing
         r = Rig([Parameter(k, value=v) for k, v in params.items()])
         rigs.append(r)
         return r

@@ -132,14 +132,23 @@ def test_the_scenario_values_are_written_once_and_a_mismatch_is_refused(tmp_path
     ControllerConfig.from_parameters(over["whole_body_controller"]).check_scenario(header)
 
 
+WITH_SCENARIO = ["-p", "scenario_file:=e2_obstacle.yaml"]
+
+
 @pytest.mark.parametrize("exe, args, words", [
-    ("constraint_smoother", ["-p", "mpc_step:=0.02"], ["mpc_step = 0.02", "disagrees with the scenario e2_obstacle.yaml"]),
-    ("whole_body_controller", ["-p", "obstacle_ids:=[other]", "-p", "obstacle_radii:=[0.1]"],
+    ("constraint_smoother", [*WITH_SCENARIO, "-p", "mpc_step:=0.02"],
+     ["mpc_step = 0.02", "disagrees with the scenario e2_obstacle.yaml"]),
+    ("whole_body_controller", [*WITH_SCENARIO, "-p", "obstacle_ids:=[other]",
+                               "-p", "obstacle_radii:=[0.1]"],
      ["obstacle_ids = ['other']", "disagrees with the scenario"]),
+    ("sim_bridge", [*WITH_SCENARIO, "-p", "task_frame:=link_7"],
+     ["task_frame = link_7", "disagrees with the scenario"]),
     ("whole_body_controller", ["-p", "kp_position:=-5.0"], ["kp_position"]),
     ("constraint_smoother", ["-p", "scenario_file:=/nonexistent.yaml"], ["/nonexistent.yaml"]),
 ])
 def test_a_node_started_by_hand_with_disagreeing_values_refuses_in_one_line(spawn, exe, args, words):
+    """With a scenario_file its values are the scenario's: another one set by hand is refused
+    (without one they are the node's own: test_examples.py, test_node_standalone below)."""
     proc = spawn([str(Path(sys.executable).parent / exe), "--ros-args", *args])
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 1, out
@@ -160,7 +169,7 @@ def ros_context():
     rclpy.try_shutdown(context=ctx)
 
 
-def _nodes(tmp_path):
+def _nodes(tmp_path, scenario: str = ""):
     from rclpy.parameter import Parameter
 
     from constraint_smoother.node import ConstraintSmootherNode
@@ -170,20 +179,24 @@ def _nodes(tmp_path):
     from smooth_constraint_control.recording.writer import BagWriter
     from whole_body_controller.node import WholeBodyControllerNode
 
-    BagWriter(tmp_path / "empty").close()
-    return [(WholeBodyControllerNode, ControllerConfig, []),
-            (ConstraintSmootherNode, SmootherConfig, []),
-            (SimBridgeNode, SimBridgeConfig, [Parameter("startup_timeout", value=0.0),
+    if not (tmp_path / "empty").exists():
+        BagWriter(tmp_path / "empty").close()
+    given = [Parameter("scenario_file", value=scenario)] if scenario else []
+    return [(WholeBodyControllerNode, ControllerConfig, given),
+            (ConstraintSmootherNode, SmootherConfig, given),
+            (SimBridgeNode, SimBridgeConfig, [*given, Parameter("startup_timeout", value=0.001),
                                               Parameter("duration", value=0.002)]),
             (Recorder, RecorderConfig, [Parameter("output", value=str(tmp_path / "bag"))]),
             (BagPlayer, PlayerConfig, [Parameter("bag", value=str(tmp_path / "empty"))])]
 
 
-def test_each_node_declares_its_config(ros_context, tmp_path):
+@pytest.mark.parametrize("scenario", ["", "e2_obstacle.yaml"], ids=["no_scenario", "scenario"])
+def test_each_node_declares_its_config(ros_context, tmp_path, scenario):
     """Names, descriptions, read-only flags, ranges and values of every node's ROS parameters are
-    its config's (the scenario-bound ones at the scenario's values)."""
-    header = read_scenario_header("e2_obstacle.yaml")
-    for node_cls, cls, overrides in _nodes(tmp_path):
+    its config's: without a scenario file every one at its default, with one the scenario-bound
+    ones at the scenario's values."""
+    header = read_scenario_header(scenario) if scenario else None
+    for node_cls, cls, overrides in _nodes(tmp_path, scenario):
         node = node_cls(context=ros_context, parameter_overrides=overrides)
         try:
             specs = cls.specs()
@@ -197,7 +210,8 @@ def test_each_node_declares_its_config(ros_context, tmp_path):
                     assert d.floating_point_range[0].from_value == s.min, s.name
                 if s.name in given:
                     continue
-                want = s.encode(s.check(header.value(s.scenario))) if s.scenario else s.default
+                want = s.encode(s.check(header.value(s.scenario))) \
+                    if s.scenario and header is not None else s.default
                 got = node.get_parameter(s.name).value
                 assert (list(got) if isinstance(got, (list, tuple)) or hasattr(got, "tolist") else got) \
                     == want, (node_cls.__name__, s.name)

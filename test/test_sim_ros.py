@@ -148,12 +148,20 @@ def test_watchdog_engages_holds_and_releases_over_ros(lwr, tmp_path, spawn, peer
     assert 0 < int(last["hold_steps"]) < steps
 
 
-def test_starts_with_no_arguments_and_stops_on_sigint(spawn):
+def test_starts_with_no_arguments_waits_saying_for_what_and_stops_on_sigint(spawn):
+    """Without a scenario file: the robot of its parameters alone (the LWR), until stopped; it
+    waits for its peers as long as it takes (startup_timeout 0, far beyond the 30 s it once
+    gave up after), saying what it waits for, and stops on SIGINT with exit 0."""
     proc = spawn([SIM])
     out = []
     reader = threading.Thread(target=lambda: out.extend(proc.stdout), daemon=True)
     reader.start()
-    assert wait_for(lambda: any("scenario 'e2_obstacle'" in line for line in out), 30.0), out
+    assert wait_for(lambda: any("scenario 'standalone'" in line and "until stopped" in line
+                                and "kuka_lwr4plus" in line for line in out), 30.0), out
+    assert wait_for(lambda: any("waiting for" in line and "/effort_controller/commands" in line
+                                and "as long as it takes" in line for line in out), 30.0), out
+    time.sleep(1.0)
+    assert proc.poll() is None
     assert stop_process(proc, signal.SIGINT) == 0
 
 
@@ -166,7 +174,7 @@ def test_bad_parameters_are_refused(tmp_path):
     try:
         node = SimBridgeNode(context=ctx, parameter_overrides=[
             Parameter("scenario_file", value=str(_short_scenario(tmp_path, 0.05))),
-            Parameter("startup_timeout", value=0.0), Parameter("real_time_factor", value=100.0)])
+            Parameter("startup_timeout", value=0.001), Parameter("real_time_factor", value=100.0)])
         for name, value, why in [("command_timeout", float("nan"), ""),
                                  ("hold_damping", 2000.0, "unstable at dt = 0.001"),
                                  ("command_timeout", -1.0, ""), ("real_time_factor", 0.0, ""),
@@ -264,7 +272,7 @@ def test_commands_taken_as_bytes_read_as_the_messages_would_be(tmp_path):
     try:
         node = SimBridgeNode(context=ctx, own_thread=False, parameter_overrides=[
             Parameter("scenario_file", value=str(_short_scenario(tmp_path, 0.05))),
-            Parameter("startup_timeout", value=0.0)])
+            Parameter("startup_timeout", value=0.001)])
         codec = CommandCodec(7)
         tau = np.linspace(-3.0, 3.0, 7)
         bad = tau.copy()

@@ -60,4 +60,6 @@ def test_every_table_has_the_paper_s_rows():
         methods = [rows.ROW_BY_KEY[k].method for k in table.keys]
         assert methods == ["none", "mpc", "mpc_dynamic", "mpc_dynamic", "none"]
         assert all(rows.ROW_BY_KEY[k].scenario == table.scenario for k in table.keys[:4])
-    assert len(rows.ROWS) == len({r.key for r in rows.ROWS}) == 20
+    # E1 (2 + 4 alternatives), Table I (5 + 4 alternatives), the late approach (5), the Panda (5)
+    assert len(rows.ROWS) == len({r.key for r in rows.ROWS}) == 25
+    assert [t.paper for t in rows.E2_TABLES] == [True, True, False]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import random
+import shutil
 import signal
 import time
 import subprocess
@@ -25,7 +26,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import stop_process, wait_for
+from conftest import REPO, stop_process, wait_for
 from smooth_constraint_control.recording import metadata, readers, recovery
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.command_msgs import command_from_msg
@@ -207,20 +208,31 @@ def test_two_systems_on_different_domains_do_not_see_each_other(spawn, tmp_path)
 
 
 def test_launcher_exits_nonzero_when_a_node_fails(spawn, tmp_path):
-    """A node that cannot start (its URDF does not exist) -> every process stopped, exit 1, the
-    reason; a parameter the launcher can check itself (the scenario's dt) is refused before any
-    node starts."""
+    """A node that cannot start (its scenario file is gone by the time it starts) -> every
+    process stopped, exit 1, the reason; a parameter the launcher can check itself (the
+    scenario's dt, its robot) is refused before any node starts."""
     logs = tmp_path / "logs"
-    proc = spawn([*RUN, "--scenario", SCENARIO, "--duration", "0.1", "--logs", str(logs),
+    gone = tmp_path / "gone.yaml"
+    shutil.copy(REPO / "config" / SCENARIO, gone)
+    proc = spawn([*RUN, "--scenario", str(gone), "--duration", "0.1", "--logs", str(logs),
+                  "--set", "controller.diagnostics_every=7"], stdout=subprocess.PIPE)
+    # the launcher read the scenario (and wrote the nodes' parameter files) before they start
+    assert wait_for(lambda: (logs / "whole_body_controller.log").exists(), 60.0)
+    gone.unlink()
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 1, out
+    assert "exited" in out
+    assert processes_mentioning(str(logs)) == []
+    failed = [p for p in logs.glob("*.log") if "cannot start:" in p.read_text()]
+    assert failed and all(str(gone) in p.read_text() and "Traceback" not in p.read_text()
+                          for p in failed), [p.read_text() for p in logs.glob("*.log")]
+    proc = spawn([*RUN, "--scenario", SCENARIO, "--duration", "0.1", "--logs", str(tmp_path / "l3"),
                   "--set", "controller.robot_description_file=/nonexistent.urdf"],
                  stdout=subprocess.PIPE)
     out, _ = proc.communicate(timeout=120)
-    assert proc.returncode == 1, out
-    assert "whole_body_controller exited" in out
-    assert processes_mentioning(str(logs)) == []
-    log = (logs / "whole_body_controller.log").read_text()
-    assert "whole_body_controller: cannot start:" in log and "/nonexistent.urdf" in log, log
-    assert "Traceback" not in log, log
+    assert proc.returncode == 1 and "the scenario's robot_description" in out, out
+    assert len(out.strip().splitlines()) == 1, out
+    assert not (tmp_path / "l3" / "whole_body_controller.log").exists()
     proc = spawn([*RUN, "--scenario", SCENARIO, "--duration", "0.1", "--logs", str(tmp_path / "l2"),
                   "--set", "controller.dt=-1.0"], stdout=subprocess.PIPE)
     out, _ = proc.communicate(timeout=120)

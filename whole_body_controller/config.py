@@ -15,8 +15,9 @@ from functools import cached_property
 import numpy as np
 
 from smooth_constraint_control.contract.errors import ConfigError
-from smooth_constraint_control.contract.parameters import NodeConfig, parameter
-from smooth_constraint_control.contract.scenario import DEFAULT_SCENARIO, DT, MPC_STEP
+from smooth_constraint_control.contract.parameters import parameter
+from smooth_constraint_control.contract.robot_config import RobotParameters
+from smooth_constraint_control.contract.scenario import DT, MPC_STEP
 from smooth_constraint_control.contract.topics import START_GATE_TEXT, parse_start_gate
 
 TASK_MODES = ("motion", "force")
@@ -24,16 +25,16 @@ QP_SOLVERS = ("daqp", "osqp")
 
 
 @dataclass(frozen=True)
-class ControllerConfig(NodeConfig):
-    """The whole_body_controller's parameters (QP of eq. 10, its inputs and the node's timing)."""
+class ControllerConfig(RobotParameters):
+    """The whole_body_controller's parameters (QP of eq. 10, its inputs and the node's timing;
+    the robot's, RobotParameters, first)."""
 
-    robot_description_file: str = parameter("", "URDF path; empty = the package's KUKA LWR 4+")
-    scenario_file: str = parameter(DEFAULT_SCENARIO, "scenario whose timing and obstacles the "
-                                   "controller takes (a name in config/ or a path)")
+    scenario_file: str = parameter("", "scenario whose robot, timing, obstacles and force bounds "
+                                   "the controller takes (a name in config/ or a path); empty = "
+                                   "none: they are this node's own parameters")
     task_mode: str = parameter("motion", "'motion' (E2: the frame tracks the sinusoid) or 'force' "
                                "(E1: push with force_reference along the contact normal, hold the "
                                "tangential position)", choices=TASK_MODES)
-    task_frame: str = parameter("tool_tip", "frame of the position/orientation task")
     dt: float = parameter(DT, "control step [s]", min=1e-5, max=1.0, scenario="dt")
     joint_limit_dt: float = parameter(0.1, "constraint time step δt_c of eq. 4-5 [s] (> dt, "
                                       "§III.C)", min=1e-5, max=10.0, live=True)
@@ -79,7 +80,6 @@ class ControllerConfig(NodeConfig):
                                      min=-1e3, max=1e3)
     force_reference: float = parameter(20.0, "F_ref [N]: normal contact force on the robot in "
                                        "force mode", min=0.0, max=500.0, live=True)
-    contact_frames: tuple = parameter(["tool_tip"], "contact frames (one 3-D force each)")
     contact_normals: tuple = parameter([0.0, 0.0, 1.0], "outward surface normal n per contact "
                                        "(world), 3 values per contact frame", min=-1e3, max=1e3)
     force_bound_ids: tuple = parameter(["contact_normal"], "smoothed force-limit id bounding each "
@@ -156,6 +156,7 @@ class ControllerConfig(NodeConfig):
         def need(cond, msg):
             if not cond:
                 raise ConfigError(msg)
+        super().check()
         parse_start_gate(self.start_gate)
         need(self.joint_limit_dt > self.dt, "joint_limit_dt (δt_c) must be larger than dt (§III.C)")
         need(self.obstacle_dt > self.dt, "obstacle_dt (δt_c) must be larger than dt (§III.C)")
@@ -164,8 +165,9 @@ class ControllerConfig(NodeConfig):
                                                   f"got {list(self.sinusoid_centre)}")
         need(len(self.sinusoid_axis) == 3 and np.linalg.norm(self.sinusoid_axis) > 0,
              f"sinusoid_axis must be 3 values, not all zero, got {list(self.sinusoid_axis)}")
-        nc = len(self.contact_frames)
-        need(len(self.contact_normals) == 3 * nc, "contact_normals needs 3 values per contact frame")
+        nc = self.n_contacts
+        need(len(self.contact_normals) == 3 * nc, "contact_normals needs 3 values per contact frame"
+             " (without contact_frames: 3, a contact at the task frame, or none)")
         need(all(np.linalg.norm(self.contact_normals[3 * i:3 * i + 3]) > 0 for i in range(nc)),
              "contact_normals must be non-zero")
         need(len(self.force_bound_ids) == nc, "force_bound_ids needs one id per contact frame")
@@ -175,12 +177,41 @@ class ControllerConfig(NodeConfig):
              "obstacle_ids and obstacle_radii differ in length")
         need(len(set(self.obstacle_ids)) == len(self.obstacle_ids) and all(self.obstacle_ids),
              "obstacle ids must be distinct and not empty")
-        need(self.task_mode != "force" or nc > 0, "task_mode 'force' needs a contact frame")
 
     @property
     def in_contact(self) -> bool:
         return self.task_mode == "force"
 
+    @property
+    def n_contacts(self) -> int:
+        """The contacts: one per contact frame; without contact frames one at the task frame if
+        contact_normals gives its normal, none if it is empty."""
+        return len(self.contact_frames) or min(len(self.contact_normals) // 3, 1)
+
     def normals(self) -> list[np.ndarray]:
         return [np.asarray(self.contact_normals[3 * i:3 * i + 3], float)
-                for i in range(len(self.contact_frames))]
+                for i in range(self.n_contacts)]
+
+    def check_robot(self, robot) -> None:
+        """The checks that need the robot (a models.robot_model.RobotModel), before a controller
+        is built: its frames exist, and joint_limit_margin leaves a range inside every joint's
+        limits (ConfigError naming them)."""
+        cfg = self.with_frames(robot)
+        for frame in (cfg.task_frame, *cfg.contact_frames):
+            if not robot.has_frame(frame):
+                raise ConfigError(f"frame {frame!r} is not in robot '{robot.name}' "
+                                  f"({robot.urdf_path})")
+        lim = robot.limits
+        narrow = [f"{j} [{lo:g}, {hi:g}]" for j, lo, hi in zip(robot.joint_names, lim.q_min, lim.q_max)
+                  if lo + self.joint_limit_margin >= hi - self.joint_limit_margin]
+        if narrow:
+            raise ConfigError(f"joint_limit_margin = {self.joint_limit_margin:g} leaves no range "
+                              f"inside the limits of {', '.join(narrow)} ({robot.urdf_path}): lock "
+                              "the joint (robot.locked_joints) or lower joint_limit_margin")
+
+    def with_frames(self, robot) -> "ControllerConfig":
+        """This config on ``robot`` (a models.robot_model.RobotModel): the task frame named
+        (its tip for ""), the contact frames named (the task frame for none)."""
+        task = robot.task_frame(self.task_frame)
+        contacts = tuple(self.contact_frames) or (task,) * self.n_contacts
+        return self.replace(task_frame=task, contact_frames=contacts)

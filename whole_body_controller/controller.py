@@ -90,7 +90,7 @@ class WholeBodyController:
         installed, True = required, False = the NumPy reference (the same τ to ~1e-13 N m).
         ``native``: on it, the model update and log3 in C++ where built (:mod:`.native_update`)."""
         self.robot = robot
-        self.config = cfg = config or ControllerConfig()
+        self.config = cfg = (config or ControllerConfig()).with_frames(robot)
         nv = robot.nv
         lim = robot.limits
         self.var = Variables(nv, len(cfg.contact_frames))
@@ -176,6 +176,7 @@ class WholeBodyController:
     def reconfigure(self, config: ControllerConfig) -> None:
         """Apply a new config on the running controller: only its ``live`` parameters may differ
         (ConfigError naming the others, nothing changed); the pieces take their new values."""
+        config = config.with_frames(self.robot)
         fixed = [n for n in self.config.changed(config) if not ControllerConfig.spec(n).live]
         if fixed:
             raise ConfigError(f"{', '.join(fixed)}: fixed at start-up (not live)")

@@ -36,7 +36,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import MessageError
-from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.models.robot_model import scenario_robot_model
 from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec
 from smooth_constraint_control.node_support.command_codec import CommandCodec
 from smooth_constraint_control.node_support.graph import PublisherWatch
@@ -69,8 +69,7 @@ class WholeBodyControllerNode(Node):
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.parameters = ConfigParameters(self, ControllerConfig, self._apply)
         cfg = self.parameters.config
-        self.robot = load_robot_model(cfg.robot_description_file or None,
-                                      required_frames=[cfg.task_frame, *cfg.contact_frames])
+        self.robot = scenario_robot_model(cfg.robot_spec(), "whole_body_controller", section="")
         self.runtime = ControllerRuntime(self.robot, cfg)
         self.joint_names = self.robot.joint_names
         self._limits = self.robot.limits        # (a property that builds them: read once)
@@ -109,8 +108,8 @@ class WholeBodyControllerNode(Node):
         self.create_timer(GRAPH_PERIOD, self._on_graph, clock=steady)
         self.get_logger().info(
             f"whole_body_controller: {self.robot.name} ({len(self.joint_names)} joints), mode "
-            f"{cfg.task_mode}, frame {cfg.task_frame}, obstacles {list(cfg.obstacle_ids)}, "
-            f"lockstep {cfg.lockstep}, scenario {cfg.scenario_file}")
+            f"{cfg.task_mode}, frame {self.config.task_frame}, obstacles {list(cfg.obstacle_ids)}, "
+            f"lockstep {cfg.lockstep}, scenario {cfg.scenario_file or '(none)'}")
 
     @property
     def config(self) -> ControllerConfig:

@@ -9,6 +9,12 @@ A scenario holds everything that defines a run (``config/e1_force.yaml``, ``conf
     mpc_step?: 0.01          # MPC step T [s], a multiple of dt          (default MPC_STEP)
     preview_horizon?: 1.5    # N_T [s], a multiple of mpc_step           (default PREVIEW_HORIZON)
     robot:
+      description?: ""       # the URDF: a path (from this file's folder), file:// or package://
+                             # URI, example-robot-data:<name>; "" = the package's KUKA LWR 4+
+      mesh_paths?: [...]     # folders holding the packages of its package:// meshes
+      locked_joints?: {joint: position}   # joints held at a position (removed from q; welded)
+      task_frame?: FRAME     # the frame of the task (and of `relative_to`); "" = the URDF's tip
+      contact_frames?: [FRAME, ...]       # the frames in contact (E1); default [task_frame]
       q0: [...]              # initial joint positions [rad], URDF joint order, inside the limits
       qd0?: [...]            # initial joint velocities [rad/s] (default 0)
     controller?: {name: value}   # whole_body_controller parameter overrides
@@ -24,10 +30,12 @@ POS is either ``[x, y, z]`` in the world (base) frame or ``{relative_to: FRAME, 
 the world position of the robot frame FRAME at q0 plus an offset in world axes. The same form is
 resolved inside ``controller`` and ``smoother`` values.
 
-The scenario's timing (dt, mpc_step, preview_horizon), its obstacles (ids, radii) and its force
-bounds (ids) are written here once (:class:`ScenarioHeader`): the launcher hands them to every
-node, and a node's parameter that disagrees with them refuses to start. They are not node
-parameters a scenario section may set.
+The scenario's timing (dt, mpc_step, preview_horizon), its obstacles (ids, radii), its force
+bounds (ids) and its robot (:class:`RobotSpec`: the description, mesh paths, locked joints, task
+and contact frames) are written here once (:class:`ScenarioHeader`): the launcher hands them to
+every node, and a node's parameter that disagrees with them refuses to start. They are not node
+parameters a scenario section may set. A node without a scenario file takes them from its own
+parameters (:func:`standalone_scenario` is the sim's world then: the robot alone).
 
 Schedules are zero-order hold: the value of an entry holds from its time ``t`` until the next
 entry's; each schedule starts at ``t: 0.0`` and its times increase strictly. The box's top face
@@ -39,6 +47,8 @@ instant, never one step early or late through rounding.
 from __future__ import annotations
 
 import bisect
+import math
+import sys
 
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,7 +88,10 @@ class _Timing:
 
     @property
     def n_steps(self) -> int:
-        """Number of simulation steps of the run (t = 0 … duration - dt)."""
+        """Number of simulation steps of the run (t = 0 … duration - dt); a run until stopped
+        (duration inf) has more than any run reaches."""
+        if math.isinf(self.duration):
+            return sys.maxsize
         return to_ns(self.duration) // self.dt_ns
 
     @property
@@ -90,6 +103,42 @@ class _Timing:
     def horizon_steps(self) -> int:
         """N = N_T / T, the number of MPC steps in the preview horizon."""
         return to_ns(self.preview_horizon) // to_ns(self.mpc_step)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The robot of a scenario (its ``robot:`` section but the start), as every node takes it;
+    the description and the mesh paths as written, a relative file path made absolute from the
+    scenario's folder."""
+
+    description: str = ""
+    mesh_paths: tuple[str, ...] = ()
+    locked_joints: tuple[str, ...] = ()      # "joint=position" each
+    task_frame: str = ""
+    contact_frames: tuple[str, ...] = ()
+
+    @property
+    def locked(self) -> dict[str, float]:
+        """{joint: locked position} (ConfigError for an entry that is not ``name=number``)."""
+        return parse_locked_joints(self.locked_joints)
+
+
+def parse_locked_joints(entries) -> dict[str, float]:
+    """``["joint=0.04", ...]`` → {joint: 0.04}; ConfigError naming a malformed entry."""
+    out = {}
+    for e in entries:
+        name, sep, value = str(e).partition("=")
+        try:
+            position = float(value)
+        except ValueError:
+            position = math.nan
+        if not sep or not name.strip() or not math.isfinite(position):
+            raise ConfigError(f"locked joint {e!r}: expected 'joint=position' with a finite "
+                              "position [rad or m]")
+        if name.strip() in out:
+            raise ConfigError(f"locked joint {name.strip()!r} given twice")
+        out[name.strip()] = position
+    return out
 
 
 @dataclass(frozen=True)
@@ -107,17 +156,24 @@ class ScenarioHeader(_Timing):
     obstacle_ids: tuple[str, ...]
     obstacle_radii: tuple[float, ...]
     force_bound_ids: tuple[str, ...]
+    robot: RobotSpec = RobotSpec()
 
     def value(self, key: str):
         """The scenario's value of ``key`` (a field name), as a node parameter takes it."""
         if key not in SCENARIO_KEYS:
             raise KeyError(f"{key!r} is not a scenario value (one of {SCENARIO_KEYS})")
+        if key in ROBOT_KEYS:
+            return getattr(self.robot, ROBOT_KEYS[key])
         return getattr(self, key)
 
 
+#: The robot's values a node parameter can be bound to: {key: RobotSpec field}.
+ROBOT_KEYS = {"robot_description": "description", "mesh_paths": "mesh_paths",
+              "locked_joints": "locked_joints", "task_frame": "task_frame",
+              "contact_frames": "contact_frames"}
 #: The header fields a node parameter can be bound to (``parameter(..., scenario=KEY)``).
 SCENARIO_KEYS = ("dt", "mpc_step", "preview_horizon", "obstacle_ids", "obstacle_radii",
-                 "force_bound_ids")
+                 "force_bound_ids", *ROBOT_KEYS)
 
 
 @dataclass(frozen=True)
@@ -193,13 +249,14 @@ class Scenario(_Timing):
     box: BoxSpec | None = None
     obstacles: tuple[ObstacleSpec, ...] = ()
     force_limits: dict[str, Schedule] = field(default_factory=dict)
+    robot: RobotSpec = RobotSpec()
 
     @property
     def header(self) -> "ScenarioHeader":
-        """What every node must agree on (timing, obstacles, force bounds)."""
+        """What every node must agree on (timing, obstacles, force bounds, the robot)."""
         return ScenarioHeader(self.path, self.name, self.duration, self.dt, self.mpc_step,
                               self.preview_horizon, self.obstacle_ids, self.obstacle_radii,
-                              self.force_bound_ids)
+                              self.force_bound_ids, self.robot)
 
     @property
     def obstacle_ids(self) -> tuple[str, ...]:
@@ -226,3 +283,14 @@ class Scenario(_Timing):
                 raise ConfigError(f"{self.path}: {section}.{name}: not a parameter of the node "
                                   f"(known: {sorted(known)})")
         return dict(overrides)
+
+
+def standalone_scenario(robot: RobotSpec, q0, qd0=None, *, duration: float = 0.0, dt: float = DT,
+                        mpc_step: float = MPC_STEP, preview_horizon: float = PREVIEW_HORIZON
+                        ) -> Scenario:
+    """The world of a node started without a scenario file: the robot alone, from q0 (no box,
+    no obstacle, no force bound), for ``duration`` [s] (0: until stopped)."""
+    q0 = frozen_array(q0)
+    return Scenario(Path("(no scenario_file)"), "standalone", float(duration) or math.inf, dt,
+                    mpc_step, preview_horizon, q0,
+                    frozen_array(np.zeros_like(q0) if qd0 is None else qd0), robot=robot)

@@ -23,7 +23,7 @@ import yaml
 from .errors import ConfigError
 from .paths import config_path
 from .scenario import (DEFAULT_SCENARIO, DT, MPC_STEP, NS, PREVIEW_HORIZON, BoxSpec, ObstacleSpec,
-                       Scenario, ScenarioHeader, Schedule, frozen_array, to_ns)
+                       RobotSpec, Scenario, ScenarioHeader, Schedule, frozen_array, to_ns)
 
 # The obstacle must be at least this far from every robot collision primitive at t = 0 [m].
 START_CLEARANCE = 0.0
@@ -31,6 +31,10 @@ START_CLEARANCE = 0.0
 _TOP_KEYS = {"name", "duration", "dt", "mpc_step", "preview_horizon", "robot", "controller",
              "smoother", "world", "schedules"}
 _REQUIRED = ("name", "duration", "robot")
+_ROBOT_KEYS = {"q0", "qd0", "description", "mesh_paths", "locked_joints", "task_frame",
+               "contact_frames"}
+#: description forms that are not file paths (resolved by models.robot_description)
+_NOT_A_PATH = ("package://", "file://", "example-robot-data:")
 
 
 class ScenarioRobot(Protocol):
@@ -131,7 +135,42 @@ def _header(r: _Reader, doc: dict) -> ScenarioHeader:
     r.keys(sched, "schedules", {"obstacles", "force_limits"})
     bounds = r.mapping(sched.get("force_limits") or {}, "schedules.force_limits")
     return ScenarioHeader(r.path, name, duration, dt, T, NT, tuple(radii), tuple(radii.values()),
-                          tuple(str(b) for b in bounds))
+                          tuple(str(b) for b in bounds), _robot(r, doc))
+
+
+def _text(r: _Reader, value, key: str, *, empty: bool = True) -> str:
+    if not isinstance(value, str) or (not empty and not value):
+        raise r.fail(key, f"expected a{'' if empty else ' non-empty'} string, got {value!r}")
+    return value
+
+
+def _texts(r: _Reader, value, key: str) -> tuple[str, ...]:
+    if not isinstance(value, list):
+        raise r.fail(key, f"expected a list of names, got {value!r}")
+    return tuple(_text(r, v, f"{key}[{i}]", empty=False) for i, v in enumerate(value))
+
+
+def _from_here(r: _Reader, value: str) -> str:
+    """A relative file path of the scenario as an absolute one from its folder (if it is there)."""
+    if not value or value.startswith(_NOT_A_PATH) or Path(value).expanduser().is_absolute():
+        return value
+    here = r.path.parent / value
+    return str(here.resolve()) if here.exists() else value
+
+
+def _robot(r: _Reader, doc: dict) -> RobotSpec:
+    """The robot section but the start (q0, qd0: :func:`_start`, which needs the model)."""
+    rob = r.mapping(doc["robot"], "robot")
+    r.keys(rob, "robot", _ROBOT_KEYS, required=("q0",))
+    locked = r.mapping(rob.get("locked_joints") or {}, "robot.locked_joints")
+    return RobotSpec(
+        description=_from_here(r, _text(r, rob.get("description", ""), "robot.description")),
+        mesh_paths=tuple(_from_here(r, p) for p in _texts(r, rob.get("mesh_paths", []),
+                                                          "robot.mesh_paths")),
+        locked_joints=tuple(f"{j}={r.number(v, f'robot.locked_joints.{j}')!r}"
+                            for j, v in locked.items()),
+        task_frame=_text(r, rob.get("task_frame", ""), "robot.task_frame"),
+        contact_frames=_texts(r, rob.get("contact_frames", []), "robot.contact_frames"))
 
 
 def read_scenario_header(path: str | Path = DEFAULT_SCENARIO) -> ScenarioHeader:
@@ -187,7 +226,6 @@ def _schedule(r: _Reader, entries, key: str, value_of) -> Schedule:
 
 def _start(r: _Reader, doc: dict, robot: ScenarioRobot) -> tuple[np.ndarray, np.ndarray]:
     rob = r.mapping(doc["robot"], "robot")
-    r.keys(rob, "robot", {"q0", "qd0"}, required=("q0",))
     n = robot.nv
     q0 = r.vector(rob["q0"], "robot.q0", n)
     qd0 = r.vector(rob.get("qd0", [0.0] * n), "robot.qd0", n)
@@ -259,11 +297,20 @@ def _check_obstacles_clear_of_robot(r: _Reader, scenario: Scenario, robot: Scena
                              f"q0, distance {d:.4f} m)")
 
 
+def _check_frames(r: _Reader, header: ScenarioHeader, robot: ScenarioRobot) -> None:
+    spec = header.robot
+    for key, frame in [("robot.task_frame", spec.task_frame),
+                       *((f"robot.contact_frames[{i}]", f) for i, f in enumerate(spec.contact_frames))]:
+        if frame and not robot.has_frame(frame):
+            raise r.fail(key, f"frame {frame!r} is not in robot '{robot.name}'")
+
+
 def load_scenario(path: str | Path, robot: ScenarioRobot) -> Scenario:
-    """Read and validate a scenario file (a name in ``config/`` or a path) for ``robot``;
-    ConfigError if bad."""
+    """Read and validate a scenario file (a name in ``config/`` or a path) for ``robot`` (the
+    model of its ``robot:`` section: ``models.scenario_robot``); ConfigError if bad."""
     r, doc = _open(path)
     header = _header(r, doc)
+    _check_frames(r, header, robot)
     q0, qd0 = _start(r, doc, robot)
     controller = _resolve_overrides(r, doc.get("controller"), "controller", robot, q0)
     smoother = _resolve_overrides(r, doc.get("smoother"), "smoother", robot, q0)
@@ -272,6 +319,7 @@ def load_scenario(path: str | Path, robot: ScenarioRobot) -> Scenario:
     scenario = Scenario(r.path, header.name, header.duration, header.dt, header.mpc_step,
                         header.preview_horizon, frozen_array(q0), frozen_array(qd0), controller,
                         smoother, _box(r, world, robot, q0),
-                        _obstacles(r, header, sched, robot, q0), _force_limits(r, sched))
+                        _obstacles(r, header, sched, robot, q0), _force_limits(r, sched),
+                        header.robot)
     _check_obstacles_clear_of_robot(r, scenario, robot)
     return scenario

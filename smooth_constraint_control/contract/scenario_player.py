@@ -61,7 +61,11 @@ class ScenarioPlayer:
         force = list(self.scenario.force_limits.values())
         obstacles = [o.schedule for o in self.scenario.obstacles]
         f, o = set(), set()
-        for k in range(0, self.scenario.n_steps + 1, self._every):
+        # after the last jump has left the horizon every preview has one point: no need to look
+        # further (a run until stopped has no end to look at)
+        last = max((t for s in force + obstacles for t in s.times_ns), default=0)
+        end = min(self.scenario.n_steps, (last + self._horizon_ns) // self._dt_ns + self._every)
+        for k in range(0, end + 1, self._every):
             t0 = self.t_ns(k)
             f.add(len(self._breakpoints(force, t0)))
             o.add(len(self._breakpoints(obstacles, t0)))

@@ -1,7 +1,8 @@
 """The same URDF compiled by MuJoCo: one model source for simulation and control.
 
-``MjSpec.from_file(urdf)`` parses the package URDF (the one file Pinocchio also loads); this module
-only adds what a URDF cannot say: collision bits (no self-collision), one pure torque actuator per actuated joint (applied torque =
+MuJoCo parses the robot's URDF (the one file Pinocchio also loads, as
+:func:`.robot_description.prepared_urdf` gives it: meshes found on disk, locked joints welded);
+this module only adds what a URDF cannot say: collision bits (no self-collision), one pure torque actuator per actuated joint (applied torque =
 control, clamped at the URDF effort limit, no gain, bias, PD or gravity compensation), the time
 step, and a site at each requested Pinocchio frame (e.g. the ``tool_tip`` contact frame), placed
 from Pinocchio's frame placement so the two never drift apart. The world around the arm
@@ -10,6 +11,7 @@ from Pinocchio's frame placement so the two never drift apart. The world around 
 
 from __future__ import annotations
 
+import warnings
 from typing import Sequence
 
 import mujoco
@@ -17,6 +19,8 @@ import numpy as np
 import pinocchio as pin
 
 from smooth_constraint_control.contract.errors import ModelError
+
+from .robot_description import prepared_urdf
 from .robot_model import RobotModel
 
 
@@ -43,10 +47,16 @@ def arm_spec(robot: RobotModel, *, timestep: float = 1e-3,
 
     Raises ModelError if MuJoCo cannot parse the URDF or a frame's parent body is absent.
     """
+    prepared = prepared_urdf(robot.urdf_path, robot.package_dirs, robot.locked_joints,
+                             for_mujoco=True)
     try:
-        spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
+        spec = mujoco.MjSpec.from_string(prepared.xml)
     except Exception as exc:  # noqa: BLE001 - MuJoCo's parser error, with the file named
         raise ModelError(f"{robot.urdf_path}: MuJoCo cannot load the URDF: {exc}") from None
+    if prepared.left_out:
+        warnings.warn(f"{robot.urdf_path}: collision meshes MuJoCo cannot read, left out of the "
+                      f"simulation (the controller keeps them): {', '.join(prepared.left_out)}",
+                      RuntimeWarning, stacklevel=2)
     spec.option.timestep = timestep
     for geom in spec.geoms:
         geom.contype = ROBOT_CONTYPE

@@ -5,9 +5,10 @@ h(q, q̇), Jacobians and distances (paper eq. 1, 7-8), and the reference the MuJ
 checked against. Errors are :class:`~smooth_constraint_control.contract.errors.ModelError` and name the file
 or the frame, never a traceback from inside Pinocchio.
 
-The model is robot-agnostic: any fixed-base URDF works (the tests also load the Panda of
-``example-robot-data``); joints that should not be controlled (e.g. gripper fingers) are locked at
-a given position with ``locked_joints``.
+The model is robot-agnostic: any fixed-base URDF works (:mod:`.robot_description` says how a
+robot is named: a path, ``package://``, ``example-robot-data:<name>``; its meshes are found there
+too); joints that should not be controlled (e.g. gripper fingers) are locked at a given position
+with ``locked_joints``.
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from smooth_constraint_control.contract.errors import ModelError
-from smooth_constraint_control.contract.paths import default_urdf
+from smooth_constraint_control.contract.errors import ConfigError, ModelError
+from smooth_constraint_control.contract.scenario import RobotSpec
+
+from .robot_description import prepared_urdf, resolve_description
 
 
 def _check_urdf_file(path: Path) -> ET.Element:
@@ -66,9 +69,10 @@ class RobotModel:
 
     urdf_path: Path
     model: pin.Model
-    package_dirs: tuple[str, ...] = ()
+    package_dirs: tuple[str, ...] = ()   # the mesh paths (robot_description.mesh_roots)
     locked_joints: Mapping[str, float] = field(default_factory=dict)
     full_model: pin.Model | None = field(default=None, repr=False)  # before locking joints
+    urdf_xml: str = field(default="", repr=False)   # robot_description.prepared_urdf's text
     _collision_model: pin.GeometryModel | None = field(default=None, repr=False)
 
     @property
@@ -113,6 +117,18 @@ class RobotModel:
     def has_frame(self, frame: str) -> bool:
         return bool(self.model.existFrame(frame))
 
+    @property
+    def tip_frame(self) -> str:
+        """The URDF's tip: the last frame carried by the last joint (a task frame's default:
+        the LWR's ``tool_tip``, the Panda's ``panda_hand_tcp``, a UR's ``tool0``)."""
+        last = self.model.njoints - 1
+        names = [f.name for f in self.model.frames if f.parentJoint == last]
+        return names[-1]
+
+    def task_frame(self, frame: str = "") -> str:
+        """``frame``, or the tip frame for ""."""
+        return frame or self.tip_frame
+
     def frame_position(self, q, frame: str) -> np.ndarray:
         """World position of ``frame`` at configuration q (Pinocchio forward kinematics)."""
         data = self.model.createData()
@@ -150,10 +166,8 @@ class RobotModel:
         """The URDF's <collision> primitives as a Pinocchio GeometryModel (coal shapes)."""
         if self._collision_model is None:
             try:
-                geom = pin.buildGeomFromUrdf(
-                    self._unlocked, str(self.urdf_path), pin.GeometryType.COLLISION, None,
-                    list(self.package_dirs),
-                )
+                xml = self.urdf_xml or prepared_urdf(self.urdf_path, self.package_dirs).xml
+                geom = pin.buildGeomFromUrdfString(self._unlocked, xml, pin.GeometryType.COLLISION)
             except Exception as exc:  # noqa: BLE001 - rewrap any Pinocchio/coal error with the file
                 raise ModelError(f"{self.urdf_path}: cannot build collision geometry: {exc}") from None
             if self.locked_joints:
@@ -186,18 +200,22 @@ def load_robot_model(
     locked_joints: Mapping[str, float] | None = None,
     package_dirs: Sequence[str] = (),
     required_frames: Sequence[str] = (),
+    base_dir: str | Path | None = None,
 ) -> RobotModel:
-    """Load a fixed-base robot from a URDF (default: the package's KUKA LWR 4+).
+    """Load a fixed-base robot (default: the package's KUKA LWR 4+).
 
-    ``locked_joints`` maps joint names to the position they are locked at (removed from q).
-    ``required_frames`` are checked to exist, so a wrong frame name fails at load time.
-    Raises ModelError naming the file (missing, malformed, unsupported joints) or the frame.
+    ``urdf_path``: a description as :func:`.robot_description.resolve_description` takes it (a
+    path, a ``file://`` or ``package://`` URI, ``example-robot-data:<name>``; a relative path
+    from ``base_dir``); ``package_dirs``: the mesh paths. ``locked_joints`` maps joint names to
+    the position they are locked at (removed from q). ``required_frames`` are checked to exist,
+    so a wrong frame name fails at load time. Raises ModelError naming the file (missing,
+    malformed, a mesh not found, unsupported joints) or the frame.
     """
-    path = Path(urdf_path) if urdf_path is not None else default_urdf()
-    path = path.expanduser().resolve()
+    path = resolve_description("" if urdf_path is None else str(urdf_path), base_dir, package_dirs)
     _check_urdf_file(path)
+    xml = prepared_urdf(path, package_dirs).xml
     try:
-        full = pin.buildModelFromUrdf(str(path))
+        full = pin.buildModelFromXML(xml)
     except Exception as exc:  # noqa: BLE001 - any parser failure becomes one clear error
         raise ModelError(f"{path}: malformed URDF (Pinocchio: {exc})") from None
     locked = dict(locked_joints or {})
@@ -215,7 +233,40 @@ def load_robot_model(
     if model.nv == 0:
         raise ModelError(f"{path}: the URDF has no movable joint")
     robot = RobotModel(urdf_path=path, model=model, package_dirs=tuple(package_dirs),
-                       locked_joints=locked, full_model=full)
+                       locked_joints=locked, full_model=full, urdf_xml=xml)
     for frame in required_frames:
         robot.frame_id(frame)
     return robot
+
+
+def scenario_robot_model(spec: RobotSpec, where: str = "robot", *, section: str = "robot."
+                         ) -> RobotModel:
+    """The model of a scenario's (or a node's) robot (:class:`RobotSpec`): its description with
+    its mesh paths and locked joints; its task and contact frames checked. ConfigError naming
+    ``where`` (the scenario file, the node) and what was wrong: a URDF that does not load, a mesh
+    or a joint to lock not found, a frame not in the robot (its key: ``section`` + the field,
+    ``robot.task_frame`` in a scenario, ``task_frame`` for a node's parameter)."""
+    try:
+        robot = load_robot_model(spec.description or None, locked_joints=spec.locked,
+                                 package_dirs=spec.mesh_paths)
+    except ModelError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    frames = [("task_frame", spec.task_frame),
+              *((f"contact_frames[{i}]", f) for i, f in enumerate(spec.contact_frames))]
+    for key, frame in frames:
+        if frame and not robot.has_frame(frame):
+            known = sorted({f.name for f in robot.model.frames if f.name != "universe"})
+            raise ConfigError(f"{where}: {section}{key}: frame {frame!r} is not in robot "
+                              f"'{robot.name}' ({robot.urdf_path}); its frames: {', '.join(known)}")
+    return robot
+
+
+_LOADED: dict[RobotSpec, RobotModel] = {}
+
+
+def shared_robot_model(spec: RobotSpec, where: str = "robot") -> RobotModel:
+    """:func:`scenario_robot_model`, loaded once per process and description, for readers that
+    only look at it (a run's checks, the metrics of its bag); a controller or a world gets its own."""
+    if spec not in _LOADED:
+        _LOADED[spec] = scenario_robot_model(spec, where)
+    return _LOADED[spec]

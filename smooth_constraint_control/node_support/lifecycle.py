@@ -18,6 +18,7 @@ from typing import Callable, Sequence
 import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -25,6 +26,8 @@ from rclpy.signals import SignalHandlerOptions
 from smooth_constraint_control.contract.errors import ConfigError, ModelError
 
 from .receive_loop import ReceiveLoop
+
+RCLError = _rclpy.RCLError
 
 #: what a node's construction raises for bad input: reported in one line, exit code 1
 STARTUP_ERRORS = (ConfigError, ModelError, ParameterException, FileNotFoundError)
@@ -152,8 +155,15 @@ def _destroy(node: Node, name: str) -> None:
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, name: str = "node",
              spin: Callable[[Node, StopSignals], int] = spin_until_stopped) -> int:
     """rclpy.init, build the node, ``spin`` it (default: until a stop signal), clean up; return
-    the exit code (``spin``'s; 0 after a stop signal; 1 for a start-up error)."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    the exit code (``spin``'s; 0 after a stop signal; 1 for a start-up error, also for ROS
+    arguments rcl cannot parse)."""
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:     # e.g. "-p name:=" (an empty value is written -p name:="''")
+        text = str(exc).replace("failed to initialize rcl: ", "").split(", at /")[0]
+        return startup_failure(name, RuntimeError(
+            f"the ROS arguments: {text} (an empty string is written -p NAME:=\"''\", an empty "
+            "list -p NAME:=\"['']\")"))
     stop = StopSignals()
     node = None
     code = 0

@@ -2,7 +2,8 @@
 
 :class:`ConfigParameters` declares every field of a node's config with its descriptor (the
 description, the range, the choices, read-only unless ``live``), takes the scenario-bound ones
-from the node's scenario file, and refuses a start-up value that disagrees with the scenario. A
+from the node's scenario file, and refuses a start-up value that disagrees with the scenario;
+without a scenario file (``scenario_file`` empty, the default) they are the node's own. A
 later ``ros2 param set`` goes the start-up way: the whole new mapping is checked as a config,
 then handed to the node's ``apply``; success is reported only once it is applied.
 """
@@ -52,12 +53,14 @@ class ConfigParameters:
         bound = [s for s in specs if s.scenario is not None]
         values: dict[str, Any] = {}
         header = None
-        if bound:   # the scenario first: the bound parameters default to its values
+        if bound:   # the scenario first: the bound parameters default to its values (none: their own)
             values["scenario_file"] = self._declare(cls.spec("scenario_file"), None)
-            header = read_scenario_header(values["scenario_file"])
+            if values["scenario_file"]:
+                header = read_scenario_header(values["scenario_file"])
         for s in specs:
             if s.name not in values:
-                default = s.encode(s.check(header.value(s.scenario))) if s.scenario else None
+                default = s.encode(s.check(header.value(s.scenario))) \
+                    if s.scenario and header is not None else None
                 values[s.name] = self._declare(s, default)
         self.config = cls.from_parameters(values)
         if header is not None:

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
-from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.models.robot_model import shared_robot_model
 from smooth_constraint_control.qp_support import fixed_order as fo
 from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
 from whole_body_controller.references import SinusoidReference
@@ -83,9 +83,9 @@ def task_geometry(series: RunSeries, params: dict, scenario) -> tuple[np.ndarray
     """(tool positions, reference positions), each (K, 3): the reference is the E2 sinusoid
     x^ref(t) = c + A sin(2π f t) e, or the E1 hold at the tool position of q_0."""
     cfg = ControllerConfig.from_parameters(params["whole_body_controller"])
-    robot = load_robot_model(params["whole_body_controller"]["robot_description_file"] or None)
+    robot = run_robot(params)
     data = robot.model.createData()
-    fid = robot.frame_id(cfg.task_frame)
+    fid = robot.frame_id(robot.task_frame(cfg.task_frame))
 
     def tool(q):
         pin.framesForwardKinematics(robot.model, data, np.asarray(q, float))
@@ -114,11 +114,20 @@ def tracking_error(x: np.ndarray, ref: np.ndarray, params: dict) -> np.ndarray:
     return e
 
 
-def obstacle_distance(series: RunSeries, scenario, t_start: float = T_START) -> np.ndarray | None:
-    """(K,) min signed distance robot – real obstacles [m] (NaN before ``t_start``)."""
+def run_robot(params: dict):
+    """The robot of a run (its controller's parameters: the scenario's robot), loaded once per
+    process for each description."""
+    spec = ControllerConfig.from_parameters(params["whole_body_controller"]).robot_spec()
+    return shared_robot_model(spec, "the run's robot")
+
+
+def obstacle_distance(series: RunSeries, scenario, params: dict,
+                      t_start: float = T_START) -> np.ndarray | None:
+    """(K,) min signed distance robot – real obstacles [m] (NaN before ``t_start``), on the
+    run's own robot."""
     if not series.obstacle_ids:
         return None
-    geo = RobotObstacleDistance(load_robot_model())
+    geo = RobotObstacleDistance(run_robot(params))
     radii = np.array(scenario.obstacle_radii, float)
     out = np.full(len(series.t), np.nan)
     for k in np.flatnonzero(series.t >= t_start - 1e-12):
@@ -128,7 +137,7 @@ def obstacle_distance(series: RunSeries, scenario, t_start: float = T_START) -> 
 
 def gravity_torques(series: RunSeries, params: dict) -> np.ndarray:
     """(K, n) g(q_k): the gravity torques of the recorded poses (Pinocchio, the controller's model)."""
-    robot = load_robot_model(params["whole_body_controller"]["robot_description_file"] or None)
+    robot = run_robot(params)
     data = robot.model.createData()
     return np.array([pin.computeGeneralizedGravity(robot.model, data, np.asarray(q, float)).copy()
                      for q in series.q])
@@ -217,7 +226,7 @@ def analyse(record, root: str | Path) -> RunAnalysis:
         scenario, params = scenario_and_params(record)
         series = load_series(record, root)
         x, ref = task_geometry(series, params, scenario)
-        dist = obstacle_distance(series, scenario)
+        dist = obstacle_distance(series, scenario, params)
         err = tracking_error(x, ref, params)
         m = run_metrics(series, params, dist, err, gravity=gravity_torques(series, params),
                         gaps=bound_gaps(series, scenario))

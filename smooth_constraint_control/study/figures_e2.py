@@ -25,10 +25,9 @@ import pinocchio as pin
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
-from smooth_constraint_control.models.robot_model import load_robot_model
 from smooth_constraint_control.qp_support import fixed_order as fo
 
-from .analysis import T_START, TAU_DOT_YARDSTICK, RunAnalysis, scenario_and_params
+from .analysis import T_START, TAU_DOT_YARDSTICK, RunAnalysis, run_robot, scenario_and_params
 from .plotting import (JOINT_COLOURS, PANEL, ROW_STYLE, ROW_TITLE, jump_times, mark, plt, rate,
                        row_tail, save, style)
 from .rows import E2Table
@@ -100,10 +99,9 @@ def _paths(ax, an: dict[str, RunAnalysis], keys: list[str], jumps: list[float]) 
     ax.grid(True, lw=0.3, alpha=0.5)
 
 
-def _closest_part(q, centre, radius: float):
-    """(centre, radius) of the robot's spherical collision primitive nearest the sphere at q, or
+def _closest_part(robot, q, centre, radius: float):
+    """(centre, radius) of ``robot``'s spherical collision primitive nearest the sphere at q, or
     None if the nearest one is not a sphere."""
-    robot = load_robot_model()
     dist = robot.sphere_distances(q, centre, radius)
     i = int(np.argmin([d for _, d in dist]))
     gmodel = robot.collision_model
@@ -130,7 +128,7 @@ def _zoom(ax, an: dict[str, RunAnalysis], keys: list[str], jumps: list[float]) -
     first = jumps[0] if jumps else a0.series.t[len(a0.series.t) // 2]
     j = int(np.searchsorted(a0.series.t, first))
     r = _radius(a0)
-    part = _closest_part(a0.series.q[j], a0.series.obstacles[j, 0], r)
+    part = _closest_part(run_robot(_params(a0)), a0.series.q[j], a0.series.obstacles[j, 0], r)
     if part is not None:
         ax.add_patch(Circle((part[0][1], part[0][2]), part[1], fc="0.6", ec="k", alpha=0.5, lw=0.8))
         ax.annotate(f"robot part nearest the\nsphere at {first:g} s, row (i)",

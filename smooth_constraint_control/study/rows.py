@@ -28,7 +28,8 @@ ALTERNATIVE_METHODS = ("linear_ramp", "quintic", "ruckig", "lowpass")
 
 #: Run length of each scenario with --quick [s]: past the last event that matters.
 QUICK_DURATION = {"e1_force.yaml": 6.5, "e2_obstacle.yaml": 6.5, "e2_floor.yaml": 6.5,
-                  "e2_onto_tool.yaml": 6.5, "e2_onto_tool_floor.yaml": 6.5}
+                  "e2_onto_tool.yaml": 6.5, "e2_onto_tool_floor.yaml": 6.5, "e2_panda.yaml": 6.5,
+                  "e2_panda_floor.yaml": 6.5}
 
 #: The roman numerals of Table I's rows, in the paper's order.
 ROMAN = ("i", "ii", "iii", "iv")
@@ -42,6 +43,7 @@ class E2Table:
     title: str
     scenario: str
     floor_scenario: str
+    paper: bool = True  # the paper's numbers beside (its robot, the LWR)
 
     @property
     def keys(self) -> tuple[str, ...]:
@@ -54,6 +56,8 @@ E2_TABLES = (
             "e2_onto_tool_floor.yaml"),
     E2Table("e2late", "E2, late approach: the sphere jumps onto the path ahead of the tool",
             "e2_obstacle.yaml", "e2_floor.yaml"),
+    E2Table("e2panda", "Table I's E2 on the Franka Panda (example-robot-data's stock URDF)",
+            "e2_panda.yaml", "e2_panda_floor.yaml", paper=False),
 )
 TABLE_I = E2_TABLES[0]
 

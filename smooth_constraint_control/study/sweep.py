@@ -78,7 +78,7 @@ def run_point(p: dict, scenario_file: str, duration: float | None) -> dict:
     series = from_record(record)
     params = node_parameters(scenario, sets, p["method"])
     x, ref = analysis.task_geometry(series, params, scenario)
-    m = analysis.run_metrics(series, params, analysis.obstacle_distance(series, scenario),
+    m = analysis.run_metrics(series, params, analysis.obstacle_distance(series, scenario, params),
                              analysis.tracking_error(x, ref, params),
                              gravity=analysis.gravity_torques(series, params),
                              gaps=analysis.bound_gaps(series, scenario))

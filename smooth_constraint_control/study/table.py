@@ -53,7 +53,7 @@ def _table_e2_body(an: dict[str, RunAnalysis], table: E2Table, have: list[str]) 
     floor = _m(an, floor_key, "max_abs_tau_dot")
     base = _m(an, i_key, "max_abs_tau_dot")
     paper_i = PAPER_TABLE_I["e2_i"][1]
-    return [
+    rows = [
         ["max |τ| [N m]", *(_f(_m(an, k, "max_abs_tau")) for k in have)],
         ["max |τ| [N m], paper", *(_f(_paper(k, 0)) for k in have)],
         ["max |τ − g(q)| [N m]", *(_f(_m(an, k, "max_abs_tau_minus_g")) for k in have)],
@@ -75,6 +75,7 @@ def _table_e2_body(an: dict[str, RunAnalysis], table: E2Table, have: list[str]) 
         ["RMS tracking error [mm]", *(_mm(_m(an, k, "rms_tracking_error")) for k in have)],
         ["QP failures / slack / safe", *(_qp(an[k].metrics) for k in have)],
     ]
+    return rows if table.paper else [r for r in rows if not r[0].endswith(", paper")]
 
 
 def _per_joint(an: dict[str, RunAnalysis], have: list[str], name: str, fmt: str) -> list[str]:
@@ -84,7 +85,8 @@ def _per_joint(an: dict[str, RunAnalysis], have: list[str], name: str, fmt: str)
 
 
 def _table_e2(an: dict[str, RunAnalysis], table: E2Table) -> list[str]:
-    """One E2 table (Table I's layout) with the paper's numbers, the floor ratio, per joint."""
+    """One E2 table (Table I's layout) with the paper's numbers (its own robot's table: without),
+    the floor ratio, per joint."""
     have = [k for k in table.keys if k in an and an[k].metrics]
     if not have:
         return []

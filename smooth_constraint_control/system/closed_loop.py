@@ -31,7 +31,7 @@ from sim_bridge.world import SimWorld, WorldSettings
 from smooth_constraint_control.contract import bound_msgs as bm
 from smooth_constraint_control.contract.scenario import Scenario
 from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
-from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.models.robot_model import scenario_robot_model
 from whole_body_controller.lockstep import PendingState
 from whole_body_controller.runtime import ControllerRuntime
 
@@ -94,13 +94,14 @@ class LoopRecord:
 def build_cores(scenario: Scenario, configs: dict[str, Any]):
     """(world, smoother, controller runtime) for a scenario and the nodes' core configs."""
     sim = configs["sim_bridge"]
-    robot = load_robot_model(sim.robot_description_file or None, required_frames=["tool_tip"])
+    robot = scenario_robot_model(sim.robot_spec(), str(scenario.path))
     world = SimWorld(scenario, robot, WorldSettings(joint_damping=sim.joint_damping,
                                                     joint_friction=sim.joint_friction,
                                                     hold_damping=sim.hold_damping))
     smoother = ConstraintSmoother(configs["constraint_smoother"])
     ctrl = configs["whole_body_controller"]
-    runtime = ControllerRuntime(load_robot_model(ctrl.robot_description_file or None), ctrl)
+    runtime = ControllerRuntime(scenario_robot_model(ctrl.robot_spec(), str(scenario.path)),
+                                ctrl)
     return world, smoother, runtime
 
 

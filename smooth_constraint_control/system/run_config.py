@@ -27,13 +27,16 @@ from sim_bridge.config import SimBridgeConfig
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.parameters import NodeConfig, scenario_values
 from smooth_constraint_control.contract.scenario import Scenario, to_ns
-from smooth_constraint_control.contract.scenario_file import load_scenario
-from smooth_constraint_control.models.robot_model import load_robot_model
+from smooth_constraint_control.contract.scenario_file import load_scenario, read_scenario_header
+from smooth_constraint_control.models.robot_model import shared_robot_model
 from whole_body_controller.config import ControllerConfig
 
 MODES = ("lockstep", "realtime")
 LOCKSTEP_COMMAND_TIMEOUT = 10.0   # [wall s] sim_bridge command_timeout in a lockstep run
 LOCKSTEP_BOUNDS_TIMEOUT = 5.0     # [wall s] whole_body_controller lockstep_timeout in a lockstep run
+#: [wall s] sim_bridge startup_timeout of a system run: the launcher started every peer, so one
+#: that is not there after this long has failed (alone, the sim waits as long as it takes)
+SYSTEM_STARTUP_TIMEOUT = 30.0
 #: [sim s] constraint_smoother future_tolerance in a lockstep run: the smoother's sim time comes
 #: from /clock, which rclpy's TimeSource takes best-effort with depth 1, so on a loaded machine it
 #: lags the previews (measured: 20 ms, two MPC steps, at --jobs 2 on 2 cores, where the default
@@ -94,8 +97,11 @@ def check_duration(duration: float | None, scenario: Scenario) -> float | None:
 def scenario_for_run(scenario_file: str | Path | Scenario, duration: float | None = None) -> Scenario:
     """The scenario a run uses: the file's, with ``duration`` replaced if given (shorter or
     longer; schedules hold their last value). The sim node does the same with its ``duration``."""
-    scenario = scenario_file if isinstance(scenario_file, Scenario) else \
-        load_scenario(scenario_file, load_robot_model())
+    if isinstance(scenario_file, Scenario):
+        scenario = scenario_file
+    else:
+        header = read_scenario_header(scenario_file)
+        scenario = load_scenario(scenario_file, shared_robot_model(header.robot, str(header.path)))
     duration = check_duration(duration, scenario)
     return scenario if duration is None else dataclasses.replace(scenario, duration=duration)
 
@@ -107,10 +113,12 @@ def _mode_sections(mode: str) -> dict[str, dict[str, Any]]:
         # wall-clock timeouts long enough that a loaded machine never fires them: a fired one
         # (the sim's hold, the controller answering without the MPC step's bounds) would make the
         # run depend on CPU speed; a node that dies still ends the run (the launcher sees it)
-        return {"sim_bridge": {"mode": "lockstep", "command_timeout": LOCKSTEP_COMMAND_TIMEOUT},
+        return {"sim_bridge": {"mode": "lockstep", "command_timeout": LOCKSTEP_COMMAND_TIMEOUT,
+                               "startup_timeout": SYSTEM_STARTUP_TIMEOUT},
                 "constraint_smoother": {"future_tolerance": LOCKSTEP_PREVIEW_TOLERANCE},
                 "whole_body_controller": {"lockstep_timeout": LOCKSTEP_BOUNDS_TIMEOUT}}
-    return {"sim_bridge": {"mode": "realtime"}, "constraint_smoother": {"free_running": True},
+    return {"sim_bridge": {"mode": "realtime", "startup_timeout": SYSTEM_STARTUP_TIMEOUT},
+            "constraint_smoother": {"free_running": True},
             "whole_body_controller": {"lockstep": False}}
 
 
@@ -160,7 +168,13 @@ def node_overrides(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = 
         out[node] = {"scenario_file": str(scenario.path), **bound, **checked}
         config = cls.from_parameters(out[node], f"{where}: ")   # the checks across fields too
         config.check_scenario(scenario.header, node)
+        if node == "whole_body_controller":                   # and those on the robot
+            try:
+                config.check_robot(shared_robot_model(scenario.robot, str(scenario.path)))
+            except ConfigError as exc:
+                raise ConfigError(f"{where}: {exc}") from None
     return out
+
 
 
 def node_parameters(scenario: Scenario, sets: dict[str, dict[str, Any]] | None = None,

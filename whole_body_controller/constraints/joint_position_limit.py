@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from smooth_constraint_control.contract.errors import ConfigError
+
 from ..qp import QPProblem, QPStructure
 from .base import Constraint
 
@@ -27,8 +29,12 @@ class JointPositionLimit(Constraint):
         self._eye = np.eye(var.nv)
         self.q_min = np.asarray(q_min, float) + margin
         self.q_max = np.asarray(q_max, float) - margin
-        if np.any(self.q_min >= self.q_max):
-            raise ValueError("joint_position_limit: margin leaves an empty range")
+        narrow = [f"{j} [{lo:g}, {hi:g}]" for j, lo, hi, a, b in
+                  zip(joint_names, q_min, q_max, self.q_min, self.q_max) if a >= b]
+        if narrow:
+            raise ConfigError(f"joint_limit_margin = {margin:g} leaves no range inside the limits "
+                              f"of {', '.join(narrow)}: lock the joint (robot.locked_joints, "
+                              "parameter locked_joints) or lower joint_limit_margin")
         self.dt_c = 0.0
         self.joint_names = list(joint_names)
 
