@@ -23,7 +23,7 @@ Contact wrench (:meth:`SimWorld.contact_wrench`): measured by two MuJoCo contact
 same MjSpec (``mjSENS_CONTACT``, computed by ``mj_step`` itself from ``mj_contactForce``):
 ``tool_box_contact`` matches the contacts between the box and the body carrying the site of the
 tool frame (:func:`tool_frame`: the scenario's first contact frame, else its task frame, else the
-URDF's tip; the LWR's ``tool_tip`` on ``link_7`` with the probe), reduced to their net wrench
+URDF's tip; on the LWR its probe's tip, on ``link_7``), reduced to their net wrench
 (``reduce = netforce``: the force on the second match, the tool, in the WORLD frame, and its
 torque about the force-weighted centroid), ``box_contacts`` counts every contact of the box. The
 step turns the torque to the tool point, τ_tip = τ_c + (p_c − p_tip) × f, in world axes. It is the force that acted during the last

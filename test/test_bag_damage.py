@@ -1,4 +1,4 @@
-"""Damaged bags through the command-line tools a user runs (README "Reliability and security"):
+"""Damaged bags through the command-line tools a user runs (docs/system.md, "Reliability and security"):
 200 flipped bytes, a 0-byte file, garbage, a file cut in half. ``info`` and ``bag_player`` exit 1
 with one line naming the file, the byte offset and what to do; ``reindex`` recovers the intact
 chunks (every recovered message equal to the original one at the same log time) or, when nothing

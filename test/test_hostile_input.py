@@ -1,4 +1,4 @@
-"""Hostile and careless ROS clients against the running nodes (README "Reliability and security").
+"""Hostile and careless ROS clients against the running nodes (docs/system.md, "Reliability and security").
 
 Every case is sent by a real second participant (:class:`Intruder`: its own rclpy context, in this
 process) to node processes started with ``spawn``; each test asserts the refusal (log line or

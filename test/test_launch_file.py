@@ -4,7 +4,7 @@ launch with exit code 1 and the sim's end shutting it down.
 
 ``launch`` and ``launch_ros`` are not on the registries: the launch file runs here against stand-ins
 of the few classes it uses, which record what it builds (the real ``ros2 launch`` of the file was
-checked by hand, README "Two ways to run it"). The stand-ins follow launch_ros' signatures
+checked by hand, docs/system.md "Two ways to run it"). The stand-ins follow launch_ros' signatures
 (``Node(package=, executable=, name=, output=, parameters=)``, ``OnProcessExit(target_action=,
 on_exit=)``, ``LaunchConfiguration(name).perform(context)``).
 """

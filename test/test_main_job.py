@@ -288,16 +288,19 @@ def test_readme_shows_the_committed_results(tmp_path):
     assert report.sync_readme(table, copy) is False, \
         "README's results section differs from results/table.md: " \
         "python -m smooth_constraint_control.study.report --readme results"
+    assert "(results/fig11_e2_path.png)" in readme.read_text()
+    study = (REPO / "docs" / "study.md").read_text()
     for name in ("fig09_10_e1_force.png", "fig11_e2_path.png", "fig12_e2_rows.png", "fig_methods.png",
-                 "fig_sweep.png"):
-        assert f"(results/{name})" in readme.read_text() and (REPO / "results" / name).is_file(), name
+                 "fig_sweep.png", "fig11_e2panda_path.png", "fig12_e2panda_rows.png"):
+        assert f"(../results/{name})" in study and (REPO / "results" / name).is_file(), name
 
 
-def test_readme_counts_the_runs():
-    """README's main-job section gives the number of runs and their sim seconds as the rows are."""
+def test_the_docs_count_the_runs():
+    """docs/study.md's main-job section gives the number of runs and their sim seconds as the
+    rows are."""
     from conftest import REPO
     total = sum(rows.scenario_duration(r, quick=False) for r in rows.ROWS)
-    assert f"The {len(rows.ROWS)} runs are {total:g} sim s" in (REPO / "README.md").read_text()
+    assert f"The {len(rows.ROWS)} runs are {total:g} sim s" in (REPO / "docs" / "study.md").read_text()
 
 
 def test_a_rerun_writes_the_same_table_and_metrics(tmp_path):

@@ -109,6 +109,11 @@ BAD = {
 }
 
 
+#: the cases also run through the launcher (the others are the same path: the checks of
+#: run_config, before any node starts)
+THROUGH_THE_LAUNCHER = ("mesh", "margin")
+
+
 @pytest.mark.parametrize("case", sorted(BAD))
 def test_a_bad_robot_is_one_line_before_any_node_starts(spawn, tmp_path, case):
     robot, q0, words = BAD[case]
@@ -122,6 +127,9 @@ def test_a_bad_robot_is_one_line_before_any_node_starts(spawn, tmp_path, case):
     with pytest.raises((ConfigError, ModelError), match=None) as err:
         node_parameters(scenario_for_run(scenario))
     assert words in str(err.value) and str(tmp_path) in str(err.value), str(err.value)
+    assert "\n" not in str(err.value)
+    if case not in THROUGH_THE_LAUNCHER:
+        return
     proc = spawn([*RUN, "--scenario", scenario, "--bag", str(tmp_path / "bag"),
                   "--logs", str(tmp_path / "logs")])
     out, _ = proc.communicate(timeout=120)

@@ -1,6 +1,7 @@
-"""The system over ROS equals the loop in one process: the whole E2 run (8 s, method mpc) made by
-``python -m smooth_constraint_control.system.run`` (four processes, lockstep) and recorded, and
-its first 3 s with the four nodes in one process (``--layout composed``); the bag read
+"""The system over ROS equals the loop in one process: E2 (method mpc) past its jump at 3.8 s and
+the smoother's answer to it (4.5 s) made by ``python -m smooth_constraint_control.system.run``
+(four processes, lockstep) and recorded, and its first 3 s with the four nodes in one process
+(``--layout composed``); the bag read
 back with both readers (rosbags, and mcap + mcap_ros2); one command per tick, the tick labels,
 /clock and /joint_states stamps exactly k·dt; the commanded torques equal
 ``closed_loop.run_in_process`` to max |Δτ| ≤ 1e-9 (measured: 0.0, bit-identical)."""
@@ -19,8 +20,8 @@ from system_support import RUN, NS, commands_by_stamp, header_stamps, processes_
 SCENARIO, METHOD = "e2_obstacle.yaml", "mpc"
 
 
-@pytest.mark.parametrize("layout, duration", [("processes", None), ("composed", 3.0)],
-                         ids=["four_processes", "composed_3s"])
+@pytest.mark.parametrize("layout, duration", [("processes", 4.5), ("composed", 3.0)],
+                         ids=["four_processes_4.5s", "composed_3s"])
 def test_e2_over_ros_equals_in_process(spawn, tmp_path, record_property, layout, duration):
     bag, logs = tmp_path / "e2", tmp_path / "logs"
     extra = ["--layout", layout] + (["--duration", str(duration)] if duration else [])

@@ -4,7 +4,7 @@ MuJoCo parses the robot's URDF (the one file Pinocchio also loads, as
 :func:`.robot_description.prepared_urdf` gives it: meshes found on disk, locked joints welded);
 this module only adds what a URDF cannot say: collision bits (no self-collision), one pure torque actuator per actuated joint (applied torque =
 control, clamped at the URDF effort limit, no gain, bias, PD or gravity compensation), the time
-step, and a site at each requested Pinocchio frame (e.g. the ``tool_tip`` contact frame), placed
+step, and a site at each requested Pinocchio frame (e.g. the tool's contact frame), placed
 from Pinocchio's frame placement so the two never drift apart. The world around the arm
 (contact object, obstacles, solver settings) is added by ``sim_bridge``.
 """

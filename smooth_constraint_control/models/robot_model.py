@@ -120,7 +120,7 @@ class RobotModel:
     @property
     def tip_frame(self) -> str:
         """The URDF's tip: the last frame carried by the last joint (a task frame's default:
-        the LWR's ``tool_tip``, the Panda's ``panda_hand_tcp``, a UR's ``tool0``)."""
+        the LWR's probe tip, the Panda's ``panda_hand_tcp``, a UR's ``tool0``)."""
         last = self.model.njoints - 1
         names = [f.name for f in self.model.frames if f.parentJoint == last]
         return names[-1]

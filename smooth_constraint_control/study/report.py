@@ -179,12 +179,30 @@ def sync_readme_tests(run_json: str | Path, readme: str | Path) -> bool:
     return False
 
 
+def readme_tables(table_md: str) -> str:
+    """What README shows of ``table.md``: its first paragraph and the main table of each section
+    whose title starts with "Table I" (Table I itself, Table I's E2 on the Panda), one level
+    below the README's section; the rest (per-joint tables, E1, the methods, the late approach)
+    stays in results/table.md."""
+    text = table_md.split("\n", 1)[1].strip()                   # drop the "# Results" title
+    sections = text.split("\n## ")
+    out = [sections[0].strip()]
+    for sec in sections[1:]:
+        title, _, rest = sec.partition("\n")
+        if not title.startswith("Table I"):
+            continue
+        table = rest.strip().split("\n\n", 1)[0]
+        out.append(f"### {title}\n\n{table}")
+    out.append("The per-joint values, E1, the late approach, the methods and the targets: "
+               "[results/table.md](results/table.md).")
+    return "\n\n".join(out)
+
+
 def sync_readme(table: str | Path, readme: str | Path) -> bool:
-    """Put ``table``'s text (below its title) between the README's result markers; True if the
+    """Put :func:`readme_tables` of ``table`` between the README's result markers; True if the
     README changed. ValueError if the README has no markers."""
     text = Path(readme).read_text()
-    body = Path(table).read_text().split("\n", 1)[1].strip()   # drop the "# Results" title
-    body = body.replace("\n## ", "\n### ")                    # one level below the README's section
+    body = readme_tables(Path(table).read_text())
     new = _replace_between(text, README_BEGIN, README_END, body, str(readme))
     if new != text:
         Path(readme).write_text(new)
