@@ -97,14 +97,23 @@ def test_the_install_step_precompiled_the_kernels(workspace):
         assert index and data, f"no numba cache for {module} in {folder}"
 
 
+PARAMS_FILE = {"constraint_smoother": "smoother.yaml", "whole_body_controller": "controller.yaml",
+               "sim_bridge": "sim_bridge.yaml"}
+
+
 @pytest.mark.parametrize("exe", EXECUTABLES)
 def test_executable_runs_like_ros2_run(workspace, exe, spawn):
+    """Each executable as README starts it from an install: ``ros2 run``'s path, with the
+    generated parameter file of the install's share folder (``--params-file "$(ros2 pkg prefix
+    ...)/share/.../config/<node>.yaml"``)."""
     ws, _, _ = workspace
     path = ws / "install" / PKG / "lib" / PKG / exe
     assert path.is_file() and os.access(path, os.X_OK)
+    params = ws / "install" / PKG / "share" / PKG / "config" / PARAMS_FILE[exe]
+    assert params.is_file()
     name = f"layout_{exe}_{os.getpid()}"
     proc = spawn(["bash", "-c", f"source '{ws}/install/setup.bash' && exec '{path}' "
-                                f"--ros-args -r __node:={name}"], env=_env())
+                                f"--ros-args --params-file '{params}' -r __node:={name}"], env=_env())
     import rclpy
     from rclpy.context import Context
     ctx = Context()

@@ -221,7 +221,7 @@ def test_launcher_exits_nonzero_when_a_node_fails(spawn, tmp_path):
     gone.unlink()
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 1, out
-    assert "exited" in out
+    assert "exited" in out or ": exit 1" in out, out       # the launcher names the node(s)
     assert processes_mentioning(str(logs)) == []
     failed = [p for p in logs.glob("*.log") if "cannot start:" in p.read_text()]
     assert failed and all(str(gone) in p.read_text() and "Traceback" not in p.read_text()
