@@ -26,8 +26,8 @@ tool frame (:func:`tool_frame`: the scenario's first contact frame, else its tas
 URDF's tip; on the LWR its probe's tip, on ``link_7``), reduced to their net wrench
 (``reduce = netforce``: the force on the second match, the tool, in the WORLD frame, and its
 torque about the force-weighted centroid), ``box_contacts`` counts every contact of the box. The
-step turns the torque to the tool point, τ_tip = τ_c + (p_c − p_tip) × f, in world axes. It is the force that acted during the last
-step (the sensors are evaluated at the state the last ``mj_step`` started from, with its contacts
+step turns the torque to the tool point, τ_tip = τ_c + (p_c − p_tip) × f, in world axes. It is
+the force that acted during the last step (the sensors are evaluated at the state the last ``mj_step`` started from, with its contacts
 and constraint forces), like a sensor sampled at the step: published with the state at t_k it is
 the force over [t_{k-1}, t_k]; zero at t = 0. Contacts of other links with the box are counted
 apart (``other_contacts``) and not included.

@@ -20,6 +20,8 @@ from smooth_constraint_control.contract.robot_config import RobotParameters
 from smooth_constraint_control.contract.scenario import DT, MPC_STEP
 from smooth_constraint_control.contract.topics import START_GATE_TEXT, parse_start_gate
 
+from .constraints.joint_position_limit import margin_problem
+
 TASK_MODES = ("motion", "force")
 QP_SOLVERS = ("daqp", "osqp")
 
@@ -193,21 +195,13 @@ class ControllerConfig(RobotParameters):
                 for i in range(self.n_contacts)]
 
     def check_robot(self, robot) -> None:
-        """The checks that need the robot (a models.robot_model.RobotModel), before a controller
-        is built: its frames exist, and joint_limit_margin leaves a range inside every joint's
-        limits (ConfigError naming them)."""
-        cfg = self.with_frames(robot)
-        for frame in (cfg.task_frame, *cfg.contact_frames):
-            if not robot.has_frame(frame):
-                raise ConfigError(f"frame {frame!r} is not in robot '{robot.name}' "
-                                  f"({robot.urdf_path})")
+        """The check that needs the robot (a models.robot_model.RobotModel), before a controller
+        is built: joint_limit_margin leaves a range inside every joint's limits (ConfigError
+        naming them; the frames are checked where the robot is loaded, scenario_robot_model)."""
         lim = robot.limits
-        narrow = [f"{j} [{lo:g}, {hi:g}]" for j, lo, hi in zip(robot.joint_names, lim.q_min, lim.q_max)
-                  if lo + self.joint_limit_margin >= hi - self.joint_limit_margin]
-        if narrow:
-            raise ConfigError(f"joint_limit_margin = {self.joint_limit_margin:g} leaves no range "
-                              f"inside the limits of {', '.join(narrow)} ({robot.urdf_path}): lock "
-                              "the joint (robot.locked_joints) or lower joint_limit_margin")
+        problem = margin_problem(robot.joint_names, lim.q_min, lim.q_max, self.joint_limit_margin)
+        if problem:
+            raise ConfigError(f"{problem} ({robot.urdf_path})")
 
     def with_frames(self, robot) -> "ControllerConfig":
         """This config on ``robot`` (a models.robot_model.RobotModel): the task frame named

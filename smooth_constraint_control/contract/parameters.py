@@ -210,4 +210,3 @@ def scenario_values(cls: type[NodeConfig], header: ScenarioHeader) -> dict[str, 
     """{name: ROS value} of the node's scenario-bound parameters, from the scenario."""
     return {s.name: s.encode(s.check(header.value(s.scenario))) for s in cls.specs()
             if s.scenario is not None}
-

@@ -297,20 +297,12 @@ def _check_obstacles_clear_of_robot(r: _Reader, scenario: Scenario, robot: Scena
                              f"q0, distance {d:.4f} m)")
 
 
-def _check_frames(r: _Reader, header: ScenarioHeader, robot: ScenarioRobot) -> None:
-    spec = header.robot
-    for key, frame in [("robot.task_frame", spec.task_frame),
-                       *((f"robot.contact_frames[{i}]", f) for i, f in enumerate(spec.contact_frames))]:
-        if frame and not robot.has_frame(frame):
-            raise r.fail(key, f"frame {frame!r} is not in robot '{robot.name}'")
-
-
 def load_scenario(path: str | Path, robot: ScenarioRobot) -> Scenario:
     """Read and validate a scenario file (a name in ``config/`` or a path) for ``robot`` (the
-    model of its ``robot:`` section: ``models.scenario_robot``); ConfigError if bad."""
+    model of its ``robot:`` section, whose frames ``models.robot_model.scenario_robot_model``
+    checked when it loaded it); ConfigError if bad."""
     r, doc = _open(path)
     header = _header(r, doc)
-    _check_frames(r, header, robot)
     q0, qd0 = _start(r, doc, robot)
     controller = _resolve_overrides(r, doc.get("controller"), "controller", robot, q0)
     smoother = _resolve_overrides(r, doc.get("smoother"), "smoother", robot, q0)

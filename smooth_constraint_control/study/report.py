@@ -5,7 +5,8 @@ results section of README.md.
 row, the ratio to the floor row and the 1000 N m/s per-joint yardstick; E1; the alternatives;
 the targets of the main job, each with its measured value) and ``metrics.json``. Where a
 ``metrics.json`` is there already with the same rows, code and parameters and every number within
-:data:`AGREEMENT` of the new ones, it and ``table.md`` are kept as they are (what is committed is
+:data:`AGREEMENT_ABS` + :data:`AGREEMENT_REL` · |value| of the new ones, it and ``table.md`` are
+kept as they are (what is committed is
 what any machine reproduces; the new numbers, to the last digit, go to :data:`MACHINE_METRICS`,
 which is not committed).
 
@@ -69,7 +70,6 @@ def write_report(results: str | Path, records: Sequence, *, quick: bool = False,
            "targets": [t.to_dict() for t in targets(an)]}
     text = json.dumps(doc, indent=1, default=_json_default) + "\n"
     (root / MACHINE_METRICS).write_text(text)
-    table = render_table(an, mode=modes[0], quick=quick, durations=durations) + "\n"
     kept = _agreement_with(root / "metrics.json", json.loads(text))
     if kept is not None and (root / "table.md").exists():
         worst, where = kept
@@ -77,7 +77,8 @@ def write_report(results: str | Path, records: Sequence, *, quick: bool = False,
             f"difference {worst:.1e}{' in ' + where if where else ''}); this machine's digits "
             f"in {root / MACHINE_METRICS}")
         return an
-    (root / "table.md").write_text(table)
+    (root / "table.md").write_text(render_table(an, mode=modes[0], quick=quick,
+                                                durations=durations) + "\n")
     (root / "metrics.json").write_text(text)
     return an
 

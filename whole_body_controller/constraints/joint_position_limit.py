@@ -21,6 +21,17 @@ from ..qp import QPProblem, QPStructure
 from .base import Constraint
 
 
+def margin_problem(joint_names, q_min, q_max, margin: float) -> str:
+    """Why ``margin`` inside each joint's limits leaves some joint no range ("" if it does not)."""
+    narrow = [f"{j} [{lo:g}, {hi:g}]" for j, lo, hi in zip(joint_names, q_min, q_max)
+              if lo + margin >= hi - margin]
+    if not narrow:
+        return ""
+    return (f"joint_limit_margin = {margin:g} leaves no range inside the limits of "
+            f"{', '.join(narrow)}: lock the joint (robot.locked_joints, parameter locked_joints) "
+            "or lower joint_limit_margin")
+
+
 class JointPositionLimit(Constraint):
     name = "joint_position_limit"
 
@@ -29,12 +40,9 @@ class JointPositionLimit(Constraint):
         self._eye = np.eye(var.nv)
         self.q_min = np.asarray(q_min, float) + margin
         self.q_max = np.asarray(q_max, float) - margin
-        narrow = [f"{j} [{lo:g}, {hi:g}]" for j, lo, hi, a, b in
-                  zip(joint_names, q_min, q_max, self.q_min, self.q_max) if a >= b]
-        if narrow:
-            raise ConfigError(f"joint_limit_margin = {margin:g} leaves no range inside the limits "
-                              f"of {', '.join(narrow)}: lock the joint (robot.locked_joints, "
-                              "parameter locked_joints) or lower joint_limit_margin")
+        problem = margin_problem(joint_names, q_min, q_max, margin)
+        if problem:
+            raise ConfigError(problem)
         self.dt_c = 0.0
         self.joint_names = list(joint_names)
 
