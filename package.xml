@@ -31,13 +31,14 @@
 
   <!-- Python libraries by rosdep key. Without a rosdep key (installed with pip from
        requirements/runtime.txt on a Jazzy machine too): mujoco, osqp, daqp, mcap,
-       mcap-ros2-support, rosbags, ruckig. -->
+       mcap-ros2-support, rosbags, ruckig, imageio-ffmpeg. -->
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -443,7 +443,8 @@ def table(r: dict) -> str:
     s = r.get("sim", {})
     if "mj_step" in s:
         for k, label in (("world_step", "SimWorld.step"), ("node_step", "sim node step"),
-                         ("node_step_serialized", "sim node step + serialization")):
+                         ("node_step_serialized", "sim node step + serialization"),
+                         ("robot_markers", "sim /robot_markers, every 33rd step")):
             if k not in s:
                 continue
             L.append(f"| {label} ({s['scenario']}) | {fmt(s[k])} | mj_step alone | "

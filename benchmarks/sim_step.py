@@ -7,7 +7,8 @@ step" = what the sim_bridge node does each step except ROS transport: its messag
 previews on MPC steps as messages), the command checks of its ``_step`` (velocity guard, effort
 clamp count: ``CommandIntake``), then ``SimWorld.step``; "+ serialization" also CDR-serializes
 the messages that are not bytes yet (the previews: rclpy.serialization, what a publish does
-before the middleware). The arm pushes on the E1 box (a constant τ = g(q0) + J^T F,
+before the middleware); "robot markers" = the /robot_markers of a publish (every 33rd step at
+30 Hz: sim_bridge/link_shapes.py's poses by Pinocchio and their CDR bytes). The arm pushes on the E1 box (a constant τ = g(q0) + J^T F,
 F = 20 N down) so the contact solver runs in every step. :func:`measure` returns the statistics
 (bench.py).
 
@@ -26,7 +27,8 @@ import numpy as np
 import pinocchio as pin
 
 from sim_bridge.command_intake import CommandIntake
-from sim_bridge.state_codec import SimStateCodec
+from sim_bridge.link_shapes import LinkShapes
+from sim_bridge.state_codec import RobotMarkersCodec, SimStateCodec
 from sim_bridge.world import SimWorld
 from smooth_constraint_control.contract.scenario_file import load_scenario
 from smooth_constraint_control.models.robot_model import load_robot_model
@@ -35,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import stats  # noqa: E402
 
 LABELS = {"mj_step alone": "mj_step", "world step": "world_step", "node step": "node_step",
-          "node step + serialization": "node_step_serialized"}
+          "node step + serialization": "node_step_serialized", "robot markers": "robot_markers"}
 
 
 def push_controller(w: SimWorld):
@@ -131,6 +133,15 @@ def step_samples(n: int, scenario_file: str = "e1_force.yaml") -> tuple[dict[str
         if i >= 200:
             samples.append(time.perf_counter() - t0)
     results["mj_step alone"] = samples
+
+    links = LinkShapes(w.robot)          # the sim's /robot_markers (sim_bridge.node._publish_state)
+    markers = RobotMarkersCodec(links.shapes)
+    samples = []
+    for i in range(n):
+        t0 = time.perf_counter()
+        markers.encode(i * 33_000_000, links.poses(w.state_views()[0]))
+        samples.append(time.perf_counter() - t0)
+    results["robot markers"] = samples
     return results, float(np.mean(np.array(contacts) > 0) * 100), scenario
 
 
@@ -150,7 +161,7 @@ def main(argv=None) -> int:
     results, contacts, scenario = step_samples(args.repetitions, args.scenario)
     print(f"sim_bridge step, scenario '{scenario.name}', dt = {scenario.dt} s, "
           f"tool in contact in {contacts:.0f} % of the timed steps, MuJoCo {mujoco.__version__}")
-    for label in ("mj_step alone", "world step", "node step", "node step + serialization"):
+    for label in LABELS:
         print(f"  {label:27s} {_stats(results[label])}")
     return 0
 

@@ -32,6 +32,10 @@
     hold_damping: 20.0
     # sim seconds between diagnostics messages; [0.001, 10]; live
     diagnostics_period: 0.1
+    # rate [Hz of sim time] of /robot_markers, the links' collision shapes at their poses for viewers (Foxglove, RViz); 0 = not published; [0, 1000]
+    markers_rate: 30.0
+    # open MuJoCo's passive viewer on the simulated world (a window, 30 Hz of wall time; the launcher's --view); no display: a warning and no window
+    viewer: false
     # run length [sim s] instead of the scenario's; 0 = the scenario's (without one: until stopped); [0, 1e+06]
     duration: 0.0
     # take commands without the joints@<stamp> label (a ros2_control-style forward command client); false: refused and counted, so no other participant drives the arm; live

@@ -6,7 +6,7 @@ set; the launch ends when the scenario ends, and with exit code 1 when a node fa
     ros2 launch smooth_constraint_control bringup.launch.py scenario:=e2_obstacle.yaml \\
         method:=mpc_dynamic bag:=/tmp/e2_run [duration:=4.3] [mode:=realtime] \\
         [set:="smoother.alpha=1e5 sim.real_time_factor=0.5"] [record_params:="compression:=zstd"] \
-        [layout:=processes|composed]
+        [layout:=processes|composed] [view:=true]
 
 docs/system.md describes the system; ``python -m smooth_constraint_control.system.run`` is the
 same without a ROS install.
@@ -40,6 +40,7 @@ ARGUMENTS = {   # name: (default, description)
     "layout": ("processes", "the processes: processes (one per node) or composed (one "
                             "system_container, one executor)"),
     "composed": ("false", "true: the same as layout:=composed"),
+    "view": ("false", "true: MuJoCo's viewer on the sim (sim.viewer; no display: a warning)"),
 }
 
 
@@ -80,8 +81,9 @@ def _system(context):
     def arg(name):
         return LaunchConfiguration(name).perform(context).strip()
 
+    view = ["sim.viewer=true"] if arg("view").lower() in ("true", "1", "yes") else []
     system = describe(arg("scenario"), method=arg("method") or None,
-                      sets=parse_sets(arg("set").split()),
+                      sets=parse_sets(arg("set").split() + view),
                       duration=float(arg("duration")) if arg("duration") else None,
                       mode=arg("mode"), bag=os.path.abspath(arg("bag")) if arg("bag") else None,
                       recorder_params=arg("record_params").split())

@@ -74,6 +74,12 @@ class SimBridgeConfig(RobotParameters):
                                     "M(q) qd; needs D_h dt < 1", min=0.0, max=1e4, live=True)
     diagnostics_period: float = parameter(0.1, "sim seconds between diagnostics messages",
                                           min=0.001, max=10.0, live=True)
+    markers_rate: float = parameter(30.0, "rate [Hz of sim time] of /robot_markers, the links' "
+                                    "collision shapes at their poses for viewers (Foxglove, "
+                                    "RViz); 0 = not published", min=0.0, max=1000.0)
+    viewer: bool = parameter(False, "open MuJoCo's passive viewer on the simulated world (a "
+                             "window, 30 Hz of wall time; the launcher's --view); no display: "
+                             "a warning and no window")
     duration: float = parameter(0.0, "run length [sim s] instead of the scenario's; 0 = the "
                                 "scenario's (without one: until stopped)", min=0.0, max=1e6)
     accept_unlabelled_commands: bool = parameter(False, "take commands without the joints@<stamp> "

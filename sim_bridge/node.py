@@ -5,7 +5,9 @@ Publishes (reliable, KEEP_LAST 1000; stamps = sim time; parameters: :class:`.con
 effort applied during the last step), ``/contact_wrench`` (geometry_msgs/WrenchStamped, force on the
 robot, frame ``world``, torque about the tool point), ``/constraints/force_limit_preview`` and
 ``/constraints/obstacle_preview`` every MPC step T (the scenario's previews over [t_k, t_k + N_T]),
-``/sim_bridge/diagnostics`` (diagnostic_msgs/DiagnosticArray: watchdog, rejected/stale commands, overruns).
+``/sim_bridge/diagnostics`` (diagnostic_msgs/DiagnosticArray: watchdog, rejected/stale commands, overruns),
+``/robot_markers`` (visualization_msgs/MarkerArray, ``markers_rate`` Hz of sim time: the links'
+collision shapes in ``world``, sim_bridge/link_shapes.py, so a viewer draws the arm from a bag).
 Subscribes ``/effort_controller/commands`` (std_msgs/Float64MultiArray, parsed with
 ``command_msgs.command_from_msg``).
 
@@ -52,6 +54,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from smooth_constraint_control.contract import topics
 from smooth_constraint_control.contract.bound_msgs import MessageError
@@ -67,9 +70,11 @@ from smooth_constraint_control.models.robot_model import scenario_robot_model
 
 from .command_intake import Command, CommandIntake
 from .config import SimBridgeConfig
+from .link_shapes import LinkShapes
+from .viewer import open_view
 from .messages import ERROR, OK, WARN, diagnostics_msg
 from .sim_loop import SimLoop
-from .state_codec import SimStateCodec
+from .state_codec import RobotMarkersCodec, SimStateCodec
 from .watchdog import Watchdog
 from .scenario_source import sim_scenario
 from .world import SimWorld, WorldSettings
@@ -126,6 +131,18 @@ class SimBridgeNode(SimLoop, Node):
         self._codec = SimStateCodec(self.joint_names)   # the per-step messages as bytes
         self._codec.prepare(self.player)                 # the run's preview shapes, now
         self._diag_pub = pub(DiagnosticArray, topics.SIM_DIAGNOSTICS)
+        self._links = LinkShapes(robot)
+        if self._links.left_out:
+            self.get_logger().warning(f"/robot_markers: no drawn form for "
+                                      f"{', '.join(self._links.left_out)}: left out")
+        self._links_codec = RobotMarkersCodec(self._links.shapes)
+        self._markers_pub = pub(MarkerArray, topics.ROBOT_MARKERS)
+        self._markers_every = self._every(cfg.markers_rate, scenario.dt)
+        self._view = None
+        if cfg.viewer:
+            self._view, why = open_view(self.world.model, self.world.data)
+            if self._view is None:
+                self.get_logger().warning(f"viewer: {why}: the sim runs without it")
         self._cmd_codec = CommandCodec(len(self.joint_names))   # the controller's commands
         self._cmd_sub = self.create_subscription(Float64MultiArray, topics.relative(COMMAND_TOPIC),
                                                  self._on_command, qos, raw=True)
@@ -220,6 +237,14 @@ class SimBridgeNode(SimLoop, Node):
         pubs = self._state_pubs
         for topic, payload in self._codec.step(self.world, k, previews):
             pubs[topic].publish(payload)
+        if self._markers_every and k % self._markers_every == 0:
+            self._markers_pub.publish(self._links_codec.encode(
+                self.player.t_ns(k), self._links.poses(self.world.state_views()[0])))
+
+    @staticmethod
+    def _every(rate: float, dt: float) -> int:
+        """Steps between two samples at ``rate`` Hz of sim time (0: never), at least 1."""
+        return max(1, round(1.0 / (rate * dt))) if rate > 0 else 0
 
     def _skipped(self, why: str) -> None:
         self.get_logger().warning(f"command not applied ({why}); counts {self.intake.counts()}",
@@ -252,7 +277,8 @@ class SimBridgeNode(SimLoop, Node):
         subscriber, a subscriber of each preview with ids)."""
         if self.config.gate:
             return StartGate(self, [self._clock_pub, self._js_pub, self._wrench_pub,
-                                    self._force_pub, self._obst_pub, self._diag_pub],
+                                    self._force_pub, self._obst_pub, self._diag_pub,
+                                    self._markers_pub],
                              [self._cmd_sub], self.config.gate)
         defaults = {COMMAND_TOPIC: 1, topics.JOINT_STATES: 1}
         if self.scenario.obstacle_ids:
@@ -309,6 +335,11 @@ class SimBridgeNode(SimLoop, Node):
         self._diag_pub.publish(diagnostics_msg(self.world.t, "sim_bridge", level, message,
                                                self._summary()))
 
+    def _sync_view(self) -> None:
+        if self._view is not None and not self._view.sync():
+            self.get_logger().info("viewer closed: the sim goes on")
+            self._view = None
+
     def stop_loop(self) -> None:
         """Stop the simulation loop (it ends at its next wait; nothing more is published)."""
         self._stop.set()
@@ -318,6 +349,8 @@ class SimBridgeNode(SimLoop, Node):
 
     def destroy_node(self):
         self.stop_loop()
+        if self._view is not None:
+            self._view.close()
         return super().destroy_node()
 
 

@@ -151,4 +151,6 @@ class SimLoop:
     def _after_step(self) -> None:
         if self.world.k % self._diag_every == 0:
             self._publish_diagnostics("running")
+        if self._view is not None:
+            self._sync_view()
 

@@ -18,6 +18,7 @@ import yaml
 from conftest import REPO
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.contract.command_msgs import command_from_msg
+from smooth_constraint_control.recording import metadata as _metadata
 from smooth_constraint_control.system.description import describe
 from smooth_constraint_control.system.launcher import param_files
 from smooth_constraint_control.system.processes import node_command
@@ -42,6 +43,19 @@ def node_cmd(node: str, scenario_file, directory: Path, *, method=None, duration
     for prm in params:
         extra += ["-p", prm]
     return node_command(node, param_files(system, directory)[node], extra)
+
+
+def read_mcap(bag: Path, topics) -> dict:
+    """{topic: [(log_time, message)]} decoded by mcap + mcap_ros2 (not the series' rosbags path)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    out = {t: [] for t in topics}
+    for path in _metadata.mcap_files(bag):
+        with open(path, "rb") as f:
+            for _, channel, message, decoded in make_reader(
+                    f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=list(topics)):
+                out[channel.topic].append((message.log_time, decoded))
+    return out
 
 
 def stamp_ns(stamp) -> int:

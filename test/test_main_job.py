@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import wait_for
+from conftest import REPO, wait_for
 from smooth_constraint_control.recording import metadata, readers
 from smooth_constraint_control.study import analysis, report, rows, runs
 from smooth_constraint_control.contract import topics as contract
 from smooth_constraint_control.study.series import ControllerLog, RunSeries
 from smooth_constraint_control.system.run_config import node_parameters, parse_sets, scenario_for_run
-from system_support import commands_by_stamp, processes_mentioning, stamp_ns
+from system_support import commands_by_stamp, processes_mentioning, read_mcap as _read_mcap, stamp_ns
 
 JOB = [sys.executable, "-m", "smooth_constraint_control.study.experiments"]
 QUICK_ROWS = ("e1_baseline", "e1_mpc", "e2_i", "e2_ii", "e2_iii", "e2_iv")
@@ -73,17 +73,65 @@ def test_quick_job_over_ros(spawn, tmp_path_factory, record_property):
     _QUICK.update(dir=out, doc=doc)
 
 
-def _read_mcap(bag: Path, topics) -> dict:
-    """{topic: [(log_time, message)]} decoded by mcap + mcap_ros2 (not the series' rosbags path)."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-    out = {t: [] for t in topics}
-    for path in metadata.mcap_files(bag):
-        with open(path, "rb") as f:
-            for _, channel, message, decoded in make_reader(
-                    f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=list(topics)):
-                out[channel.topic].append((message.log_time, decoded))
-    return out
+def test_the_videos_play_every_frame_of_the_runs():
+    """make demo's videos (study/video.py), made from the quick job's bags: as many frames as
+    the runs have sim time at video.FPS, two panels for Table I, README's loop beside it."""
+    import imageio_ffmpeg
+    from smooth_constraint_control.study import video
+    out, _ = _quick()
+    for name, panels in (("video_e2", 2), ("video_e1", 1)):
+        frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / f"{name}.mp4"))
+        assert frames == int(6.499 * video.FPS) + 1, (name, frames)
+        meta = next(imageio_ffmpeg.read_frames(str(out / f"{name}.mp4")))
+        assert meta["size"] == (panels * video.PANEL[0], video.PANEL[1] + video.STRIP)
+    from PIL import Image
+    gif = Image.open(out / "video_e2.gif")
+    assert gif.n_frames == len(range(0, int(6.499 * video.FPS) + 1, video.GIF_EVERY))
+
+
+def test_the_robot_markers_are_pinocchios_placements():
+    """/robot_markers of a quick bag, at five instants, against the collision geometry's
+    placements by Pinocchio (the URDF loaded here) at the /joint_states of the same stamp: one
+    marker per collision shape, sphere/cylinder sizes of the URDF, in world, 30 Hz of sim time."""
+    import pinocchio as pin
+    from visualization_msgs.msg import Marker
+    out, _ = _quick()
+    msgs = _read_mcap(out / "bags" / "e2_iv", (contract.ROBOT_MARKERS, contract.JOINT_STATES))
+    states = {stamp_ns(m.header.stamp): np.array(m.position) for _, m in msgs[contract.JOINT_STATES]}
+    arrays = [m for _, m in msgs[contract.ROBOT_MARKERS]]
+    stamps = [stamp_ns(a.markers[0].header.stamp) for a in arrays]
+    assert np.all(np.diff(stamps) == 33_000_000) and stamps[0] == 0
+    urdf = str(REPO / "urdf" / "kuka_lwr4plus.urdf")
+    model = pin.buildModelFromUrdf(urdf)
+    geom = pin.buildGeomFromUrdf(model, urdf, pin.GeometryType.COLLISION)
+    data, gdata = model.createData(), geom.createData()
+    for a in arrays[:: len(arrays) // 5][:5]:
+        t_ns = stamp_ns(a.markers[0].header.stamp)
+        pin.updateGeometryPlacements(model, data, geom, gdata, states[t_ns])
+        assert len(a.markers) == geom.ngeoms
+        for m, g, placement in zip(a.markers, geom.geometryObjects, gdata.oMg):
+            assert m.header.frame_id == "world" and stamp_ns(m.header.stamp) == t_ns
+            p, o = m.pose.position, m.pose.orientation
+            assert np.allclose([p.x, p.y, p.z], placement.translation, atol=1e-12)
+            rot = pin.Quaternion(o.w, o.x, o.y, o.z).toRotationMatrix()
+            assert np.allclose(rot, placement.rotation, atol=1e-12)
+            shape = g.geometry
+            if m.type == Marker.SPHERE:
+                assert m.scale.x == pytest.approx(2 * shape.radius)
+            else:
+                assert m.type == Marker.CYLINDER
+                assert (m.scale.x, m.scale.z) == pytest.approx((2 * shape.radius, 2 * shape.halfLength))
+
+
+def test_the_viewer_configs_name_topics_the_bag_has():
+    import yaml
+    from test_viewer_configs import LAYOUT, RVIZ, layout_topics, rviz_topics
+    out, _ = _quick()
+    have = {t["topic_metadata"]["name"] for t in yaml.safe_load(
+        (out / "bags" / "e2_iv" / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]["topics_with_message_count"] if t["message_count"] > 0}
+    assert layout_topics(json.loads(LAYOUT.read_text())) <= have
+    assert rviz_topics(yaml.safe_load(RVIZ.read_text())) <= have
 
 
 def test_metrics_match_the_bag_read_independently():

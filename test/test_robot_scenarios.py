@@ -55,6 +55,13 @@ def test_the_panda_over_ros_equals_in_process_and_its_metrics_are_the_pandas(spa
     dist = analysis.obstacle_distance(series, scenario, params, t_start=0.0)
     assert np.allclose(dist, rec.distance, atol=1e-12, rtol=0), np.nanmax(np.abs(dist - rec.distance))
     assert 0.05 < np.nanmin(dist) < 0.5
+    # a viewer draws the Panda from the bag: its link meshes as file resources that exist
+    from visualization_msgs.msg import Marker
+    markers = readers.read_mcap(bag, [contract.ROBOT_MARKERS])[contract.ROBOT_MARKERS][-1][1].markers
+    meshes = [m.mesh_resource for m in markers if m.type == Marker.MESH_RESOURCE]
+    assert len(meshes) == 9 and all(m.startswith("file://") and Path(m[7:]).is_file()
+                                    for m in meshes), meshes
+    assert any(m.endswith("/meshes/collision/hand.stl") for m in meshes)
 
 
 def test_the_pandas_model_in_pinocchio_and_mujoco():

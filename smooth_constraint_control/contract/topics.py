@@ -27,6 +27,9 @@ SMOOTHED_OBSTACLES = "/constraints/smoothed_obstacles"
 SMOOTHED_OBSTACLE_RADII = "/constraints/smoothed_obstacle_radii"
 SMOOTHED_FORCE_LIMITS = "/constraints/smoothed_force_limits"
 MARKERS = "/constraints/markers"
+#: the robot's links as markers (sim_bridge, ``markers_rate`` Hz of sim time): a viewer draws
+#: the arm from a bag without /tf or a robot description
+ROBOT_MARKERS = "/robot_markers"
 CONTROLLER_DIAGNOSTICS = "/whole_body_controller/diagnostics"
 SIM_DIAGNOSTICS = "/sim_bridge/diagnostics"
 #: the message of the sim's last diagnostics, published right after its final state (the
@@ -46,6 +49,7 @@ TOPIC_TYPES: Mapping[str, str] = MappingProxyType({
     SMOOTHED_OBSTACLE_RADII: "trajectory_msgs/msg/JointTrajectory",
     SMOOTHED_FORCE_LIMITS: "trajectory_msgs/msg/JointTrajectory",
     MARKERS: "visualization_msgs/msg/MarkerArray",
+    ROBOT_MARKERS: "visualization_msgs/msg/MarkerArray",
     CONTROLLER_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     SIM_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     SMOOTHER_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",

@@ -2,7 +2,7 @@
 
     python -m smooth_constraint_control.study.experiments [--in-process] [--quick] [--results DIR]
         [--rows e2_i,e2_iv] [--jobs N] [--no-composed] [--resume] [--set controller.obstacle_dt=0.1]
-        [--report-only] [--no-figures]
+        [--report-only] [--no-figures] [--no-videos]
 
 Each row of :data:`ROWS` is one run: over ROS in lockstep (``smooth_constraint_control.system.run``,
 the three nodes and the recorder) recorded to ``DIR/bags/<row>/`` (rosbag2, MCAP), or with
@@ -10,7 +10,9 @@ the three nodes and the recorder) recorded to ``DIR/bags/<row>/`` (rosbag2, MCAP
 kept in ``DIR/series/<row>.npz``. Then :mod:`.report` computes every metric from the recorded
 series (``DIR/table.md``, ``DIR/metrics.json``; the wall-clock values, which change from run to
 run, in ``DIR/timing.md`` and ``DIR/timing.json``) and :mod:`.figures` draws Fig. 9-12 and the
-methods comparison (``DIR/*.png``).
+methods comparison (``DIR/*.png``), and :mod:`.video` renders the videos from the bags (Table I's
+(i) and (iv) side by side, E1's MPC row: ``DIR/video_e2.mp4``, ``DIR/video_e1.mp4``, README's loop
+``DIR/video_e2.gif``; ``--no-videos``: none).
 
 Rows (:mod:`.rows`; DESIGN.md, "Experiments"): E1 baseline (method ``none``; the controller's
 min-jerk term W‖q̈ − q̈_prev‖², W = 1e-3, Q = I, R = 1e-6, in every E1 row) and E1 with the MPC
@@ -51,7 +53,7 @@ from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.paths import SOURCE_ROOT
 from smooth_constraint_control.system.run_config import parse_sets
 
-from . import figures, report
+from . import figures, report, video
 from .layout import Layout
 from .rows import QUICK_DURATION, ROW_BY_KEY, ROWS, select_rows, with_sets
 from .runs import run_rows
@@ -97,6 +99,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: table, metrics and figures of the runs already in DIR")
     parser.add_argument("--no-figures", action="store_true", help="table and metrics only")
+    parser.add_argument("--no-videos", action="store_true",
+                        help="no videos (study.video: MuJoCo's offscreen renderer)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     return parser
 
@@ -141,6 +145,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.no_figures:
             for path in figures.make_figures(results, analysis):
                 print(f"figure: {path}")
+        if not (args.no_figures or args.no_videos):
+            for path in video.make_videos(results, [r.key for r in records if r.status == "ok"]):
+                print(f"video: {path}")
     except KeyboardInterrupt:
         print("interrupted while writing the report", file=sys.stderr)
         return 130

@@ -39,7 +39,8 @@ SUBSCRIBES = {
 }
 #: What the sim publishes, and the topic whose publisher drives it.
 SIM_PUBLISHES = (topics.CLOCK, topics.JOINT_STATES, topics.CONTACT_WRENCH,
-                 topics.FORCE_LIMIT_PREVIEW, topics.OBSTACLE_PREVIEW, topics.SIM_DIAGNOSTICS)
+                 topics.FORCE_LIMIT_PREVIEW, topics.OBSTACLE_PREVIEW, topics.SIM_DIAGNOSTICS,
+                 topics.ROBOT_MARKERS)
 COMMANDER = {topics.EFFORT_COMMANDS: "whole_body_controller"}
 #: What the smoother publishes: its first answer waits for these topics' readers
 SMOOTHER_PUBLISHES = (topics.SMOOTHED_FORCE_LIMITS, topics.SMOOTHED_OBSTACLES,

@@ -3,7 +3,7 @@
     python -m smooth_constraint_control.system.run --scenario e2_obstacle.yaml --method mpc_dynamic \\
         --bag /tmp/e2_run [--duration 4.3] [--mode realtime] [--progress] \\
         [--set smoother.alpha=1e5 --set controller.min_jerk_weight=0.0] \\
-        [--layout processes|composed]
+        [--layout processes|composed] [--view]
 
 docs/system.md describes the whole procedure; the exit code is 0 if every node exited 0 and the
 bag is complete, 1 if a node failed or the bag misses messages, 130 on Ctrl-C or SIGTERM.
@@ -42,6 +42,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--layout", default="processes", choices=sorted(LAYOUTS),
                         help="the processes: " + "; ".join(f"{k}: {v}" for k, v in LAYOUTS.items()))
     parser.add_argument("--composed", action="store_true", help="the same as --layout composed")
+    parser.add_argument("--view", action="store_true",
+                        help="open MuJoCo's viewer on the sim (the same as --set sim.viewer=true; "
+                             "without a display: a warning, and the run goes on)")
     args = parser.parse_args(argv)
 
     def on_sigterm(_signum, _frame):
@@ -49,8 +52,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        result = run_system(args.scenario, method=args.method, bag=args.bag,
-                            sets=parse_sets(args.set), timeout=args.timeout, log_dir=args.logs,
+        sets = parse_sets(args.set + (["sim.viewer=true"] if args.view else []))
+        result = run_system(args.scenario, method=args.method, bag=args.bag, sets=sets, timeout=args.timeout, log_dir=args.logs,
                             progress=args.progress, duration=args.duration, mode=args.mode,
                             recorder_params=args.record_param, composed=args.composed,
                             layout=args.layout)

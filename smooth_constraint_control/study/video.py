@@ -1,0 +1,231 @@
+"""Videos of the main job's runs, drawn from what the bags recorded (make demo): Table I's rows
+(i) and (iv) side by side, and E1's MPC row; each panel the scene (study/render.py: the arm, the
+real sphere, the smoothed one translucent in its safety shell, E1's box and contact force) over a
+strip of |τ̇| per joint with a cursor at the frame's time.
+
+``results/video_e2.mp4``, ``results/video_e1.mp4`` (H.264 through imageio-ffmpeg: a pip wheel
+that carries its own ffmpeg binary, so nothing comes from the system; mediapy calls an ffmpeg
+it expects on PATH, PyAV's API is a full libav binding for the three calls needed here) and
+``results/video_e2.gif``, the small loop README shows (Pillow).
+
+Each video is rendered in a process of its own (``python -m smooth_constraint_control.study.video``)
+whose ``MUJOCO_GL`` is set before MuJoCo is imported: EGL, else OSMesa; where neither renders,
+one line says why and the job goes on (:func:`make_videos`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+from matplotlib import font_manager
+
+from .analysis import load_series, run_robot, scenario_and_params
+from .layout import Layout
+from .plotting import JOINT_COLOURS, plt, rate, row_tail, ROW_TITLE
+
+FPS = 20                     # frames per second of sim time (the videos play in real time)
+PANEL = (480, 352)           # (width, height) [px] of one scene: multiples of 16 for H.264
+STRIP = 112                  # height [px] of the |τ̇| strip under a scene
+GIF_EVERY, GIF_SCALE = 2, 0.5  # README's loop: every 2nd frame at half size
+BACKENDS = ("egl", "osmesa")
+RENDER_TIMEOUT = 600.0       # [s] a render process that takes longer is stopped
+MODULE = "smooth_constraint_control.study.video"
+
+
+@dataclass(frozen=True)
+class Video:
+    name: str                     # results/<name>.mp4
+    keys: tuple[str, ...]         # the rows, one panel each, left to right
+    gif: bool = False             # also results/<name>.gif
+
+
+VIDEOS = (Video("video_e2", ("e2_i", "e2_iv"), gif=True), Video("video_e1", ("e1_mpc",)))
+
+
+def _title(record) -> str:
+    if record.row.experiment == "E2":
+        return ROW_TITLE.get(row_tail(record.key), record.row.label)
+    return f"E1: {record.row.label}"
+
+
+class Panel:
+    """One run's frames: its scene renderer aimed at the run, its strip, its title."""
+
+    def __init__(self, root: Path, key: str):
+        record = Layout(root).load_record(key)
+        if record is None or record.status != "ok":
+            raise FileNotFoundError(f"{key}: no finished run in {root}")
+        from .render import SceneRenderer  # lazy: MuJoCo's GL back end is chosen at its import
+        self.series = s = load_series(record, root)
+        scenario, params = scenario_and_params(record)
+        d_safe = float(params["whole_body_controller"].get("safety_distance", 0.0))
+        self.scene = SceneRenderer(run_robot(params), scenario, d_safe, *PANEL)
+        step = max(1, len(s.t) // 40)
+        self.scene.aim(s.q[::step], s.obstacles[::step],
+                       None if scenario.box is None else scenario.box.center)
+        self.title = _title(record)
+        self.contact = scenario.box is not None
+        self.strip, self.x_of = _strip(s, PANEL[0])
+
+    def frame(self, t: float) -> np.ndarray:
+        s = self.series
+        k = min(int(round((t - s.t[0]) / s.dt)), len(s.t) - 1)
+        self.scene.pose(s.q[k], s.obstacles[k])
+        img = self.scene.render(s.obstacles_smoothed[k], s.radii_smoothed[k], s.contact_force[k])
+        strip = self.strip.copy()
+        x = int(round(self.x_of(s.t[k])))
+        strip[:, max(x - 1, 0):x + 1] = (20, 20, 20)
+        text = f"{self.title}   t = {s.t[k]:.2f} s"
+        if self.contact:
+            text += (f"\npush {float(np.linalg.norm(s.contact_force[k])):.1f} N, "
+                     f"limit {float(np.min(s.f_max[k])):.1f} N")
+        return np.vstack([_label(img, text), strip])
+
+
+def _strip(series, width: int, y_max: float = 3e4):
+    """The |τ̇| strip (STRIP x width, RGB) of one run, on the log scale every panel shares, and
+    the column of a time."""
+    t, r = rate(series)
+    t1 = float(series.t[-1])
+    fig = plt.figure(figsize=(width / 100, STRIP / 100), dpi=100)
+    ax = fig.add_axes([0.1, 0.2, 0.88, 0.72])
+    for j in range(r.shape[1]):
+        ax.plot(t, np.maximum(np.abs(r[:, j]), 1.0), color=JOINT_COLOURS[j % 7], lw=0.7)
+    ax.set_yscale("log")
+    ax.set_ylim(1.0, y_max)
+    ax.set_xlim(float(series.t[0]), t1)
+    ax.tick_params(labelsize=7, pad=1)
+    ax.set_ylabel("|τ̇| [N m/s]", fontsize=7, labelpad=1)
+    ax.grid(True, lw=0.3, alpha=0.5)
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    x0, x1 = 0.1 * width, 0.98 * width
+    t0 = float(series.t[0])
+    return img, lambda tt: x0 + (x1 - x0) * (tt - t0) / (t1 - t0)
+
+
+def _label(img: np.ndarray, text: str) -> np.ndarray:
+    from PIL import Image, ImageDraw, ImageFont  # lazy: only the video job draws on pictures
+    font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), 15)   # matplotlib's own
+    pic = Image.fromarray(img)
+    ImageDraw.Draw(pic).text((10, 8), text, fill=(20, 20, 20), font=font)
+    return np.asarray(pic)
+
+
+def render_video(root: Path, video: Video) -> list[Path]:
+    """The video's MP4 (and GIF), frame by frame; the files written."""
+    import imageio_ffmpeg  # lazy: only the video job encodes
+    panels = [Panel(root, key) for key in video.keys]
+    t0 = min(float(p.series.t[0]) for p in panels)
+    t1 = max(float(p.series.t[-1]) for p in panels)
+    times = np.arange(t0, t1 + 1e-9, 1.0 / FPS)
+    size = (PANEL[0] * len(panels), PANEL[1] + STRIP)
+    mp4 = root / f"{video.name}.mp4"
+    writer = imageio_ffmpeg.write_frames(str(mp4), size, fps=FPS, codec="libx264", quality=7,
+                                         macro_block_size=16)
+    writer.send(None)
+    gif_frames = []
+    try:
+        for i, t in enumerate(times):
+            frame = np.ascontiguousarray(np.hstack([p.frame(t) for p in panels]))
+            writer.send(frame)
+            if video.gif and i % GIF_EVERY == 0:
+                gif_frames.append(frame)
+    finally:
+        writer.close()
+        for p in panels:
+            p.scene.close()
+    out = [mp4]
+    if video.gif:
+        out.append(_save_gif(root / f"{video.name}.gif", gif_frames, 1000.0 * GIF_EVERY / FPS))
+    return out
+
+
+#: largest mean change of a GIF's pixels (of 255) for a new one to be the one on disk
+SAME_GIF = 1.0
+
+
+def _save_gif(path: Path, frames: Sequence[np.ndarray], ms: float) -> Path:
+    """The frames at GIF_SCALE as an endless GIF, unless the file there shows the same frames
+    (mean pixel change <= SAME_GIF: another machine's renderer and encoder leave it as it is)."""
+    from PIL import Image, ImageSequence  # lazy: as _label
+    w, h = frames[0].shape[1], frames[0].shape[0]
+    size = (int(w * GIF_SCALE) // 2 * 2, int(h * GIF_SCALE) // 2 * 2)
+    pics = [Image.fromarray(f).resize(size, Image.LANCZOS).quantize(colors=96) for f in frames]
+    if path.exists():
+        try:
+            old = [np.asarray(f.convert("RGB"), float) for f in ImageSequence.Iterator(Image.open(path))]
+            new = [np.asarray(p.convert("RGB"), float) for p in pics]
+            if len(old) == len(new) and all(a.shape == b.shape for a, b in zip(old, new)) and \
+                    max(float(np.abs(a - b).mean()) for a, b in zip(old, new)) <= SAME_GIF:
+                return path
+        except (OSError, ValueError):
+            pass
+    pics[0].save(path, save_all=True, append_images=pics[1:], duration=int(ms), loop=0,
+                 optimize=True)
+    return path
+
+
+# -- the job's side: one process per video --------------------------------------------------------
+def _render_in_process(root: Path, video: Video, backend: str) -> subprocess.Popen:
+    env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
+    return subprocess.Popen([sys.executable, "-m", MODULE, "--results", str(root),
+                             "--video", video.name], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def make_videos(results: str | Path, have: Sequence[str]) -> list[Path]:
+    """Every video whose rows finished (``have``: their keys), rendered two at a time, each with
+    the first GL back end that works (``MUJOCO_GL`` if the user set it); the files written. A
+    video that no back end renders is one line on stderr, and the job goes on."""
+    root = Path(results)
+    todo = [v for v in VIDEOS if all(k in have for k in v.keys)]
+    backends = (os.environ["MUJOCO_GL"],) if os.environ.get("MUJOCO_GL") else BACKENDS
+    out: list[Path] = []
+    for video in todo:
+        (root / f"{video.name}.mp4").unlink(missing_ok=True)
+    running = {v.name: (v, 0, _render_in_process(root, v, backends[0])) for v in todo}
+    while running:
+        name, (video, attempt, proc) = next(iter(running.items()))
+        try:
+            text, _ = proc.communicate(timeout=RENDER_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            text, _ = proc.communicate()
+            text += f"\nstopped after {RENDER_TIMEOUT:g} s"
+        del running[name]
+        if proc.returncode == 0:
+            out += [Path(line.split(" ", 1)[1]) for line in text.splitlines()
+                    if line.startswith("video: ")]
+        elif attempt + 1 < len(backends):
+            running[name] = (video, attempt + 1, _render_in_process(root, video, backends[attempt + 1]))
+        else:
+            why = (text.strip().splitlines() or ["no output"])[-1]
+            print(f"video {video.name} not rendered (MUJOCO_GL tried: {', '.join(backends)}): "
+                  f"{why}", file=sys.stderr)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--results", default="results", help="the main job's results folder")
+    parser.add_argument("--video", choices=[v.name for v in VIDEOS], action="append",
+                        help="the video(s) to render (default: every one)")
+    args = parser.parse_args(argv)
+    names = args.video or [v.name for v in VIDEOS]
+    for video in (v for v in VIDEOS if v.name in names):
+        for path in render_video(Path(args.results), video):
+            print(f"video: {path}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
