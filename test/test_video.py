@@ -94,3 +94,24 @@ def test_frames_show_the_spheres_and_the_arm_where_the_bag_puts_them(frames):
         r, g, b = plain[_pixel(frames, data.oMf[tool].translation)]
         assert r > g > b and r > 100 and r - b > 40, (t, "tool", (r, g, b))
     assert np.linalg.norm(real_moved[1] - real_moved[0]) > 0.05   # two different places
+
+
+def test_a_gif_of_the_same_frames_is_left_alone_and_another_is_written(tmp_path):
+    """README's loop is rewritten only for other pictures: the same frames with a GL's last-bit
+    differences (+-2 levels) keep the file; a sphere drawn 6 px further writes it again."""
+    from smooth_constraint_control.study.video import _save_gif
+    rng = np.random.default_rng(3)
+    frames = []
+    for k in range(4):
+        f = np.full((120, 160, 3), 200, np.uint8)
+        f[40:70, 30 + 10 * k:60 + 10 * k] = (210, 30, 30)     # a red block moving right
+        frames.append(f)
+    path = _save_gif(tmp_path / "loop.gif", frames, 100.0)
+    first = path.read_bytes()
+    noisy = [np.clip(f.astype(int) + rng.integers(-2, 3, f.shape), 0, 255).astype(np.uint8)
+             for f in frames]
+    _save_gif(path, noisy, 100.0)
+    assert path.read_bytes() == first
+    moved = [np.roll(f, 6, axis=1) for f in frames]
+    _save_gif(path, moved, 100.0)
+    assert path.read_bytes() != first

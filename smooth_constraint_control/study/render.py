@@ -32,6 +32,7 @@ FORCE_RGBA = (0.1, 0.75, 0.2, 1.0)
 FORCE_SCALE = 0.01          # [m/N]: the arrow of a 20 N push is 0.2 m long
 BOX_RGBA = (0.8, 0.72, 0.5, 0.35)
 FLOOR_RGBA = (0.9, 0.9, 0.88, 1.0)
+OFFSAMPLES, SHADOW_SIZE = 0, 1024
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,10 @@ class SceneRenderer:
         light = spec.worldbody.add_light()
         light.pos, light.dir = np.array([0.5, -0.5, 3.0]), np.array([-0.15, 0.15, -1.0])
         light.diffuse = np.array([0.6, 0.6, 0.6])
+        # software GL (Mesa's llvmpipe) renders and reads a 480 x 352 frame in 50 ms with MuJoCo's
+        # default 4x multisampling and 4096 px shadow map, in 14 ms without multisampling and
+        # with a 1024 px map (make demo's videos within 30 s)
+        spec.visual.quality.offsamples, spec.visual.quality.shadowsize = OFFSAMPLES, SHADOW_SIZE
         spec.visual.headlight.ambient = np.array([0.4, 0.4, 0.4])
         spec.visual.headlight.diffuse = np.array([0.6, 0.6, 0.6])
         sky = spec.add_texture()

@@ -149,23 +149,33 @@ def render_video(root: Path, video: Video) -> list[Path]:
     return out
 
 
-#: largest mean change of a GIF's pixels (of 255) for a new one to be the one on disk
-SAME_GIF = 1.0
+#: a GIF on disk shows the frames of a new rendering if in every frame the pixels' mean change
+#: is at most SAME_GIF_MEAN levels (of 255) and at most SAME_GIF_SHARE of them moved by more than
+#: SAME_GIF_LEVELS (another machine's GL and palette, not another picture)
+SAME_GIF_MEAN, SAME_GIF_LEVELS, SAME_GIF_SHARE = 1.0, 24, 0.002
+
+
+def _same_frames(old: Sequence[np.ndarray], new: Sequence[np.ndarray]) -> bool:
+    if len(old) != len(new) or any(a.shape != b.shape for a, b in zip(old, new)):
+        return False
+    for a, b in zip(old, new):
+        d = np.abs(a.astype(float) - b.astype(float))
+        if d.mean() > SAME_GIF_MEAN or np.mean(d.max(axis=-1) > SAME_GIF_LEVELS) > SAME_GIF_SHARE:
+            return False
+    return True
 
 
 def _save_gif(path: Path, frames: Sequence[np.ndarray], ms: float) -> Path:
     """The frames at GIF_SCALE as an endless GIF, unless the file there shows the same frames
-    (mean pixel change <= SAME_GIF: another machine's renderer and encoder leave it as it is)."""
+    (:func:`_same_frames`: a rerun on another machine leaves it as it is)."""
     from PIL import Image, ImageSequence  # lazy: as _label
     w, h = frames[0].shape[1], frames[0].shape[0]
     size = (int(w * GIF_SCALE) // 2 * 2, int(h * GIF_SCALE) // 2 * 2)
     pics = [Image.fromarray(f).resize(size, Image.LANCZOS).quantize(colors=96) for f in frames]
     if path.exists():
         try:
-            old = [np.asarray(f.convert("RGB"), float) for f in ImageSequence.Iterator(Image.open(path))]
-            new = [np.asarray(p.convert("RGB"), float) for p in pics]
-            if len(old) == len(new) and all(a.shape == b.shape for a, b in zip(old, new)) and \
-                    max(float(np.abs(a - b).mean()) for a, b in zip(old, new)) <= SAME_GIF:
+            old = [np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(Image.open(path))]
+            if _same_frames(old, [np.asarray(p.convert("RGB")) for p in pics]):
                 return path
         except (OSError, ValueError):
             pass
