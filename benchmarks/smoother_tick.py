@@ -48,14 +48,14 @@ def run(N: int, force_form: str, solver: str, duration: float, method: str, rati
     if solver == NUMPY_LOOP:
         with numpy_loop():
             return run(N, force_form, "banded", duration, method, ratio)
-    cfg = SmootherConfig(method=method, horizon=N * 0.01, alpha=ratio, beta=1.0,
+    cfg = SmootherConfig(method=method, preview_horizon=N * 0.01, alpha=ratio, beta=1.0,
                          force_form=force_form, obstacle_solver=solver, **IDS)
     s = ConstraintSmoother(cfg)
     tf, to, path, events = [], [], [], []
     for k in range(int(round(duration / cfg.mpc_step))):
         t = round(k * cfg.mpc_step, 9)
-        ft, fv = preview_of(F_T, F_V, t, cfg.horizon)
-        ot, oc = preview_of(O_T, O_C, t, cfg.horizon)
+        ft, fv = preview_of(F_T, F_V, t, cfg.preview_horizon)
+        ot, oc = preview_of(O_T, O_C, t, cfg.preview_horizon)
         s.set_force_preview(ForceLimitPreview(t, ("contact_normal",), ft, fv))
         s.set_obstacle_preview(ObstaclePreview(t, ("obstacle_1",), ot, oc))
         t0 = time.perf_counter()

@@ -3,7 +3,7 @@
 # edit the config class, not this file. Pass it (or a copy with your values) with
 #   ros2 run smooth_constraint_control whole_body_controller --ros-args --params-file config/<this file>
 # See docs/parameters.md for ranges and docs/ for what each one does.
-# From the scenario (scenario_file), not set here: robot_description_file, mesh_paths, locked_joints, task_frame, contact_frames, dt, obstacle_ids, obstacle_radii, mpc_step.
+# Not here: robot_description_file, mesh_paths, locked_joints, task_frame, contact_frames, dt, obstacle_ids, obstacle_radii, mpc_step: a scenario_file fills them; without one, give them with -p or a file of your own (their defaults: docs/parameters.md).
 /**:
   ros__parameters:
     # scenario whose robot, timing, obstacles and force bounds the controller takes (a name in config/ or a path); empty = none: they are this node's own parameters

@@ -3,7 +3,7 @@
 # edit the config class, not this file. Pass it (or a copy with your values) with
 #   ros2 run smooth_constraint_control sim_bridge --ros-args --params-file config/<this file>
 # See docs/parameters.md for ranges and docs/ for what each one does.
-# From the scenario (scenario_file), not set here: robot_description_file, mesh_paths, locked_joints, task_frame, contact_frames, dt, mpc_step, preview_horizon.
+# Not here: robot_description_file, mesh_paths, locked_joints, task_frame, contact_frames, dt, mpc_step, preview_horizon: a scenario_file fills them; without one, give them with -p or a file of your own (their defaults: docs/parameters.md).
 /**:
   ros__parameters:
     # scenario YAML the sim plays (a name in the package's config/ or a path); empty = none: the robot of these parameters alone, from initial_positions, until stopped

@@ -3,7 +3,7 @@
 # edit the config class, not this file. Pass it (or a copy with your values) with
 #   ros2 run smooth_constraint_control constraint_smoother --ros-args --params-file config/<this file>
 # See docs/parameters.md for ranges and docs/ for what each one does.
-# From the scenario (scenario_file), not set here: mpc_step, horizon, force_bound_ids, obstacle_ids, obstacle_radii.
+# Not here: mpc_step, preview_horizon, force_bound_ids, obstacle_ids, obstacle_radii: a scenario_file fills them; without one, give them with -p or a file of your own (their defaults: docs/parameters.md).
 /**:
   ros__parameters:
     # scenario whose timing, obstacles and force bounds the smoother takes (a name in config/ or a path); empty = none: they are this node's own parameters

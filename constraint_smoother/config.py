@@ -1,7 +1,7 @@
 """Every parameter of the constraint_smoother, declared once (``contract.parameters``).
 
 The node's ROS parameters, ``config/smoother.yaml`` and ``docs/parameters.md`` derive from
-:class:`SmootherConfig`. The MPC step T (``mpc_step``), the horizon N_T (``horizon``), the
+:class:`SmootherConfig`. The MPC step T (``mpc_step``), the horizon N_T (``preview_horizon``), the
 obstacles and the force bounds are the scenario's (``scenario_file``).
 """
 
@@ -12,10 +12,11 @@ from functools import cached_property
 
 import numpy as np
 
-from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.contract.errors import require
 from smooth_constraint_control.contract.parameters import NodeConfig, parameter
-from smooth_constraint_control.contract.scenario import MPC_STEP, PREVIEW_HORIZON
-from smooth_constraint_control.contract.topics import START_GATE_TEXT, parse_start_gate
+from smooth_constraint_control.contract.scenario import (MPC_STEP, PREVIEW_HORIZON,
+                                                        horizon_problem, to_ns)
+from smooth_constraint_control.contract.topics import START_GATE_TEXT, StartGateConfig
 
 from .alternatives import ALTERNATIVES
 from .obstacle_mpc import FORMULATIONS
@@ -27,7 +28,7 @@ FORCE_FORMS = ("banded",) + FORMS
 
 
 @dataclass(frozen=True)
-class SmootherConfig(NodeConfig):
+class SmootherConfig(StartGateConfig, NodeConfig):
     """The constraint_smoother's parameters (the MPCs of eq. 14 and eq. 19-21)."""
 
     scenario_file: str = parameter("", "scenario whose timing, obstacles and force bounds the "
@@ -37,8 +38,8 @@ class SmootherConfig(NodeConfig):
                             "(eq. 14 / 19), mpc_dynamic (eq. 14 / 20-21) or an alternative",
                             choices=METHODS, live=True)
     mpc_step: float = parameter(MPC_STEP, "MPC step T [s]", min=1e-4, max=1.0, scenario="mpc_step")
-    horizon: float = parameter(PREVIEW_HORIZON, "preview horizon N_T [s] (a multiple of T)",
-                               min=0.04, max=10.0, scenario="preview_horizon")
+    preview_horizon: float = parameter(PREVIEW_HORIZON, "preview horizon N_T [s] (a multiple "
+                                       "of T)", min=0.04, max=10.0, scenario="preview_horizon")
     alpha: float = parameter(1e5, "obstacle tracking weight alpha (eq. 19)", min=1e-12, max=1e12,
                              live=True)
     beta: float = parameter(1.0, "obstacle jerk weight beta (eq. 19)", min=1e-12, max=1e12,
@@ -112,7 +113,7 @@ class SmootherConfig(NodeConfig):
     @property
     def N(self) -> int:
         """The number of MPC steps in the horizon, N = N_T / T."""
-        return int(round(self.horizon / self.mpc_step))
+        return to_ns(self.preview_horizon) // to_ns(self.mpc_step)
 
     @cached_property
     def coupling(self) -> np.ndarray | None:
@@ -127,32 +128,24 @@ class SmootherConfig(NodeConfig):
         s = self.obstacle_sides
         return tuple(float(x) for x in (s[3 * k:3 * k + 3] if len(s) > 3 else s))
 
-    @cached_property
-    def gate(self) -> dict[str, int | tuple[str, ...]]:
-        """start_gate parsed (once: the node asks at every answer)."""
-        return parse_start_gate(self.start_gate)
-
     def check(self) -> None:
-        def need(cond, msg):
-            if not cond:
-                raise ConfigError(msg)
-        parse_start_gate(self.start_gate)
-        need(abs(self.horizon / self.mpc_step - self.N) <= 1e-6 and self.N >= 4,
-             f"horizon {self.horizon} s must be a multiple (>= 4) of mpc_step = {self.mpc_step} s")
-        need(len(self.coupling_shape) == 2, f"coupling_shape must be [rows, cols], got "
+        self.check_start_gate()
+        problem = horizon_problem(self.preview_horizon, self.mpc_step)
+        require(not problem, f"preview_horizon {problem}")
+        require(len(self.coupling_shape) == 2, f"coupling_shape must be [rows, cols], got "
                                             f"{list(self.coupling_shape)}")
         rows, cols = self.coupling_shape
-        need(rows * cols == len(self.coupling_matrix),
+        require(rows * cols == len(self.coupling_matrix),
              f"coupling_matrix has {len(self.coupling_matrix)} values for shape {[rows, cols]}")
         if self.coupling is not None:
-            need(self.coupling.shape[1] == len(self.force_bound_ids),
+            require(self.coupling.shape[1] == len(self.force_bound_ids),
                  f"coupling_matrix has {self.coupling.shape[1]} columns for "
                  f"{len(self.force_bound_ids)} force bound ids")
         n = len(self.obstacle_ids)
-        need(len(self.obstacle_radii) == n, f"obstacle_radii needs one radius per obstacle id "
+        require(len(self.obstacle_radii) == n, f"obstacle_radii needs one radius per obstacle id "
                                             f"({n} ids, {len(self.obstacle_radii)} radii)")
-        need(len(set(self.obstacle_ids)) == n and all(self.obstacle_ids),
+        require(len(set(self.obstacle_ids)) == n and all(self.obstacle_ids),
              "obstacle ids must be distinct and not empty")
-        need(len(self.obstacle_sides) in (3, 3 * n),
+        require(len(self.obstacle_sides) in (3, 3 * n),
              "obstacle_sides needs 3 values (x, y, z side: -1 or +1), or 3 per obstacle id")
-        need(all(s in (-1, 1) for s in self.obstacle_sides), "obstacle_sides must be -1 or +1")
+        require(all(s in (-1, 1) for s in self.obstacle_sides), "obstacle_sides must be -1 or +1")

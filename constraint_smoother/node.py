@@ -251,7 +251,7 @@ def _spin(node: ConstraintSmootherNode, stop: StopSignals) -> int:
     """Until a stop signal; free running, under SCHED_FIFO ``thread_priority`` with the
     process's middleware threads (node_support.realtime; the sim's loop stays above it). In
     3 interleaved pairs of 20 s real-time E2 runs: 0, 0, 0 stale-bounds errors at the controller
-    against 0, 3, 3 at normal priority, the same overruns (docs/bench.md, "Step 6")."""
+    against 0, 3, 3 at normal priority, the same overruns."""
     cfg = node.core.cfg
     priority = cfg.thread_priority if cfg.free_running else 0
     with RealtimePriority(priority, node.get_logger(), middleware=priority):

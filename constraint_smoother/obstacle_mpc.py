@@ -109,9 +109,7 @@ class ObstacleMpc:
             raise ValueError(f"formulation must be one of {FORMULATIONS}")
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}")
-        self.r, self.N, self.T = float(radius), int(N), float(T)
-        if self.N < 4:
-            raise ValueError("horizon N must be >= 4 steps")
+        self.r, self.N, self.T = float(radius), int(N), float(T)   # N >= 4: SmootherConfig
         self.sides = np.asarray(sides, float).reshape(3)
         if not np.all(np.isin(self.sides, (-1.0, 1.0))):
             raise ValueError(f"sides must be -1 or +1 per axis, got {list(self.sides)}")

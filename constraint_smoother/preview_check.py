@@ -34,7 +34,7 @@ def _common(cfg: SmootherConfig, stamp, times, values, now, last) -> str | None:
         if stamp > now + cfg.future_tolerance + 1e-9:
             return (f"stamp {stamp:.3f} s is ahead of sim time {now:.3f} s by more than "
                     f"future_tolerance = {cfg.future_tolerance:g} s")
-        if stamp < now - cfg.horizon:
+        if stamp < now - cfg.preview_horizon:
             return f"stamp {stamp:.3f} s is in the past: it covers nothing of now ({now:.3f} s)"
     if last is not None and stamp < last.stamp - 1e-9:
         return f"stamp {stamp:.3f} s is older than the last good preview's ({last.stamp:.3f} s)"

@@ -3,7 +3,7 @@
 A free-running smoother steps on its own view of sim time, rclpy's ``/clock`` subscription, which
 is taken in the same executor as the previews: after a stretch without a CPU the node can hold
 the sim's preview of t_k while its clock still says t_k - 20 ms (measured: "stamp 12.880 s is
-ahead of sim time 12.869 s", docs/bench.md "Step 6"). :mod:`.preview_check` refuses a preview
+ahead of sim time 12.869 s" in a real-time E2 run on a loaded host). :mod:`.preview_check` refuses a preview
 stamped more than ``future_tolerance`` ahead (so that one early stamp never locks later on-time
 previews out), and the sim's own preview would be lost with its news (an obstacle's jump). Such
 a preview, at most ``future_hold`` ahead, is held here instead -- the newest one per kind -- and

@@ -206,26 +206,26 @@ def preview_of(sched_t, sched_v, t: float, horizon: float):
     return times, vals
 
 
-def run_force(smoother: ConstraintSmoother, ids, sched_t, sched_v, t_end: float, t_start: float = 0.0):
-    """Lockstep run on [t_start, t_end): a preview every T from the schedule (sched_v (K, n)) and
-    one step; the outputs."""
+def _run(smoother: ConstraintSmoother, preview, set_preview, step, ids, sched_t, sched_v,
+         t_end: float, t_start: float) -> list:
     out = []
     T = smoother.cfg.mpc_step
     for k in range(int(round(t_start / T)), int(round(t_end / T))):
         t = round(k * T, 9)
-        times, vals = preview_of(sched_t, sched_v, t, smoother.cfg.horizon)
-        smoother.set_force_preview(ForceLimitPreview(t, ids, times, vals))
-        out.append(smoother.step_force(t))
+        times, vals = preview_of(sched_t, sched_v, t, smoother.cfg.preview_horizon)
+        set_preview(preview(t, ids, times, vals))
+        out.append(step(t))
     return out
+
+
+def run_force(smoother: ConstraintSmoother, ids, sched_t, sched_v, t_end: float, t_start: float = 0.0):
+    """Lockstep run on [t_start, t_end): a preview every T from the schedule (sched_v (K, n)) and
+    one step; the outputs."""
+    return _run(smoother, ForceLimitPreview, smoother.set_force_preview, smoother.step_force, ids,
+                sched_t, sched_v, t_end, t_start)
 
 
 def run_obstacles(smoother: ConstraintSmoother, ids, sched_t, sched_c, t_end: float, t_start: float = 0.0):
     """Lockstep run for obstacles: sched_c (K, n, 3)."""
-    out = []
-    T = smoother.cfg.mpc_step
-    for k in range(int(round(t_start / T)), int(round(t_end / T))):
-        t = round(k * T, 9)
-        times, vals = preview_of(sched_t, sched_c, t, smoother.cfg.horizon)
-        smoother.set_obstacle_preview(ObstaclePreview(t, ids, times, vals))
-        out.append(smoother.step_obstacles(t))
-    return out
+    return _run(smoother, ObstaclePreview, smoother.set_obstacle_preview, smoother.step_obstacles,
+                ids, sched_t, sched_c, t_end, t_start)

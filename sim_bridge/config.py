@@ -14,13 +14,13 @@ from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.parameters import parameter
 from smooth_constraint_control.contract.robot_config import RobotParameters
 from smooth_constraint_control.contract.scenario import DT, MPC_STEP, PREVIEW_HORIZON
-from smooth_constraint_control.contract.topics import parse_start_gate
+from smooth_constraint_control.contract.topics import StartGateConfig
 
 MODES = ("lockstep", "realtime")
 
 
 @dataclass(frozen=True)
-class SimBridgeConfig(RobotParameters):
+class SimBridgeConfig(StartGateConfig, RobotParameters):
     """The sim_bridge's parameters (the robot's, RobotParameters, first; the MuJoCo world, its
     pace, its watchdog, its start gate)."""
 
@@ -102,14 +102,10 @@ class SimBridgeConfig(RobotParameters):
 
     def check(self) -> None:
         super().check()
-        parse_start_gate(self.start_gate)
+        self.check_start_gate()
 
     def check_step(self, dt: float) -> None:
         """The checks that need the scenario's control step dt."""
         if self.hold_damping * dt >= 1.0:
             raise ConfigError(f"hold_damping = {self.hold_damping} 1/s is unstable at dt = {dt} s "
                               "(needs D_h dt < 1)")
-
-    @property
-    def gate(self) -> dict[str, int | tuple[str, ...]]:
-        return parse_start_gate(self.start_gate)

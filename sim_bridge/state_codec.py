@@ -48,8 +48,7 @@ class SimStateCodec:
     def prepare(self, player) -> None:
         """The layouts of every shape the run's previews take (ScenarioPlayer.preview_points),
         made before the loop: each new shape cost ≈ 1 ms at the MPC step where it first came,
-        an overrun of every real-time E2 run at t = 2.3-2.4 s (the jump entering the horizon;
-        docs/bench.md "Step 7")."""
+        an overrun of every real-time E2 run at t = 2.3-2.4 s (the jump entering the horizon)."""
         sc = player.scenario
         force_points, obstacle_points = player.preview_points()
         for points in sorted(force_points):

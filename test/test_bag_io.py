@@ -1,6 +1,7 @@
-"""bag_io without a ROS graph: write a bag of every contract type, read it with two independent
-readers (mcap + mcap_ros2, rosbags), check metadata.yaml against rosbag2's format, recover
-truncated files. Messages are serialized by rclpy (the bytes a recorder receives)."""
+"""The recording package without a ROS graph (recording.writer, readers, metadata, recovery,
+info): write a bag of every contract type, read it with two independent readers (mcap +
+mcap_ros2, rosbags), check metadata.yaml against rosbag2's format, recover truncated files.
+Messages are serialized by rclpy (the bytes a recorder receives)."""
 
 from __future__ import annotations
 

@@ -255,7 +255,7 @@ def test_rows_are_the_papers():
     for key, method, ratio in (("e2_ii", "mpc", 1e5), ("e2_iii", "mpc_dynamic", 1e5),
                                ("e2_iv", "mpc_dynamic", 1e3)):
         s = params(key)["constraint_smoother"]
-        assert s["method"] == method and s["horizon"] == 1.5
+        assert s["method"] == method and s["preview_horizon"] == 1.5
         assert s["alpha"] / s["beta"] == pytest.approx(ratio)
     assert params("e2_i")["constraint_smoother"]["method"] == "none"
     for table in rows.E2_TABLES:

@@ -113,11 +113,11 @@ def test_the_scenario_values_are_written_once_and_a_mismatch_is_refused(tmp_path
     for node, name, key in (("whole_body_controller", "dt", "dt"),
                             ("whole_body_controller", "mpc_step", "mpc_step"),
                             ("constraint_smoother", "mpc_step", "mpc_step"),
-                            ("constraint_smoother", "horizon", "preview_horizon"),
+                            ("constraint_smoother", "preview_horizon", "preview_horizon"),
                             ("constraint_smoother", "obstacle_ids", "obstacle_ids")):
         assert over[node][name] == (list(header.value(key)) if isinstance(header.value(key), tuple)
                                     else header.value(key)), (node, name)
-    for item in ("smoother.mpc_step=0.02", "controller.dt=0.002", "smoother.horizon=1.0",
+    for item in ("smoother.mpc_step=0.02", "controller.dt=0.002", "smoother.preview_horizon=1.0",
                  "controller.obstacle_radii=[0.1]"):
         with pytest.raises(ConfigError, match="the scenario's"):
             node_overrides(sc, parse_sets([item]))

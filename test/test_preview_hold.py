@@ -11,7 +11,7 @@ from constraint_smoother.smoother import ConstraintSmoother
 from smooth_constraint_control.contract.bounds import ObstaclePreview
 from smoother_helpers import smoother_config
 
-CFG = smoother_config(method="mpc", horizon=0.3, obstacle_sides=(-1, -1, 1))   # tolerance 0.01, hold 0.1
+CFG = smoother_config(method="mpc", preview_horizon=0.3, obstacle_sides=(-1, -1, 1))   # tolerance 0.01, hold 0.1
 KIND = "obstacle_preview"
 
 

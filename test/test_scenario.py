@@ -206,6 +206,10 @@ INVALID = [
                                               *OBST, 0, "position"), r"starts inside the robot"),
     ("unknown top-level key", lambda: _set(_e2(), 1.0, "durtion"), r"unknown key\(s\) \['durtion'\]"),
     ("mpc_step not a multiple of dt", lambda: _set(_e2(), 0.0105, "mpc_step"), r"mpc_step: .* not a multiple of dt"),
+    ("horizon of 3 MPC steps", lambda: _set(_e2(), 0.03, "preview_horizon"),
+     r"preview_horizon: 0\.03 s is not a multiple \(>= 4\) of mpc_step = 0\.01 s"),
+    ("horizon not a multiple", lambda: _set(_e2(), 0.305, "preview_horizon"),
+     r"preview_horizon: 0\.305 s is not a multiple \(>= 4\) of mpc_step"),
     ("negative force limit", lambda: _set(_e1(), -5.0, *FORCE, 3, "value"), r"contact_normal\[3\]\.value: must be >= 0"),
     ("non-number", lambda: _set(_e1(), "fast", "dt"), r"dt: expected a finite number"),
     ("zero radius", lambda: _set(_e2(), {"radius": 0.0}, "world", "obstacles", "obstacle_1"),
@@ -274,3 +278,15 @@ def test_controller_overrides_are_controller_parameters(lwr, name):
     for key, value in s.check_overrides("controller", specs).items():
         assert specs[key].scenario is None, f"{key} is the scenario's, not a section value"
         specs[key].check(value)                     # a value of the parameter's type and range
+
+
+@pytest.mark.parametrize("horizon, step", [(0.06, 0.02), (0.305, 0.01)])
+def test_the_smoother_refuses_the_horizon_a_scenario_refuses(horizon, step):
+    """N_T is checked once (contract.scenario.horizon_problem): the smoother's parameter and the
+    scenario's key give the same reason."""
+    from constraint_smoother.config import SmootherConfig
+    from smooth_constraint_control.contract.scenario import horizon_problem
+    with pytest.raises(ConfigError) as info:
+        SmootherConfig(preview_horizon=horizon, mpc_step=step).check()
+    assert str(info.value) == f"preview_horizon {horizon_problem(horizon, step)}"
+    assert SmootherConfig(preview_horizon=0.04, mpc_step=0.01).N == 4

@@ -31,7 +31,7 @@ def good_obstacle(t):
 
 @pytest.fixture(params=["mpc", "mpc_dynamic", "none", "linear_ramp"])
 def smoother(request):
-    s = ConstraintSmoother(smoother_config(method=request.param, horizon=0.5))
+    s = ConstraintSmoother(smoother_config(method=request.param, preview_horizon=0.5))
     for k in range(5):
         t = k * T
         assert s.set_force_preview(good_force(t), now=t) is None

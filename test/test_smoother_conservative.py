@@ -56,7 +56,7 @@ def run_force_schedules(method, n, horizon, t_end, seed):
     bad = []
     for i in range(n):
         st, sv = force_schedule(rng, t_end)
-        s = ConstraintSmoother(smoother_config(method=method, horizon=horizon))
+        s = ConstraintSmoother(smoother_config(method=method, preview_horizon=horizon))
         out = run_force(s, ("contact_normal",), st, sv, t_end)
         v = force_violations(st, sv[:, 0], out, t_end)
         if v:
@@ -69,7 +69,7 @@ def run_obstacle_schedules(method, formulation, n, horizon, t_end, seed):
     bad = []
     for i in range(n):
         st, sc, sides = obstacle_schedule(rng, t_end)
-        cfg = smoother_config(method=method, horizon=horizon, obstacle_formulation=formulation,
+        cfg = smoother_config(method=method, preview_horizon=horizon, obstacle_formulation=formulation,
                              obstacle_sides=tuple(sides), obstacle_radii=(RADIUS,))
         s = ConstraintSmoother(cfg)
         out = run_obstacles(s, ("obstacle_1",), st, sc, t_end)
@@ -104,7 +104,7 @@ def test_force_mpc_dynamic_is_eq14_like_mpc():
     rng = np.random.default_rng(SEED)
     for _ in range(5):
         st, sv = force_schedule(rng, 1.0)
-        a, b = (run_force(ConstraintSmoother(smoother_config(method=m, horizon=0.3)), ("contact_normal",),
+        a, b = (run_force(ConstraintSmoother(smoother_config(method=m, preview_horizon=0.3)), ("contact_normal",),
                           st, sv, 1.0) for m in ("mpc", "mpc_dynamic"))
         assert all(np.array_equal(x.values, y.values) for x, y in zip(a, b))
 
@@ -144,7 +144,7 @@ def run_overshoot(cap: bool, n: int, horizon: float, t_end: float, seed: int, me
     worst = -np.inf
     for _ in range(n):
         st, sc, sides = obstacle_schedule(rng, t_end)
-        cfg = smoother_config(method=method, horizon=horizon, obstacle_sides=tuple(sides),
+        cfg = smoother_config(method=method, preview_horizon=horizon, obstacle_sides=tuple(sides),
                              obstacle_radii=(RADIUS,), overshoot_cap=cap)
         out = run_obstacles(ConstraintSmoother(cfg), ("obstacle_1",), st, sc, t_end)
         worst = max(worst, obstacle_overshoot(st, sc[:, 0], out, t_end, sides, horizon))
@@ -170,7 +170,7 @@ def test_overshoot_cap_one_jump_toward_the_robot():
     st = np.array([0.0, 0.8, 1.6])
     c = np.array([[0.5, 0.40, 0.3], [0.5, 0.05, 0.3], [0.5, 0.40, 0.3]])[:, None, :]
     sides = (-1.0, -1.0, 1.0)
-    cfg = smoother_config(method="mpc", horizon=0.5, obstacle_sides=sides, obstacle_radii=(RADIUS,))
+    cfg = smoother_config(method="mpc", preview_horizon=0.5, obstacle_sides=sides, obstacle_radii=(RADIUS,))
     out = run_obstacles(ConstraintSmoother(cfg), ("obstacle_1",), st, c, 2.5)
     t = np.round(np.arange(0.0, 2.49, 1e-3), 9)
     xs = np.array([out[min(int(ti / 0.01 + 1e-9), len(out) - 1)].at(ti)[0][0] for ti in t])

@@ -94,7 +94,7 @@ def test_force_rate_stays_below_the_gain_times_the_step():
     reverse. 1 % covers the start of the anticipation when the drop enters the horizon."""
     gamma, d1, d2 = 0.1, 38.0, 20.0
     st, sv = np.array([0.0, 2.0, 4.0]), np.array([[50.0], [50.0 - d1], [50.0 - d1 + d2]])
-    s = ConstraintSmoother(smoother_config(method="mpc", gamma=gamma, horizon=1.5))
+    s = ConstraintSmoother(smoother_config(method="mpc", gamma=gamma, preview_horizon=1.5))
     out = run_force(s, ("contact_normal",), st, sv, 6.0)
     ts, v = eval_1ms(out, 6.0, lambda o, t: o.at(t)[0][0])
     rate = np.abs(np.diff(v)) / DT
@@ -129,7 +129,7 @@ def test_obstacle_jerk_stays_below_the_bounds_of_the_weights(method, ratio):
     c0, c1 = np.array([0.5, 0.4, 0.3]), np.array([0.5, 0.4 - delta, 0.3])
     st, sc = np.array([0.0, 2.5, 4.5]), np.array([c0, c1, c0])[:, None, :]
     sides = (-1.0, -1.0, 1.0)
-    s = ConstraintSmoother(smoother_config(method=method, alpha=ratio, beta=1.0, horizon=N * T,
+    s = ConstraintSmoother(smoother_config(method=method, alpha=ratio, beta=1.0, preview_horizon=N * T,
                                           obstacle_sides=sides))
     out = run_obstacles(s, ("obstacle_1",), st, sc, 6.5)
     ts, x = eval_1ms(out, 6.5, lambda o, t: o.at(t)[0][0, 1])
@@ -206,13 +206,13 @@ def test_sphere_centre_plan_is_the_least_squares_solution():
 
 
 def test_constant_bound_with_zero_error_stays_constant():
-    f_out = run_force(ConstraintSmoother(smoother_config(method="mpc", horizon=0.5)), ("contact_normal",),
+    f_out = run_force(ConstraintSmoother(smoother_config(method="mpc", preview_horizon=0.5)), ("contact_normal",),
                       [0.0], [[30.0]], 2.0)
     assert max(abs(o.values[0, 0] - 30.0) for o in f_out) < 1e-9
     assert max(abs(o.rates[0, 0]) for o in f_out) < 1e-9
     for form in ("per_axis", "sphere"):
         c = np.array([[[0.5, -0.2, 0.3]]])
-        s = ConstraintSmoother(smoother_config(method="mpc_dynamic", horizon=0.5, obstacle_formulation=form))
+        s = ConstraintSmoother(smoother_config(method="mpc_dynamic", preview_horizon=0.5, obstacle_formulation=form))
         o_out = run_obstacles(s, ("obstacle_1",), [0.0], c, 2.0)
         # 1e-7 m: rounding of the banded / active-set solves (condition number ~1e9)
         assert max(np.abs(o.positions[0, 0] - c[0, 0]).max() for o in o_out) < 1e-7
@@ -230,7 +230,7 @@ def test_coupling_f1_plus_f2_below_f3_at_every_instant():
     ids = ("f1", "f2", "f3")
     st = np.array([0.0, 0.734, 1.5, 2.203, 3.0])
     sv = np.array([[20, 20, 60], [20, 20, 25], [30, 5, 25], [30, 30, 50], [10, 40, 45]], float)
-    cfg = smoother_config(method="mpc", horizon=0.5, force_bound_ids=ids, coupling_matrix=(1.0, 1.0, -1.0),
+    cfg = smoother_config(method="mpc", preview_horizon=0.5, force_bound_ids=ids, coupling_matrix=(1.0, 1.0, -1.0),
                           coupling_shape=(1, 3))
     out = run_force(ConstraintSmoother(cfg), ids, st, sv, 4.0)
     ts, v = eval_1ms(out, 4.0, lambda o, t: o.at(t)[0])
@@ -251,7 +251,7 @@ def test_banded_sparse_and_condensed_force_mpc_give_the_same_plan(n_bounds):
     sv = np.array([[50.0, 30.0], [12.0, 35.0], [16.0, 5.0], [0.0, 20.0]])[:, :n_bounds]
     ids = ("contact_normal", "second")[:n_bounds]
     forms = ("banded",) + linear_mpc.FORMS
-    outs = [run_force(ConstraintSmoother(smoother_config(method="mpc", horizon=0.6, force_form=f,
+    outs = [run_force(ConstraintSmoother(smoother_config(method="mpc", preview_horizon=0.6, force_form=f,
                                                         force_bound_ids=ids,
                                                         coupling_matrix=(0.0,) * n_bounds,
                                                         coupling_shape=(1, n_bounds))),
@@ -303,7 +303,7 @@ def test_obstacle_qp_solution_satisfies_the_kkt_conditions_with_active_bounds(si
 def test_force_drop_without_warning_falls_back_to_the_raw_bound():
     """A drop inside the first interval that no earlier preview showed: reported, and f̄ is at
     most the lowest raw value of the interval, zero rate, at once."""
-    s = ConstraintSmoother(smoother_config(method="mpc", horizon=0.5))
+    s = ConstraintSmoother(smoother_config(method="mpc", preview_horizon=0.5))
     for k in range(20):
         t = k * T
         s.set_force_preview(ForceLimitPreview(t, ("contact_normal",), [0.0], [[50.0]]))
@@ -326,7 +326,7 @@ def test_solver_failure_falls_back_and_never_feeds_the_failed_plan(monkeypatch, 
         return banded_box_qp.BoxResult(False, None, None, 30)
 
     st, sv = np.array([0.0, 0.4]), np.array([[50.0], [20.0]])
-    s = ConstraintSmoother(smoother_config(method="mpc", horizon=0.5, force_form=form))
+    s = ConstraintSmoother(smoother_config(method="mpc", preview_horizon=0.5, force_form=form))
     run_force(s, ("contact_normal",), st, sv, 0.2)
     s.pop_events()
     if form == "banded":
@@ -347,7 +347,7 @@ def test_obstacle_jump_without_warning_gives_the_safe_bound(form):
     """An obstacle that jumps toward the robot 5 ms ahead, never previewed before: reported, and
     the output is at least as conservative as the raw obstacle over the whole interval."""
     sides = np.array([-1.0, -1.0, 1.0])
-    s = ConstraintSmoother(smoother_config(method="mpc", horizon=0.5, obstacle_formulation=form))
+    s = ConstraintSmoother(smoother_config(method="mpc", preview_horizon=0.5, obstacle_formulation=form))
     c0, c1 = np.array([0.5, 0.4, 0.3]), np.array([0.5, 0.2, 0.3])
     for k in range(20):
         t = k * T
@@ -377,7 +377,7 @@ def test_obstacle_qp_failure_continues_the_previous_plan_then_stops_safely(monke
     st = np.array([0.0, 0.45, 0.7])
     sc = np.array([[[0.5, 0.4, 0.3]], [[0.5, 0.2, 0.3]], [[0.5, 0.1, 0.3]]])
     sides = np.array([-1.0, -1.0, 1.0])
-    s = ConstraintSmoother(smoother_config(method="mpc", horizon=0.3))
+    s = ConstraintSmoother(smoother_config(method="mpc", preview_horizon=0.3))
     run_obstacles(s, ("obstacle_1",), st, sc, 0.2)
     s.pop_events()
     monkeypatch.setattr(AxisQp, "solve", lambda self, *a, **kw: QpResult(False, "daqp exit flag -4", None, None, 0))

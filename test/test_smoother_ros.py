@@ -146,7 +146,7 @@ def test_no_force_bound_configured_survives_force_previews(spawn, peer, tmp_path
 def test_point0_equals_the_core_and_bad_input_is_survived(spawn, peer, tmp_path):
     proc = start(spawn, tmp_path, "per_axis")
     assert peer.connected(), "the node's topics and parameter service did not appear"
-    core = ConstraintSmoother(smoother_config(method="mpc", horizon=HORIZON, obstacle_sides=(-1, -1, 1)))
+    core = ConstraintSmoother(smoother_config(method="mpc", preview_horizon=HORIZON, obstacle_sides=(-1, -1, 1)))
     steps = 40
     for k in range(steps):
         t = round(k * T, 9)
@@ -198,7 +198,7 @@ def test_point0_equals_the_core_and_bad_input_is_survived(spawn, peer, tmp_path)
     assert res.successful
     res = peer.set("method", "magic")
     assert not res.successful and "method = 'magic': one of" in res.reason
-    res = peer.set("horizon", 0.305)          # the scenario's: read-only
+    res = peer.set("preview_horizon", 0.305)          # the scenario's: read-only
     assert not res.successful and "read-only" in res.reason
     res = peer.set("alpha", -1.0)
     assert not res.successful and res.reason
@@ -212,7 +212,7 @@ def test_point0_equals_the_core_and_bad_input_is_survived(spawn, peer, tmp_path)
 def test_sphere_formulation_publishes_radii_and_markers(spawn, peer, tmp_path):
     proc = start(spawn, tmp_path, "sphere")
     assert peer.connected()
-    core = ConstraintSmoother(smoother_config(method="mpc", horizon=HORIZON, obstacle_formulation="sphere"))
+    core = ConstraintSmoother(smoother_config(method="mpc", preview_horizon=HORIZON, obstacle_formulation="sphere"))
     for k in range(30):
         t = round(k * T, 9)
         _fp, op = previews(t)

@@ -28,7 +28,7 @@ def test_a_replaced_horizon_reaches_the_smoother_and_the_previews(horizon):
     base = scenario_for_run(rows.TABLE_I.scenario)
     sc = dataclasses.replace(base, preview_horizon=horizon)
     cfg = node_configs(sc, {"smoother": {"alpha": 1e3, "beta": 1.0}}, "mpc_dynamic")
-    assert cfg["constraint_smoother"].horizon == horizon
+    assert cfg["constraint_smoother"].preview_horizon == horizon
     assert cfg["constraint_smoother"].N == round(horizon / 0.01)
     world, smoother, _ = build_cores(sc, cfg)
     # the jump at 3.8 s is in the preview from 3.8 - N_T on, not before
@@ -36,7 +36,7 @@ def test_a_replaced_horizon_reaches_the_smoother_and_the_previews(horizon):
     before = world.player.obstacle_preview(round((3.8 - horizon - 0.01) / sc.dt))
     assert seen.times[-1] == pytest.approx(horizon) and len(seen.times) == 2
     assert len(before.times) == 1
-    assert smoother.cfg.horizon == horizon
+    assert smoother.cfg.preview_horizon == horizon
 
 
 def test_points_run_and_resume(tmp_path, monkeypatch):

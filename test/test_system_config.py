@@ -51,7 +51,8 @@ def test_modes_set_the_three_nodes_consistently():
 
 
 def test_sim_start_gate_parameter():
-    from sim_bridge.config import SimBridgeConfig, parse_start_gate
+    from sim_bridge.config import SimBridgeConfig
+    from smooth_constraint_control.contract.topics import parse_start_gate
     from smooth_constraint_control.contract.errors import ConfigError
     assert parse_start_gate([""]) == {}
     assert parse_start_gate(["/clock=4", "joint_states=recorder+whole_body_controller"]) == {

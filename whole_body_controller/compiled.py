@@ -1,7 +1,7 @@
 """The compiled hot path of the tick (numba, optional): the arithmetic of the reference pieces
 written as loops over preallocated buffers, so a tick calls four small kernels instead of ~150
-NumPy functions (each ~1 µs of Python overhead on a 7-joint arm, the whole gap to the floor:
-docs/bench.md, "Profile of one tick").
+NumPy functions (each ~1 µs of Python overhead on a 7-joint arm: `make bench`'s profile of one
+tick, docs/bench.md).
 
 Each kernel mirrors one reference implementation line for line, in the same order of operations
 (the sums of the small matrix products are sequential here where NumPy calls BLAS, so the

@@ -10,15 +10,14 @@ applied by :meth:`~.controller.WholeBodyController.reconfigure`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
-from smooth_constraint_control.contract.errors import ConfigError
+from smooth_constraint_control.contract.errors import ConfigError, require
 from smooth_constraint_control.contract.parameters import parameter
 from smooth_constraint_control.contract.robot_config import RobotParameters
 from smooth_constraint_control.contract.scenario import DT, MPC_STEP
-from smooth_constraint_control.contract.topics import START_GATE_TEXT, parse_start_gate
+from smooth_constraint_control.contract.topics import START_GATE_TEXT, StartGateConfig
 
 from .constraints.joint_position_limit import margin_problem
 
@@ -27,7 +26,7 @@ QP_SOLVERS = ("daqp", "osqp")
 
 
 @dataclass(frozen=True)
-class ControllerConfig(RobotParameters):
+class ControllerConfig(StartGateConfig, RobotParameters):
     """The whole_body_controller's parameters (QP of eq. 10, its inputs and the node's timing;
     the robot's, RobotParameters, first)."""
 
@@ -149,35 +148,27 @@ class ControllerConfig(RobotParameters):
     log_throttle: float = parameter(1.0, "minimum wall time between two logs of the same kind [s]",
                                     min=0.0, max=3600.0, live=True)
 
-    @cached_property
-    def gate(self) -> dict[str, int | tuple[str, ...]]:
-        """start_gate parsed (once: the node asks at every answer)."""
-        return parse_start_gate(self.start_gate)
-
     def check(self) -> None:
-        def need(cond, msg):
-            if not cond:
-                raise ConfigError(msg)
         super().check()
-        parse_start_gate(self.start_gate)
-        need(self.joint_limit_dt > self.dt, "joint_limit_dt (δt_c) must be larger than dt (§III.C)")
-        need(self.obstacle_dt > self.dt, "obstacle_dt (δt_c) must be larger than dt (§III.C)")
-        need(self.mpc_step >= self.dt, "mpc_step must be at least dt")
-        need(len(self.sinusoid_centre) in (0, 3), "sinusoid_centre must be [0.0] (none) or 3 values, "
+        self.check_start_gate()
+        require(self.joint_limit_dt > self.dt, "joint_limit_dt (δt_c) must be larger than dt (§III.C)")
+        require(self.obstacle_dt > self.dt, "obstacle_dt (δt_c) must be larger than dt (§III.C)")
+        require(self.mpc_step >= self.dt, "mpc_step must be at least dt")
+        require(len(self.sinusoid_centre) in (0, 3), "sinusoid_centre must be [0.0] (none) or 3 values, "
                                                   f"got {list(self.sinusoid_centre)}")
-        need(len(self.sinusoid_axis) == 3 and np.linalg.norm(self.sinusoid_axis) > 0,
+        require(len(self.sinusoid_axis) == 3 and np.linalg.norm(self.sinusoid_axis) > 0,
              f"sinusoid_axis must be 3 values, not all zero, got {list(self.sinusoid_axis)}")
         nc = self.n_contacts
-        need(len(self.contact_normals) == 3 * nc, "contact_normals needs 3 values per contact frame"
+        require(len(self.contact_normals) == 3 * nc, "contact_normals needs 3 values per contact frame"
              " (without contact_frames: 3, a contact at the task frame, or none)")
-        need(all(np.linalg.norm(self.contact_normals[3 * i:3 * i + 3]) > 0 for i in range(nc)),
+        require(all(np.linalg.norm(self.contact_normals[3 * i:3 * i + 3]) > 0 for i in range(nc)),
              "contact_normals must be non-zero")
-        need(len(self.force_bound_ids) == nc, "force_bound_ids needs one id per contact frame")
-        need(len(self.coupled_bound_matrix) == len(self.coupled_bound_ids) * nc,
+        require(len(self.force_bound_ids) == nc, "force_bound_ids needs one id per contact frame")
+        require(len(self.coupled_bound_matrix) == len(self.coupled_bound_ids) * nc,
              "coupled_bound_matrix must hold len(coupled_bound_ids) × len(contact_frames) values")
-        need(len(self.obstacle_ids) == len(self.obstacle_radii),
+        require(len(self.obstacle_ids) == len(self.obstacle_radii),
              "obstacle_ids and obstacle_radii differ in length")
-        need(len(set(self.obstacle_ids)) == len(self.obstacle_ids) and all(self.obstacle_ids),
+        require(len(set(self.obstacle_ids)) == len(self.obstacle_ids) and all(self.obstacle_ids),
              "obstacle ids must be distinct and not empty")
 
     @property

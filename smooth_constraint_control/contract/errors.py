@@ -7,3 +7,9 @@ class ModelError(ValueError):
 
 class ConfigError(ValueError):
     """A configuration or scenario file is missing, malformed or inconsistent."""
+
+
+def require(condition, message: str) -> None:
+    """ConfigError(message) unless ``condition``: a config's ``check`` one rule per line."""
+    if not condition:
+        raise ConfigError(message)

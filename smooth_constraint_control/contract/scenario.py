@@ -72,6 +72,21 @@ def to_ns(t: float) -> int:
     return int(round(float(t) * NS))
 
 
+#: the shortest preview horizon the MPCs take, in MPC steps (N ≥ 4: the obstacle MPC's
+#: third-order chain needs its first three inputs free of the fixed initial state)
+MIN_HORIZON_STEPS = 4
+
+
+def horizon_problem(preview_horizon: float, mpc_step: float) -> str:
+    """Why N_T is not a preview horizon of MPC steps T ("" if it is): the one check of N_T, for
+    the scenario's ``preview_horizon`` and the smoother's parameter alike."""
+    h_ns, t_ns = to_ns(preview_horizon), to_ns(mpc_step)
+    if t_ns > 0 and h_ns % t_ns == 0 and h_ns // t_ns >= MIN_HORIZON_STEPS:
+        return ""
+    return (f"{preview_horizon} s is not a multiple (>= {MIN_HORIZON_STEPS}) of mpc_step = "
+            f"{mpc_step} s")
+
+
 def frozen_array(a) -> np.ndarray:
     """A read-only float copy of ``a``."""
     a = np.array(a, dtype=float)

@@ -23,7 +23,8 @@ import yaml
 from .errors import ConfigError
 from .paths import config_path
 from .scenario import (DEFAULT_SCENARIO, DT, MPC_STEP, NS, PREVIEW_HORIZON, BoxSpec, ObstacleSpec,
-                       RobotSpec, Scenario, ScenarioHeader, Schedule, frozen_array, to_ns)
+                       RobotSpec, Scenario, ScenarioHeader, Schedule, frozen_array, horizon_problem,
+                       to_ns)
 
 # The obstacle must be at least this far from every robot collision primitive at t = 0 [m].
 START_CLEARANCE = 0.0
@@ -115,14 +116,14 @@ def _header(r: _Reader, doc: dict) -> ScenarioHeader:
     dt = r.number(doc.get("dt", DT), "dt", positive=True)
     T = r.number(doc.get("mpc_step", MPC_STEP), "mpc_step", positive=True)
     NT = r.number(doc.get("preview_horizon", PREVIEW_HORIZON), "preview_horizon", positive=True)
-    dt_ns, T_ns = to_ns(dt), to_ns(T)
+    dt_ns = to_ns(dt)
     if dt_ns <= 0:
         raise r.fail("dt", f"too small: {dt}")
     for key, v in (("duration", duration), ("mpc_step", T)):
         if to_ns(v) % dt_ns:
             raise r.fail(key, f"{v} s is not a multiple of dt = {dt} s")
-    if to_ns(NT) % T_ns:
-        raise r.fail("preview_horizon", f"{NT} s is not a multiple of mpc_step = {T} s")
+    if horizon_problem(NT, T):
+        raise r.fail("preview_horizon", horizon_problem(NT, T))
     world = r.mapping(doc.get("world") or {}, "world")
     r.keys(world, "world", {"box", "obstacles"})
     radii = {}

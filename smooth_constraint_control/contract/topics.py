@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import re
+from functools import cached_property
 from types import MappingProxyType
 from typing import Mapping
 
@@ -119,3 +120,15 @@ def parse_start_gate(entries) -> dict[str, int | tuple[str, ...]]:
                               "'topic=node+node'")
         out[topic] = int(want) if want.isdigit() else names
     return out
+
+
+class StartGateConfig:
+    """A node config's ``gate``: its ``start_gate`` parameter parsed (once: the nodes ask at
+    every answer); ``check_start_gate`` is the check of its ``check``."""
+
+    @cached_property
+    def gate(self) -> dict[str, int | tuple[str, ...]]:
+        return parse_start_gate(self.start_gate)
+
+    def check_start_gate(self) -> None:
+        parse_start_gate(self.start_gate)

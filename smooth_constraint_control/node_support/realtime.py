@@ -35,8 +35,8 @@ class RealtimePriority:
     Why the middleware threads too: the loop waits for the command a Fast DDS reception thread
     delivers, and its publishes take locks that thread and the event thread hold; at normal
     priority on a busy 2-core host they waited milliseconds for a CPU while the loop, under
-    SCHED_FIFO, waited for them (docs/bench.md, "Step 6": about half the overruns of the
-    loop alone under SCHED_FIFO). The loops: sim_bridge.sim_loop (the sim's real-time loop),
+    SCHED_FIFO, waited for them (about half the overruns of the loop alone under SCHED_FIFO,
+    in interleaved 10 s and 20 s real-time E2 runs of `python -m smooth_constraint_control.system.run --mode realtime`). The loops: sim_bridge.sim_loop (the sim's real-time loop),
     constraint_smoother.node (a free-running smoother's spin). Threads the middleware starts
     inside the block keep the default scheduler; one that ended inside it is not touched after
     (its id may be another process's thread by then)."""
@@ -121,7 +121,7 @@ class CpuLatency:
     halts at once (the haltpoll driver with guest_halt_poll_ns = 0), and waking a halted
     virtual CPU is the host's business: a bare 1 kHz SCHED_FIFO loop with 0.5 ms of work per
     period (benchmarks/timer_floor.py, 5000 periods) overran in 0.06-0.62 % of its periods
-    without, 0.02-0.06 % with the request (four interleaved pairs; docs/bench.md "Step 7").
+    without, 0.02-0.06 % with the request (four interleaved pairs).
     The price: idle CPUs stay busy while the loop runs. Not permitted (not root) or no such
     file: one warning, nothing changed."""
 

@@ -8,7 +8,7 @@ and N_T ∈ {0.5, 1.0, 1.5, 2.0, 3.0} s, Table I's E2 (``rows.TABLE_I``) is run 
 (:func:`~smooth_constraint_control.system.closed_loop.run_in_process`: the same loop, node
 configs and numbers as over ROS, checked bit for bit by ``test/test_system_equality.py``), plus
 the raw bound (method ``none``) once as the reference. N_T is the scenario's ``preview_horizon``
-(the smoother's ``horizon`` is bound to it): each point runs the loaded scenario with it replaced
+(the smoother's ``preview_horizon`` is bound to it): each point runs the loaded scenario with it replaced
 (``dataclasses.replace``), which the player's previews and the smoother's horizon both take.
 
 Per point, over the metrics window t ≥ 1 s and with the main job's own functions
@@ -82,7 +82,7 @@ def run_point(p: dict, scenario_file: str, duration: float | None) -> dict:
                              analysis.tracking_error(x, ref, params),
                              gravity=analysis.gravity_torques(series, params),
                              gaps=analysis.bound_gaps(series, scenario))
-    horizon = params["constraint_smoother"]["horizon"]
+    horizon = params["constraint_smoother"]["preview_horizon"]
     return {**p, "smoother_horizon": horizon, **{k: m[k] for k in METRICS}}
 
 

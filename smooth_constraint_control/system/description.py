@@ -52,8 +52,8 @@ CONTROLLER_PUBLISHES = (topics.EFFORT_COMMANDS, topics.CONTROLLER_DIAGNOSTICS)
 #: hands them over. Published from the loop's thread (rmw_fastrtps' default, SYNCHRONOUS) the
 #: step's messages took 130 µs of each period (median; p99 0.6 ms), and a slow publish was in
 #: three quarters of the overrun periods; three interleaved triples of 10 s real-time E2 runs:
-#: 0.69 / 1.57 / 1.06 % of the steps overran, 0.42 / 0.31 / 0.28 % with this (docs/bench.md
-#: "Step 6"). Lockstep keeps the default: there each message is awaited, a hand-over to another
+#: 0.69 / 1.57 / 1.06 % of the steps overran, 0.42 / 0.31 / 0.28 % with this. Lockstep keeps
+#: the default: there each message is awaited, a hand-over to another
 #: thread is only latency. Its own process only (``SystemDescription.environment``).
 REALTIME_SIM_ENV = {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}
 

@@ -75,7 +75,8 @@ def render_yaml(exe: str, cls: type[NodeConfig]) -> str:
              "# See docs/parameters.md for ranges and docs/ for what each one does."]
     bound = [s.name for s in cls.specs() if s.scenario]
     if bound:
-        lines.append(f"# From the scenario (scenario_file), not set here: {', '.join(bound)}.")
+        lines.append(f"# Not here: {', '.join(bound)}: a scenario_file fills them; without one, "
+                     "give them with -p or a file of your own (their defaults: docs/parameters.md).")
     lines += ["/**:", "  ros__parameters:"]
     for s in cls.specs():
         if s.scenario:

@@ -51,6 +51,12 @@ class Constraint(ABC):
     def _pattern(self, nrows: int) -> np.ndarray:
         return np.zeros((nrows, self.var.n), dtype=bool)
 
+    def _declare(self, structure: QPStructure, pattern: np.ndarray, labels) -> RowBlock:
+        """Reserve the rows of ``pattern``, named ``<name>[label]`` (one label per row)."""
+        self.block = structure.add_rows(self.name, pattern, self.relaxable,
+                                        [f"{self.name}[{x}]" for x in labels])
+        return self.block
+
     def configure(self, cfg) -> None:
         """Take this constraint's live values (δt_c, d_safe) from the controller config."""
 
@@ -61,3 +67,24 @@ class Constraint(ABC):
     @abstractmethod
     def write(self, state, ctx, pb: QPProblem) -> None:
         """Write this tick's values into the reserved rows."""
+
+
+class JointRows(Constraint):
+    """One row per joint on one block of χ (``column``: ``"qdd"`` or ``"tau"``), coefficient 1
+    (eq. 4-6 divided by their constant factor): the rows of the joint limits."""
+
+    column = "qdd"
+
+    def __init__(self, var: Variables, joint_names):
+        super().__init__(var)
+        self._eye = np.eye(var.nv)
+        self.joint_names = list(joint_names)
+
+    def declare(self, structure: QPStructure) -> RowBlock:
+        nv, cols = self.var.nv, getattr(self.var, self.column)
+        pat = self._pattern(nv)
+        pat[np.arange(nv), cols.start + np.arange(nv)] = True
+        return self._declare(structure, pat, self.joint_names)
+
+    def _write_unit_rows(self, A: np.ndarray) -> None:
+        A[:, getattr(self.var, self.column)] = self._eye

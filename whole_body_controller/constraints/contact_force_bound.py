@@ -27,9 +27,7 @@ class ContactForceBound(Constraint):
         pat = self._pattern(len(self.frames))
         for i in range(len(self.frames)):
             pat[i, self.var.contact(i)] = True
-        self.block = structure.add_rows(self.name, pat, self.relaxable,
-                                        [f"{self.name}[{b}]" for b in self.bound_ids])
-        return self.block
+        return self._declare(structure, pat, self.bound_ids)
 
     def write(self, state, ctx, pb: QPProblem) -> None:
         A, l, u = self._views(pb)

@@ -30,9 +30,7 @@ class CoupledForceBound(Constraint):
             for i in range(len(self.normals)):
                 if self.C[r, i] != 0.0:
                     pat[r, self.var.contact(i)] = True
-        self.block = structure.add_rows(self.name, pat, self.relaxable,
-                                        [f"{self.name}[{b}]" for b in self.bound_ids])
-        return self.block
+        return self._declare(structure, pat, self.bound_ids)
 
     def write(self, state, ctx, pb: QPProblem) -> None:
         A, l, u = self._views(pb)

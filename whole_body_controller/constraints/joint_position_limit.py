@@ -17,8 +17,8 @@ import numpy as np
 
 from smooth_constraint_control.contract.errors import ConfigError
 
-from ..qp import QPProblem, QPStructure
-from .base import Constraint
+from ..qp import QPProblem
+from .base import JointRows
 
 
 def margin_problem(joint_names, q_min, q_max, margin: float) -> str:
@@ -32,37 +32,27 @@ def margin_problem(joint_names, q_min, q_max, margin: float) -> str:
             "or lower joint_limit_margin")
 
 
-class JointPositionLimit(Constraint):
+class JointPositionLimit(JointRows):
     name = "joint_position_limit"
 
     def __init__(self, var, q_min, q_max, margin: float, joint_names: list[str]):
-        super().__init__(var)
-        self._eye = np.eye(var.nv)
+        super().__init__(var, joint_names)
         self.q_min = np.asarray(q_min, float) + margin
         self.q_max = np.asarray(q_max, float) - margin
         problem = margin_problem(joint_names, q_min, q_max, margin)
         if problem:
             raise ConfigError(problem)
         self.dt_c = 0.0
-        self.joint_names = list(joint_names)
 
     def configure(self, cfg) -> None:
         self.dt_c = cfg.joint_limit_dt
-
-    def declare(self, structure: QPStructure):
-        nv = self.var.nv
-        pat = self._pattern(nv)
-        pat[np.arange(nv), self.var.qdd.start + np.arange(nv)] = True
-        self.block = structure.add_rows(self.name, pat, self.relaxable,
-                                        [f"{self.name}[{j}]" for j in self.joint_names])
-        return self.block
 
     def write(self, state, ctx, pb: QPProblem) -> None:
         A, l, u = self._views(pb)
         dt = self.dt_c
         # the row divided by δt_c²/2 (same constraint; rows of unit scale help OSQP converge)
         if self._constant_pending():
-            A[:, self.var.qdd] = self._eye
+            self._write_unit_rows(A)
         pred = state.qd * dt
         pred += state.q                      # q + q̇ δt_c
         k = 2.0 / (dt * dt)
