@@ -115,3 +115,17 @@ def test_a_gif_of_the_same_frames_is_left_alone_and_another_is_written(tmp_path)
     moved = [np.roll(f, 6, axis=1) for f in frames]
     _save_gif(path, moved, 100.0)
     assert path.read_bytes() != first
+
+
+def test_without_a_gl_back_end_each_video_is_one_line_and_the_job_goes_on(tmp_path, monkeypatch,
+                                                                         capsys):
+    """Where MuJoCo cannot render (here a MUJOCO_GL it does not know), make_videos says so in
+    one line per video, naming the back end and MuJoCo's reason, and returns without them."""
+    from smooth_constraint_control.study import video
+    monkeypatch.setenv("MUJOCO_GL", "no_such_backend")
+    made = video.make_videos(tmp_path, ["e2_i", "e2_iv", "e1_mpc"])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert made == [] and len(lines) == len(video.VIDEOS), lines
+    for line, v in zip(lines, video.VIDEOS):
+        assert line.startswith(f"video {v.name} not rendered (MUJOCO_GL tried: no_such_backend)")
+        assert "invalid value for environment variable MUJOCO_GL" in line

@@ -224,6 +224,12 @@ def make_videos(results: str | Path, have: Sequence[str]) -> list[Path]:
     return out
 
 
+def _check_gl() -> None:
+    """MuJoCo renders with this process's MUJOCO_GL, else its error (before any run is read)."""
+    import mujoco  # lazy: MuJoCo takes its GL back end from MUJOCO_GL when first imported
+    mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 8, 8).close()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--results", default="results", help="the main job's results folder")
@@ -231,6 +237,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="the video(s) to render (default: every one)")
     args = parser.parse_args(argv)
     names = args.video or [v.name for v in VIDEOS]
+    _check_gl()
     for video in (v for v in VIDEOS if v.name in names):
         for path in render_video(Path(args.results), video):
             print(f"video: {path}", flush=True)
