@@ -1,5 +1,5 @@
 """Start the system N times with the real ``ros2 launch`` and check every bag (a by-hand check on
-a machine with a Jazzy ``ros2``; CI has none, see README "Two ways to run it").
+a machine with a Jazzy ``ros2``; CI has none, see docs/system.md "Two ways to run it").
 
     python scripts/launch_repeat.py [-n 20] [--duration 1.0] [--method mpc] [--layout composed]
 

@@ -1,5 +1,5 @@
 """Which received command drives the arm (no ROS): the sim's side of the lockstep protocol and its
-refusals (docs/lockstep_protocol.md, README "Reliability and security").
+refusals (docs/lockstep_protocol.md, docs/system.md "Reliability and security").
 
 - An unlabelled command (no ``joints@<stamp>`` label: not an answer of the controller) is refused
   and counted unless ``accept_unlabelled_commands``: any participant of the domain can publish on

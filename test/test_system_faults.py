@@ -71,7 +71,7 @@ def test_smoother_killed_then_restarted(spawn, tmp_path, participant):
     assert p.wait(lambda: sim_time(p) > 0.5 and ok_since(0.3) and p.got[contract.SMOOTHED_OBSTACLES],
                   120.0), [diagnostic(d) for d in diags[-3:]]
     # killed while its bounds are fresh: in real time on two loaded cores the smoother can fall
-    # behind for a moment (docs/system.md, the real-time target), and the staleness asserted below must
+    # behind for a moment (docs/system.md, "Running it"), and the staleness asserted below must
     # be the kill's
     def fresh():
         got = p.got[contract.SMOOTHED_OBSTACLES]

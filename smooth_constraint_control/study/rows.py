@@ -4,9 +4,9 @@ Rows (DESIGN.md, "Experiments"): E1 baseline (method ``none``; the controller's 
 W‖q̈ − q̈_prev‖², W = 1e-3, Q = I, R = 1e-6, in every E1 row: ``config/e1_force.yaml``) and E1
 with the MPC of eq. 14; E2 (i) ``none``, (ii) eq. 19 with N_T = 1.5 s and α/β = 1e5, (iii) eq.
 20-21 with the same, (iv) eq. 20-21 with α/β = 1e3 and the floor row (the obstacle never
-moves), on two scenarios (:data:`E2_TABLES`): Table I itself (``e2_onto_tool.yaml``: the sphere
-lands on the tool at 3.8 s) and the "late approach" (``e2_obstacle.yaml``: it lands on the path
-ahead of the tool); the alternatives ``linear_ramp``, ``quintic``, ``ruckig``, ``lowpass`` on E1
+moves), on three scenarios (:data:`E2_TABLES`): Table I itself (``e2_onto_tool.yaml``: the sphere
+lands on the tool at 3.8 s), the "late approach" (``e2_obstacle.yaml``: it lands on the path
+ahead of the tool) and Table I's on the Franka Panda (``e2_panda.yaml``); the alternatives ``linear_ramp``, ``quintic``, ``ruckig``, ``lowpass`` on E1
 and on Table I's E2. Every row of one experiment and scenario runs the same controller; only the
 smoother differs.
 """
