@@ -71,6 +71,7 @@ def _on_exit(name, sim):
 
 
 def _system(context):
+    from smooth_constraint_control.contract.errors import ConfigError
     from smooth_constraint_control.system.dds import profile_settings, unless_set
     from smooth_constraint_control.system.description import (SIM, describe, process_groups,
                                                               resolve_layout)
@@ -81,10 +82,17 @@ def _system(context):
     def arg(name):
         return LaunchConfiguration(name).perform(context).strip()
 
+    def seconds(name):
+        text = arg(name)
+        try:
+            return float(text) if text else None
+        except ValueError:
+            raise ConfigError(f"{name}:={text!r}: not a number of seconds") from None
+
     view = ["sim.viewer=true"] if arg("view").lower() in ("true", "1", "yes") else []
     system = describe(arg("scenario"), method=arg("method") or None,
                       sets=parse_sets(arg("set").split() + view),
-                      duration=float(arg("duration")) if arg("duration") else None,
+                      duration=seconds("duration"),
                       mode=arg("mode"), bag=os.path.abspath(arg("bag")) if arg("bag") else None,
                       recorder_params=arg("record_params").split())
     groups = process_groups(system.names, resolve_layout(

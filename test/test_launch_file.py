@@ -251,3 +251,14 @@ def test_the_pip_launcher_gives_the_sims_process_its_environment(monkeypatch, tm
                                 log_dir=tmp_path / f"{mode}_{layout}")
         assert seen.pop("sim_bridge" if layout == "processes" else CONTAINER) == sim
         assert set(seen.values()) <= {None}, seen
+
+
+def test_bad_launch_arguments_are_named_before_any_node_is_built(monkeypatch, tmp_path):
+    """duration:=abc names the argument; a bag folder that exists is refused by the description,
+    before the launch builds a node (the pip launcher refuses it the same way)."""
+    with pytest.raises(ConfigError, match=r"duration:='abc': not a number of seconds"):
+        _launch(monkeypatch, duration="abc")
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "metadata.yaml").write_text("")
+    with pytest.raises(ConfigError, match=r"bag .*bag: the bag folder exists already"):
+        _launch(monkeypatch, bag=str(tmp_path / "bag"))

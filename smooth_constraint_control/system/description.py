@@ -185,7 +185,12 @@ def describe(scenario_file: str | Path | Scenario, *, method: str | None = None,
              mode: str = "lockstep", bag: str | Path | None = None,
              recorder_params: Sequence[str] = ()) -> SystemDescription:
     """The nodes of one run: the recorder (with ``bag``), the smoother, the controller and the
-    sim, each with its config file and the run's overrides (run_config), the sim with the gate."""
+    sim, each with its config file and the run's overrides (run_config), the sim with the gate.
+    ConfigError before anything starts for a bad input, ``bag`` naming a folder that exists
+    among them (both launchers describe the run first)."""
+    if bag and Path(bag).exists():
+        raise ConfigError(f"bag {bag}: the bag folder exists already (a run never writes into "
+                          "one): name another or remove it")
     scenario = scenario_for_run(scenario_file, duration)
     over = node_overrides(scenario, sets or {}, method, duration=duration, mode=mode)
     nodes = []

@@ -137,8 +137,6 @@ def run_system(scenario_file: str | Path, *, method: str | None = None, bag: str
     of DDS participants that died without cleaning up (``dds.remove_zombie_segments``).
     """
     bag_path = Path(bag).resolve() if bag else None
-    if bag_path is not None and bag_path.exists():
-        raise RunError(f"{bag_path}: the bag folder exists already")
     system = describe(scenario_file, method=method, sets=sets, duration=duration, mode=mode,
                       bag=bag_path, recorder_params=recorder_params)
     groups = process_groups(system.names, resolve_layout(layout, composed))
