@@ -34,7 +34,7 @@
     diagnostics_period: 0.1
     # rate [Hz of sim time] of /robot_markers, the links' collision shapes at their poses for viewers (Foxglove, RViz); 0 = not published; [0, 1000]
     markers_rate: 30.0
-    # open MuJoCo's passive viewer on the simulated world (a window, 30 Hz of wall time; the launcher's --view); no display: a warning and no window
+    # open MuJoCo's passive viewer on a copy of the simulated world (a window; the launcher's --view); no display, or one that cannot be opened: a warning and no window
     viewer: false
     # run length [sim s] instead of the scenario's; 0 = the scenario's (without one: until stopped); [0, 1e+06]
     duration: 0.0

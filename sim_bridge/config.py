@@ -77,9 +77,9 @@ class SimBridgeConfig(StartGateConfig, RobotParameters):
     markers_rate: float = parameter(30.0, "rate [Hz of sim time] of /robot_markers, the links' "
                                     "collision shapes at their poses for viewers (Foxglove, "
                                     "RViz); 0 = not published", min=0.0, max=1000.0)
-    viewer: bool = parameter(False, "open MuJoCo's passive viewer on the simulated world (a "
-                             "window, 30 Hz of wall time; the launcher's --view); no display: "
-                             "a warning and no window")
+    viewer: bool = parameter(False, "open MuJoCo's passive viewer on a copy of the simulated "
+                             "world (a window; the launcher's --view); no display, or one that "
+                             "cannot be opened: a warning and no window")
     duration: float = parameter(0.0, "run length [sim s] instead of the scenario's; 0 = the "
                                 "scenario's (without one: until stopped)", min=0.0, max=1e6)
     accept_unlabelled_commands: bool = parameter(False, "take commands without the joints@<stamp> "

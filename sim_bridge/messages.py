@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
@@ -51,10 +52,16 @@ def wrench_msg(t: float, w: ContactWrench) -> WrenchStamped:
     return msg
 
 
+#: [s] a robot marker's lifetime: a viewer drops the arm this long after its last sample (a
+#: stopped sim, another robot's bag next), never between two samples at markers_rate
+ROBOT_MARKER_LIFETIME = 1.0
+
+
 def robot_markers_msg(t: float, shapes: Sequence[LinkShape], poses: np.ndarray) -> MarkerArray:
     """The robot's shapes at ``poses`` ((n, 7): position, quaternion x y z w) as markers in
-    ``world`` stamped t, namespace ``robot/<geometry>``, ids in the shapes' order; a mesh is a
-    MESH_RESOURCE of its file URI, in the robot's colour (not the mesh's own materials)."""
+    ``world`` stamped t, namespace ``robot/<geometry>``, ids in the shapes' order, each living
+    ROBOT_MARKER_LIFETIME; a mesh is a MESH_RESOURCE of its file URI, in the robot's colour (not
+    the mesh's own materials)."""
     arr = MarkerArray()
     for k, (shape, pose) in enumerate(zip(shapes, poses)):
         m = Marker()
@@ -66,6 +73,8 @@ def robot_markers_msg(t: float, shapes: Sequence[LinkShape], poses: np.ndarray) 
         m.scale.x, m.scale.y, m.scale.z = shape.scale
         m.color.r, m.color.g, m.color.b, m.color.a = ROBOT_RGBA
         m.mesh_resource = shape.mesh
+        m.lifetime = Duration(sec=int(ROBOT_MARKER_LIFETIME),
+                              nanosec=int(round(ROBOT_MARKER_LIFETIME % 1.0 * 1e9)))
         arr.markers.append(m)
     return arr
 

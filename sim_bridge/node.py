@@ -336,7 +336,7 @@ class SimBridgeNode(SimLoop, Node):
                                                self._summary()))
 
     def _sync_view(self) -> None:
-        if self._view is not None and not self._view.sync():
+        if self._view is not None and not self._view.sync(self.world.data):
             self.get_logger().info("viewer closed: the sim goes on")
             self._view = None
 

@@ -83,7 +83,7 @@ def test_the_videos_play_every_frame_of_the_runs():
         frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / f"{name}.mp4"))
         assert frames == int(6.499 * video.FPS) + 1, (name, frames)
         meta = next(imageio_ffmpeg.read_frames(str(out / f"{name}.mp4")))
-        assert meta["size"] == (panels * video.PANEL[0], video.PANEL[1] + video.STRIP)
+        assert meta["size"] == (panels * video.PANEL[0], video.HEADER + video.PANEL[1] + video.STRIP)
     from PIL import Image
     gif = Image.open(out / "video_e2.gif")
     assert gif.n_frames == len(range(0, int(6.499 * video.FPS) + 1, video.GIF_EVERY))

@@ -165,18 +165,23 @@ def test_starts_with_no_arguments_waits_saying_for_what_and_stops_on_sigint(spaw
     assert stop_process(proc, signal.SIGINT) == 0
 
 
-def test_the_viewer_without_a_display_is_one_line_and_the_sim_goes_on(spawn):
-    """``viewer:=true`` (the launcher's --view) where no display is: one warning saying why, no
-    window, and the sim runs on (here: waits for its peers) until SIGINT, exit 0."""
+@pytest.mark.parametrize("display, why", [(None, "no display"), (":87", "GLFW cannot open display")])
+def test_the_viewer_without_a_display_is_one_line_and_the_sim_goes_on(spawn, display, why):
+    """``viewer:=true`` (the launcher's --view) where no display is, or one that cannot be
+    opened (a stale DISPLAY: GLFW's failure would end the process in the viewer's thread): one
+    warning saying why, no window, and the sim runs on (here: waits for its peers) until
+    SIGINT, exit 0."""
     import os
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    if display:
+        env["DISPLAY"] = display
     proc = spawn([SIM, "--ros-args", "-p", "viewer:=true"], env=env)
     out = []
     reader = threading.Thread(target=lambda: out.extend(proc.stdout), daemon=True)
     reader.start()
     assert wait_for(lambda: any("waiting for" in line for line in out), 30.0), out
     warned = [line for line in out if "viewer:" in line]
-    assert len(warned) == 1 and "no display" in warned[0] and "runs without it" in warned[0], out
+    assert len(warned) == 1 and why in warned[0] and "runs without it" in warned[0], out
     assert proc.poll() is None
     assert stop_process(proc, signal.SIGINT) == 0
 

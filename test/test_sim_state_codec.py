@@ -147,3 +147,38 @@ def test_prepare_makes_every_preview_layout_of_the_run_before_the_loop(lwr, scen
                  MultiDOFJointTrajectory, obstacle_preview_to_msg(player.obstacle_preview(k)))):
             assert isinstance(data, bytes) and deserialize_message(data, kind) == msg
     assert made == [], f"{len(made)} layouts made during the run"
+
+
+def test_the_robot_markers_bytes_are_the_messages_for_every_shape_kind():
+    """/robot_markers as the sim writes them (RobotMarkersCodec) decode to robot_markers_msg's
+    message, for the LWR (spheres, cylinders) and the Panda (meshes, boxes), and for a capsule
+    (a cylinder and two end spheres, offset along its axis); no shape: an empty array."""
+    import coal
+    import pinocchio as pin
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import Marker, MarkerArray
+    from sim_bridge.link_shapes import LinkShapes, _shapes_of
+    from sim_bridge.messages import robot_markers_msg
+    from sim_bridge.state_codec import RobotMarkersCodec
+    from smooth_constraint_control.contract.scenario import RobotSpec
+    from smooth_constraint_control.models.robot_model import load_robot_model, scenario_robot_model
+
+    panda = scenario_robot_model(RobotSpec(description="example-robot-data:panda", locked_joints=(
+        "panda_finger_joint1=0.0", "panda_finger_joint2=0.0")))
+    for robot, kinds in ((load_robot_model(), {Marker.SPHERE, Marker.CYLINDER}),
+                         (panda, {Marker.MESH_RESOURCE, Marker.CUBE})):
+        links = LinkShapes(robot)
+        codec = RobotMarkersCodec(links.shapes)
+        poses = links.poses(np.linspace(-0.3, 0.3, robot.nv))
+        got = deserialize_message(codec.encode(1_234_000_000, poses), MarkerArray)
+        want = deserialize_message(serialize_message(robot_markers_msg(1.234, links.shapes, poses)),
+                                   MarkerArray)
+        assert got == want and {m.type for m in got.markers} == kinds
+        assert len(got.markers) == len(robot.collision_model.geometryObjects) and not links.left_out
+    capsule = pin.GeometryObject("cap", 0, pin.SE3.Identity(), coal.Capsule(0.05, 0.4))
+    body, end0, end1 = _shapes_of(3, capsule)
+    assert (body.kind, body.scale) == ("cylinder", (0.1, 0.1, 0.4)) and body.offset is None
+    assert [e.offset.translation[2] for e in (end0, end1)] == [-0.2, 0.2]
+    assert end0.scale == (0.1, 0.1, 0.1) and end0.geometry == 3
+    empty = RobotMarkersCodec([])
+    assert deserialize_message(empty.encode(0, np.zeros((0, 7))), MarkerArray).markers == []

@@ -1,7 +1,8 @@
-"""The viewer configurations under config/: the Foxglove layout is what Foxglove's own layout
-builder makes from scripts/make_viewer_configs.py (so it is a layout of Foxglove's schema), and
-both it and the RViz config name only contract topics, the robot's and the obstacles' markers
-among them. That a recorded bag has every topic they name: test_main_job.py."""
+"""The viewer configurations under config/: the Foxglove layout is what
+scripts/make_viewer_configs.py writes, in the app's export format (every panel of the
+arrangement configured, of a known kind), and both it and the RViz config name only contract
+topics, the robot's and the obstacles' markers among them, in frame world. That a recorded bag
+has every topic they name: test_main_job.py."""
 
 from __future__ import annotations
 
@@ -42,12 +43,29 @@ def rviz_topics(doc) -> set[str]:
     return {d["Topic"]["Value"] for d in doc["Visualization Manager"]["Displays"] if "Topic" in d}
 
 
-def test_the_foxglove_layout_is_what_the_sdk_builds():
+def _panels(node) -> list[str]:
+    """The panel ids of a layout arrangement (a split's first/second, or an id)."""
+    if isinstance(node, str):
+        return [node]
+    return _panels(node["first"]) + _panels(node["second"])
+
+
+def test_the_foxglove_layout_is_what_the_script_writes_and_every_panel_is_configured():
     spec = importlib.util.spec_from_file_location("make_viewer_configs",
                                                   REPO / "scripts" / "make_viewer_configs.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert LAYOUT.read_text() == module.text(), "run scripts/make_viewer_configs.py"
+    doc = json.loads(LAYOUT.read_text())
+    panels = _panels(doc["layout"])
+    assert sorted(panels) == sorted(doc["configById"]) and len(set(panels)) == len(panels)
+    assert {p.split("!")[0] for p in panels} <= {"3D", "Plot"}
+    for pid in panels:
+        if pid.startswith("Plot!"):
+            paths = doc["configById"][pid]["paths"]
+            assert paths and all(p["enabled"] and p["timestampMethod"] in ("receiveTime",
+                                                                           "headerStamp")
+                                 for p in paths)
 
 
 def test_the_viewer_configs_name_contract_topics_in_world():
@@ -59,4 +77,4 @@ def test_the_viewer_configs_name_contract_topics_in_world():
     assert {contract.EFFORT_COMMANDS, contract.OBSTACLE_PREVIEW,
             contract.SMOOTHED_OBSTACLES} <= layout_topics(layout)
     assert rviz["Visualization Manager"]["Global Options"]["Fixed Frame"] == "world"
-    assert '"fixedFrame": "world"' in LAYOUT.read_text()
+    assert layout["configById"]["3D!robot"]["followTf"] == "world"

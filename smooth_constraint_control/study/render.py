@@ -5,9 +5,8 @@ one translucent with its safety shell (radius + the controller's d_safe of eq. 8
 
 The world is the sim's own (``sim_bridge.world.world_spec``: the same URDF, box and obstacle
 bodies) plus a floor and a light, which only the picture has. The camera is a free camera
-aimed at the run's workspace (:func:`frame_camera`); :meth:`SceneRenderer.project` gives the
-pixel of a world point under it (the pinhole model of MuJoCo's ``fovy``, what the tests check
-the pictures against).
+(:class:`Camera`, MuJoCo's ``fovy``) aimed at the run's workspace (:func:`frame_camera`);
+test/test_video.py projects the recorded positions with its own pinhole model of it.
 
 MuJoCo picks its GL back end when first imported, from ``MUJOCO_GL`` (egl, osmesa, glfw):
 the video job (study/video.py) starts each render in a process with it set.
@@ -45,17 +44,19 @@ class Camera:
     elevation: float = -15.0
 
 
-def frame_camera(points: np.ndarray, fovy_deg: float, aspect: float) -> Camera:
+def frame_camera(points: np.ndarray, fovy_deg: float, aspect: float,
+                 margin: float = 0.1) -> Camera:
     """A camera that sees every point of ``points`` ((m, 3): the links' origins over the run,
     the obstacles' centres, the box), the base of the arm included: aimed at the middle of their
-    bounding box, back far enough that a sphere around the box fits the narrower field of view."""
+    bounding box, back far enough that a sphere around the box, ``margin`` [m] wider (the links'
+    and the spheres' own size), fits the narrower field of view."""
     pts = np.vstack([np.asarray(points, float).reshape(-1, 3), np.zeros((1, 3))])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.3) + 0.05
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.3) + margin
     half = math.radians(fovy_deg) / 2.0
     half = min(half, math.atan(math.tan(half) * aspect))
-    return Camera(tuple(float(c) for c in centre), radius / math.tan(half))
+    return Camera(tuple(float(c) for c in centre), radius / math.sin(half))
 
 
 class SceneRenderer:
@@ -69,7 +70,7 @@ class SceneRenderer:
                 geom.rgba = np.array(REAL_RGBA)
             elif geom.name == "contact_box":
                 geom.rgba = np.array(BOX_RGBA)
-            elif geom.name != "contact_box":
+            else:                       # the URDF's (collision) geometry: the arm
                 geom.rgba = np.array(ROBOT_RGBA)
         floor = spec.worldbody.add_geom()
         floor.type, floor.size = mujoco.mjtGeom.mjGEOM_PLANE, np.array([3.0, 3.0, 0.05])
@@ -96,6 +97,7 @@ class SceneRenderer:
         self._mocap = [int(self.model.body_mocapid[mujoco.mj_name2id(
             self.model, mujoco.mjtObj.mjOBJ_BODY, obstacle_body_name(o.id))])
             for o in scenario.obstacles]
+        self._largest_radius = max((o.radius for o in scenario.obstacles), default=0.0)
         self._tool_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE,
                                             site_name(tool_frame(scenario, robot)))
         self.camera = Camera((0.0, 0.0, 0.5), 2.0)
@@ -123,7 +125,8 @@ class SceneRenderer:
             points += [self.data.xpos.copy(), self.tool_position()[None]]
         if box_centre is not None:
             points.append(np.asarray(box_centre, float)[None])
-        self.camera = frame_camera(np.vstack(points), self.fovy, self.width / self.height)
+        self.camera = frame_camera(np.vstack(points), self.fovy, self.width / self.height,
+                                   margin=0.1 + self._largest_radius)
         return self.camera
 
     def render(self, smoothed=(), radii=(), force=None) -> np.ndarray:
@@ -147,21 +150,6 @@ class SceneRenderer:
             mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.012, tip,
                                  tip - FORCE_SCALE * np.asarray(force, float))
         return self.renderer.render()
-
-    def project(self, point) -> tuple[float, float]:
-        """(column, row) [px] of a world point in the picture of :attr:`camera`."""
-        c = self.camera
-        az, el = math.radians(c.azimuth), math.radians(c.elevation)
-        forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-        eye = np.asarray(c.lookat) - c.distance * forward
-        right = np.cross(forward, [0.0, 0.0, 1.0])
-        right /= np.linalg.norm(right)
-        up = np.cross(right, forward)
-        v = np.asarray(point, float) - eye
-        depth = float(v @ forward)
-        f = 0.5 * self.height / math.tan(math.radians(self.fovy) / 2.0)
-        return (0.5 * self.width + f * float(v @ right) / depth,
-                0.5 * self.height - f * float(v @ up) / depth)
 
     def close(self) -> None:
         self.renderer.close()

@@ -16,6 +16,7 @@ one line says why and the job goes on (:func:`make_videos`).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import subprocess
 import sys
@@ -33,6 +34,7 @@ from .plotting import JOINT_COLOURS, plt, rate, row_tail, ROW_TITLE
 FPS = 20                     # frames per second of sim time (the videos play in real time)
 PANEL = (480, 352)           # (width, height) [px] of one scene: multiples of 16 for H.264
 STRIP = 112                  # height [px] of the |τ̇| strip under a scene
+HEADER = 48                  # height [px] of the title band over a scene
 GIF_EVERY, GIF_SCALE = 2, 0.5  # README's loop: every 2nd frame at half size
 BACKENDS = ("egl", "osmesa")
 RENDER_TIMEOUT = 600.0       # [s] a render process that takes longer is stopped
@@ -72,11 +74,16 @@ class Panel:
                        None if scenario.box is None else scenario.box.center)
         self.title = _title(record)
         self.contact = scenario.box is not None
-        self.strip, self.x_of = _strip(s, PANEL[0])
+        self.rate_max = float(np.abs(rate(s)[1]).max(initial=1.0))
+        self.strip = self.x_of = None
+
+    def draw_strip(self, y_max: float) -> None:
+        """The |τ̇| strip on the scale every panel of the video shares (up to ``y_max``)."""
+        self.strip, self.x_of = _strip(self.series, PANEL[0], y_max)
 
     def frame(self, t: float) -> np.ndarray:
         s = self.series
-        k = min(int(round((t - s.t[0]) / s.dt)), len(s.t) - 1)
+        k = min(max(int(round((t - s.t[0]) / s.dt)), 0), len(s.t) - 1)
         self.scene.pose(s.q[k], s.obstacles[k])
         img = self.scene.render(s.obstacles_smoothed[k], s.radii_smoothed[k], s.contact_force[k])
         strip = self.strip.copy()
@@ -86,10 +93,10 @@ class Panel:
         if self.contact:
             text += (f"\npush {float(np.linalg.norm(s.contact_force[k])):.1f} N, "
                      f"limit {float(np.min(s.f_max[k])):.1f} N")
-        return np.vstack([_label(img, text), strip])
+        return np.vstack([_header(text), img, strip])
 
 
-def _strip(series, width: int, y_max: float = 3e4):
+def _strip(series, width: int, y_max: float):
     """The |τ̇| strip (STRIP x width, RGB) of one run, on the log scale every panel shares, and
     the column of a time."""
     t, r = rate(series)
@@ -112,11 +119,12 @@ def _strip(series, width: int, y_max: float = 3e4):
     return img, lambda tt: x0 + (x1 - x0) * (tt - t0) / (t1 - t0)
 
 
-def _label(img: np.ndarray, text: str) -> np.ndarray:
+def _header(text: str) -> np.ndarray:
+    """The title band (HEADER x PANEL width, white) with ``text`` (one or two lines)."""
     from PIL import Image, ImageDraw, ImageFont  # lazy: only the video job draws on pictures
-    font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), 15)   # matplotlib's own
-    pic = Image.fromarray(img)
-    ImageDraw.Draw(pic).text((10, 8), text, fill=(20, 20, 20), font=font)
+    font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), 14)   # matplotlib's own
+    pic = Image.new("RGB", (PANEL[0], HEADER), (255, 255, 255))
+    ImageDraw.Draw(pic).multiline_text((10, 5), text, fill=(20, 20, 20), font=font, spacing=3)
     return np.asarray(pic)
 
 
@@ -124,10 +132,13 @@ def render_video(root: Path, video: Video) -> list[Path]:
     """The video's MP4 (and GIF), frame by frame; the files written."""
     import imageio_ffmpeg  # lazy: only the video job encodes
     panels = [Panel(root, key) for key in video.keys]
+    y_max = 1.5 * max(p.rate_max for p in panels)     # the largest |τ̇| of the video in view
+    for p in panels:
+        p.draw_strip(y_max)
     t0 = min(float(p.series.t[0]) for p in panels)
     t1 = max(float(p.series.t[-1]) for p in panels)
     times = np.arange(t0, t1 + 1e-9, 1.0 / FPS)
-    size = (PANEL[0] * len(panels), PANEL[1] + STRIP)
+    size = (PANEL[0] * len(panels), HEADER + PANEL[1] + STRIP)
     mp4 = root / f"{video.name}.mp4"
     writer = imageio_ffmpeg.write_frames(str(mp4), size, fps=FPS, codec="libx264", quality=7,
                                          macro_block_size=16)
@@ -145,42 +156,43 @@ def render_video(root: Path, video: Video) -> list[Path]:
             p.scene.close()
     out = [mp4]
     if video.gif:
-        out.append(_save_gif(root / f"{video.name}.gif", gif_frames, 1000.0 * GIF_EVERY / FPS))
+        out.append(_save_gif(root / f"{video.name}.gif", gif_frames, 1000.0 * GIF_EVERY / FPS,
+                             _digest(panels)))
     return out
 
 
-#: a GIF on disk shows the frames of a new rendering if in every frame the pixels' mean change
-#: is at most SAME_GIF_MEAN levels (of 255) and at most SAME_GIF_SHARE of them moved by more than
-#: SAME_GIF_LEVELS (another machine's GL and palette, not another picture)
-SAME_GIF_MEAN, SAME_GIF_LEVELS, SAME_GIF_SHARE = 1.0, 24, 0.002
+def _digest(panels: Sequence[Panel]) -> str:
+    """What a video shows, as a hash: each run's series to 1e-6 (the agreement of two machines'
+    metrics, report.AGREEMENT_ABS), its title, and the code that draws it."""
+    h = hashlib.sha256()
+    for p in panels:
+        s = p.series
+        for a in (s.t, s.tau, s.q, s.obstacles, s.obstacles_smoothed, s.radii_smoothed,
+                  s.contact_force, s.f_max):
+            h.update(np.round(np.nan_to_num(np.asarray(a, float), posinf=1e300), 6).tobytes())
+        h.update(p.title.encode())
+    for source in (Path(__file__), Path(__file__).with_name("render.py")):
+        h.update(source.read_bytes())
+    return h.hexdigest()[:32]
 
 
-def _same_frames(old: Sequence[np.ndarray], new: Sequence[np.ndarray]) -> bool:
-    if len(old) != len(new) or any(a.shape != b.shape for a, b in zip(old, new)):
-        return False
-    for a, b in zip(old, new):
-        d = np.abs(a.astype(float) - b.astype(float))
-        if d.mean() > SAME_GIF_MEAN or np.mean(d.max(axis=-1) > SAME_GIF_LEVELS) > SAME_GIF_SHARE:
-            return False
-    return True
-
-
-def _save_gif(path: Path, frames: Sequence[np.ndarray], ms: float) -> Path:
-    """The frames at GIF_SCALE as an endless GIF, unless the file there shows the same frames
-    (:func:`_same_frames`: a rerun on another machine leaves it as it is)."""
-    from PIL import Image, ImageSequence  # lazy: as _label
+def _save_gif(path: Path, frames: Sequence[np.ndarray], ms: float, digest: str) -> Path:
+    """The frames at GIF_SCALE as an endless GIF carrying ``digest`` (:func:`_digest`) as its
+    comment, unless the file there carries the same: the same runs drawn by the same code on
+    another machine (another GL, other last bits) leave it as it is."""
+    from PIL import Image  # lazy: as _header
+    if path.exists():
+        try:
+            with Image.open(path) as old:
+                if old.info.get("comment", b"") == digest.encode():
+                    return path
+        except OSError:
+            pass
     w, h = frames[0].shape[1], frames[0].shape[0]
     size = (int(w * GIF_SCALE) // 2 * 2, int(h * GIF_SCALE) // 2 * 2)
     pics = [Image.fromarray(f).resize(size, Image.LANCZOS).quantize(colors=96) for f in frames]
-    if path.exists():
-        try:
-            old = [np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(Image.open(path))]
-            if _same_frames(old, [np.asarray(p.convert("RGB")) for p in pics]):
-                return path
-        except (OSError, ValueError):
-            pass
     pics[0].save(path, save_all=True, append_images=pics[1:], duration=int(ms), loop=0,
-                 optimize=True)
+                 optimize=True, comment=digest)
     return path
 
 
@@ -203,24 +215,31 @@ def make_videos(results: str | Path, have: Sequence[str]) -> list[Path]:
     for video in todo:
         (root / f"{video.name}.mp4").unlink(missing_ok=True)
     running = {v.name: (v, 0, _render_in_process(root, v, backends[0])) for v in todo}
-    while running:
-        name, (video, attempt, proc) = next(iter(running.items()))
-        try:
-            text, _ = proc.communicate(timeout=RENDER_TIMEOUT)
-        except subprocess.TimeoutExpired:
+    try:
+        while running:
+            name, (video, attempt, proc) = next(iter(running.items()))
+            try:
+                text, _ = proc.communicate(timeout=RENDER_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                text, _ = proc.communicate()
+                text += f"\nstopped after {RENDER_TIMEOUT:g} s"
+                attempt = len(backends)          # a render this slow: not again with another
+            del running[name]
+            if proc.returncode == 0:
+                out += [Path(line.split(" ", 1)[1]) for line in text.splitlines()
+                        if line.startswith("video: ")]
+            elif attempt + 1 < len(backends):
+                running[name] = (video, attempt + 1,
+                                 _render_in_process(root, video, backends[attempt + 1]))
+            else:
+                why = (text.strip().splitlines() or ["no output"])[-1]
+                print(f"video {video.name} not rendered (MUJOCO_GL tried: "
+                      f"{', '.join(backends[:attempt + 1])}): {why}", file=sys.stderr)
+    finally:       # Ctrl-C or an error here: no render process outlives the job
+        for _, _, proc in running.values():
             proc.kill()
-            text, _ = proc.communicate()
-            text += f"\nstopped after {RENDER_TIMEOUT:g} s"
-        del running[name]
-        if proc.returncode == 0:
-            out += [Path(line.split(" ", 1)[1]) for line in text.splitlines()
-                    if line.startswith("video: ")]
-        elif attempt + 1 < len(backends):
-            running[name] = (video, attempt + 1, _render_in_process(root, video, backends[attempt + 1]))
-        else:
-            why = (text.strip().splitlines() or ["no output"])[-1]
-            print(f"video {video.name} not rendered (MUJOCO_GL tried: {', '.join(backends)}): "
-                  f"{why}", file=sys.stderr)
+            proc.wait()
     return out
 
 
