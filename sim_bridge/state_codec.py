@@ -17,9 +17,9 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from rclpy.serialization import serialize_message
 
 from smooth_constraint_control.contract import topics
+from smooth_constraint_control.contract.bound_msgs import time_to_msg
 from smooth_constraint_control.node_support.cdr_layout import LayoutError, Markers, layout_of
 from smooth_constraint_control.node_support.bound_codecs import force_preview_codec, obstacle_preview_codec
 from smooth_constraint_control.node_support.state_codecs import ClockCodec, JointStateCodec, WrenchCodec
@@ -85,8 +85,8 @@ class SimStateCodec:
 class RobotMarkersCodec:
     """``/robot_markers`` of one robot's shapes as bytes: the poses and the stamps written into
     the CDR bytes of ``robot_markers_msg`` (a layout found from marker values, like the state's);
-    a shape whose constant fields hit a marker value takes the general path (the message built
-    and serialized each time: ~1 ms for 20 shapes)."""
+    a shape whose constant fields hit a marker value takes the general path (the message itself,
+    built each time and serialized by the publish: ~1 ms for 20 shapes)."""
 
     def __init__(self, shapes: Sequence[LinkShape]):
         self._shapes = list(shapes)
@@ -94,14 +94,15 @@ class RobotMarkersCodec:
         poses, stamps = m.floats((len(self._shapes), 7)), m.seconds(len(self._shapes))
         template = robot_markers_msg(0.0, self._shapes, poses)
         for marker, t in zip(template.markers, stamps):
-            marker.header.stamp.sec, marker.header.stamp.nanosec = int(t), 500_000_000
+            marker.header.stamp = time_to_msg(t)
         try:
             self._layout = layout_of(template, {"pose": poses}, {"stamp": stamps})
         except LayoutError:
             self._layout = None
 
-    def encode(self, ns: int, poses: np.ndarray) -> bytes:
-        """The bytes of the markers at ``poses`` ((n, 7)) stamped ``ns`` [integer ns]."""
+    def encode(self, ns: int, poses: np.ndarray):
+        """The bytes of the markers at ``poses`` ((n, 7)) stamped ``ns`` [integer ns] (the
+        MarkerArray itself on the general path: a publisher takes either)."""
         if self._layout is None:
-            return serialize_message(robot_markers_msg(ns * 1e-9, self._shapes, poses))
+            return robot_markers_msg(ns * 1e-9, self._shapes, poses)
         return self._layout.encode({"pose": poses}, {"stamp": np.full(len(self._shapes), ns)})

@@ -175,6 +175,8 @@ def test_the_robot_markers_bytes_are_the_messages_for_every_shape_kind():
                                    MarkerArray)
         assert got == want and {m.type for m in got.markers} == kinds
         assert len(got.markers) == len(robot.collision_model.geometryObjects) and not links.left_out
+        codec._layout = None           # the general path: the message itself, the publish serializes
+        assert codec.encode(1_234_000_000, poses) == robot_markers_msg(1.234, links.shapes, poses)
     capsule = pin.GeometryObject("cap", 0, pin.SE3.Identity(), coal.Capsule(0.05, 0.4))
     body, end0, end1 = _shapes_of(3, capsule)
     assert (body.kind, body.scale) == ("cylinder", (0.1, 0.1, 0.4)) and body.offset is None

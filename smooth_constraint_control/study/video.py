@@ -21,6 +21,7 @@ import os
 import subprocess
 import sys
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
 
@@ -74,12 +75,13 @@ class Panel:
                        None if scenario.box is None else scenario.box.center)
         self.title = _title(record)
         self.contact = scenario.box is not None
-        self.rate_max = float(np.abs(rate(s)[1]).max(initial=1.0))
+        self.rate = rate(s)
+        self.rate_max = float(np.abs(self.rate[1]).max(initial=1.0))
         self.strip = self.x_of = None
 
     def draw_strip(self, y_max: float) -> None:
         """The |τ̇| strip on the scale every panel of the video shares (up to ``y_max``)."""
-        self.strip, self.x_of = _strip(self.series, PANEL[0], y_max)
+        self.strip, self.x_of = _strip(self.series, self.rate, PANEL[0], y_max)
 
     def frame(self, t: float) -> np.ndarray:
         s = self.series
@@ -96,35 +98,39 @@ class Panel:
         return np.vstack([_header(text), img, strip])
 
 
-def _strip(series, width: int, y_max: float):
-    """The |τ̇| strip (STRIP x width, RGB) of one run, on the log scale every panel shares, and
-    the column of a time."""
-    t, r = rate(series)
-    t1 = float(series.t[-1])
+def _strip(series, tau_rate, width: int, y_max: float):
+    """The |τ̇| strip (STRIP x width, RGB) of one run (``tau_rate``: plotting.rate's), on the log
+    scale every panel shares, and the column of a time."""
+    t, r = tau_rate
+    t0, t1 = float(series.t[0]), float(series.t[-1])
     fig = plt.figure(figsize=(width / 100, STRIP / 100), dpi=100)
     ax = fig.add_axes([0.1, 0.2, 0.88, 0.72])
     for j in range(r.shape[1]):
         ax.plot(t, np.maximum(np.abs(r[:, j]), 1.0), color=JOINT_COLOURS[j % 7], lw=0.7)
     ax.set_yscale("log")
     ax.set_ylim(1.0, y_max)
-    ax.set_xlim(float(series.t[0]), t1)
+    ax.set_xlim(t0, t1)
     ax.tick_params(labelsize=7, pad=1)
     ax.set_ylabel("|τ̇| [N m/s]", fontsize=7, labelpad=1)
     ax.grid(True, lw=0.3, alpha=0.5)
     fig.canvas.draw()
     img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    x0, x1 = ax.bbox.x0, ax.bbox.x1        # the axes' columns [px]
     plt.close(fig)
-    x0, x1 = 0.1 * width, 0.98 * width
-    t0 = float(series.t[0])
     return img, lambda tt: x0 + (x1 - x0) * (tt - t0) / (t1 - t0)
+
+
+@lru_cache(maxsize=1)
+def _font():
+    from PIL import ImageFont  # lazy: only the video job draws on pictures
+    return ImageFont.truetype(font_manager.findfont("DejaVu Sans"), 14)   # matplotlib's own
 
 
 def _header(text: str) -> np.ndarray:
     """The title band (HEADER x PANEL width, white) with ``text`` (one or two lines)."""
-    from PIL import Image, ImageDraw, ImageFont  # lazy: only the video job draws on pictures
-    font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), 14)   # matplotlib's own
+    from PIL import Image, ImageDraw  # lazy: as _font
     pic = Image.new("RGB", (PANEL[0], HEADER), (255, 255, 255))
-    ImageDraw.Draw(pic).multiline_text((10, 5), text, fill=(20, 20, 20), font=font, spacing=3)
+    ImageDraw.Draw(pic).multiline_text((10, 5), text, fill=(20, 20, 20), font=_font(), spacing=3)
     return np.asarray(pic)
 
 
