@@ -137,8 +137,10 @@ def test_default_topics_are_the_design_contract():
     assert len(rows) >= 11
     for topic, type_name in rows:
         assert contract.TOPIC_TYPES[topic] == type_name
-    assert set(contract.TOPIC_TYPES) - {t for t, _ in rows} == {contract.SIM_DIAGNOSTICS,
-                                                             contract.SMOOTHER_DIAGNOSTICS}
+    # beyond DESIGN.md's table: the sim's and the smoother's diagnostics, and the arm's links as
+    # markers for a viewer of the bag (#31)
+    assert set(contract.TOPIC_TYPES) - {t for t, _ in rows} == {
+        "/sim_bridge/diagnostics", "/constraint_smoother/diagnostics", "/robot_markers"}
 
 
 def test_parameters_are_validated_at_start_and_at_run_time(tmp_path):
