@@ -6,6 +6,9 @@ machine (the load average is recorded at the start and the end of each section):
 - ``controller``: benchmarks/controller_tick.py — the tick with every constraint (E2, E1), its
   parts, and its floors in the same loop (Pinocchio/coal calls alone, OSQP alone on the same QP);
   the last E2 QP is saved (``QPProblem.save``) and re-solved from the file (``saved_qp``);
+- ``obstacles``: benchmarks/controller_obstacles.py — the tick with 1, 4, 16, 64 obstacles,
+  feasible, on the arm (the relaxed QP every tick) and far (the broad phase), each next to the
+  floor of its library calls;
 - ``peers``: benchmarks/peers.py — ours against the qpsolvers controllers and TSID, interleaved;
 - ``smoother``: benchmarks/smoother_tick.py (and smoother_methods.py) when present;
 - ``sim``: benchmarks/sim_step.py — ``mj_step`` alone, the node's step, with serialization;
@@ -44,6 +47,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
+import controller_obstacles  # noqa: E402
 import controller_tick  # noqa: E402
 import floors  # noqa: E402
 import peers  # noqa: E402
@@ -295,6 +299,13 @@ def targets(r: dict) -> list[dict]:
         out.append({"target": name, "measured": value, "goal": target,
                     "met": None if value is None or target == "(info)" else bool(met)})
 
+    v = _get(r, "obstacles", "feasible", "16", "tick", "p99_us")
+    add("controller tick p99, 16 feasible obstacles [us]", v, "<= 300", v is not None and v <= 300)
+    v = _get(r, "obstacles", "worst_p99_us")
+    add("controller tick p99, worst of 1-64 obstacles feasible / on the arm (relaxed QP) / far "
+        "[us]", v, "<= 1000", v is not None and v <= 1000)
+    v = _get(r, "obstacles", "far_per_obstacle_us")
+    add("controller tick: the cost of one far obstacle (64 far - 1 far) / 63 [us]", v, "(info)", True)
     ours = _get(r, "peers", "ours")
     e2 = _get(r, "controller", "E2")
     f = floor_of(e2)
@@ -449,6 +460,13 @@ def table(r: dict) -> str:
                 continue
             L.append(f"| {label} ({s['scenario']}) | {fmt(s[k])} | mj_step alone | "
                      f"{fmt(s['mj_step'])} | {s[k]['median_us'] / s['mj_step']['median_us']:.1f}× |")
+    ob = r.get("obstacles", {})
+    if "far" in ob:
+        L += ["", "The tick against the number of obstacles (`benchmarks/controller_obstacles.py`, "
+              f"{ob['repetitions']} ticks each, in turns of {ob['block']}):", "",
+              *controller_obstacles.table(ob)]
+    elif "error" in ob:
+        L += ["", f"obstacles: error: {ob['error'][:200]}"]
     p = r.get("peers", {})
     if "ours" in p:
         L += ["", f"Peers, same problem (E2 tick), taking turns in blocks of 50 ticks on the same "
@@ -581,6 +599,8 @@ def main(argv=None) -> int:
     r: dict = {"command": " ".join([Path(sys.executable).name, *sys.argv]), "repetitions": reps,
                "quick": args.quick, "machine_start": machine()}
     _section(r, "controller", controller_section, reps, out.with_name("bench_qp.npz"))
+    _section(r, "obstacles", controller_obstacles.measure, max(reps // 2, 30),
+             10 if args.quick else 300)
     _section(r, "peers", peers_section, reps, args.tsid_python)
     _section(r, "smoother", smoother_section, max(reps // 10, 5), args.quick)
     _section(r, "sim", sim_step.measure, reps)

@@ -115,3 +115,56 @@ def test_daqp_and_osqp_give_the_same_torques_also_with_active_rows():
         q = q + 1e-3 * qd
     assert bound > 50, bound              # the obstacle row did bind for a while
     assert worst < 1e-6, worst
+
+
+def _touching_spheres(robot, n, seed=0):
+    """n spheres of 5 cm, 0.15 m around the tool in seeded directions: some inside the arm."""
+    tip = tip_pose(robot, Q0).translation
+    dv = np.random.default_rng(seed).normal(size=(n, 3))
+    dv /= np.linalg.norm(dv, axis=1)[:, None]
+    return {f"o{i}": static_obstacle(tip + 0.15 * v + [0.0, 0.0, 0.05], 0.05)
+            for i, v in enumerate(dv)}
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_the_relaxed_qp_is_the_lifted_qp_with_one_weighted_slack_per_row(solver):
+    """Fallback 1 (qp.py): with spheres inside the arm the hard QP is infeasible; the answer is
+    the QP over [χ, s] with one slack per relaxable row of a finite bound, of weight
+    w_s / (a_iᵀ P⁻¹ a_i), built and solved here by hand (dense, DAQP on the lifted problem,
+    no soft rows); the equation of motion and the torque limits hold exactly. DAQP answers it
+    with soft rows on the hard QP's variables, OSQP on its own lifted problem."""
+    import daqp
+
+    robot = lwr()
+    obstacles = _touching_spheres(robot, 4)
+    ctrl = WholeBodyController(robot, tight(qp_solver=solver, obstacle_ids=list(obstacles),
+                                            obstacle_radii=[0.05] * 4))
+    res = ctrl.tick(0.0, Q0, np.zeros(7), obstacles)
+    assert res.fallback == "slack" and res.slack_max > 1e-3, res.status
+    pb, s = ctrl.problem, ctrl.structure
+    rows = np.flatnonzero(s.relaxable & (np.isfinite(pb.l) | np.isfinite(pb.u)))
+    keep = np.flatnonzero(~s.relaxable | np.isfinite(pb.l) | np.isfinite(pb.u))
+    n, ns = pb.q.size, rows.size
+    a = pb.A[rows]
+    norm2 = np.einsum("ij,ij->i", a, np.linalg.solve(pb.P, a.T).T)
+    # a row acting on nothing (a P⁻¹ a < 1e-11, DAQP's zero_tol: it leaves such rows out) gets
+    # w_s: its slack is fixed by its bound alone
+    weights = ctrl.config.slack_weight / np.where(norm2 >= 1e-11, norm2, 1.0)
+    H = np.zeros((n + ns, n + ns))
+    H[:n, :n] = pb.P
+    H[n:, n:] = np.diag(weights)
+    A = np.zeros((len(keep), n + ns))
+    A[:, :n] = pb.A[keep]
+    A[np.searchsorted(keep, rows), n + np.arange(ns)] = 1.0
+    lo, hi = np.maximum(pb.l[keep], -1e30), np.minimum(pb.u[keep], 1e30)
+    sense = np.where(lo == hi, 5, 0).astype(np.intc)
+    x, _, flag, _ = daqp.solve(H, np.concatenate([pb.q, np.zeros(ns)]), A, hi, lo, sense)
+    assert flag == 1
+    tau = x[ctrl.var.tau]
+    assert np.abs(res.tau - tau).max() <= 1e-5 * max(1.0, np.abs(tau).max()), \
+        np.abs(res.tau - tau).max()
+    assert np.abs(res.slack_max - np.abs(x[n:]).max()) <= 1e-4 * np.abs(x[n:]).max()
+    chi = np.concatenate([res.qdd, res.tau, res.forces.ravel()])
+    eom = ctrl.eom.block.rows
+    assert np.abs(pb.A[eom] @ chi - pb.u[eom]).max() < 1e-6
+    assert np.all(np.abs(res.tau) <= robot.limits.tau_max + 1e-9)

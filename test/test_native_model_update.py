@@ -145,13 +145,22 @@ def test_objects_seen_otherwise_from_cpp_raise_before_any_write(monkeypatch):
     assert state.native is None
 
 
-def test_the_warm_up_compiles_the_pair_kernel_for_read_only_centres_too():
+def test_after_the_warm_up_a_tick_with_read_only_centres_compiles_nothing():
     """The runtime's obstacle centres are rows of SmoothedObstacles.at's read-only arrays: numba
-    compiles a kernel per mutability, so the warm-up must have made that one (not a real tick)."""
-    WholeBodyController(lwr(), ControllerConfig(obstacle_ids=["o"], obstacle_radii=[0.05]),
-                        compiled=True)
-    centres = [sig[0] for sig in numba_kernels.obstacle_pairs.signatures]
-    assert any(not c.mutable for c in centres) and any(c.mutable for c in centres)
+    compiles a kernel per argument type, so none of them may reach a kernel as they are (a real
+    tick would pay a compilation of seconds); several obstacles in one tick, one of them far."""
+    ctrl = WholeBodyController(lwr(), ControllerConfig(obstacle_ids=["a", "b", "c"],
+                                                       obstacle_radii=[0.05] * 3), compiled=True)
+    before = {name: len(getattr(numba_kernels, name).signatures)
+              for name in ("obstacle_pairs", "build_qp", "daqp_prepare", "active_set")}
+    obstacles = {}
+    for oid, centre in (("a", [0.3, 0.0, 0.8]), ("b", [0.0, 0.3, 0.6]), ("c", [5.0, 5.0, 5.0])):
+        c = np.array(centre)
+        c.setflags(write=False)
+        obstacles[oid] = ObstacleState(c, np.zeros(3), np.zeros(3), 0.05, 0.0)
+    res = ctrl.tick(0.0, Q0, np.zeros(7), obstacles)
+    assert res.fallback == "none" and set(res.min_distance) == {"a", "b", "c"}
+    assert {name: len(getattr(numba_kernels, name).signatures) for name in before} == before
 
 
 @needs_native
@@ -185,8 +194,8 @@ def test_a_failed_c_call_falls_back_to_the_python_calls():
 def test_a_disagreeing_extension_is_not_used(monkeypatch):
     real = native_update.NativeUpdate.update
 
-    def off_by_a_bit(self, centres):
-        out = real(self, centres)
+    def off_by_a_bit(self):
+        out = real(self)
         objects, buffers = self._held
         buffers[2][0, 0] += 1e-6                # the state's frame_position
         return out

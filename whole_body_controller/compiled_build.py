@@ -46,7 +46,7 @@ def warm_up(controller_class, robot, cfg) -> bool:
     nv, far = robot.nv, np.full(3, 1e3)
     cfg = cfg.replace(obstacle_ids=("warm_up",), obstacle_radii=(0.05,))
     # a writable centre, and a read-only one (the runtime's: rows of SmoothedObstacles.at's
-    # arrays): numba compiles the pair kernel once for each, here, not in a real tick
+    # arrays, copied into the pair kernel's own centres): no kernel left to compile in a real tick
     fixed = far.copy()
     fixed.setflags(write=False)
     ctrl = controller_class(robot, cfg, compiled=True)
@@ -216,22 +216,20 @@ class CompiledBuild:
         self._args[ids] = (key, mode, args)  # (the key's objects held: their ids stay theirs)
         return args
 
-    def build(self, t: float, obstacles: dict, force_limits: dict, qdd_prev, pb):
-        """Write this tick's QP into ``pb``; returns ({obstacle id: min d}, task error e)."""
+    def build(self, t: float, batch, force_limits: dict, qdd_prev, pb):
+        """Write this tick's QP into ``pb`` for the obstacles of ``batch`` (an ObstacleBatch);
+        returns ({obstacle id: min d}, task error e)."""
         c, st = self.ctrl, self.ctrl.state
         self._pack_targets()
         if self._mode:
             lim = self.limits
             for i, bid in enumerate(self._bound_ids):
                 lim[i] = force_limits.get(bid, 0.0)
-        present, obs = self.present, self.obs
-        for k, oid in enumerate(st.obstacle_ids):
-            o = obstacles.get(oid)
-            present[k] = on = o is not None and oid in st.obstacles
-            if on:
-                row = obs[k]
-                row[0:3], row[3:6], row[6:9] = o.centre, o.velocity, o.acceleration
-                row[9:11] = o.radius, o.radius_rate
+        # the obstacles of the batch (the state's table), all in the state (this path's robots
+        # have primitives: RobotState._pairs_compiled holds every obstacle it is given)
+        rows = batch.rows
+        self.present[:] = batch.present
+        self.obs[:] = batch.table
         if not self.lay[self.k.ROTATION_ERROR]:     # (else the kernel writes it: C++ log3)
             fs = st.frames[c.config.task_frame]
             self.e_rot[:] = pin.log3(fo.matmul(c.reference.rotation, fs.rotation.T))
@@ -247,9 +245,5 @@ class CompiledBuild:
         c.frame_task.last_error = self.err
         last_d = c.obstacle.last_distance
         last_d.clear()
-        out = {}
-        for k, oid in enumerate(st.obstacle_ids):
-            if present[k]:
-                last_d[oid] = self.dsig[k]
-                out[oid] = float(self.dmin[k])
-        return out, self.err
+        last_d.update(zip(batch.ids, self.dsig[rows]))
+        return dict(zip(batch.ids, self.dmin[rows].tolist())), self.err

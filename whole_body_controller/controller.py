@@ -32,7 +32,7 @@ from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.models.robot_model import RobotModel
 from smooth_constraint_control.qp_support import fixed_order as fo
 
-from .bound_inputs import ObstacleState
+from .bound_inputs import ObstacleBatch, ObstacleState
 from .compiled_build import CompiledBuild, load_kernels, warm_up
 from .config import ControllerConfig
 from .constraints import (ContactForceBound, CoupledForceBound, EquationOfMotion, JointPositionLimit,
@@ -116,6 +116,7 @@ class WholeBodyController:
         self.velocity_limit = JointVelocityLimit(self.var, lim.qd_max, joints)
         self.torque_limit = TorqueLimit(self.var, lim.tau_max, joints)
         self.obstacle = ObstacleAvoidance(self.var, cfg.obstacle_ids, self.state.pair_names)
+        self._obstacle_row = {oid: k for k, oid in enumerate(cfg.obstacle_ids)}
         self.force_bound = ContactForceBound(self.var, cfg.contact_frames, normals, cfg.force_bound_ids)
         self.coupled_bound = CoupledForceBound(self.var, normals, cfg.coupled_bound_matrix,
                                                cfg.coupled_bound_ids)
@@ -212,18 +213,16 @@ class WholeBodyController:
             return self.safe_command(f"exception in tick: {type(exc).__name__}: {exc}", q, qd, t0=t0)
 
     def _tick(self, t, q, qd, obstacles, force_limits, t0) -> TickResult:
-        centres, radii = {}, {}
-        for oid, o in obstacles.items():
-            if not _obstacle_finite(o):
-                return self.safe_command(f"non-finite state of obstacle '{oid}'", q, qd, t0=t0)
-            centres[oid], radii[oid] = o.centre, o.radius
+        batch = self.state.gather(obstacles)
+        if batch is None or not batch.finite():
+            return self.safe_command(_obstacle_problem(obstacles, self._obstacle_row), q, qd, t0=t0)
         if force_limits and not math.isfinite(sum(force_limits.values())) \
                 and not all(math.isfinite(v) for v in force_limits.values()):
             return self.safe_command("non-finite force limit", q, qd, t0=t0)
         st = self.state
-        st.update(q, qd, centres, radii)
+        st.update(q, qd, batch=batch)
         self.last_good_q = st.q          # the state's own copy of q (a new array every update)
-        min_distance, task_error = self.build_qp(t, obstacles, force_limits)
+        min_distance, task_error = self.build_qp(t, obstacles, force_limits, batch)
         pb = self.problem
         res = self.solver.solve(pb)
         solve_time, iters = res.solve_time, res.iterations
@@ -259,10 +258,12 @@ class WholeBodyController:
             active=self.active_set(x, res.slack) if self.report_active else [],
             min_distance=min_distance, task_error=task_error.copy())
 
-    def build_qp(self, t: float, obstacles: dict, force_limits: dict):
+    def build_qp(self, t: float, obstacles: dict, force_limits: dict,
+                 batch: ObstacleBatch | None = None):
         """The QP of eq. 10 for the state just given to ``self.state`` (step 2 of the tick), into
         ``self.problem``: by the compiled kernel once the pieces built a first tick (their
-        constants), else by the pieces. Returns ({obstacle id: min signed distance}, task error)."""
+        constants), else by the pieces. ``batch``: ``obstacles`` gathered (the tick has it).
+        Returns ({obstacle id: min signed distance}, task error)."""
         cfg = self.config
         fs = self.state.frames[cfg.task_frame]
         if not self.reference.initialised:
@@ -270,7 +271,9 @@ class WholeBodyController:
         self.frame_task.position_weight = self._position_weight(cfg)
         fast = self.compiled
         if fast is not None and fast.ready(cfg.in_contact):
-            return fast.build(t, obstacles, force_limits, self.qdd_prev, self.problem)
+            if batch is None:
+                batch = self.state.gather(obstacles)
+            return fast.build(t, batch, force_limits, self.qdd_prev, self.problem)
         out = self._build(t, cfg, obstacles, force_limits)
         if fast is not None:
             fast.prepare(cfg.in_contact)
@@ -373,6 +376,26 @@ class WholeBodyController:
         return TickResult(tau=tau, qdd=None, forces=None, status=status, fallback="safe",
                           solve_time=solve_time, tick_time=time.perf_counter() - t0, iterations=0,
                           slack_max=0.0, active=[], min_distance={}, task_error=None, reason=reason)
+
+
+def _obstacle_problem(obstacles: dict, configured) -> str:
+    """Why the configured obstacles of a tick could not be gathered (ObstacleBatch.gather)."""
+    for oid, o in obstacles.items():
+        if oid not in configured:
+            continue
+        try:
+            shapes = [np.shape(getattr(o, name)) for name in ("centre", "velocity", "acceleration")]
+        except AttributeError as exc:
+            return f"obstacle '{oid}': {exc}"
+        if any(shape != (3,) for shape in shapes):
+            return f"obstacle '{oid}': centre, velocity and acceleration are not 3 numbers each"
+        try:
+            finite = _obstacle_finite(o)
+        except (TypeError, ValueError):
+            return f"obstacle '{oid}': its state is not numbers"
+        if not finite:
+            return f"non-finite state of obstacle '{oid}'"
+    return "obstacles not usable"
 
 
 def _obstacle_finite(o: ObstacleState) -> bool:

@@ -4,7 +4,8 @@ solve starts from the previous tick's active set (:mod:`.qp` has the problem and
 With the compiled path, the hard QP is solved inside the compiled QP build by DAQP's C function
 on the problem's own buffers (qp_support.daqp_native, :func:`.compiled.daqp_solve`): the same
 function on the same inputs as ``daqp.solve``, so the same x and λ; the relaxed QP (a fallback)
-always goes through ``daqp.solve``."""
+always goes through ``daqp.solve``: the hard QP's own rows with the relaxable ones SOFT (:mod:`.qp`
+gives the weights this means), no slack variables added."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import numpy as np
 
 from smooth_constraint_control.qp_support import daqp_native, daqp_sense
 
-from .qp import QPProblem, QPStructure, SolveResult, finite_clipped_bounds, relaxed_problem
+from .qp import QPProblem, QPStructure, SolveResult, finite_clipped_bounds, row_slack
 
 class DaqpSolver:
     """The same QP (and its relaxed form) by DAQP: a dual active-set method on the dense problem.
@@ -34,10 +35,13 @@ class DaqpSolver:
                  iter_limit: int = 1000, primal_tol: float = 1e-9, kernels=None):
         self._daqp = daqp
         self.s = structure
-        self.slack_weight = float(slack_weight)
         self.settings = dict(iter_limit=int(iter_limit), primal_tol=float(primal_tol))
+        self._set_slack_weight(slack_weight)
         self._relax_rows = np.flatnonzero(structure.relaxable)
         m = structure.m
+        self._soft_flags = np.where(structure.relaxable, daqp_sense.SOFT, 0).astype(np.intc)
+        self._soft_last: np.ndarray | None = None  # sense flags of the last relaxed solution
+        self.last_relaxed_call = None   # (H, f, A, hi, lo, sense, settings) of it (benchmarks)
         # preallocated inputs: clipped bounds [lo; hi], sense flags (warm, cold), last active set
         self._lu_clip = np.empty((2, m))
         self._sense, self._base = np.zeros(m, np.intc), np.zeros(m, np.intc)
@@ -54,7 +58,12 @@ class DaqpSolver:
         self._no_native = (np.zeros(4, np.int64), np.zeros(16, np.int32), self._x, self._lam)
 
     def configure(self, cfg) -> None:
-        self.slack_weight = float(cfg.slack_weight)
+        self._set_slack_weight(cfg.slack_weight)
+
+    def _set_slack_weight(self, weight: float) -> None:
+        """w_s of the relaxed QP: DAQP's ``rho_soft`` = 1 / w_s on the normalised rows."""
+        self.slack_weight = float(weight)
+        self._soft_settings = {**self.settings, "rho_soft": 1.0 / self.slack_weight}
 
     def bind(self, pb: QPProblem) -> bool:
         """Solve ``pb`` (a problem of :meth:`QPStructure.new_problem`, whose buffers never move)
@@ -143,44 +152,64 @@ class DaqpSolver:
             return SolveResult("non_finite_problem", False, None, None, None, 0,
                                time.perf_counter() - t0)
         lo, hi, warm, base = inputs
-        n = self.s.var.n
         if relaxed:
-            H, A, f = relaxed_problem(pb, self._relax_rows, self.slack_weight)
-            starts = (base,)
+            return self._solve_relaxed(pb, lo, hi, base, t0)
+        if pb._flat is not None:   # the problem's own C-contiguous buffers (new_problem)
+            H, A, f = pb.P, pb.A, pb.q
         else:
-            if pb._flat is not None:   # the problem's own C-contiguous buffers (new_problem)
-                H, A, f = pb.P, pb.A, pb.q
-            else:
-                H, A, f = (np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A),
-                           np.ascontiguousarray(pb.q))
-            starts = (base,) if self._last is None else (warm, base)
-            self.last_call = (H, f, A, hi, lo, starts[0])   # the first solve's inputs (benchmarks)
-        iters = 0
-        status = "not solved"
+            H, A, f = (np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A),
+                       np.ascontiguousarray(pb.q))
+        starts = (base,) if self._last is None else (warm, base)
+        self.last_call = (H, f, A, hi, lo, starts[0])   # the first solve's inputs (benchmarks)
+        x, lam, status, iters = self._attempts(H, f, A, hi, lo, starts, self.settings,
+                                               (daqp_sense.OPTIMAL,))
+        if x is None:
+            self._last = None
+            return SolveResult(status, False, None, None, None, iters, time.perf_counter() - t0)
+        self._store_active_set(lam)
+        return SolveResult(status, True, x, None, lam, iters, time.perf_counter() - t0)
+
+    def _solve_relaxed(self, pb: QPProblem, lo, hi, base, t0: float) -> SolveResult:
+        """Fallback 1 (:mod:`.qp`): the hard QP with its relaxable rows SOFT, on the rows with a
+        finite bound only (a row bounded on neither side never binds: the same optimum, and
+        tens of obstacles leave most of their pair rows unbounded), warm-started from the last
+        relaxed solution's active set (the fallback tends to last several ticks), then cold."""
+        rows = np.flatnonzero((lo > -1e30) | (hi < 1e30))
+        base_r, soft_r = base[rows], self._soft_flags[rows]
+        cold = base_r | soft_r
+        starts = (cold,)
+        if self._soft_last is not None:
+            warm = np.where(base_r == daqp_sense.EQUALITY, base_r, self._soft_last[rows]) | soft_r
+            starts = (warm.astype(np.intc), cold)
+        call = (np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.q), pb.A[rows], hi[rows],
+                lo[rows])
+        self.last_relaxed_call = (*call, starts[0], self._soft_settings)
+        x, lam, status, iters = self._attempts(*call, starts, self._soft_settings,
+                                               (daqp_sense.OPTIMAL, daqp_sense.SOFT_OPTIMAL))
+        if x is None:
+            self._soft_last = None
+            return SolveResult(status, False, None, None, None, iters, time.perf_counter() - t0)
+        self._soft_last = np.zeros(pb.A.shape[0], np.intc)
+        self._soft_last[rows] = daqp_sense.active_set(lam)
+        lam_all = np.zeros(pb.A.shape[0])
+        lam_all[rows] = lam
+        return SolveResult(status, True, x, row_slack(pb, x, self._relax_rows), lam_all, iters,
+                           time.perf_counter() - t0)
+
+    def _attempts(self, H, f, A, hi, lo, starts, settings, accepted):
+        """``daqp.solve`` from each start in turn until one is accepted (an exit flag in
+        ``accepted`` and a finite x): (x, λ, status, iterations), x None if none was."""
+        iters, status = 0, "not solved"
         for sense in starts:
             try:
-                x, _f, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, **self.settings)
+                x, _f, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, **settings)
             except Exception as exc:  # noqa: BLE001 - a solver exception is a failed tick
-                self._last = None
-                return SolveResult(f"solver_error: {exc}", False, None, None, None, iters,
-                                   time.perf_counter() - t0)
+                return None, None, f"solver_error: {exc}", iters
             iters += int(info["iterations"])
-            status = "solved" if flag == daqp_sense.OPTIMAL else f"daqp exit flag {flag}"
-            if flag == daqp_sense.OPTIMAL and (math.isfinite(x @ x) or np.all(np.isfinite(x))):
-                break
-        else:
-            if not relaxed:
-                self._last = None
-            return SolveResult(status, False, None, None, None, iters, time.perf_counter() - t0)
-        lam = info["lam"]   # > 0: upper bound active, < 0: lower (OSQP's y)
-        if not relaxed:
-            self._store_active_set(lam)
-        elapsed = time.perf_counter() - t0
-        if not relaxed:
-            return SolveResult(status, True, x, None, lam, iters, elapsed)
-        slack = np.zeros(pb.A.shape[0])
-        slack[self._relax_rows] = x[n:]
-        return SolveResult(status, True, x[:n].copy(), slack, lam, iters, elapsed)
+            status = "solved" if flag in accepted else f"daqp exit flag {flag}"
+            if flag in accepted and (math.isfinite(x @ x) or np.all(np.isfinite(x))):
+                return x, info["lam"], status, iters   # λ > 0: upper bound active, < 0: lower
+        return None, None, status, iters
 
     def _store_active_set(self, lam: np.ndarray) -> None:
         """The next warm start: the solution's active set (daqp_sense.active_set), in place."""

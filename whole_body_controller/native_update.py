@@ -4,8 +4,8 @@ one C call: the optional extension ``whole_body_controller._model_update``
 
 It calls the same Pinocchio and coal functions as the Python path (``computeAllTerms`` with M
 symmetrised as the binding does, each frame's placement, LOCAL_WORLD_ALIGNED Jacobian, velocity
-and classical acceleration, the geometry placements, ``computeDistances``, then each present
-obstacle's pair distances and robot witness points) on the state's own Pinocchio objects and into
+and classical acceleration, the geometry placements, then per present obstacle the broad phase
+and ``computeDistance`` for the pairs it keeps, their distances and robot witness points) on the state's own Pinocchio objects and into
 its own buffers: the same numbers bit for bit (test_native_model_update.py), without the ~20
 binding calls and the per-pair result reads of the Python path (benchmarks/controller_tick.py).
 The eq. 8 pair quantities stay with the compiled kernel (:mod:`.compiled`). Without the
@@ -23,7 +23,7 @@ import pinocchio
 
 #: the layout of the extension's make_context and Context (model_update.cpp's ABI): a build from
 #: an older source (the .so is built in place and not tracked) is not used
-ABI = 2
+ABI = 3
 
 try:  # the extension is optional: a machine without a compiler runs the Python path
     from . import _model_update
@@ -116,13 +116,13 @@ class NativeUpdate:
         if _model_update is None:
             raise ImportError("whole_body_controller._model_update was not built")
         K = len(state.obstacle_ids)
-        self._centres = np.zeros((K, 3))
-        self._present = np.zeros(K, dtype=np.uint8)
-        self._index = {oid: k for k, oid in enumerate(state.obstacle_ids)}
+        #: per obstacle, after an update: every pair beyond its reach (broad phase)
+        self.far = np.zeros(K, dtype=np.uint8)
         geometry = state.geom_model is not None
         buffers = (state.q_now, state.qd_now, state.frame_position, state.frame_rotation,
-                   state.frame_jacobian, state.frame_velocity, state.frame_bias, self._centres,
-                   self._present, state.pair_distance, state.pair_witness)
+                   state.frame_jacobian, state.frame_velocity, state.frame_bias,
+                   state.obstacle_table, state.obstacle_present, state.pair_distance,
+                   state.pair_witness, self.far)
         for b in buffers:
             if not (b.flags.c_contiguous and b.flags.writeable):
                 raise ValueError("the native update needs C-contiguous writeable buffers")
@@ -136,7 +136,9 @@ class NativeUpdate:
             *objects, [int(f) for f in state._fids],
             [int(state._obstacle_geom[oid]) for oid in state.obstacle_ids] if geometry else [],
             [state._pairs[oid].start for oid in state.obstacle_ids] if geometry else [],
-            len(state.pair_names), [b.ctypes.data for b in buffers], expect)
+            len(state.pair_names), [int(g) for g in state._pair_geoms] if geometry else [],
+            [float(r) for r in state._bound_radius] if geometry else [],
+            float(state.activation_distance), [b.ctypes.data for b in buffers], expect)
         # PYFUNCTYPE: called with the GIL held (the buffers change in one step for other threads)
         update = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p)(_model_update.update_address())
         context = ctypes.c_void_p(self._context)
@@ -147,18 +149,9 @@ class NativeUpdate:
         if context and _model_update is not None:
             _model_update.free_context(context)
 
-    def update(self, centres: dict[str, np.ndarray]):
-        """One tick for the state's (q, q̇) (its ``q_now``, ``qd_now``) and the centres {id: (3,)}:
-        the state's frame buffers (and its pair distance/witness rows of the present obstacles)
-        written. Returns the present obstacles [(id, centre)] in ``centres``' order, or None if
-        Pinocchio or coal threw (the caller then runs the Python path, which raises the error)."""
-        present = []
-        flags, index = self._present, self._index
-        flags.fill(0)
-        for oid, c in centres.items():
-            k = index.get(oid)
-            if k is not None:
-                self._centres[k] = c
-                flags[k] = 1
-                present.append((oid, c))
-        return None if self._call() else present
+    def update(self) -> bool:
+        """One tick for the state's (q, q̇) (its ``q_now``, ``qd_now``) and its obstacle table
+        (the rows flagged present: RobotState.gather): the state's frame buffers (and its pair
+        distance/witness rows of those obstacles, :attr:`far`) written. False if Pinocchio or
+        coal threw (the caller then runs the Python path, which raises the error)."""
+        return not self._call()

@@ -9,12 +9,18 @@ or hand to a test); :class:`QPStructure` gives every constraint a fixed slice of
 sparsity pattern at set-up, so each tick the pieces only write values into their slice and a
 solver set up once updates its values (warm-started from the previous solution).
 
-Relaxation (fallback 1): a solve with ``relaxed=True`` uses the variables [χ, s] with one slack
-per *relaxable* row, l ≤ A χ + s ≤ u, and the cost ½ w_s ‖s‖² (w_s large, :func:`relaxed_problem`),
-so an infeasible set of relaxable rows (joint limits, obstacles, force bounds) still has a
-solution that violates them as little as possible. Equality rows (equation of motion, rigid
-contact) and the torque limits are never relaxed. Only an optimal solve is accepted (an
-inaccurate or failed solve is never fed forward).
+Relaxation (fallback 1): a solve with ``relaxed=True`` answers the QP with one slack per
+*relaxable* row, l ≤ A χ + s ≤ u, and the cost ½ Σ_i w_i s_i², so an infeasible set of relaxable
+rows (joint limits, obstacles, force bounds) still has a solution that violates them as little as
+possible. Each row's weight is w_s / (a_iᵀ P⁻¹ a_i) (:func:`slack_weights`, w_s = ``slack_weight``):
+the violation is measured in the row's own metric, so that rows in different units (joint
+accelerations, the obstacle rows' δt_c-scaled distances) and scaled differently weigh alike.
+That is exactly DAQP's soft constraints (it normalises every row by ‖a_i‖_{P⁻¹} and adds
+1/w_s to the dual's diagonal), which solve it on the hard QP's own rows and variables, tens of µs
+where the lifted problem over [χ, s] (:func:`relaxed_problem`, OSQP's form) costs ms once tens of
+obstacles make hundreds of rows. Equality rows (equation of motion, rigid contact) and the torque
+limits are never relaxed. Only an optimal solve is accepted (an inaccurate or failed solve is
+never fed forward).
 """
 
 from __future__ import annotations
@@ -179,17 +185,42 @@ class SolveResult:
     solve_time: float         # [s] wall time of update + solve
 
 
+#: a row with a_iᵀ P⁻¹ a_i below this acts on nothing: DAQP leaves it out (its ``zero_tol``)
+ZERO_ROW = 1e-11
+
+
+def slack_weights(pb: QPProblem, relax_rows: np.ndarray, slack_weight: float) -> np.ndarray:
+    """w_i = w_s / (a_iᵀ P⁻¹ a_i) of each relaxable row (fallback 1); a row that acts on
+    nothing (a pair on a joint that cannot move it, an inactive pair: a_iᵀ P⁻¹ a_i <
+    :data:`ZERO_ROW`) gets w_s, its slack fixed by its bound alone. P is positive definite (the
+    regularisation R > 0 of eq. 10)."""
+    rows = pb.A[relax_rows]
+    factor = np.linalg.cholesky(pb.P)                   # P = L Lᵀ: a P⁻¹ a = ‖L⁻¹ a‖²
+    z = np.linalg.solve(factor, rows.T)
+    norm2 = np.einsum("ij,ij->j", z, z)
+    return slack_weight / np.where(norm2 >= ZERO_ROW, norm2, 1.0)
+
+
 def relaxed_problem(pb: QPProblem, relax_rows: np.ndarray, slack_weight: float):
-    """(P, A, q) of the relaxed QP over [χ, s], one slack per relaxable row: P = diag(P, w I),
-    A = [A, E] with E the unit columns of the relaxable rows, q = [q, 0] (fallback 1)."""
+    """(P, A, q) of the relaxed QP over [χ, s], one slack per relaxable row: P = diag(P, W),
+    W = diag(:func:`slack_weights`), A = [A, E] with E the unit columns of the relaxable rows,
+    q = [q, 0] (fallback 1, lifted: OSQP's form of what DAQP solves with soft rows)."""
     n, ns = pb.q.shape[0], len(relax_rows)
     P = np.zeros((n + ns, n + ns))
     P[:n, :n] = pb.P
-    P[np.arange(n, n + ns), np.arange(n, n + ns)] = slack_weight
+    P[np.arange(n, n + ns), np.arange(n, n + ns)] = slack_weights(pb, relax_rows, slack_weight)
     A = np.zeros((pb.A.shape[0], n + ns))
     A[:, :n] = pb.A
     A[relax_rows, n + np.arange(ns)] = 1.0
     return P, A, np.concatenate([pb.q, np.zeros(ns)])
+
+
+def row_slack(pb: QPProblem, x: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """The least slack s with l ≤ A x + s ≤ u on ``rows`` (0 on the others): a soft solve's."""
+    ax = fo.matmul(pb.A[rows], x)
+    slack = np.zeros(pb.A.shape[0])
+    slack[rows] = np.minimum(np.maximum(ax, pb.l[rows]), pb.u[rows]) - ax
+    return slack
 
 
 def finite_clipped_bounds(pb: QPProblem, out: np.ndarray | None = None):

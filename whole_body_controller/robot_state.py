@@ -27,10 +27,15 @@ tick and n as evolving continuously (the paper's assumption below eq. 7).
 
 Activation: rows whose distance d = dist - r̄ exceeds ``activation_distance`` are inactive; they are
 provably slack as long as the approach speed stays below (activation_distance - d_safe)/δt_c
-(3.8 m/s for the defaults). Robots made of primitives (the LWR) compute every pair in one
-``computeDistances`` call (cheaper than a Python broadphase); robots with meshes (the Panda) first
-use a bounding-sphere broadphase, computing a pair only when the distance from the primitive's
-bounding sphere to the centre is below ``activation_distance`` + r̄.
+(3.8 m/s for the defaults). Broad phase: a pair whose lower bound from the primitive's bounding
+sphere, ‖centre_p - c‖ - R_p, exceeds ``activation_distance`` + r̄ is inactive without its narrow
+phase: its distance is that bound, its witness the primitive's centre; an obstacle with every
+pair beyond it costs no eq. 8 kernel either (its rows stay inactive). For robots made of
+primitives (the LWR) the native update applies it in C++ (coal's computeDistance for the pairs
+kept); the Python path computes every pair in one ``computeDistances`` call and overwrites the
+skipped ones the same way (the same numbers). Robots with meshes (the Panda) compute a pair only
+when its bound is within reach, the others get an infinite distance. So the reported minimum
+distance of an obstacle is exact below the activation distance and a lower bound beyond it.
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ from smooth_constraint_control.models.robot_model import RobotModel
 from smooth_constraint_control.qp_support import fixed_order as fo
 
 from . import native_update
+from .bound_inputs import WIDTH, ObstacleBatch
 from .obstacle_pairs import EPS as _EPS
 from .obstacle_pairs import PAIR_BUFFERS, ObstacleDistances, pair_quantities
 
@@ -115,6 +121,7 @@ class RobotState:
         gm = self.robot.collision_model.copy()
         robot_geoms = [i for i, g in enumerate(gm.geometryObjects) if g.parentJoint > 0]
         self.pair_names = [gm.geometryObjects[i].name for i in robot_geoms]
+        self._pair_geoms = np.array(robot_geoms, dtype=np.int64)
         self._pair_joint = np.array([gm.geometryObjects[i].parentJoint for i in robot_geoms])
         # support mask: column c of the WORLD Jacobian moves primitive k iff joint of c supports it
         supp = np.zeros((len(robot_geoms), self.nv), dtype=bool)
@@ -128,7 +135,10 @@ class RobotState:
         for i in robot_geoms:
             g = gm.geometryObjects[i]
             shape = g.geometry
-            if isinstance(shape, (coal.Sphere, coal.Cylinder, coal.Capsule)):  # noqa: SIM114
+            if isinstance(shape, coal.Capsule):     # its caps reach r + h/2 from the centre
+                off.append(np.array(g.placement.translation))
+                rad.append(float(shape.radius + shape.halfLength))
+            elif isinstance(shape, (coal.Sphere, coal.Cylinder)):  # noqa: SIM114
                 off.append(np.array(g.placement.translation))
                 rad.append(float(np.hypot(shape.radius, getattr(shape, "halfLength", 0.0))))
             elif isinstance(shape, coal.Box):
@@ -185,7 +195,17 @@ class RobotState:
         self._pair_views = {oid: ObstacleDistances(**{name[5:]: row for name, row in
                                                       zip(PAIR_BUFFERS, self._pair_rows[oid])})
                             for oid in self.obstacle_ids}
-        self._scratch = np.zeros(12)
+        # the compiled kernel's outputs besides the pair buffers (per obstacle: computed; the
+        # primitives' motion, once per tick) and the obstacles' rows
+        self._obstacle_row = {oid: k for k, oid in enumerate(self.obstacle_ids)}
+        self._batch_ok = np.zeros(K, bool)
+        self._far = np.zeros(K, np.uint8)     # the Python path's broad-phase flags (native: its own)
+        #: the obstacles of the tick (ObstacleBatch's table: one row per obstacle id) and which
+        #: rows it gave; the native update and the compiled kernels read them in place
+        self.obstacle_table = np.zeros((K, WIDTH))
+        self.obstacle_present = np.zeros(K, np.uint8)
+        self._all_rows = np.arange(K, dtype=np.int64)
+        self._motion = np.zeros((P, 12))
         self._witness_flat = {oid: self.pair_witness[k].reshape(-1)
                               for k, oid in enumerate(self.obstacle_ids)}
 
@@ -196,10 +216,19 @@ class RobotState:
         self.obstacles = {}
 
     # -- per tick ----------------------------------------------------------------------------------
+    def gather(self, obstacles: dict) -> ObstacleBatch | None:
+        """This tick's obstacles {id: ObstacleState} into the state's obstacle table (None: a
+        value not a number, or a centre not 3 of them)."""
+        return ObstacleBatch.gather(obstacles, self.obstacle_ids, self._obstacle_row,
+                                    self.obstacle_table, self.obstacle_present, self._all_rows)
+
     def update(self, q: np.ndarray, qd: np.ndarray,
                obstacle_centres: dict[str, np.ndarray] | None = None,
-               obstacle_radii: dict[str, float] | None = None) -> None:
-        """Recompute everything for (q, q̇) and the obstacle centres {id: (3,)} of this tick.
+               obstacle_radii: dict[str, float] | None = None, *,
+               batch: ObstacleBatch | None = None) -> None:
+        """Recompute everything for (q, q̇) and the obstacle centres {id: (3,)} of this tick
+        (or ``batch``, the same gathered: the controller's tick; then the centres and radii
+        arguments are not read).
 
         ``obstacle_radii`` only widens the broadphase: pairs whose bounding-sphere lower bound on
         the distance exceeds ``activation_distance`` + radius are not computed (rows inactive).
@@ -216,14 +245,20 @@ class RobotState:
             raise ValueError(f"q has shape {q.shape}, q̇ {qd.shape}: ({self.model.nq},), ({self.nv},)")
         np.copyto(self.q_now, q)
         np.copyto(self.qd_now, qd)
+        if batch is None and self.geom_model is not None and self.kernels is not None:
+            batch = self.gather({oid: _Centre(c, (obstacle_radii or {}).get(oid, 0.0))
+                                 for oid, c in (obstacle_centres or {}).items()})
+            if batch is None:
+                raise ValueError("an obstacle centre or radius is not a number (3 for a centre)")
         if self.native is not None:
-            present = self.native.update(obstacle_centres or {})
-            if present is not None:       # (None: it threw; the Python calls below raise)
+            if self.native.update():  # (False: it threw; the Python calls below raise)
                 if self.geom_model is not None:
                     self.obstacles = {}
-                    if present:
-                        self._pairs_compiled(present, obstacle_radii or {}, results_read=True)
+                    if batch.ids:
+                        self._pairs_compiled(batch, results_read=True)
                 return
+        if batch is not None:
+            obstacle_centres, obstacle_radii = batch.centres(), batch.radii()
         pin.computeAllTerms(m, d, q, qd)   # M (symmetric), nle, J, dJ, bias accelerations
         pos, rot, jac = self.frame_position, self.frame_rotation, self.frame_jacobian
         vel, acc = self.frame_velocity, self.frame_bias
@@ -236,15 +271,17 @@ class RobotState:
             acc[i] = pin.getFrameClassicalAcceleration(m, d, fid, _LWA).vector
         if self.geom_model is not None:
             if self._primitives_only:
-                self._update_distances_primitives(obstacle_centres or {}, obstacle_radii or {})
+                self._update_distances_primitives(obstacle_centres or {}, obstacle_radii or {},
+                                                  batch)
             else:
                 self._update_distances(obstacle_centres or {}, obstacle_radii or {})
 
     def _update_distances_primitives(self, centres: dict[str, np.ndarray],
-                                     radii: dict[str, float]) -> None:
-        """Every pair of every obstacle in one ``computeDistances`` call (a handful of primitive
-        pairs: cheaper than any broadphase in Python, measured), then the eq. 8 quantities of all
-        P pairs of an obstacle with a fixed number of vectorised numpy calls:
+                                     radii: dict[str, float],
+                                     batch: ObstacleBatch | None = None) -> None:
+        """Every pair of every obstacle in one ``computeDistances`` call (the Python path: the
+        broad phase's pairs overwritten after, :meth:`_broad_phase`), then the eq. 8 quantities
+        of all P pairs of an obstacle with a fixed number of vectorised numpy calls:
 
             n = (p - c)/‖p - c‖,  rows = [n; -(n x p)] = [n; p x n],
             (v_k, ω_k) = J S_k q̇, (a_k, α_k) = J̇ S_k q̇   (world origin, chain of primitive k),
@@ -263,48 +300,83 @@ class RobotState:
         if not present:
             return
         pin.computeDistances(gm, gd)
+        if batch is None:   # (the tick's batch holds the obstacles' full state: not rewritten)
+            batch = self.gather({oid: _Centre(c, radii.get(oid, 0.0)) for oid, c in present})
         if self.kernels is not None:
-            self._pairs_compiled(present, radii)
+            self._pairs_compiled(batch)
             return
         S = self._support_f
         U = S * self.qd                       # q̇ restricted to each primitive's chain
         V = fo.matmul(U, d.J.T)               # (v at the world origin; ω) per primitive
         Acc = fo.matmul(U, d.dJ.T)            # (a at the world origin; α) per primitive, q̈ = 0
-        for oid, c in present:
+        skip, lower, centre_of = self._broad_phase(batch)
+        for i, (oid, c) in enumerate(present):
             res_k = self._results[oid]
             dist = np.array([r.min_distance for r in res_k])
             p_ = np.array([f() for f in self._nearest1[oid]])
+            dist[skip[i]], p_[skip[i]] = lower[i, skip[i]], centre_of[skip[i]]
             self.obstacles[oid] = self._pairs_numpy(np.asarray(c, float), dist, p_, res_k, V,
                                                     Acc, radii.get(oid, 0.0))
+
+    def _broad_phase(self, batch: ObstacleBatch):
+        """The pairs a tick leaves to the broad phase (the native update's rule, the same numbers):
+        pair p of obstacle i is skipped when the lower bound ‖centre_p - c_i‖ - R_p of its
+        primitive's bounding sphere (centre_p, R_p) exceeds the obstacle's reach
+        (activation_distance + radius: it would be inactive); its distance is then that bound and
+        its witness point the primitive's centre. Returns (skip (K, P), lower (K, P), centres
+        (P, 3)). The Python path computes every pair and overwrites the skipped ones."""
+        oMg = self.geom_data.oMg
+        at = np.array([oMg[int(g)].translation for g in self._pair_geoms]).reshape(-1, 3)
+        gap = at[None, :, :] - batch.centre[:, None, :]
+        dx, dy, dz = gap[..., 0], gap[..., 1], gap[..., 2]
+        lower = np.sqrt(dx * dx + dy * dy + dz * dz) - self._bound_radius   # (the C++ order)
+        return lower > (batch.radius + self.activation_distance)[:, None], lower, at
 
     def _pairs_numpy(self, c, dist, p_, res_k, V, Acc, radius) -> ObstacleDistances:
         """The eq. 8 quantities of one obstacle's pairs with NumPy (the reference)."""
         return pair_quantities(self.data.J, self._support_f, self.activation_distance, c, dist,
                                p_, res_k, V, Acc, radius)
 
-    def _pairs_compiled(self, present, radii, results_read: bool = False) -> None:
+    def _pairs_compiled(self, batch: ObstacleBatch, results_read: bool = False) -> None:
         """The same quantities by the compiled kernel, into the stacked buffers: coal's results
-        read once into them (unless ``results_read``: the native update wrote them), one kernel
-        call per obstacle."""
-        kernel = self.kernels.obstacle_pairs
+        read once into them and the broad phase applied (unless ``results_read``: the native
+        update did both), then one kernel call for every obstacle of ``batch`` (a call costs µs:
+        one per obstacle was most of the tick with tens of them)."""
+        if results_read:
+            far = self.native.far
+        else:
+            min_distance, nearest = self._min_distance_of, self._nearest_point_of
+            for oid, k in zip(batch.ids, batch.index):
+                res_k = self._results[oid]
+                if res_k:   # (a robot without collision primitives has no pair)
+                    self.pair_distance[k] = list(map(min_distance, res_k))
+                    np.concatenate(list(map(nearest, res_k)), out=self._witness_flat[oid])
+            far = self._far
+            if self.pair_names:
+                skip, lower, centre_of = self._broad_phase(batch)
+                for i, k in enumerate(batch.index):
+                    self.pair_distance[k, skip[i]] = lower[i, skip[i]]
+                    self.pair_witness[k, skip[i]] = centre_of[skip[i]]
+                far[batch.rows] = skip.all(axis=1)
         J, dJ = self.J_world, self.dJ_world     # data.J, data.dJ (each attribute read: a new view)
-        S, qd, reach = self._support_f, self.qd, self.activation_distance
-        min_distance, nearest = self._min_distance_of, self._nearest_point_of
-        for oid, c in present:
-            res_k = self._results[oid]
-            dist, p_, nrm, jac, vel, bias, active = self._pair_rows[oid]
-            if res_k and not results_read:   # (a robot without collision primitives has no pair)
-                dist[:] = list(map(min_distance, res_k))
-                np.concatenate(list(map(nearest, res_k)), out=self._witness_flat[oid])
-            radius = radii.get(oid, 0.0)
-            if not kernel(c, dist, p_, J, dJ, S, qd, radius, reach, nrm, jac, vel, bias, active,
-                          self._scratch):
+        S, qd, index = self._support_f, self.qd, batch.index
+        ok = self._batch_ok[:len(index)]
+        self.kernels.obstacle_pairs(index, batch.table, far, self.pair_distance,
+                                    self.pair_witness, J, dJ, S, qd, self.activation_distance,
+                                    self.pair_normal, self.pair_jacobian, self.pair_velocity,
+                                    self.pair_bias, self.pair_active, self._motion, ok)
+        if not ok.all():     # a centre on a primitive: the reference (coal's normal)
+            for i in np.flatnonzero(~ok):
+                oid, k = batch.ids[i], index[i]
                 U = S * qd
-                ref = self._pairs_numpy(np.asarray(c, float), dist.copy(), p_.copy(), res_k,
-                                        fo.matmul(U, J.T), fo.matmul(U, dJ.T), radius)
+                ref = self._pairs_numpy(batch.centre[i].copy(), self.pair_distance[k].copy(),
+                                        self.pair_witness[k].copy(), self._results[oid],
+                                        fo.matmul(U, J.T), fo.matmul(U, dJ.T),
+                                        float(batch.radius[i]))
                 for name in ("normal", "jacobian", "velocity", "bias", "active"):
                     np.copyto(getattr(self._pair_views[oid], name), getattr(ref, name))
-            self.obstacles[oid] = self._pair_views[oid]
+        views = self._pair_views
+        self.obstacles = {oid: views[oid] for oid in batch.ids}
 
     def _update_distances(self, centres: dict[str, np.ndarray], radii: dict[str, float]) -> None:
         """The mesh path (the Panda): bounding-sphere broadphase, then coal per candidate pair."""
@@ -362,3 +434,18 @@ class RobotState:
             self.obstacles[oid] = ObstacleDistances(
                 distance=dist, normal=nrm, witness=wit, jacobian=jac, velocity=vel, bias=bias,
                 active=active)
+
+
+class _Centre:
+    """An obstacle known by its centre and radius only (RobotState.update's dict arguments), in
+    the form ObstacleBatch.gather reads."""
+
+    __slots__ = ("centre", "velocity", "acceleration", "radius", "radius_rate")
+
+    def __init__(self, centre, radius: float):
+        self.centre, self.radius = centre, radius
+        self.velocity = self.acceleration = _ZERO3
+        self.radius_rate = 0.0
+
+
+_ZERO3 = np.zeros(3)

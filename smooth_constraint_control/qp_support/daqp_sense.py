@@ -1,7 +1,8 @@
 """DAQP's constraint flags (``sense``), shared by the controller's and the smoother's DAQP solves.
 
 DAQP reads a per-row integer: ACTIVE (1) starts the row in the working set (a warm start), LOWER
-(2) says at which bound, IMMUTABLE (4) with ACTIVE makes it an equality. Its duals are signed:
+(2) says at which bound, IMMUTABLE (4) with ACTIVE makes it an equality, SOFT (8) lets the row
+be violated at the quadratic cost of its normalised slack over ``rho_soft``. Its duals are signed:
 λ < 0 on an active lower bound, λ > 0 on an active upper one.
 """
 
@@ -10,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 OPTIMAL = 1                       # daqp exit flag of a solved problem
-ACTIVE, LOWER, IMMUTABLE = 1, 2, 4
+SOFT_OPTIMAL = 2                  # ... solved with soft rows violated
+ACTIVE, LOWER, IMMUTABLE, SOFT = 1, 2, 4, 8
 EQUALITY = ACTIVE | IMMUTABLE
 
 

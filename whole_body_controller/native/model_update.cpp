@@ -23,6 +23,7 @@
 
 #include <boost/python.hpp>
 
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <stdexcept>
@@ -38,7 +39,7 @@ using Address = std::uintptr_t;
 
 /// The layout of make_context's arguments and of Context: native_update.ABI must equal it (a
 /// stale build from an older source is then not used). Bump both on any change of either.
-constexpr int ABI = 2;
+constexpr int ABI = 3;
 
 template <typename T> T* pointer(Address a) { return reinterpret_cast<T*>(a); }
 
@@ -70,19 +71,25 @@ struct Context {
   std::vector<pin::GeomIndex> obstacle_geoms;   // (K,) the obstacle centre's geometry object
   std::vector<std::size_t> pair_first;          // (K,) its first collision pair
   std::size_t pairs;                            // P pairs per obstacle
-  const double* centres;   // (K, 3)
-  const std::uint8_t* present;   // (K,) bool: the obstacle's centre is given this tick
+  const double* table;     // (K, 11) the obstacles' rows (ObstacleBatch): centre 0:3, radius 9
+  const std::uint8_t* present;   // (K,) bool: the obstacle's row is given this tick
   double* distance;        // (K, P)
   double* witness;         // (K, P, 3)
+  std::vector<pin::GeomIndex> pair_geoms;       // (P,) the robot primitive of pair p
+  std::vector<double> bound_radius;             // (P,) its bounding sphere's radius
+  double activation;       // activation distance: a pair beyond it + the radius is inactive
+  std::uint8_t* far;       // (K,) out: every pair of the obstacle beyond its reach
   pin::Data::Matrix6x frame_jacobian;   // scratch for getFrameJacobian
 };
 
 /// The tick. RobotState.update's steps in its order: computeAllTerms with M symmetrised (as the
 /// binding's computeAllTerms does), each frame's placement, LOCAL_WORLD_ALIGNED Jacobian,
-/// velocity and classical acceleration; with obstacles, the geometry placements, each present
-/// obstacle's centre as its placement's translation, computeDistances over every pair, and the
-/// present obstacles' distances and robot witness points. Returns 0, or 1 if Pinocchio or coal
-/// threw (the caller then runs the Python path, which raises the same error with its message).
+/// velocity and classical acceleration; with obstacles, the geometry placements, then for each
+/// present obstacle the broad phase (RobotState's: a pair whose bounding-sphere lower bound
+/// exceeds the obstacle's reach gets that bound as its distance and the primitive's centre as
+/// its witness, and no narrow phase) and coal's computeDistance for the other pairs, their
+/// distances and robot witness points. Returns 0, or 1 if Pinocchio or coal threw (the caller
+/// then runs the Python path, which raises the same error with its message).
 extern "C" int scc_model_update(Context* c) {
   try {
     const pin::Model& m = *c->model;
@@ -117,22 +124,32 @@ extern "C" int scc_model_update(Context* c) {
     if (c->geom_model == nullptr) return 0;
     pin::GeometryData& gd = *c->geom_data;
     pin::updateGeometryPlacements(m, d, *c->geom_model, gd);
-    bool any = false;
-    for (std::size_t k = 0; k < c->obstacle_geoms.size(); ++k) {
-      if (!c->present[k]) continue;
-      any = true;
-      gd.oMg[c->obstacle_geoms[k]].translation(Eigen::Map<const Eigen::Vector3d>(c->centres + 3 * k));
-    }
-    if (!any) return 0;
-    pin::computeDistances(*c->geom_model, gd);
     const std::size_t P = c->pairs;
     for (std::size_t k = 0; k < c->obstacle_geoms.size(); ++k) {
       if (!c->present[k]) continue;
+      const Eigen::Map<const Eigen::Vector3d> centre(c->table + 11 * k);
+      const double reach = c->activation + c->table[11 * k + 9];
+      gd.oMg[c->obstacle_geoms[k]].translation(centre);
+      bool far = true;
       for (std::size_t p = 0; p < P; ++p) {
-        const auto& res = gd.distanceResults[c->pair_first[k] + p];
+        const Eigen::Vector3d& at = gd.oMg[c->pair_geoms[p]].translation();
+        double* witness = c->witness + 3 * (P * k + p);
+        const double dx = at[0] - centre[0], dy = at[1] - centre[1], dz = at[2] - centre[2];
+        // (the Python path's expression, term by term: the same bound bit for bit)
+        const double lower = std::sqrt(dx * dx + dy * dy + dz * dz) - c->bound_radius[p];
+        if (lower > reach) {              // broad phase: inactive, no narrow phase
+          c->distance[P * k + p] = lower;
+          for (int r = 0; r < 3; ++r) witness[r] = at[r];
+          continue;
+        }
+        far = false;
+        const std::size_t pair = c->pair_first[k] + p;
+        pin::computeDistance(*c->geom_model, gd, pair);
+        const auto& res = gd.distanceResults[pair];
         c->distance[P * k + p] = res.min_distance;
-        for (int r = 0; r < 3; ++r) c->witness[3 * (P * k + p) + r] = res.nearest_points[0][r];
+        for (int r = 0; r < 3; ++r) witness[r] = res.nearest_points[0][r];
       }
+      c->far[k] = far;
     }
     return 0;
   } catch (...) {   // nothing may cross the C boundary
@@ -151,15 +168,18 @@ extern "C" void scc_rotation_error(const double* ref, const double* rot, double*
 }
 
 /// A new Context (its address; free it with free_context). ``buffers``: the addresses of q, q̇,
-/// position, rotation, jacobian, velocity, bias, centres, present, distance, witness, in that
-/// order; ``geom_model``/``geom_data`` None without obstacles. ``expect``: what the Python side
+/// position, rotation, jacobian, velocity, bias, the obstacle table, present, distance, witness,
+/// far, in that order; ``pair_geoms``/``bound_radius``: each pair's robot primitive and its
+/// bounding radius; ``activation``: the activation distance; ``geom_model``/``geom_data`` None without obstacles. ``expect``: what the Python side
 /// sees of the same objects (nq, nv, the address of data.M's NumPy view, the number of distance
 /// results), compared before anything is written: a build whose view of the objects is not the
 /// wheels' (another pin, other Eigen alignment) raises instead of writing anywhere.
 Address make_context(const bp::object& model, const bp::object& data, const bp::object& geom_model,
                      const bp::object& geom_data, const bp::object& frames,
                      const bp::object& obstacle_geoms, const bp::object& pair_first,
-                     std::size_t pairs, const bp::object& buffers, const bp::object& expect) {
+                     std::size_t pairs, const bp::object& pair_geoms,
+                     const bp::object& bound_radius, double activation,
+                     const bp::object& buffers, const bp::object& expect) {
   auto c = std::make_unique<Context>();
   c->model = pointer<const pin::Model>(address_of<pin::Model>(model));
   c->data = pointer<pin::Data>(address_of<pin::Data>(data));
@@ -170,6 +190,10 @@ Address make_context(const bp::object& model, const bp::object& data, const bp::
   for (long g : longs(obstacle_geoms)) c->obstacle_geoms.push_back(static_cast<pin::GeomIndex>(g));
   for (long p : longs(pair_first)) c->pair_first.push_back(static_cast<std::size_t>(p));
   c->pairs = pairs;
+  c->activation = activation;
+  for (long g : longs(pair_geoms)) c->pair_geoms.push_back(static_cast<pin::GeomIndex>(g));
+  for (long i = 0, n = bp::len(bound_radius); i < n; ++i)
+    c->bound_radius.push_back(bp::extract<double>(bound_radius[i]));
   const std::vector<long> b = longs(buffers);
   c->q = pointer<const double>(b.at(0));
   c->qd = pointer<const double>(b.at(1));
@@ -178,10 +202,11 @@ Address make_context(const bp::object& model, const bp::object& data, const bp::
   c->jacobian = pointer<double>(b.at(4));
   c->velocity = pointer<double>(b.at(5));
   c->bias = pointer<double>(b.at(6));
-  c->centres = pointer<const double>(b.at(7));
+  c->table = pointer<const double>(b.at(7));
   c->present = pointer<const std::uint8_t>(b.at(8));
   c->distance = pointer<double>(b.at(9));
   c->witness = pointer<double>(b.at(10));
+  c->far = pointer<std::uint8_t>(b.at(11));
   const std::vector<long> e = longs(expect);
   const std::size_t results = geometry ? c->geom_data->distanceResults.size() : 0;
   if (e.size() != 4 || e[0] != c->model->nq || e[1] != c->model->nv
@@ -193,6 +218,10 @@ Address make_context(const bp::object& model, const bp::object& data, const bp::
     if (f < 0 || f >= c->model->nframes) throw std::out_of_range("frame index");
   for (std::size_t k = 0; k < c->pair_first.size(); ++k)
     if (c->pair_first[k] + pairs > results) throw std::out_of_range("collision pair index");
+  if (geometry && (c->pair_geoms.size() != pairs || c->bound_radius.size() != pairs))
+    throw std::invalid_argument("one primitive and one bounding radius per pair");
+  for (pin::GeomIndex g : c->pair_geoms)
+    if (geometry && g >= c->geom_model->ngeoms) throw std::out_of_range("geometry index");
   c->frame_jacobian = pin::Data::Matrix6x::Zero(6, c->model->nv);
   return reinterpret_cast<Address>(c.release());
 }
