@@ -35,9 +35,8 @@ from smooth_constraint_control.contract.bound_msgs import (MessageError, force_p
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits
 from smooth_constraint_control.node_support.bound_codecs import force_codec, obstacles_codec
 from smooth_constraint_control.node_support.graph import PublisherWatch
-from smooth_constraint_control.node_support.lifecycle import StopSignals, run_node, spin_until_stopped
+from smooth_constraint_control.node_support.lifecycle import prioritised_spin, run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
-from smooth_constraint_control.node_support.realtime import RealtimePriority
 from smooth_constraint_control.node_support.start_gate import ReadersGate
 
 from .config import SmootherConfig
@@ -247,19 +246,17 @@ class ConstraintSmootherNode(Node):
         self._diagnostics(t)
 
 
-def _spin(node: ConstraintSmootherNode, stop: StopSignals) -> int:
-    """Until a stop signal; free running, under SCHED_FIFO ``thread_priority`` with the
-    process's middleware threads (node_support.realtime; the sim's loop stays above it). In
-    3 interleaved pairs of 20 s real-time E2 runs: 0, 0, 0 stale-bounds errors at the controller
+def _priority(node: ConstraintSmootherNode) -> int:
+    """Free running: SCHED_FIFO ``thread_priority`` for the spin and the process's middleware
+    threads (node_support.realtime; the sim's loop and the controller stay above it). In 3
+    interleaved pairs of 20 s real-time E2 runs: 0, 0, 0 stale-bounds errors at the controller
     against 0, 3, 3 at normal priority, the same overruns."""
     cfg = node.core.cfg
-    priority = cfg.thread_priority if cfg.free_running else 0
-    with RealtimePriority(priority, node.get_logger(), middleware=priority):
-        return spin_until_stopped(node, stop)
+    return cfg.thread_priority if cfg.free_running else 0
 
 
 def main(args=None) -> int:
-    return run_node(ConstraintSmootherNode, args, "constraint_smoother", _spin)
+    return run_node(ConstraintSmootherNode, args, "constraint_smoother", prioritised_spin(_priority))
 
 
 if __name__ == "__main__":

@@ -147,35 +147,57 @@ def test_middleware_zero_leaves_them_alone(node):
         assert inside[me] == (os.SCHED_FIFO, 7)
 
 
-@pytest.mark.parametrize("free_running, expected", [(True, 1), (False, 0)])
-def test_a_free_running_smoother_spins_under_its_thread_priority(monkeypatch, free_running, expected):
-    """constraint_smoother's spin: ``thread_priority`` (default 1, below the sim's 50 / 49) for
-    its thread and its middleware threads when free running (real-time mode), the default
-    scheduler in lockstep; the spin itself is the package's (it returns on a stop signal)."""
-    import constraint_smoother.node as smoother_node
+@needs_proc
+@pytest.mark.parametrize("which, parameter, value, expected", [
+    ("constraint_smoother", "free_running", True, 1),
+    ("constraint_smoother", "free_running", False, 0),
+    ("whole_body_controller", "lockstep", False, 40),
+    ("whole_body_controller", "lockstep", True, 0)])
+def test_a_node_spins_under_its_thread_priority_in_real_time_only(monkeypatch, which, parameter,
+                                                                   value, expected):
+    """The spin of ``ros2 run`` (each node's main): a free-running smoother under SCHED_FIFO
+    ``thread_priority`` 1 and a real-time controller (lockstep false) under 40 (below the sim's
+    50 / 49, the controller above the smoother), their middleware threads with them; in
+    lockstep the default scheduler. The policy is the kernel's, read from /proc inside the spin."""
+    import importlib
+
     from rclpy.parameter import Parameter
-    from smooth_constraint_control.node_support.lifecycle import StopSignals
+    from smooth_constraint_control.node_support import lifecycle
+    module = importlib.import_module(f"{which}.node")
+    node_class = {"constraint_smoother": "ConstraintSmootherNode",
+                  "whole_body_controller": "WholeBodyControllerNode"}[which]
     seen = []
 
-    class Recorded(RealtimePriority):
-        def __init__(self, priority, logger, middleware=0):
-            seen.append((priority, middleware))
-            super().__init__(priority, logger, middleware)
+    def inside(node, stop):
+        me = threading.get_native_id()
+        seen.append((_policy(me), {t: p for t, p in _all_policies().items() if t != me}))
+        return 0
 
-    monkeypatch.setattr(smoother_node, "RealtimePriority", Recorded)
+    monkeypatch.setattr(lifecycle, "spin_until_stopped", inside)
     context = rclpy.Context()
     rclpy.init(context=context)
-    node = smoother_node.ConstraintSmootherNode(context=context, parameter_overrides=[
-        Parameter("free_running", value=free_running)])
-    stop = StopSignals()
-    stop.requested.set()
+    node = getattr(module, node_class)(context=context, parameter_overrides=[
+        Parameter(parameter, value=value)])
+    stop = lifecycle.StopSignals()
+    before = _policy(threading.get_native_id())
     try:
-        assert smoother_node._spin(node, stop) == 0
+        assert lifecycle.prioritised_spin(module._priority)(node, stop) == 0
     finally:
         stop.ignore()
         node.destroy_node()
         rclpy.shutdown(context=context)
-    assert seen == [(expected, expected)]
+    (mine, others), = seen
+    assert _policy(threading.get_native_id()) == before            # restored after the spin
+    if expected == 0:
+        assert mine == before
+        return
+    try:                        # where the host refuses SCHED_FIFO: a warning, nothing raised
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, before[0], os.sched_param(before[1]))
+    except PermissionError:
+        pytest.skip("SCHED_FIFO not permitted here")
+    assert mine == (os.SCHED_FIFO, expected)
+    assert (os.SCHED_FIFO, expected) in others.values()             # a middleware thread too
 
 
 @needs_proc

@@ -25,7 +25,6 @@ its position is unknown, nothing conservative can be said).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,95 +51,6 @@ class ObstacleState:
     radius: float
     radius_rate: float
     stale: bool = False
-
-
-#: the columns of an obstacle table row (ObstacleBatch): centre, velocity, acceleration, radius,
-#: radius rate; the layout the native update and the compiled kernels read
-CENTRE, VELOCITY, ACCELERATION, RADIUS, RADIUS_RATE, WIDTH = (slice(0, 3), slice(3, 6),
-                                                              slice(6, 9), 9, 10, 11)
-
-
-#: up to this many obstacles ObstacleBatch.gather writes them a row at a time
-FEW = 8
-
-
-class ObstacleBatch:
-    """The obstacles of one tick in a table: ``table`` (K, 11) holds one row per configured
-    obstacle (``obstacle_ids`` order; columns :data:`CENTRE` ... :data:`RADIUS_RATE`),
-    ``present`` (K,) flags the rows given this tick, ``ids``/``index`` those obstacles in the
-    order given (``rows``: the same as a numpy index, a slice when every obstacle is given in
-    the configured order, the common case: views instead of copies). The table is the RobotState's own buffer, which the native update, the pair
-    kernel and the compiled QP build read in place: one gather per tick (:meth:`gather`), then
-    whole arrays (a per-obstacle Python step costs µs, and tens of obstacles made those steps
-    most of the tick)."""
-
-    __slots__ = ("ids", "index", "rows", "table", "present", "complete")
-
-    def __init__(self, ids, index, table, present, complete):
-        self.ids, self.index, self.table, self.present = ids, index, table, present
-        self.complete = complete    # every configured obstacle, in the configured order
-        self.rows = slice(None) if complete else index
-
-    @classmethod
-    def gather(cls, obstacles: dict[str, ObstacleState], ids_of_rows: list[str],
-               row_of: dict[str, int], table: np.ndarray, present: np.ndarray,
-               all_rows: np.ndarray):
-        """The configured obstacles of ``obstacles`` (ids in ``row_of``; the others ignored)
-        written into ``table``/``present`` (rows not given: flag 0, values left as they were;
-        ``all_rows``: arange(K), the index of them all), or None when a value is not a number
-        or has the wrong shape (the caller says which)."""
-        ids = [oid for oid in obstacles if oid in row_of]
-        states = [obstacles[oid] for oid in ids]
-        K = len(ids)
-        complete = ids == ids_of_rows
-        rows = slice(None) if complete else np.array([row_of[oid] for oid in ids], np.int64)
-        try:
-            if K <= FEW:    # a row at a time (fewest numpy calls for a few obstacles, measured)
-                for k, o in zip(all_rows if complete else rows, states):
-                    row = table[k]
-                    row[0:3], row[3:6], row[6:9] = o.centre, o.velocity, o.acceleration
-                    row[9], row[10] = o.radius, o.radius_rate
-            else:           # (concatenate: the cheapest stacking of many small arrays, measured)
-                table[rows, 0:9] = np.concatenate(
-                    [v for o in states for v in (o.centre, o.velocity, o.acceleration)],
-                    dtype=float).reshape(K, 9)
-                table[rows, 9] = [o.radius for o in states]
-                table[rows, 10] = [o.radius_rate for o in states]
-        except (TypeError, ValueError, AttributeError):
-            return None
-        if complete:
-            present.fill(1)
-            index = all_rows
-        else:
-            present.fill(0)
-            present[rows] = 1
-            index = rows
-        return cls(ids, index, table, present, complete)
-
-    @property
-    def values(self) -> np.ndarray:
-        """(K given, 11): their rows of the table, in the order given."""
-        return self.table if self.complete else self.table[self.rows]
-
-    @property
-    def centre(self) -> np.ndarray:
-        return self.values[:, CENTRE]
-
-    @property
-    def radius(self) -> np.ndarray:
-        return self.values[:, RADIUS]
-
-    def finite(self) -> bool:
-        """Every number given finite (a finite sum of squares: a NaN or inf anywhere makes it
-        non-finite, and one that overflowed on finite values is checked entry by entry)."""
-        values = self.values.ravel()
-        return math.isfinite(values.dot(values)) or bool(np.isfinite(values).all())
-
-    def centres(self) -> dict[str, np.ndarray]:
-        return dict(zip(self.ids, self.centre))
-
-    def radii(self) -> dict[str, float]:
-        return dict(zip(self.ids, self.radius.tolist()))
 
 
 def _finite(*arrays) -> bool:

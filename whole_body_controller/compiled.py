@@ -8,8 +8,8 @@ Each kernel mirrors one reference implementation line for line, in the same orde
 results agree to ~1e-15 relative, not bit for bit; test/test_controller_compiled.py checks the
 torques of the closed loop to 1e-9 N m):
 
-- :func:`obstacle_pairs`: the eq. 8 quantities of every robot primitive for every obstacle
-  of the tick in one call (``RobotState._update_distances_primitives``);
+- ``obstacle_pairs`` (:mod:`.compiled_pairs`): the eq. 8 quantities of every robot primitive
+  for every obstacle of the tick in one call (``RobotState._update_distances_primitives``);
 - :func:`build_qp`: every task's cost term (eq. 10) and every constraint's per-tick rows
   (eq. 2, 4-6, 8, 9/12, rigid contact) into the QPProblem's buffers (the pieces' ``add`` /
   ``write``), called as :func:`build_qp_bound` on its arrays bound once (:class:`BuildArgs`);
@@ -34,7 +34,11 @@ from smooth_constraint_control.qp_support.daqp_native import (RESULT_EXITFLAG, R
                                                               RESULT_VALUES)
 from smooth_constraint_control.qp_support.native_call import call_c
 
+from . import compiled_pairs
+
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+#: the eq. 8 kernel, one of the kernels of this module (load_kernels)
+obstacle_pairs = compiled_pairs.obstacle_pairs
 
 # par: the pieces' live scalars (CompiledBuild.configure)
 KP_POS, KD_POS, KP_ROT, KD_ROT, MAX_ERR, POST_KP, POST_KD, POST_W, JERK_W, FORCE_W, F_REF, \
@@ -47,79 +51,6 @@ NV, NC, NX, NROWS, R_EOM, R_RIGID, R_POS, R_VEL, R_OBS, R_FB, R_CB, NPAIR, NOBS,
 NO_SOLVER, DAQP_PREPARE, DAQP_SOLVE = 0, 1, 2
 # daqp_native's pointers: function, result, problem, settings
 FN, RES, PROB, SET = range(4)
-
-
-@_jit
-def primitive_motion(S, qd, Jw, dJw, VA):
-    """(v, ω) = J S_k q̇ and (a, α) = J̇ S_k q̇ at the world origin for every primitive k (its
-    chain's joints only, q̈ = 0), into VA (P, 12): the same for every obstacle."""
-    P, nv = S.shape
-    for k in range(P):
-        for i in range(6):
-            sv = 0.0
-            sa = 0.0
-            for j in range(nv):
-                u = S[k, j] * qd[j]
-                sv += u * Jw[i, j]
-                sa += u * dJw[i, j]
-            VA[k, i] = sv
-            VA[k, 6 + i] = sa
-
-
-@_jit
-def _pairs_of(c, dist, p, Jw, S, VA, radius, reach, normal, jac, vel, bias, active):
-    """n = (p - c)/‖p - c‖, n^T J_p = ([n; p x n]^T J) ∘ S, n^T J_p q̇ and
-    n^T J̇_p q̇ = [n; p x n]·(J̇ S q̇) + n·(ω x (v + ω x p)) per pair (eq. 8) of one obstacle,
-    active where dist - radius < reach, into its buffers. False when the centre is on/inside a
-    primitive (coal's normal is needed: the reference computes that obstacle)."""
-    P, nv = S.shape
-    for k in range(P):
-        active[k] = dist[k] - radius < reach
-        n0, n1, n2 = p[k, 0] - c[0], p[k, 1] - c[1], p[k, 2] - c[2]
-        nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-        if nn < 1e-9:
-            return False
-        n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
-        p0, p1, p2 = p[k, 0], p[k, 1], p[k, 2]
-        r = (n0, n1, n2, p1 * n2 - p2 * n1, p2 * n0 - p0 * n2, p0 * n1 - p1 * n0)
-        normal[k, 0], normal[k, 1], normal[k, 2] = n0, n1, n2
-        vl = 0.0
-        b = 0.0
-        for i in range(6):
-            vl += r[i] * VA[k, i]
-            b += r[i] * VA[k, 6 + i]
-        for j in range(nv):
-            s = 0.0
-            for i in range(6):
-                s += r[i] * Jw[i, j]
-            jac[k, j] = s * S[k, j]
-        w0, w1, w2 = VA[k, 3], VA[k, 4], VA[k, 5]
-        vp0 = VA[k, 0] + (w1 * p2 - w2 * p1)
-        vp1 = VA[k, 1] + (w2 * p0 - w0 * p2)
-        vp2 = VA[k, 2] + (w0 * p1 - w1 * p0)
-        b += n0 * (w1 * vp2 - w2 * vp1) + n1 * (w2 * vp0 - w0 * vp2) + n2 * (w0 * vp1 - w1 * vp0)
-        vel[k] = vl
-        bias[k] = b
-    return True
-
-
-@_jit
-def obstacle_pairs(index, table, far, dist, p, Jw, dJw, S, qd, reach, normal, jac, vel, bias,
-                   active, VA, ok):
-    """The eq. 8 quantities of every pair of the obstacles ``index`` (rows of the stacked
-    buffers (K, P, ...) and of ``table``, the ObstacleBatch table: centre in 0:3, radius in 9)
-    in one call: the primitives' motion once (:func:`primitive_motion`), then each obstacle's
-    pairs (:func:`_pairs_of`), except where ``far[k]`` (the broad phase: every pair beyond
-    reach, all inactive); ``ok[i]`` False where obstacle index[i]'s centre is on a primitive."""
-    primitive_motion(S, qd, Jw, dJw, VA)
-    for i in range(index.shape[0]):
-        k = index[i]
-        if far[k]:
-            active[k, :] = False
-            ok[i] = True
-            continue
-        ok[i] = _pairs_of(table[k, 0:3], dist[k], p[k], Jw, S, VA, table[k, 9], reach,
-                          normal[k], jac[k], vel[k], bias[k], active[k])
 
 
 @_jit

@@ -118,6 +118,13 @@ class ControllerConfig(StartGateConfig, RobotParameters):
     lockstep: bool = parameter(True, "wait for the smoothed bounds of the current MPC step before "
                                "answering a state (docs/lockstep_protocol.md); false: answer at "
                                "once, only the first state waiting for the first bounds")
+    thread_priority: int = parameter(40, "real time (lockstep false): SCHED_FIFO priority (1-99) "
+                                     "of the node's thread and its middleware threads while it "
+                                     "spins, between the sim's (50, 49) and the smoother's (1): "
+                                     "every state is answered within its period while other "
+                                     "work shares the cores; not permitted or one CPU only: a "
+                                     "warning and the default scheduler; 0 = the default "
+                                     "scheduler", min=0, max=99)
     lockstep_wait_radii: bool = parameter(False, "in lockstep also wait for "
                                           "/constraints/smoothed_obstacle_radii (automatic once "
                                           "one was received)")

@@ -32,7 +32,8 @@ from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.models.robot_model import RobotModel
 from smooth_constraint_control.qp_support import fixed_order as fo
 
-from .bound_inputs import ObstacleBatch, ObstacleState
+from .bound_inputs import ObstacleState
+from .obstacle_batch import ObstacleBatch, why_not_gathered
 from .compiled_build import CompiledBuild, load_kernels, warm_up
 from .config import ControllerConfig
 from .constraints import (ContactForceBound, CoupledForceBound, EquationOfMotion, JointPositionLimit,
@@ -116,7 +117,6 @@ class WholeBodyController:
         self.velocity_limit = JointVelocityLimit(self.var, lim.qd_max, joints)
         self.torque_limit = TorqueLimit(self.var, lim.tau_max, joints)
         self.obstacle = ObstacleAvoidance(self.var, cfg.obstacle_ids, self.state.pair_names)
-        self._obstacle_row = {oid: k for k, oid in enumerate(cfg.obstacle_ids)}
         self.force_bound = ContactForceBound(self.var, cfg.contact_frames, normals, cfg.force_bound_ids)
         self.coupled_bound = CoupledForceBound(self.var, normals, cfg.coupled_bound_matrix,
                                                cfg.coupled_bound_ids)
@@ -215,7 +215,8 @@ class WholeBodyController:
     def _tick(self, t, q, qd, obstacles, force_limits, t0) -> TickResult:
         batch = self.state.gather(obstacles)
         if batch is None or not batch.finite():
-            return self.safe_command(_obstacle_problem(obstacles, self._obstacle_row), q, qd, t0=t0)
+            return self.safe_command(why_not_gathered(obstacles, self.config.obstacle_ids),
+                                     q, qd, t0=t0)
         if force_limits and not math.isfinite(sum(force_limits.values())) \
                 and not all(math.isfinite(v) for v in force_limits.values()):
             return self.safe_command("non-finite force limit", q, qd, t0=t0)
@@ -376,38 +377,3 @@ class WholeBodyController:
         return TickResult(tau=tau, qdd=None, forces=None, status=status, fallback="safe",
                           solve_time=solve_time, tick_time=time.perf_counter() - t0, iterations=0,
                           slack_max=0.0, active=[], min_distance={}, task_error=None, reason=reason)
-
-
-def _obstacle_problem(obstacles: dict, configured) -> str:
-    """Why the configured obstacles of a tick could not be gathered (ObstacleBatch.gather)."""
-    for oid, o in obstacles.items():
-        if oid not in configured:
-            continue
-        try:
-            shapes = [np.shape(getattr(o, name)) for name in ("centre", "velocity", "acceleration")]
-        except AttributeError as exc:
-            return f"obstacle '{oid}': {exc}"
-        if any(shape != (3,) for shape in shapes):
-            return f"obstacle '{oid}': centre, velocity and acceleration are not 3 numbers each"
-        try:
-            finite = _obstacle_finite(o)
-        except (TypeError, ValueError):
-            return f"obstacle '{oid}': its state is not numbers"
-        if not finite:
-            return f"non-finite state of obstacle '{oid}'"
-    return "obstacles not usable"
-
-
-def _obstacle_finite(o: ObstacleState) -> bool:
-    """Every number of an obstacle state finite (fast path: a finite sum of squares; else each
-    checked)."""
-    try:
-        c, v, a = o.centre, o.velocity, o.acceleration
-        total = c.dot(c) + v.dot(v) + a.dot(a) + o.radius + o.radius_rate
-        if math.isfinite(total):
-            return True
-    except (AttributeError, TypeError, ValueError):  # not arrays: the general check below
-        pass
-    return bool(np.all(np.isfinite(o.centre)) and np.all(np.isfinite(o.velocity))
-                and np.all(np.isfinite(o.acceleration)) and np.isfinite(o.radius)
-                and np.isfinite(o.radius_rate))

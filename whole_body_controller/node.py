@@ -41,7 +41,7 @@ from smooth_constraint_control.node_support.bound_codecs import force_codec, obs
 from smooth_constraint_control.node_support.command_codec import CommandCodec
 from smooth_constraint_control.node_support.graph import PublisherWatch
 from smooth_constraint_control.node_support.state_codecs import JointStateCodec, WrenchCodec
-from smooth_constraint_control.node_support.lifecycle import run_node
+from smooth_constraint_control.node_support.lifecycle import prioritised_spin, run_node
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 from smooth_constraint_control.node_support.start_gate import ReadersGate
 
@@ -244,8 +244,16 @@ class WholeBodyControllerNode(Node):
                                               level, message, values))
 
 
+def _priority(node: WholeBodyControllerNode) -> int:
+    """Real time: SCHED_FIFO ``thread_priority`` for the spin and the process's middleware
+    threads (node_support.realtime), so that a busy host does not take the controller's CPU
+    between a state and its command; in lockstep every state waits for its answer anyway."""
+    return 0 if node.config.lockstep else node.config.thread_priority
+
+
 def main(args=None) -> int:
-    return run_node(WholeBodyControllerNode, args, "whole_body_controller")
+    return run_node(WholeBodyControllerNode, args, "whole_body_controller",
+                    prioritised_spin(_priority))
 
 
 if __name__ == "__main__":

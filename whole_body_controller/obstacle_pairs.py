@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from smooth_constraint_control.qp_support import fixed_order as fo
 
@@ -59,6 +60,66 @@ def pair_quantities(Jw, S, activation_distance, c, dist, p_, res_k, V, Acc,
     active = dist - radius < activation_distance
     return ObstacleDistances(distance=dist, normal=n_, witness=p_, jacobian=jac, velocity=vel,
                              bias=bias, active=active)
+
+
+def mesh_pairs(state, centres: dict, radii: dict) -> dict[str, ObstacleDistances]:
+    """The pairs of a RobotState with meshes (the Panda): the bounding-sphere broad phase, then
+    coal per pair within reach (the others: infinite distance, inactive); {id: its pairs}."""
+    m, d, gm, gd = state.model, state.data, state.geom_model, state.geom_data
+    pin.updateGeometryPlacements(m, d, gm, gd)
+    present = {oid: np.asarray(c, float) for oid, c in centres.items() if oid in state._obstacle_geom}
+    for oid, c in present.items():
+        state._obstacle_oMg[oid].translation = c
+    # bounding-sphere broadphase (mesh pairs are expensive): primitive centres from the
+    # joint placements
+    H = np.array([X.homogeneous for X in d.oMi])[state._pair_joint]
+    centres_g = H[:, :3, 3] + np.einsum("kij,kj->ki", H[:, :3, :3], state._geom_offset)
+    Jw, dJw = d.J, d.dJ
+    qd = state.qd
+    P = len(state.pair_names)
+    obstacles = {}
+    for oid, c in present.items():
+        first = state._pairs[oid].start
+        lower = np.linalg.norm(centres_g - c, axis=1) - state._bound_radius
+        cand = np.flatnonzero(lower < state.activation_distance + radii.get(oid, 0.0))
+        res_k = [pin.computeDistance(gm, gd, first + int(k)) for k in cand]
+        dist = np.full(P, np.inf)
+        nrm = np.zeros((P, 3))
+        wit = np.zeros((P, 3))
+        jac = np.zeros((P, state.nv))
+        vel = np.zeros(P)
+        bias = np.zeros(P)
+        if len(cand):
+            dl = [r.min_distance for r in res_k]
+            p_ = np.array([r.getNearestPoint1() for r in res_k])
+            n_ = p_ - c
+            nn = np.sqrt(np.einsum("ij,ij->i", n_, n_))
+            inside = nn < 1e-9
+            if inside.any():  # the centre is on/inside a primitive: coal's normal (robot -> obstacle)
+                for i in np.flatnonzero(inside):
+                    n_[i] = -np.asarray(res_k[i].normal)
+                nn = np.where(inside, 1.0, nn)
+            n_ /= nn[:, None]
+            S = state._support[cand]
+            nv = state.nv
+            rows = np.hstack([n_, -np.einsum("ijk,pj,pk->pi", EPS, n_, p_)])  # [n; -(n x p)]
+            R = fo.matmul(rows, np.hstack([Jw, dJw]))
+            jk = R[:, :nv] * S                            # n^T J_p
+            # n^T J̇_p q̇ = [n; -(n x p)]^T J̇ S q̇ + n^T(ω x v_p)  (a_p formula above)
+            V = fo.matmul(S * qd, Jw.T)                   # (v at the world origin, ω) per primitive
+            w = V[:, 3:]
+            vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", EPS, w, p_)  # witness point velocity
+            bias[cand] = fo.matmul(R[:, nv:] * S, qd) + np.einsum("ijk,pi,pj,pk->p", EPS, n_, w, vp)
+            jac[cand] = jk
+            vel[cand] = fo.matmul(jk, qd)
+            dist[cand] = dl
+            nrm[cand] = n_
+            wit[cand] = p_
+        active = dist - radii.get(oid, 0.0) < state.activation_distance
+        obstacles[oid] = ObstacleDistances(
+            distance=dist, normal=nrm, witness=wit, jacobian=jac, velocity=vel, bias=bias,
+            active=active)
+    return obstacles
 
 
 def _levi_civita() -> np.ndarray:

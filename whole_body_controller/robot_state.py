@@ -50,9 +50,8 @@ from smooth_constraint_control.models.robot_model import RobotModel
 from smooth_constraint_control.qp_support import fixed_order as fo
 
 from . import native_update
-from .bound_inputs import WIDTH, ObstacleBatch
-from .obstacle_pairs import EPS as _EPS
-from .obstacle_pairs import PAIR_BUFFERS, ObstacleDistances, pair_quantities
+from .obstacle_batch import WIDTH, CentreOnly, ObstacleBatch
+from .obstacle_pairs import PAIR_BUFFERS, ObstacleDistances, mesh_pairs, pair_quantities
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _PRIMITIVES = (coal.Sphere, coal.Cylinder, coal.Capsule, coal.Box, coal.Ellipsoid, coal.Cone)
@@ -246,7 +245,7 @@ class RobotState:
         np.copyto(self.q_now, q)
         np.copyto(self.qd_now, qd)
         if batch is None and self.geom_model is not None and self.kernels is not None:
-            batch = self.gather({oid: _Centre(c, (obstacle_radii or {}).get(oid, 0.0))
+            batch = self.gather({oid: CentreOnly(c, (obstacle_radii or {}).get(oid, 0.0))
                                  for oid, c in (obstacle_centres or {}).items()})
             if batch is None:
                 raise ValueError("an obstacle centre or radius is not a number (3 for a centre)")
@@ -274,7 +273,7 @@ class RobotState:
                 self._update_distances_primitives(obstacle_centres or {}, obstacle_radii or {},
                                                   batch)
             else:
-                self._update_distances(obstacle_centres or {}, obstacle_radii or {})
+                self.obstacles = mesh_pairs(self, obstacle_centres or {}, obstacle_radii or {})
 
     def _update_distances_primitives(self, centres: dict[str, np.ndarray],
                                      radii: dict[str, float],
@@ -301,7 +300,7 @@ class RobotState:
             return
         pin.computeDistances(gm, gd)
         if batch is None:   # (the tick's batch holds the obstacles' full state: not rewritten)
-            batch = self.gather({oid: _Centre(c, radii.get(oid, 0.0)) for oid, c in present})
+            batch = self.gather({oid: CentreOnly(c, radii.get(oid, 0.0)) for oid, c in present})
         if self.kernels is not None:
             self._pairs_compiled(batch)
             return
@@ -377,75 +376,3 @@ class RobotState:
                     np.copyto(getattr(self._pair_views[oid], name), getattr(ref, name))
         views = self._pair_views
         self.obstacles = {oid: views[oid] for oid in batch.ids}
-
-    def _update_distances(self, centres: dict[str, np.ndarray], radii: dict[str, float]) -> None:
-        """The mesh path (the Panda): bounding-sphere broadphase, then coal per candidate pair."""
-        m, d, gm, gd = self.model, self.data, self.geom_model, self.geom_data
-        pin.updateGeometryPlacements(m, d, gm, gd)
-        present = {oid: np.asarray(c, float) for oid, c in centres.items() if oid in self._obstacle_geom}
-        for oid, c in present.items():
-            self._obstacle_oMg[oid].translation = c
-        # bounding-sphere broadphase (mesh pairs are expensive): primitive centres from the
-        # joint placements
-        H = np.array([X.homogeneous for X in d.oMi])[self._pair_joint]
-        centres_g = H[:, :3, 3] + np.einsum("kij,kj->ki", H[:, :3, :3], self._geom_offset)
-        Jw, dJw = d.J, d.dJ
-        qd = self.qd
-        P = len(self.pair_names)
-        self.obstacles = {}
-        for oid, c in present.items():
-            first = self._pairs[oid].start
-            lower = np.linalg.norm(centres_g - c, axis=1) - self._bound_radius
-            cand = np.flatnonzero(lower < self.activation_distance + radii.get(oid, 0.0))
-            res_k = [pin.computeDistance(gm, gd, first + int(k)) for k in cand]
-            dist = np.full(P, np.inf)
-            nrm = np.zeros((P, 3))
-            wit = np.zeros((P, 3))
-            jac = np.zeros((P, self.nv))
-            vel = np.zeros(P)
-            bias = np.zeros(P)
-            if len(cand):
-                dl = [r.min_distance for r in res_k]
-                p_ = np.array([r.getNearestPoint1() for r in res_k])
-                n_ = p_ - c
-                nn = np.sqrt(np.einsum("ij,ij->i", n_, n_))
-                inside = nn < 1e-9
-                if inside.any():  # the centre is on/inside a primitive: coal's normal (robot -> obstacle)
-                    for i in np.flatnonzero(inside):
-                        n_[i] = -np.asarray(res_k[i].normal)
-                    nn = np.where(inside, 1.0, nn)
-                n_ /= nn[:, None]
-                S = self._support[cand]
-                nv = self.nv
-                rows = np.hstack([n_, -np.einsum("ijk,pj,pk->pi", _EPS, n_, p_)])  # [n; -(n x p)]
-                R = fo.matmul(rows, np.hstack([Jw, dJw]))
-                jk = R[:, :nv] * S                            # n^T J_p
-                # n^T J̇_p q̇ = [n; -(n x p)]^T J̇ S q̇ + n^T(ω x v_p)  (a_p formula above)
-                V = fo.matmul(S * qd, Jw.T)                   # (v at the world origin, ω) per primitive
-                w = V[:, 3:]
-                vp = V[:, :3] + np.einsum("ijk,pj,pk->pi", _EPS, w, p_)  # witness point velocity
-                bias[cand] = fo.matmul(R[:, nv:] * S, qd) + np.einsum("ijk,pi,pj,pk->p", _EPS, n_, w, vp)
-                jac[cand] = jk
-                vel[cand] = fo.matmul(jk, qd)
-                dist[cand] = dl
-                nrm[cand] = n_
-                wit[cand] = p_
-            active = dist - radii.get(oid, 0.0) < self.activation_distance
-            self.obstacles[oid] = ObstacleDistances(
-                distance=dist, normal=nrm, witness=wit, jacobian=jac, velocity=vel, bias=bias,
-                active=active)
-
-
-class _Centre:
-    """An obstacle known by its centre and radius only (RobotState.update's dict arguments), in
-    the form ObstacleBatch.gather reads."""
-
-    __slots__ = ("centre", "velocity", "acceleration", "radius", "radius_rate")
-
-    def __init__(self, centre, radius: float):
-        self.centre, self.radius = centre, radius
-        self.velocity = self.acceleration = _ZERO3
-        self.radius_rate = 0.0
-
-
-_ZERO3 = np.zeros(3)

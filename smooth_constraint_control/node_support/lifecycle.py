@@ -25,6 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from smooth_constraint_control.contract.errors import ConfigError, ModelError
 
+from .realtime import RealtimePriority
 from .receive_loop import ReceiveLoop
 
 RCLError = _rclpy.RCLError
@@ -117,6 +118,17 @@ def spin_until_stopped(node: Node, stop: StopSignals, until: Callable[[], bool] 
         if own:
             loop.close()
     return 0
+
+
+def prioritised_spin(priority_of: Callable[[Node], int]):
+    """A ``spin`` for :func:`run_node`: :func:`spin_until_stopped` with the node's thread and its
+    process's middleware threads under SCHED_FIFO ``priority_of(node)`` (0: the default
+    scheduler; refused or one CPU: a warning, node_support.realtime)."""
+    def spin(node: Node, stop: StopSignals) -> int:
+        priority = priority_of(node)
+        with RealtimePriority(priority, node.get_logger(), middleware=priority):
+            return spin_until_stopped(node, stop)
+    return spin
 
 
 class CallerSpin:
