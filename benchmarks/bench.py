@@ -199,14 +199,6 @@ def executor_section(n: int) -> dict:
     return {kind: executor_roundtrip.measure(kind, n) for kind in ("single", "events")}
 
 
-def _bag_counts(bag: Path) -> dict[str, int]:
-    """{topic: message count} from the bag's metadata.yaml."""
-    from smooth_constraint_control.recording.metadata import read_metadata_yaml
-    info = read_metadata_yaml(bag)
-    return {t["topic_metadata"]["name"]: int(t["message_count"])
-            for t in info["topics_with_message_count"]}
-
-
 def ros_section(duration: float | None, composed: bool = False) -> dict:
     """E2 over ROS: ``run_system`` (recorder, smoother, controller, sim in lockstep), MPC on;
     four processes, or (``composed``) the four nodes in one process (system/container.py)."""
@@ -222,7 +214,7 @@ def ros_section(duration: float | None, composed: bool = False) -> dict:
                          duration=duration, composed=composed)
         wall_total = time.perf_counter() - t0
         summary = sim_summary(res.logs.get("sim_bridge") or res.logs["container"])
-        counts = _bag_counts(bag) if (bag / "metadata.yaml").exists() else {}
+        counts = system_rate.bag_counts(bag) if (bag / "metadata.yaml").exists() else {}
         logs_tail = {} if res.ok else {n: Path(p).read_text(errors="replace")[-1500:]
                                        for n, p in res.logs.items()}
     steps = int(summary.get("step", round(res.sim_time * 1000)))

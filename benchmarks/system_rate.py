@@ -4,9 +4,13 @@ drifting load hits each alike; medians and the spread.
 
 - lockstep real-time factor: the in-process loop; over ROS four processes with and without the
   recorder; the four nodes composed in one process (with the recorder);
-- real-time mode (four processes, also beside a CPU hog, and composed; with the recorder): the
-  share of overrun steps and of safe-hold steps (the sim's final summary), the stale-bounds
-  errors (the controller's log) and the factor;
+- real-time mode (four processes, composed, and the four processes beside 1, 2 and 3 CPU hogs
+  on ``e2_onto_tool.yaml``, the obstacle jumping onto the tool; with the recorder): the share of
+  overrun steps and of safe-hold steps (the sim's final summary), the steps the sim bridged
+  with the last command and those it held because none came (``command_reuse_steps``), the
+  commands per step in the bag, the stale-bounds errors (the controller's log), the minimum
+  distance from the arm to the real obstacle (from the bag, by the study's geometry) and the
+  factor;
 - the floor: ``floor_loop.py``, a bare MuJoCo process and a lean Pinocchio + DAQP process in
   lockstep, with rclpy's ``SingleThreadedExecutor`` and with the package's receive loop; for the
   real-time mode ``timer_floor.py``, a bare 1 kHz Python loop with 0.5 ms of work per period (no
@@ -44,43 +48,75 @@ LOCKSTEP = {   # name: (layout, recorder)
     "four_processes_no_recorder": ("processes", False),
     "composed": ("composed", True),
 }
-#: name: (layout, a CPU hog beside the run), with the recorder; the hog is one busy Python process
-#: at normal priority: the load of another job on the 2 cores, which the sim and the smoother
-#: (SCHED_FIFO 50 / 1) preempt and the controller and the recorder share a core with
-REALTIME = {"four_processes": ("processes", False), "composed": ("composed", False),
-            "four_processes_cpu_hog": ("processes", True)}
+#: name: (layout, CPU hogs beside the run, scenario), with the recorder; a hog is one busy
+#: Python process at normal priority: the load of other jobs on the 2 cores, which the sim, the
+#: controller and the smoother (SCHED_FIFO 50 / 40 / 1) preempt and the recorder shares a core with
+HOG_SCENARIO = "e2_onto_tool.yaml"
+REALTIME = {"four_processes": ("processes", 0, SCENARIO), "composed": ("composed", 0, SCENARIO),
+            **{f"{n}_cpu_hog{'s' if n > 1 else ''}": ("processes", n, HOG_SCENARIO)
+               for n in (0, 1, 2, 3)}}
 
 
 @contextlib.contextmanager
-def cpu_hog(on: bool = True):
-    """One busy process (``while True: pass``) at normal priority while the block runs."""
-    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if on else None
+def cpu_hog(n: int = 1):
+    """``n`` busy processes (``while True: pass``) at normal priority while the block runs."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(int(n))]
     try:
         yield
     finally:
-        if hog is not None:
+        for hog in hogs:
             hog.kill()
             hog.wait()
 
 
 def ros_run(duration: float, layout: str = "processes", recorder: bool = True,
-            mode: str = "lockstep", hog: bool = False) -> dict:
+            mode: str = "lockstep", hogs: int = 0, scenario: str = SCENARIO) -> dict:
     from smooth_constraint_control.system.launcher import run_system
-    with tempfile.TemporaryDirectory(prefix="system_rate_") as tmp, cpu_hog(hog):
-        res = run_system(SCENARIO, method=METHOD, bag=Path(tmp) / "bag" if recorder else None,
-                         duration=duration, layout=layout, mode=mode,
-                         log_dir=Path(tmp) / "logs")
+    with tempfile.TemporaryDirectory(prefix="system_rate_") as tmp:
+        with cpu_hog(hogs):
+            res = run_system(scenario, method=METHOD, bag=Path(tmp) / "bag" if recorder else None,
+                             duration=duration, layout=layout, mode=mode,
+                             log_dir=Path(tmp) / "logs")
         if not res.ok:
             raise RuntimeError(f"run failed: {res.returncodes} {res.problems}")
         sim_log = res.logs.get("sim_bridge") or res.logs["container"]
         summary = sim_summary(sim_log)
         controller_log = res.logs.get("whole_body_controller") or sim_log
         stale = Path(controller_log).read_text(errors="replace").count("stale (")
-    steps = int(summary.get("step", round(duration * 1000)))
-    return {"real_time_factor": res.real_time_factor,
-            "overrun_share": int(summary.get("overruns", 0)) / max(steps, 1),
-            "hold_share": int(summary.get("hold_steps", 0)) / max(steps, 1),
-            "stale_errors": stale}
+        steps = int(summary.get("step", round(duration * 1000)))
+        out = {"real_time_factor": res.real_time_factor,
+               "overrun_share": int(summary.get("overruns", 0)) / max(steps, 1),
+               "hold_share": int(summary.get("hold_steps", 0)) / max(steps, 1),
+               "reused_share": int(summary.get("reused_steps", 0)) / max(steps, 1),
+               "expired_share": int(summary.get("expired_steps", 0)) / max(steps, 1),
+               "stale_errors": stale}
+        if recorder and mode == "realtime":
+            out.update(bag_safety(Path(tmp) / "bag", scenario, duration, steps))
+    return out
+
+
+def bag_counts(bag: Path) -> dict[str, int]:
+    """{topic: message count} from the bag's metadata.yaml."""
+    from smooth_constraint_control.recording.metadata import read_metadata_yaml
+    return {t["topic_metadata"]["name"]: int(t["message_count"])
+            for t in read_metadata_yaml(bag)["topics_with_message_count"]}
+
+
+def bag_safety(bag: Path, scenario_file: str, duration: float, steps: int) -> dict:
+    """Commands per step and the minimum signed distance arm - real obstacle [m] of a run's bag
+    (the study's series and geometry, on the run's own parameters)."""
+    import numpy as np
+
+    from smooth_constraint_control.study.analysis import obstacle_distance
+    from smooth_constraint_control.study.series import from_bag
+    from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
+    counts = bag_counts(bag)
+    scenario = scenario_for_run(scenario_file, duration)
+    series = from_bag(bag, scenario)
+    distance = obstacle_distance(series, scenario, node_parameters(scenario, None, METHOD,
+                                                                   duration=duration))
+    return {"commands_per_step": counts.get("/effort_controller/commands", 0) / max(steps, 1),
+            "min_obstacle_distance_mm": 1000.0 * float(np.nanmin(distance))}
 
 
 def in_process_rate(duration: float) -> float:
@@ -118,8 +154,9 @@ def measure(duration: float = 3.0, repetitions: int = 3) -> dict:
         rates["in_process"].append(in_process_rate(duration))
         for name, (layout, recorder) in LOCKSTEP.items():
             rates[name].append(ros_run(duration, layout, recorder)["real_time_factor"])
-        for name, (layout, hog) in REALTIME.items():
-            realtime[name].append(ros_run(duration, layout, mode="realtime", hog=hog))
+        for name, (layout, hogs, scenario) in REALTIME.items():
+            realtime[name].append(ros_run(duration, layout, mode="realtime", hogs=hogs,
+                                          scenario=scenario))
         rates["floor_single_threaded"].append(_floor("single", duration))
         rates["floor_receive_loop"].append(_floor("waitset", duration))
         timer.append(timer_floor.measure(round(duration * 1000), FLOOR_BUSY)["overrun_share"])
@@ -141,11 +178,17 @@ def table(r: dict) -> str:
         lines.append(f"| {name.replace('_', ' ')} | {v['median']:.2f} ({v['min']:.2f}–{v['max']:.2f}) |")
     rt = r["realtime_mode"]
     names = list(rt)
-    lines += ["", "| real-time mode, + recorder, median (min–max) | "
+    lines += ["", f"Real time: E2 (`{SCENARIO}`), composed, and beside n CPU hogs "
+              f"(`{HOG_SCENARIO}`, the obstacle jumping onto the tool):", "",
+              "| real-time mode, + recorder, median (min–max) | "
               + " | ".join(n.replace("_", " ") for n in names) + " |",
               "|---" * (len(names) + 1) + "|"]
     for key, fmt in (("real_time_factor", "{:.2f}"), ("overrun_share", "{:.1%}"),
-                     ("hold_share", "{:.2%}"), ("stale_errors", "{:.0f}")):
+                     ("hold_share", "{:.2%}"), ("reused_share", "{:.2%}"),
+                     ("expired_share", "{:.2%}"), ("commands_per_step", "{:.4f}"),
+                     ("stale_errors", "{:.0f}"), ("min_obstacle_distance_mm", "{:+.1f}")):
+        if any(key not in rt[n] for n in names):
+            continue
         cells = [f"{fmt.format(rt[n][key]['median'])} ({fmt.format(rt[n][key]['min'])}–"
                  f"{fmt.format(rt[n][key]['max'])})" for n in names]
         lines.append(f"| {key.replace('_', ' ')} | " + " | ".join(cells) + " |")

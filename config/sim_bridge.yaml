@@ -38,6 +38,8 @@
     viewer: false
     # run length [sim s] instead of the scenario's; 0 = the scenario's (without one: until stopped); [0, 1e+06]
     duration: 0.0
+    # realtime mode: a step without a new command applies the last one again, for at most this many steps in a row (a command that came late); then the safe hold until one comes (a controller that lost its CPU: an old torque is not driven on into what moved since); counted as reused_steps / expired_steps, logged; [0, 100000]; live
+    command_reuse_steps: 5
     # take commands without the joints@<stamp> label (a ros2_control-style forward command client); false: refused and counted, so no other participant drives the arm; live
     accept_unlabelled_commands: false
     # a joint faster than this fraction of its URDF velocity limit puts the arm on the safe hold until every joint is below it again (the robot's own safety controller; counted, ERROR); 0 = off; [0, 10]; live

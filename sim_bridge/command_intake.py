@@ -9,7 +9,9 @@ refusals (docs/lockstep_protocol.md, docs/system.md "Reliability and security").
   (wrong length, NaN/inf) labelled t_k is the step's answer and unusable: the safe hold for the
   step; an invalid one that is not the answer is refused and counted, never applied.
 - Real time: the latest valid labelled command is applied; an invalid one gives the hold for the
-  step.
+  step. A step without a new one applies the last again for at most ``command_reuse_steps``
+  steps in a row, then the safe hold until a new one comes (:meth:`CommandIntake.reuse`; both
+  counted): a late command is bridged, a lost controller does not drive on an old torque.
 - A command applied beyond the effort limits is clamped by MuJoCo's actuator range; every one is
   counted (:meth:`CommandIntake.clamped`).
 - Velocity guard (:meth:`CommandIntake.over_speed`): while a joint is faster than
@@ -44,7 +46,7 @@ class Verdict(enum.Enum):
 
 class CommandIntake:
     def __init__(self, tau_max: np.ndarray, qd_max: np.ndarray, accept_unlabelled: bool = False,
-                 velocity_guard: float = 1.2):
+                 velocity_guard: float = 1.2, reuse_steps: int = 5):
         self._tau_max = np.asarray(tau_max, float)
         self._qd_max = np.asarray(qd_max, float)
         self._clamp_at = self._tau_max * (1 + 1e-9)
@@ -52,6 +54,9 @@ class CommandIntake:
         self.velocity_guard = velocity_guard
         self.stale = self.unexpected = self.unlabelled = self.refused = self.clamps = 0
         self.guard_steps = 0
+        self.reuse_steps = int(reuse_steps)
+        self.reused = self.expired = 0
+        self.age = 0     # steps since the last new command (real time)
 
     @property
     def tau_max(self) -> np.ndarray:
@@ -101,6 +106,21 @@ class CommandIntake:
             return Verdict.HOLD, cmd.error
         return Verdict.APPLY, ""
 
+    def reuse(self, fresh: bool) -> bool:
+        """Real time: may this step apply the latest command? A new one (``fresh``: received
+        since the previous step) always; the previous one again for at most ``reuse_steps``
+        steps in a row (counted: ``reused_steps``), then no (the safe hold until a new one:
+        ``expired_steps``)."""
+        if fresh:
+            self.age = 0
+            return True
+        self.age += 1
+        if self.age <= self.reuse_steps:
+            self.reused += 1
+            return True
+        self.expired += 1
+        return False
+
     def clamped(self, tau) -> str:
         """'' if τ is within the effort limits, else what is clamped (and it is counted)."""
         if tau is None:
@@ -130,4 +150,5 @@ class CommandIntake:
     def counts(self) -> dict[str, int]:
         return {"stale_commands": self.stale, "unexpected_commands": self.unexpected,
                 "unlabelled_commands": self.unlabelled, "refused_commands": self.refused,
-                "clamped_commands": self.clamps, "velocity_guard_steps": self.guard_steps}
+                "clamped_commands": self.clamps, "velocity_guard_steps": self.guard_steps,
+                "reused_steps": self.reused, "expired_steps": self.expired}

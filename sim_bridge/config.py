@@ -82,6 +82,13 @@ class SimBridgeConfig(StartGateConfig, RobotParameters):
                              "cannot be opened: a warning and no window")
     duration: float = parameter(0.0, "run length [sim s] instead of the scenario's; 0 = the "
                                 "scenario's (without one: until stopped)", min=0.0, max=1e6)
+    command_reuse_steps: int = parameter(5, "realtime mode: a step without a new command "
+                                         "applies the last one again, for at most this many "
+                                         "steps in a row (a command that came late); then the "
+                                         "safe hold until one comes (a controller that lost its "
+                                         "CPU: an old torque is not driven on into what moved "
+                                         "since); counted as reused_steps / expired_steps, "
+                                         "logged", min=0, max=100_000, live=True)
     accept_unlabelled_commands: bool = parameter(False, "take commands without the joints@<stamp> "
                                                  "label (a ros2_control-style forward command "
                                                  "client); false: refused and counted, so no other "

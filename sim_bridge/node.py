@@ -151,7 +151,8 @@ class SimBridgeNode(SimLoop, Node):
         self.create_timer(1.0, self._on_graph, clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._gate = self._start_gate()
         self.intake = CommandIntake(robot.limits.tau_max, robot.limits.qd_max,
-                                    cfg.accept_unlabelled_commands, cfg.velocity_guard)
+                                    cfg.accept_unlabelled_commands, cfg.velocity_guard,
+                                    cfg.command_reuse_steps)
         self._over_speed = ""
 
         self.overruns = 0
@@ -209,6 +210,7 @@ class SimBridgeNode(SimLoop, Node):
         self.world.settings = replace(self.world.settings, hold_damping=config.hold_damping)
         self.intake.accept_unlabelled = config.accept_unlabelled_commands
         self.intake.velocity_guard = config.velocity_guard
+        self.intake.reuse_steps = config.command_reuse_steps
         self._diag_every = max(1, round(config.diagnostics_period / self.scenario.dt))
 
     def _run(self) -> None:

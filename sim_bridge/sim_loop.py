@@ -118,7 +118,7 @@ class SimLoop:
         next_deadline = time.monotonic()
         while not w.done and not self._stop.is_set():
             self._publish_state(w.k)
-            rejected = None
+            rejected, fresh = None, False
             while True:
                 try:
                     cmd = self._inbox.get_nowait()
@@ -126,7 +126,7 @@ class SimLoop:
                     break
                 verdict, why = self.intake.realtime(cmd)
                 if verdict is Verdict.APPLY:
-                    latest = cmd.tau
+                    latest, fresh = cmd.tau, True
                     self._feed_watchdog()
                 elif verdict is Verdict.HOLD:
                     rejected = self._reject(cmd)
@@ -137,6 +137,12 @@ class SimLoop:
                     f"watchdog: no valid command for {wd.timeout} s: safe hold", throttle_duration_sec=1.0)
                 self._publish_diagnostics("watchdog engaged: safe hold")
             tau = rejected if rejected is not None else (None if wd.engaged else latest)
+            if tau is latest and latest is not None and not self.intake.reuse(fresh):
+                tau = None
+                self.get_logger().warning(
+                    f"no new command for {self.intake.age} steps (command_reuse_steps "
+                    f"{self.intake.reuse_steps}): safe hold until one comes "
+                    f"({self.intake.expired} steps so far)", throttle_duration_sec=1.0)
             self._step(tau)
             self._after_step()
             next_deadline += self.scenario.dt / self.config.real_time_factor

@@ -79,6 +79,7 @@ def test_peer_rows_against_the_controller_state():
     ctrl = WholeBodyController(robot, cfg)
     pb = peers.PeerProblem(robot, cfg, obs["obstacle_1"].radius)
     rng = np.random.default_rng(3)
+    within = 0
     for _ in range(5):
         q = peers.Q0 + rng.uniform(-0.2, 0.2, 7)
         qd = rng.uniform(-0.5, 0.5, 7)
@@ -86,6 +87,11 @@ def test_peer_rows_against_the_controller_state():
         pb.update(0.0, q, qd, obs["obstacle_1"])
         od = ctrl.state.obstacles["obstacle_1"]
         k = int(np.argmin(od.distance))
+        if pb.distance > cfg.obstacle_activation_distance:
+            # beyond every pair's reach: the broad phase's lower bound, the rows inactive
+            assert od.distance[k] - 0.05 <= pb.distance + 1e-12 and not od.active.any()
+            continue
+        within += 1
         assert pb.distance == pytest.approx(od.distance[k] - 0.05, abs=1e-9)
         assert np.allclose(pb.C[-1, :7], od.jacobian[k], atol=1e-9)
         dt = cfg.obstacle_dt
@@ -99,6 +105,7 @@ def test_peer_rows_against_the_controller_state():
         M = np.triu(M) + np.triu(M, 1).T
         assert np.allclose(pb.A[:, :7], M, atol=1e-9)
         assert np.allclose(-pb.b, pin.rnea(robot.model, d, q, qd, np.zeros(7)), atol=1e-9)
+    assert within >= 3
 
 
 def test_sim_step():

@@ -252,6 +252,38 @@ def test_realtime_mode_runs_free_and_holds_without_commands(lwr, tmp_path, spawn
     assert peer.clocks[-1] == pytest.approx(steps * DT, abs=1e-12)
 
 
+def test_realtime_a_lost_controller_s_last_torque_is_not_driven_on(lwr, tmp_path, spawn, peer):
+    """Real time, the watchdog far away (command_timeout 5 s): the commander pushes joint 1
+    (gravity + 2 N m) until t = 0.15 s, then falls silent. The last command is applied again
+    for command_reuse_steps (5) steps, then the safe hold until the end: joint 1 slows down
+    instead of being pushed on for the watchdog's 5 s (counted: reused 5, expired = the rest)."""
+    steps = 400
+    proc = spawn([SIM, "--ros-args", "-p", f"scenario_file:={_short_scenario(tmp_path, steps * DT)}",
+                  "-p", "mode:=realtime", "-p", "command_timeout:=5.0",
+                  "-p", "accept_unlabelled_commands:=true"])
+    g = _gravity(lwr)
+    push = np.array([2.0, 0, 0, 0, 0, 0, 0])
+    speed = {}
+    while proc.poll() is None:
+        try:
+            state = peer.next_state(timeout=0.5)
+        except queue.Empty:
+            continue
+        t = time_from_msg(state.header.stamp)
+        speed[round(t / DT)] = abs(state.velocity[0])
+        if t < 0.15:
+            peer.pub.publish(command_to_msg(g(state) + push, None))
+    assert proc.returncode == 0
+    assert wait_for(lambda: peer.diags and peer.diags[-1]["step"] == str(steps), 5.0)
+    last = peer.diags[-1]
+    assert last["watchdog_engagements"] == "0"
+    assert int(last["reused_steps"]) >= 5 and int(last["expired_steps"]) >= 150
+    assert last["velocity_guard_steps"] == "0" and int(last["hold_steps"]) == int(last["expired_steps"])
+    k_stop = max(k for k in speed if k * DT < 0.15)
+    late = [speed[k] for k in speed if k * DT > 0.3]
+    assert speed[k_stop] > 0.05 and max(late) < 0.5 * speed[k_stop], (speed[k_stop], max(late))
+
+
 def test_labelled_commands_beyond_the_limits_are_clamped_counted_and_guarded(lwr, tmp_path, spawn,
                                                                              peer):
     """A commander that knows the labels and asks 10^6 N m: MuJoCo clamps every command to the
