@@ -112,10 +112,13 @@ def bag_safety(bag: Path, scenario_file: str, duration: float, steps: int) -> di
     from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
     counts = bag_counts(bag)
     scenario = scenario_for_run(scenario_file, duration)
-    series = from_bag(bag, scenario)
+    series = from_bag(bag, scenario, every_state=True)
     distance = obstacle_distance(series, scenario, node_parameters(scenario, None, METHOD,
                                                                    duration=duration))
+    answered = np.isfinite(series.tau).all(axis=1)
     return {"commands_per_step": counts.get("/effort_controller/commands", 0) / max(steps, 1),
+            "answered_share": float(answered.mean()),
+            "recorded_state_share": len(series.t) / max(steps, 1),
             "min_obstacle_distance_mm": 1000.0 * float(np.nanmin(distance))}
 
 
@@ -185,7 +188,7 @@ def table(r: dict) -> str:
               "|---" * (len(names) + 1) + "|"]
     for key, fmt in (("real_time_factor", "{:.2f}"), ("overrun_share", "{:.1%}"),
                      ("hold_share", "{:.2%}"), ("reused_share", "{:.2%}"),
-                     ("expired_share", "{:.2%}"), ("commands_per_step", "{:.4f}"),
+                     ("expired_share", "{:.2%}"), ("commands_per_step", "{:.4f}"), ("answered_share", "{:.2%}"), ("recorded_state_share", "{:.2%}"),
                      ("stale_errors", "{:.0f}"), ("min_obstacle_distance_mm", "{:+.1f}")):
         if any(key not in rt[n] for n in names):
             continue

@@ -46,7 +46,7 @@ def test_real_time_beside_three_cpu_hogs_never_enters_the_obstacle(tmp_path):
             hog.wait()
     assert res.ok, (res.returncodes, res.problems)
     scenario = scenario_for_run(SCENARIO, DURATION)
-    series = from_bag(tmp_path / "bag", scenario)
+    series = from_bag(tmp_path / "bag", scenario, every_state=True)
     assert series.t[-1] >= DURATION - 0.01
     distance = obstacle_distance(series, scenario,
                                  node_parameters(scenario, None, METHOD, duration=DURATION))

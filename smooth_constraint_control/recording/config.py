@@ -36,6 +36,14 @@ class RecorderConfig(NodeConfig):
     qos_reliability: str = parameter("reliable", "Subscription reliability: reliable or best_effort "
                                      "(a reliable subscription does not match best-effort "
                                      "publishers)", choices=RELIABILITIES)
+    thread_priority: int = parameter(0, "SCHED_FIFO priority (1-99) of the recorder's thread "
+                                     "and its middleware threads while it records (the "
+                                     "system's real-time mode sets 1, beside the smoother and "
+                                     "below the sim and the controller: on a host whose other "
+                                     "work loads every core the bag still takes every "
+                                     "message); not permitted or one CPU only: a warning and "
+                                     "the default scheduler; 0 = the default scheduler",
+                                     min=0, max=99)
     drain_timeout: float = parameter(1.0, "After SIGINT/SIGTERM: max time [s] to keep writing "
                                      "messages already received (stops earlier once the topics "
                                      "are quiet for 0.2 s); with closing the bag the recorder "

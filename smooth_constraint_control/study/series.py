@@ -252,10 +252,13 @@ def _checked(convert):
     return wrapped
 
 
-def from_bag(bag_dir: str | Path, scenario: Scenario) -> RunSeries:
+def from_bag(bag_dir: str | Path, scenario: Scenario, *, every_state: bool = False) -> RunSeries:
     """The series of a recorded lockstep run of ``scenario`` (its dt, duration and the raw radii
     of its obstacles). Ticks at or after the scenario's end are dropped (the sim publishes its
-    final state once more); SeriesError if the commanded ticks are not contiguous."""
+    final state once more); SeriesError if the commanded ticks are not contiguous.
+    ``every_state``: a real-time run, where not every state has its command: the ticks are
+    those of the joint states in the bag (not necessarily contiguous: a recorder on a busy host
+    can miss some), τ NaN where no command answered one."""
     msgs = _read(Path(bag_dir))
     dt_ns = scenario.dt_ns
     n_joints = len(scenario.q0)
@@ -267,10 +270,15 @@ def from_bag(bag_dir: str | Path, scenario: Scenario) -> RunSeries:
     states = {_stamp_ns(m.header): m for _, m in msgs[topics.JOINT_STATES]}
     wrench = {_stamp_ns(m.header): m.wrench.force for _, m in msgs[topics.CONTACT_WRENCH]}
     end_ns = scenario.n_steps * dt_ns
-    ticks = sorted(k for k in cmd if k in states and k < end_ns and k % dt_ns == 0)
+    ticks = sorted(k for k in (states if every_state else cmd)
+                   if k in states and k < end_ns and k % dt_ns == 0)
     if not ticks:
         raise SeriesError(f"{bag_dir}: no tick with both a labelled command and a joint state")
-    grid = np.arange(ticks[0], ticks[-1] + dt_ns, dt_ns, dtype=np.int64)
+    if every_state:
+        missed = np.full(n_joints, np.nan)
+        cmd = {k: cmd.get(k, missed) for k in ticks}
+    grid = np.array(ticks, dtype=np.int64) if every_state else \
+        np.arange(ticks[0], ticks[-1] + dt_ns, dt_ns, dtype=np.int64)
     missing = len(grid) - len(ticks)
     if missing:
         raise SeriesError(f"{bag_dir}: {missing} ticks missing between t = {ticks[0] / NS:.3f} s "

@@ -164,10 +164,18 @@ def start_gate(nodes: Sequence[str]) -> list[str]:
     return entries
 
 
-def recorder_parameters(bag: str | Path, params: Sequence[str] = ()) -> dict[str, Any]:
-    """The recorder's parameters: ``output``, sim time, and ``name:=value`` items (checked
-    against its config; ``output`` is the bag's)."""
-    out: dict[str, Any] = {}
+#: the recorder's ``thread_priority`` in real-time mode (unless given): SCHED_FIFO 1 with the
+#: smoother, below the sim (50) and the controller (40); beside three CPU hogs at its default
+#: scheduler it missed half the states of a run
+REALTIME_RECORDER_PRIORITY = 1
+
+
+def recorder_parameters(bag: str | Path, params: Sequence[str] = (),
+                        mode: str = "lockstep") -> dict[str, Any]:
+    """The recorder's parameters: ``output``, sim time, in real-time mode its SCHED_FIFO
+    priority, and ``name:=value`` items (checked against its config; ``output`` is the bag's)."""
+    out: dict[str, Any] = {"thread_priority": REALTIME_RECORDER_PRIORITY} \
+        if mode == "realtime" else {}
     known = {s.name: s for s in RecorderConfig.specs()}
     for item in params:
         name, sep, raw = item.partition(":=")
@@ -195,7 +203,7 @@ def describe(scenario_file: str | Path | Scenario, *, method: str | None = None,
     over = node_overrides(scenario, sets or {}, method, duration=duration, mode=mode)
     nodes = []
     if bag:
-        nodes.append(NodeSpec(RECORDER, None, recorder_parameters(bag, recorder_params)))
+        nodes.append(NodeSpec(RECORDER, None, recorder_parameters(bag, recorder_params, mode)))
     elif recorder_params:
         raise ConfigError("recorder parameters without a bag: there is no recorder")
     names = [n.name for n in nodes] + [SMOOTHER, "whole_body_controller", SIM]
