@@ -69,6 +69,23 @@ def test_nan_in_obstacle_state_given_to_the_core(robot):
     assert res.fallback != "none"
 
 
+@pytest.mark.parametrize("centre, velocity, why", [
+    (np.array([0.5, 0.0]), np.zeros(3), "not 3 numbers"),          # one short
+    (np.array([0.5]), np.zeros(3), "not 3 numbers"),               # would broadcast into a row
+    (0.5, np.zeros(3), "not 3 numbers"),                           # a number, not a centre
+    (np.zeros(3), np.array([0.0, np.inf, 0.0]), "non-finite"),
+    (np.array(["a", "b", "c"]), np.zeros(3), "not numbers")])
+def test_an_obstacle_of_the_wrong_shape_or_kind_gives_the_safe_command(robot, centre, velocity, why):
+    """The core's own check of what a caller hands the tick (the runtime's messages are checked
+    before): the safe command, its reason naming the obstacle, never a row broadcast from one
+    number."""
+    rt = _runtime(robot)
+    bad = ObstacleState(centre, velocity, np.zeros(3), 0.05, 0.0)
+    res = rt.controller.tick(0.001, Q0, np.zeros(7), {"obstacle_1": bad})
+    _ok_torque(robot, res)
+    assert res.fallback == "safe" and "obstacle_1" in res.reason and why in res.reason, res.reason
+
+
 @pytest.mark.parametrize("case", ["nan", "unknown_id", "future", "past"])
 def test_bad_smoothed_obstacles_ignored(robot, case):
     rt = _runtime(robot)

@@ -26,10 +26,11 @@ class ObstacleBatch:
     obstacle (``obstacle_ids`` order; columns :data:`CENTRE` ... :data:`RADIUS_RATE`),
     ``present`` (K,) flags the rows given this tick, ``ids``/``index`` those obstacles in the
     order given (``rows``: the same as a numpy index, a slice when every obstacle is given in
-    the configured order, the common case: views instead of copies). The table is the RobotState's own buffer, which the native update, the pair
-    kernel and the compiled QP build read in place: one gather per tick (:meth:`gather`), then
-    whole arrays (a per-obstacle Python step costs µs, and tens of obstacles made those steps
-    most of the tick)."""
+    the configured order, the common case: views instead of copies). The table is the
+    RobotState's own buffer, which the native update, the pair kernel and the compiled QP
+    build read in place: one gather per tick (:meth:`gather`), then whole arrays (a
+    per-obstacle Python step costs µs, and tens of obstacles made those steps most of the
+    tick)."""
 
     __slots__ = ("ids", "index", "rows", "table", "present", "complete")
 
@@ -54,6 +55,8 @@ class ObstacleBatch:
         try:
             if K <= FEW:    # a row at a time (fewest numpy calls for a few obstacles, measured)
                 for k, o in zip(all_rows if complete else rows, states):
+                    if len(o.centre) != 3 or len(o.velocity) != 3 or len(o.acceleration) != 3:
+                        return None      # (a row's slice would broadcast one number)
                     row = table[k]
                     row[0:3], row[3:6], row[6:9] = o.centre, o.velocity, o.acceleration
                     row[9], row[10] = o.radius, o.radius_rate
