@@ -53,7 +53,7 @@ LOCKSTEP = {   # name: (layout, recorder)
 #: controller and the smoother (SCHED_FIFO 50 / 40 / 1) preempt and the recorder shares a core with
 HOG_SCENARIO = "e2_onto_tool.yaml"
 REALTIME = {"four_processes": ("processes", 0, SCENARIO), "composed": ("composed", 0, SCENARIO),
-            **{f"{n}_cpu_hog{'s' if n > 1 else ''}": ("processes", n, HOG_SCENARIO)
+            **{f"{n}_cpu_hog{'' if n == 1 else 's'}": ("processes", n, HOG_SCENARIO)
                for n in (0, 1, 2, 3)}}
 
 

@@ -106,20 +106,21 @@ class CommandIntake:
             return Verdict.HOLD, cmd.error
         return Verdict.APPLY, ""
 
-    def reuse(self, fresh: bool) -> bool:
-        """Real time: may this step apply the latest command? A new one (``fresh``: received
-        since the previous step) always; the previous one again for at most ``reuse_steps``
-        steps in a row (counted: ``reused_steps``), then no (the safe hold until a new one:
+    def reuse(self, fresh: bool, applying: bool) -> bool:
+        """Real time, called every step: may this step apply the latest command? A new one
+        (``fresh``: received since the previous step) always; an older one while it is at most
+        ``reuse_steps`` steps old, then no (the safe hold until a new one). The age counts every
+        step, whatever drove it (a held step does not make an old command young); ``applying``:
+        the step would apply the latest command, and is counted (``reused_steps`` /
         ``expired_steps``)."""
-        if fresh:
-            self.age = 0
-            return True
-        self.age += 1
-        if self.age <= self.reuse_steps:
-            self.reused += 1
-            return True
-        self.expired += 1
-        return False
+        self.age = 0 if fresh else self.age + 1
+        usable = self.age <= self.reuse_steps
+        if applying and not fresh:
+            if usable:
+                self.reused += 1
+            else:
+                self.expired += 1
+        return usable
 
     def clamped(self, tau) -> str:
         """'' if τ is within the effort limits, else what is clamped (and it is counted)."""

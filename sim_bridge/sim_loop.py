@@ -137,7 +137,8 @@ class SimLoop:
                     f"watchdog: no valid command for {wd.timeout} s: safe hold", throttle_duration_sec=1.0)
                 self._publish_diagnostics("watchdog engaged: safe hold")
             tau = rejected if rejected is not None else (None if wd.engaged else latest)
-            if tau is latest and latest is not None and not self.intake.reuse(fresh):
+            applying = tau is latest and latest is not None
+            if not self.intake.reuse(fresh, applying) and applying:
                 tau = None
                 self.get_logger().warning(
                     f"no new command for {self.intake.age} steps (command_reuse_steps "

@@ -171,3 +171,20 @@ def test_infeasible_qp_uses_slack(robot):
     assert res.fallback == "slack" and res.slack_max > 1e-3
     assert rt.controller.counters.slack_used == 1 and rt.controller.counters.hard_failures == 1
     assert any(i.key == "qp" for i in issues)
+
+
+def test_a_ragged_obstacle_among_many_is_refused_not_shifted(robot):
+    """Nine obstacles (the stacked path of ObstacleBatch.gather): one with a centre of two
+    numbers and a velocity of four. Their concatenation has the right length; the gather must
+    still refuse it (the velocity's first number never becomes the centre's z)."""
+    from whole_body_controller.controller import WholeBodyController
+    ids = [f"o{i}" for i in range(9)]
+    ctrl = WholeBodyController(robot, ControllerConfig(obstacle_ids=ids, obstacle_radii=[0.05] * 9))
+    far = {oid: ObstacleState(np.array([5.0, 5.0, 1.0 + i]), np.zeros(3), np.zeros(3), 0.05, 0.0)
+           for i, oid in enumerate(ids)}
+    assert ctrl.tick(0.0, Q0, np.zeros(7), far).fallback == "none"
+    far["o0"] = ObstacleState(np.array([5.0, 5.0]), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3),
+                              0.05, 0.0)
+    res = ctrl.tick(0.001, Q0, np.zeros(7), far)
+    _ok_torque(robot, res)
+    assert res.fallback == "safe" and "'o0'" in res.reason and "not 3 numbers" in res.reason

@@ -72,3 +72,18 @@ def test_safe_hold_stops_the_arm_and_releases(lwr):
     assert np.ptp(qs, axis=0).max() < 1e-4  # and it stays there
     assert wd.engagements == 1 and wd.releases == 1 and not wd.engaged
     assert w.hold_steps == pytest.approx(850, abs=2)  # 0.35 s … 1.2 s
+
+
+def test_a_command_ages_on_held_steps_too():
+    """command_reuse_steps counts steps, whatever drove them: a valid command followed by steps
+    held for rejected commands is not applied again once it is older than the limit, and a new
+    one always is (sim_loop asks every step)."""
+    from sim_bridge.command_intake import CommandIntake
+    intake = CommandIntake(np.ones(7), np.ones(7), reuse_steps=3)
+    assert intake.reuse(True, True)                       # a new command, applied
+    for _ in range(5):                                    # held: a rejected command each step
+        intake.reuse(False, False)
+    assert not intake.reuse(False, True) and intake.expired == 1 and intake.reused == 0
+    assert intake.reuse(True, True) and intake.age == 0
+    assert [intake.reuse(False, True) for _ in range(4)] == [True, True, True, False]
+    assert (intake.reused, intake.expired) == (3, 2)

@@ -72,7 +72,9 @@ def obstacle_pairs(index, table, far, dist, p, Jw, dJw, S, qd, reach, normal, ja
     buffers (K, P, ...) and of ``table``, the ObstacleBatch table: centre in 0:3, radius in 9)
     in one call: the primitives' motion once (:func:`primitive_motion`), then each obstacle's
     pairs (:func:`_pairs_of`), except where ``far[k]`` (the broad phase: every pair beyond
-    reach, all inactive); ``ok[i]`` False where obstacle index[i]'s centre is on a primitive."""
+    reach, all inactive; its normal, Jacobian, velocity and bias rows are left as they were,
+    finite, and bind nothing: the QP's inactive rows have no finite bound); ``ok[i]`` False
+    where obstacle index[i]'s centre is on a primitive."""
     primitive_motion(S, qd, Jw, dJw, VA)
     for i in range(index.shape[0]):
         k = index[i]

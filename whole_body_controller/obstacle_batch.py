@@ -60,10 +60,13 @@ class ObstacleBatch:
                     row = table[k]
                     row[0:3], row[3:6], row[6:9] = o.centre, o.velocity, o.acceleration
                     row[9], row[10] = o.radius, o.radius_rate
-            else:           # (concatenate: the cheapest stacking of many small arrays, measured)
-                table[rows, 0:9] = np.concatenate(
-                    [v for o in states for v in (o.centre, o.velocity, o.acceleration)],
-                    dtype=float).reshape(K, 9)
+            else:           # (one array per column group: a ragged one raises, never shifts)
+                for columns, name in ((CENTRE, "centre"), (VELOCITY, "velocity"),
+                                      (ACCELERATION, "acceleration")):
+                    block = np.array([getattr(o, name) for o in states], dtype=float)
+                    if block.shape != (K, 3):
+                        return None
+                    table[rows, columns] = block
                 table[rows, 9] = [o.radius for o in states]
                 table[rows, 10] = [o.radius_rate for o in states]
         except (TypeError, ValueError, AttributeError):

@@ -273,7 +273,8 @@ def from_bag(bag_dir: str | Path, scenario: Scenario, *, every_state: bool = Fal
     ticks = sorted(k for k in (states if every_state else cmd)
                    if k in states and k < end_ns and k % dt_ns == 0)
     if not ticks:
-        raise SeriesError(f"{bag_dir}: no tick with both a labelled command and a joint state")
+        raise SeriesError(f"{bag_dir}: no tick with a joint state" if every_state else
+                          f"{bag_dir}: no tick with both a labelled command and a joint state")
     if every_state:
         missed = np.full(n_joints, np.nan)
         cmd = {k: cmd.get(k, missed) for k in ticks}
