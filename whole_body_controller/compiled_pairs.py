@@ -74,8 +74,9 @@ def obstacle_pairs(index, table, far, dist, p, Jw, dJw, S, qd, reach, normal, ja
     pairs (:func:`_pairs_of`), except where ``far[k]`` (the broad phase: every pair beyond
     reach, all inactive; its normal, Jacobian, velocity and bias rows are left as they were,
     finite, and bind nothing: the QP's inactive rows have no finite bound); ``ok[i]`` False
-    where obstacle index[i]'s centre is on a primitive."""
+    where obstacle index[i]'s centre is on a primitive; returns whether every ``ok`` is true."""
     primitive_motion(S, qd, Jw, dJw, VA)
+    all_ok = True
     for i in range(index.shape[0]):
         k = index[i]
         if far[k]:
@@ -84,3 +85,5 @@ def obstacle_pairs(index, table, far, dist, p, Jw, dJw, S, qd, reach, normal, ja
             continue
         ok[i] = _pairs_of(table[k, 0:3], dist[k], p[k], Jw, S, VA, table[k, 9], reach,
                           normal[k], jac[k], vel[k], bias[k], active[k])
+        all_ok = all_ok and ok[i]
+    return all_ok

@@ -54,7 +54,7 @@ class ObstacleBatch:
         rows = slice(None) if complete else np.array([row_of[oid] for oid in ids], np.int64)
         try:
             if K <= FEW:    # a row at a time (fewest numpy calls for a few obstacles, measured)
-                for k, o in zip(all_rows if complete else rows, states):
+                for k, o in zip(range(K) if complete else rows.tolist(), states):
                     if len(o.centre) != 3 or len(o.velocity) != 3 or len(o.acceleration) != 3:
                         return None      # (a row's slice would broadcast one number)
                     row = table[k]

@@ -360,11 +360,11 @@ class RobotState:
         J, dJ = self.J_world, self.dJ_world     # data.J, data.dJ (each attribute read: a new view)
         S, qd, index = self._support_f, self.qd, batch.index
         ok = self._batch_ok[:len(index)]
-        self.kernels.obstacle_pairs(index, batch.table, far, self.pair_distance,
-                                    self.pair_witness, J, dJ, S, qd, self.activation_distance,
-                                    self.pair_normal, self.pair_jacobian, self.pair_velocity,
-                                    self.pair_bias, self.pair_active, self._motion, ok)
-        if not ok.all():     # a centre on a primitive: the reference (coal's normal)
+        all_ok = self.kernels.obstacle_pairs(
+            index, batch.table, far, self.pair_distance, self.pair_witness, J, dJ, S, qd,
+            self.activation_distance, self.pair_normal, self.pair_jacobian, self.pair_velocity,
+            self.pair_bias, self.pair_active, self._motion, ok)
+        if not all_ok:       # a centre on a primitive: the reference (coal's normal)
             for i in np.flatnonzero(~ok):
                 oid, k = batch.ids[i], index[i]
                 U = S * qd
