@@ -52,6 +52,9 @@ LOCKSTEP = {   # name: (layout, recorder)
 #: Python process at normal priority: the load of other jobs on the 2 cores, which the sim, the
 #: controller and the smoother (SCHED_FIFO 50 / 40 / 1) preempt and the recorder shares a core with
 HOG_SCENARIO = "e2_onto_tool.yaml"
+#: the hog rows run at least this long [sim s]: past the obstacle's jump at 3.8 s (a 3 s run
+#: never meets the obstacle: its minimum distance says nothing)
+HOG_DURATION = 4.6
 REALTIME = {"four_processes": ("processes", 0, SCENARIO), "composed": ("composed", 0, SCENARIO),
             **{f"{n}_cpu_hog{'' if n == 1 else 's'}": ("processes", n, HOG_SCENARIO)
                for n in (0, 1, 2, 3)}}
@@ -158,7 +161,8 @@ def measure(duration: float = 3.0, repetitions: int = 3) -> dict:
         for name, (layout, recorder) in LOCKSTEP.items():
             rates[name].append(ros_run(duration, layout, recorder)["real_time_factor"])
         for name, (layout, hogs, scenario) in REALTIME.items():
-            realtime[name].append(ros_run(duration, layout, mode="realtime", hogs=hogs,
+            run_for = max(duration, HOG_DURATION) if scenario == HOG_SCENARIO else duration
+            realtime[name].append(ros_run(run_for, layout, mode="realtime", hogs=hogs,
                                           scenario=scenario))
         rates["floor_single_threaded"].append(_floor("single", duration))
         rates["floor_receive_loop"].append(_floor("waitset", duration))
@@ -182,7 +186,8 @@ def table(r: dict) -> str:
     rt = r["realtime_mode"]
     names = list(rt)
     lines += ["", f"Real time: E2 (`{SCENARIO}`), composed, and beside n CPU hogs "
-              f"(`{HOG_SCENARIO}`, the obstacle jumping onto the tool):", "",
+              f"(`{HOG_SCENARIO}`, the obstacle jumping onto the tool at 3.8 s; runs of at "
+              f"least {HOG_DURATION:g} s from the next bench on):", "",
               "| real-time mode, + recorder, median (min–max) | "
               + " | ".join(n.replace("_", " ") for n in names) + " |",
               "|---" * (len(names) + 1) + "|"]
