@@ -187,7 +187,7 @@ def table(r: dict) -> str:
     names = list(rt)
     lines += ["", f"Real time: E2 (`{SCENARIO}`), composed, and beside n CPU hogs "
               f"(`{HOG_SCENARIO}`, the obstacle jumping onto the tool at 3.8 s; runs of at "
-              f"least {HOG_DURATION:g} s from the next bench on):", "",
+              f"least {HOG_DURATION:g} s):", "",
               "| real-time mode, + recorder, median (min–max) | "
               + " | ".join(n.replace("_", " ") for n in names) + " |",
               "|---" * (len(names) + 1) + "|"]
