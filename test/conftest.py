@@ -141,3 +141,15 @@ def wait_for(predicate, timeout: float, period: float = 0.05):
         if value or time.monotonic() > deadline:
             return value
         time.sleep(period)
+
+
+def fifo_permitted() -> bool:
+    """This process may take SCHED_FIFO (and has the two CPUs RealtimePriority asks for before
+    it does): where not, the real-time tests skip, the host would be what they measure."""
+    try:
+        before = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, before[0], before[1])
+    except (PermissionError, AttributeError):
+        return False
+    return len(os.sched_getaffinity(0)) >= 2

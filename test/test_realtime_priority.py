@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import fifo_permitted
+
 rclpy = pytest.importorskip("rclpy")
 
 from smooth_constraint_control.node_support.realtime import (CPU_DMA_LATENCY, CpuLatency,  # noqa: E402
@@ -191,11 +193,8 @@ def test_a_node_spins_under_its_thread_priority_in_real_time_only(monkeypatch, w
     if expected == 0:
         assert mine == before
         return
-    try:                        # where the host refuses SCHED_FIFO: a warning, nothing raised
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-        os.sched_setscheduler(0, before[0], os.sched_param(before[1]))
-    except PermissionError:
-        pytest.skip("SCHED_FIFO not permitted here")
+    if not fifo_permitted():    # where the host refuses it: a warning, nothing raised
+        pytest.skip("SCHED_FIFO not permitted here, or one CPU")
     assert mine == (os.SCHED_FIFO, expected)
     assert (os.SCHED_FIFO, expected) in others.values()             # a middleware thread too
 

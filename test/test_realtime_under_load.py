@@ -9,13 +9,13 @@ not negative. Skipped where the host refuses SCHED_FIFO (the run would measure t
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
+from conftest import fifo_permitted
 from smooth_constraint_control.study.analysis import obstacle_distance
 from smooth_constraint_control.study.series import from_bag
 from smooth_constraint_control.system.launcher import run_system
@@ -24,17 +24,7 @@ from smooth_constraint_control.system.run_config import node_parameters, scenari
 SCENARIO, METHOD, DURATION = "e2_onto_tool.yaml", "mpc_dynamic", 4.6
 
 
-def _fifo_permitted() -> bool:
-    try:
-        before = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-        os.sched_setscheduler(0, before[0], before[1])
-        return len(os.sched_getaffinity(0)) >= 2
-    except (PermissionError, AttributeError):
-        return False
-
-
-@pytest.mark.skipif(not _fifo_permitted(), reason="SCHED_FIFO not permitted, or one CPU")
+@pytest.mark.skipif(not fifo_permitted(), reason="SCHED_FIFO not permitted, or one CPU")
 def test_real_time_beside_three_cpu_hogs_never_enters_the_obstacle(tmp_path):
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(3)]
     try:

@@ -46,7 +46,7 @@ def warm_up(controller_class, robot, cfg) -> bool:
     nv, far = robot.nv, np.full(3, 1e3)
     cfg = cfg.replace(obstacle_ids=("warm_up",), obstacle_radii=(0.05,))
     # a writable centre, and a read-only one (the runtime's: rows of SmoothedObstacles.at's
-    # arrays, copied into the pair kernel's own centres): no kernel left to compile in a real tick
+    # arrays, copied into the RobotState's obstacle table): no kernel left to compile in a tick
     fixed = far.copy()
     fixed.setflags(write=False)
     ctrl = controller_class(robot, cfg, compiled=True)

@@ -5,8 +5,8 @@ one C call: the optional extension ``whole_body_controller._model_update``
 It calls the same Pinocchio and coal functions as the Python path (``computeAllTerms`` with M
 symmetrised as the binding does, each frame's placement, LOCAL_WORLD_ALIGNED Jacobian, velocity
 and classical acceleration, the geometry placements, then per present obstacle the broad phase
-and ``computeDistance`` for the pairs it keeps, their distances and robot witness points) on the state's own Pinocchio objects and into
-its own buffers: the same numbers bit for bit (test_native_model_update.py), without the ~20
+and ``computeDistance`` for the pairs it keeps, their distances and robot witness points) on the
+state's own Pinocchio objects and into its own buffers: the same numbers bit for bit (test_native_model_update.py), without the ~20
 binding calls and the per-pair result reads of the Python path (benchmarks/controller_tick.py).
 The eq. 8 pair quantities stay with the compiled kernel (:mod:`.compiled`). Without the
 extension (:func:`available` is False) every tick takes the Python path.

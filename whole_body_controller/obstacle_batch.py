@@ -1,7 +1,7 @@
 """The obstacles of one tick as one table (:class:`ObstacleBatch`): gathered once from the
-``{id: ObstacleState}`` of the tick into the RobotState's buffer, which the native update, the
-compiled pair kernel and the compiled QP build read in place; why a tick's obstacles could not
-be gathered (:func:`why_not_gathered`, the safe command's reason)."""
+``{id: ObstacleState}`` of the tick into the RobotState's buffer, which the native update and
+the compiled pair kernel read in place (the compiled QP build copies it whole); why a tick's
+obstacles could not be gathered (:func:`why_not_gathered`, the safe command's reason)."""
 
 from __future__ import annotations
 
@@ -27,10 +27,10 @@ class ObstacleBatch:
     ``present`` (K,) flags the rows given this tick, ``ids``/``index`` those obstacles in the
     order given (``rows``: the same as a numpy index, a slice when every obstacle is given in
     the configured order, the common case: views instead of copies). The table is the
-    RobotState's own buffer, which the native update, the pair kernel and the compiled QP
-    build read in place: one gather per tick (:meth:`gather`), then whole arrays (a
-    per-obstacle Python step costs µs, and tens of obstacles made those steps most of the
-    tick)."""
+    RobotState's own buffer, which the native update and the pair kernel read in place and the
+    compiled QP build copies whole into its workspace: one gather per tick (:meth:`gather`),
+    then whole arrays (a per-obstacle Python step costs µs, and tens of obstacles made those
+    steps most of the tick)."""
 
     __slots__ = ("ids", "index", "rows", "table", "present", "complete")
 

@@ -62,6 +62,15 @@ def pair_quantities(Jw, S, activation_distance, c, dist, p_, res_k, V, Acc,
                              bias=bias, active=active)
 
 
+def bound_lower(centres_p: np.ndarray, centres: np.ndarray, bound_radius: np.ndarray) -> np.ndarray:
+    """(K, P) broad-phase lower bounds ‖centre_p - c_k‖ - R_p on the distance from primitive p
+    (its bounding sphere: centre_p (P, 3), R_p (P,)) to obstacle centre c_k (K, 3), written
+    term by term as the native update's C++ computes it (the same bits)."""
+    gap = centres_p[None, :, :] - centres[:, None, :]
+    dx, dy, dz = gap[..., 0], gap[..., 1], gap[..., 2]
+    return np.sqrt(dx * dx + dy * dy + dz * dz) - bound_radius
+
+
 def mesh_pairs(state, centres: dict, radii: dict) -> dict[str, ObstacleDistances]:
     """The pairs of a RobotState with meshes (the Panda): the bounding-sphere broad phase, then
     coal per pair within reach (the others: infinite distance, inactive); {id: its pairs}."""
@@ -74,14 +83,15 @@ def mesh_pairs(state, centres: dict, radii: dict) -> dict[str, ObstacleDistances
     # joint placements
     H = np.array([X.homogeneous for X in d.oMi])[state._pair_joint]
     centres_g = H[:, :3, 3] + np.einsum("kij,kj->ki", H[:, :3, :3], state._geom_offset)
+    lower = bound_lower(centres_g, np.array(list(present.values())).reshape(-1, 3),
+                        state._bound_radius)
     Jw, dJw = d.J, d.dJ
     qd = state.qd
     P = len(state.pair_names)
     obstacles = {}
-    for oid, c in present.items():
+    for i, (oid, c) in enumerate(present.items()):
         first = state._pairs[oid].start
-        lower = np.linalg.norm(centres_g - c, axis=1) - state._bound_radius
-        cand = np.flatnonzero(lower < state.activation_distance + radii.get(oid, 0.0))
+        cand = np.flatnonzero(lower[i] < state.activation_distance + radii.get(oid, 0.0))
         res_k = [pin.computeDistance(gm, gd, first + int(k)) for k in cand]
         dist = np.full(P, np.inf)
         nrm = np.zeros((P, 3))

@@ -51,7 +51,8 @@ from smooth_constraint_control.qp_support import fixed_order as fo
 
 from . import native_update
 from .obstacle_batch import WIDTH, CentreOnly, ObstacleBatch
-from .obstacle_pairs import PAIR_BUFFERS, ObstacleDistances, mesh_pairs, pair_quantities
+from .obstacle_pairs import (PAIR_BUFFERS, ObstacleDistances, bound_lower, mesh_pairs,
+                             pair_quantities)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _PRIMITIVES = (coal.Sphere, coal.Cylinder, coal.Capsule, coal.Box, coal.Ellipsoid, coal.Cone)
@@ -326,9 +327,7 @@ class RobotState:
         (P, 3)). The Python path computes every pair and overwrites the skipped ones."""
         oMg = self.geom_data.oMg
         at = np.array([oMg[int(g)].translation for g in self._pair_geoms]).reshape(-1, 3)
-        gap = at[None, :, :] - batch.centre[:, None, :]
-        dx, dy, dz = gap[..., 0], gap[..., 1], gap[..., 2]
-        lower = np.sqrt(dx * dx + dy * dy + dz * dz) - self._bound_radius   # (the C++ order)
+        lower = bound_lower(at, batch.centre, self._bound_radius)
         return lower > (batch.radius + self.activation_distance)[:, None], lower, at
 
     def _pairs_numpy(self, c, dist, p_, res_k, V, Acc, radius) -> ObstacleDistances:

@@ -120,14 +120,13 @@ def spin_until_stopped(node: Node, stop: StopSignals, until: Callable[[], bool] 
     return 0
 
 
-def prioritised_spin(priority_of: Callable[[Node], int], middleware: bool = True):
-    """A ``spin`` for :func:`run_node`: :func:`spin_until_stopped` with the node's thread (and,
-    with ``middleware``, its process's middleware threads) under SCHED_FIFO ``priority_of(node)``
-    (0: the default scheduler; refused or one CPU: a warning, node_support.realtime)."""
+def prioritised_spin(priority_of: Callable[[Node], int]):
+    """A ``spin`` for :func:`run_node`: :func:`spin_until_stopped` with the node's thread and its
+    process's middleware threads under SCHED_FIFO ``priority_of(node)`` (0: the default
+    scheduler; refused or one CPU: a warning, node_support.realtime)."""
     def spin(node: Node, stop: StopSignals) -> int:
         priority = priority_of(node)
-        with RealtimePriority(priority, node.get_logger(),
-                              middleware=priority if middleware else 0):
+        with RealtimePriority(priority, node.get_logger(), middleware=priority):
             return spin_until_stopped(node, stop)
     return spin
 
