@@ -112,12 +112,12 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "constraint_smoother = constraint_smoother.node:main",
-            "whole_body_controller = whole_body_controller.node:main",
-            "sim_bridge = sim_bridge.node:main",
-            "recorder = smooth_constraint_control.recording.recorder_node:main",
-            "system_container = smooth_constraint_control.system.container:main",
-            "bag_player = smooth_constraint_control.recording.player_node:main",
+            "constraint_smoother = smooth_constraint_control.system.entry:constraint_smoother",
+            "whole_body_controller = smooth_constraint_control.system.entry:whole_body_controller",
+            "sim_bridge = smooth_constraint_control.system.entry:sim_bridge",
+            "recorder = smooth_constraint_control.system.entry:recorder",
+            "system_container = smooth_constraint_control.system.entry:system_container",
+            "bag_player = smooth_constraint_control.system.entry:bag_player",
         ],
     },
 )

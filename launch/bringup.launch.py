@@ -76,7 +76,7 @@ def _system(context):
     from smooth_constraint_control.system.description import (SIM, describe, process_groups,
                                                               resolve_layout)
     from smooth_constraint_control.system.launcher import param_files
-    from smooth_constraint_control.system.processes import container_arguments
+    from smooth_constraint_control.system.processes import BLOCK_STOP_SIGNALS, container_arguments
     from smooth_constraint_control.system.run_config import parse_sets
 
     def arg(name):
@@ -98,6 +98,11 @@ def _system(context):
     groups = process_groups(system.names, resolve_layout(
         arg("layout"), composed=arg("composed").lower() in ("true", "1", "yes")))
     share = get_package_share_directory(PACKAGE)
+    # each node's process starts with SIGINT and SIGTERM held until its own handlers are in
+    # (node_support.stop_signals): a Ctrl-C during its start is a clean stop, never a Python
+    # start-up traceback. A user's --launch-prefix replaces it (launch applies one prefix).
+    prefix = {} if context.launch_configurations.get("launch-prefix") else {
+        "prefix": " ".join(BLOCK_STOP_SIGNALS)}
     actions = [SetEnvironmentVariable(k, v) for k, v in profile_settings(os.environ).items()]
     for group in groups:
         # the process's own variables (the sim's in real time: description.REALTIME_SIM_ENV)
@@ -108,7 +113,9 @@ def _system(context):
             folder = tempfile.mkdtemp(prefix="scc_launch_")
             files = param_files(system, Path(folder))
             node = Node(package=PACKAGE, executable=CONTAINER_EXECUTABLE, output="screen",
-                        arguments=container_arguments({n: files[n] for n in group.nodes}), **own)
+                        exec_name=CONTAINER_EXECUTABLE,
+                        arguments=container_arguments({n: files[n] for n in group.nodes}),
+                        **own, **prefix)
             actions.append(RegisterEventHandler(OnShutdown(
                 on_shutdown=lambda event, context, f=folder: shutil.rmtree(f, ignore_errors=True))))
         else:
@@ -116,7 +123,7 @@ def _system(context):
             params = [os.path.join(share, "config", spec.config)] if spec.config else []
             params.append({k: _plain(v) for k, v in spec.parameters.items()})
             node = Node(package=PACKAGE, executable=spec.name, name=spec.name, output="screen",
-                        parameters=params, **own)
+                        exec_name=spec.name, parameters=params, **own, **prefix)
         ends = SIM in group.nodes        # the sim's process: its end is the scenario's
         actions += [node, RegisterEventHandler(OnProcessExit(
             target_action=node, on_exit=_on_exit(group.name, group.name if ends else SIM)))]

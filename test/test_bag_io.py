@@ -226,6 +226,23 @@ def test_writer_refuses_bad_use(tmp_path):
     check_metadata(tmp_path / "c", {"/joint_states": []})
 
 
+def test_a_bag_without_a_message_is_not_kept(tmp_path):
+    """remove_if_empty (the recorder's close): no message, no bag (the folder too, if the writer
+    made it; a user's empty folder stays empty); one message, the bag as closed."""
+    made = writer.BagWriter(tmp_path / "runs" / "a")
+    made.add_topic("/joint_states", "sensor_msgs/msg/JointState")     # a topic, no message
+    assert made.remove_if_empty() and not (tmp_path / "runs" / "a").exists()
+    assert (tmp_path / "runs").is_dir()                                # only the bag's folder
+    (tmp_path / "mine").mkdir()
+    assert writer.BagWriter(tmp_path / "mine").remove_if_empty()
+    assert (tmp_path / "mine").is_dir() and not any((tmp_path / "mine").iterdir())
+    kept = writer.BagWriter(tmp_path / "b")
+    kept.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    kept.write("/clock", 5, b"\x00\x01\x00\x00" + bytes(8))
+    assert not kept.remove_if_empty()
+    assert metadata.read_metadata_yaml(tmp_path / "b")["message_count"] == 1
+
+
 def test_qos_yaml_round_trip_and_bad_input():
     q = (metadata.QosProfile("keep_all", 0, "best_effort", "transient_local", (1, 2), (3, 4),
                            "manual_by_topic", metadata.INFINITE_DURATION, True),)

@@ -2,87 +2,24 @@
 the same start gate (``system.description``), the run's DDS settings, a node failure ending the
 launch with exit code 1 and the sim's end shutting it down.
 
-``launch`` and ``launch_ros`` are not on the registries: the launch file runs here against stand-ins
-of the few classes it uses, which record what it builds (the real ``ros2 launch`` of the file was
-checked by hand, docs/system.md "Two ways to run it"). The stand-ins follow launch_ros' signatures
-(``Node(package=, executable=, name=, output=, parameters=)``, ``OnProcessExit(target_action=,
-on_exit=)``, ``LaunchConfiguration(name).perform(context)``).
+The launch file runs here against stand-ins of the launch API (launch_stand_ins.py).
 """
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import types
 from pathlib import Path
 
 import pytest
 import yaml
 
-from conftest import REPO
+from launch_stand_ins import launch as _launch
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.paths import config_path
 from smooth_constraint_control.system.description import describe
 from smooth_constraint_control.system.launcher import param_files
 from smooth_constraint_control.system.processes import CONTAINER, END_SETTLE
 from smooth_constraint_control.system.run_config import parse_sets
-
-LAUNCH_FILE = REPO / "launch" / "bringup.launch.py"
-
-
-class Recorded:
-    """An action or event of the stand-in launch API: its arguments."""
-
-    def __init__(self, *args, **kwargs):
-        self.args, self.kwargs = args, kwargs
-
-
-class Configuration:
-    def __init__(self, name):
-        self.name = name
-
-    def perform(self, context):
-        return context.arguments[self.name]
-
-
-def _stand_ins() -> dict[str, types.ModuleType]:
-    mods = {}
-
-    def module(name, **attrs):
-        mods[name] = types.ModuleType(name)
-        mods[name].__dict__.update(attrs)
-
-    kinds = {k: type(k, (Recorded,), {}) for k in (
-        "LaunchDescription", "DeclareLaunchArgument", "EmitEvent", "OpaqueFunction",
-        "RegisterEventHandler", "SetEnvironmentVariable", "TimerAction", "OnProcessExit", "OnShutdown",
-        "Shutdown", "Node")}
-    module("launch", LaunchDescription=kinds["LaunchDescription"])
-    module("launch.actions", **{k: kinds[k] for k in (
-        "DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler",
-        "SetEnvironmentVariable", "TimerAction")})
-    module("launch.event_handlers", OnProcessExit=kinds["OnProcessExit"], OnShutdown=kinds["OnShutdown"])
-    module("launch.events", Shutdown=kinds["Shutdown"])
-    module("launch.substitutions", LaunchConfiguration=Configuration)
-    module("launch_ros")
-    module("launch_ros.actions", Node=kinds["Node"])
-    module("ament_index_python")
-    module("ament_index_python.packages", get_package_share_directory=lambda pkg: str(REPO))
-    return mods
-
-
-def _launch(monkeypatch, **arguments):
-    """The entities the launch file builds with these launch arguments (defaults otherwise)."""
-    for name, mod in _stand_ins().items():
-        monkeypatch.setitem(sys.modules, name, mod)
-    spec = importlib.util.spec_from_file_location("bringup_launch", LAUNCH_FILE)
-    launch_file = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(launch_file)
-    description = launch_file.generate_launch_description()
-    entities = description.args[0]
-    declared = {e.args[0]: e.kwargs["default_value"] for e in entities[:-1]}
-    context = types.SimpleNamespace(arguments={**declared, **arguments})
-    return launch_file, entities[-1].kwargs["function"](context)
-
 
 def _files_as_parameters(files) -> dict:
     out = {}

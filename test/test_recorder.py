@@ -177,8 +177,7 @@ def test_parameters_are_validated_at_start_and_at_run_time(tmp_path):
             assert node._flush_timer is None
         finally:
             node.destroy_node()
-        info = metadata.read_metadata_yaml(tmp_path / "ok")  # destroy_node closed the bag
-        assert info["message_count"] == 0
+        assert not (tmp_path / "ok").exists()   # destroy_node closed the bag: no message, no bag
     finally:
         rclpy.shutdown(context=ctx)
 

@@ -10,7 +10,6 @@ milliseconds apart) is ignored, so the clean-up is never cut short by an excepti
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from typing import Callable, Sequence
@@ -27,6 +26,7 @@ from smooth_constraint_control.contract.errors import ConfigError, ModelError
 
 from .realtime import RealtimePriority
 from .receive_loop import ReceiveLoop
+from .stop_signals import StopSignals, adopt
 
 RCLError = _rclpy.RCLError
 
@@ -63,46 +63,6 @@ def startup_failure(name: str, exc: BaseException) -> int:
     text = " ".join(str(exc).split()) or type(exc).__name__
     print(f"{name}: cannot start: {text}", file=sys.stderr)
     return 1
-
-
-class StopFlag:
-    """``set()`` / ``is_set()`` without a lock, for a signal handler: a ``threading.Event``
-    takes its condition's lock in ``set()``, and a second signal arriving inside the handler
-    runs the handler again in the same thread, which then waits for that lock forever (seen: a
-    sim busy in its loop got two SIGTERMs at once and never exited)."""
-
-    def __init__(self):
-        self._set = False
-
-    def set(self) -> None:
-        self._set = True
-
-    def is_set(self) -> bool:
-        return self._set
-
-
-class StopSignals:
-    """SIGINT and SIGTERM as a request to stop (installed in the main thread): the first sets
-    :attr:`requested`, every one is counted in :attr:`count`; none raises, none takes a lock."""
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self):
-        self.requested = StopFlag()
-        self.count = 0
-        for s in self.SIGNALS:
-            signal.signal(s, self._on_signal)
-
-    def ignore(self) -> None:
-        """Ignore both from now on, at the OS level: Python's finalisation puts back the default
-        action of the signals it handles, so a late second signal would otherwise kill the
-        process during its exit."""
-        for s in self.SIGNALS:
-            signal.signal(s, signal.SIG_IGN)
-
-    def _on_signal(self, signum, _frame) -> None:
-        self.count += 1
-        self.requested.set()
 
 
 def spin_until_stopped(node: Node, stop: StopSignals, until: Callable[[], bool] = lambda: False,
@@ -168,7 +128,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, nam
              spin: Callable[[Node, StopSignals], int] = spin_until_stopped) -> int:
     """rclpy.init, build the node, ``spin`` it (default: until a stop signal), clean up; return
     the exit code (``spin``'s; 0 after a stop signal; 1 for a start-up error, also for ROS
-    arguments rcl cannot parse)."""
+    arguments rcl cannot parse). The stop signals are the executable's entry's if it installed
+    them (node_support.stop_signals): a node told to stop while it was starting is not built."""
+    stop = adopt()
+    if stop.requested.is_set():
+        stop.ignore()
+        return 0
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:     # e.g. "-p name:=" (an empty value is written -p name:="''")
@@ -176,7 +141,6 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, nam
         return startup_failure(name, RuntimeError(
             f"the ROS arguments: {text} (an empty string is written -p NAME:=\"''\", an empty "
             "list -p NAME:=\"['']\")"))
-    stop = StopSignals()
     node = None
     code = 0
     try:

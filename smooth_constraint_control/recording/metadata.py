@@ -127,9 +127,13 @@ def build_metadata(relative_file: str, topics: Iterable[TopicRecord], start_ns: 
     }
 
 
+#: the rosbag2 metadata file of a bag folder
+METADATA_FILE = "metadata.yaml"
+
+
 def write_metadata_yaml(bag_dir: Path, info: Mapping) -> Path:
     """Write ``metadata.yaml`` atomically (temp file + rename)."""
-    path = Path(bag_dir) / "metadata.yaml"
+    path = Path(bag_dir) / METADATA_FILE
     tmp = path.with_suffix(".yaml.tmp")
     tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": dict(info)}, sort_keys=False))
     tmp.replace(path)
@@ -137,7 +141,7 @@ def write_metadata_yaml(bag_dir: Path, info: Mapping) -> Path:
 
 
 def read_metadata_yaml(bag_dir: Path) -> dict:
-    path = Path(bag_dir) / "metadata.yaml"
+    path = Path(bag_dir) / METADATA_FILE
     try:
         return yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
     except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
@@ -149,7 +153,7 @@ def mcap_files(bag_dir: Path | str) -> list[Path]:
     bag = Path(bag_dir)
     if bag.is_file():
         return [bag]
-    if (bag / "metadata.yaml").exists():
+    if (bag / METADATA_FILE).exists():
         info = read_metadata_yaml(bag)
         return [bag / p for p in info["relative_file_paths"]]
     files = sorted(bag.glob("*.mcap"))

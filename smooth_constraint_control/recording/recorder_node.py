@@ -172,6 +172,8 @@ class Recorder(Node):
         if was_open:
             text = (f"bag {self._bag.path} closed: {info['message_count']} messages on "
                     f"{len(info['topics_with_message_count'])} topics")
+            if self._bag.remove_if_empty():     # stopped before any message came: no bag
+                text = f"no message recorded: bag {self._bag.path} not kept"
             if self.context.ok():
                 self.get_logger().info(text)
             else:  # after SIGINT/SIGTERM the context is gone: no /rosout

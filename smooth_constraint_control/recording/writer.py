@@ -29,7 +29,7 @@ import yaml
 from mcap.writer import CompressionType, Writer
 
 from .definitions import message_definition
-from .metadata import (PROFILE, SERIALIZATION_FORMAT, BagError, QosProfile, TopicRecord,
+from .metadata import (METADATA_FILE, PROFILE, SERIALIZATION_FORMAT, BagError, QosProfile, TopicRecord,
                        build_metadata, qos_to_yaml, write_metadata_yaml)
 
 COMPRESSIONS = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD,
@@ -95,6 +95,7 @@ class BagWriter:
             raise BagError(f"compression {compression!r}: use one of {sorted(COMPRESSIONS)}")
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
             raise BagError(f"{self.path} exists and is not an empty folder; not overwriting")
+        self._made_folder = not self.path.exists()
         self.path.mkdir(parents=True, exist_ok=True)
         self.relative_file = f"{self.path.name}_0.mcap"
         self.mcap_path = self.path / self.relative_file
@@ -182,6 +183,17 @@ class BagWriter:
         info = self.metadata()
         write_metadata_yaml(self.path, info)
         return info
+
+    def remove_if_empty(self) -> bool:
+        """Close; a bag without a message goes (its files, and its folder if this writer made
+        it): a run stopped before it began leaves no empty bag. True if it went."""
+        if self.close()["message_count"]:
+            return False
+        for f in (self.mcap_path, self.path / METADATA_FILE):
+            f.unlink(missing_ok=True)
+        if self._made_folder and not any(self.path.iterdir()):
+            self.path.rmdir()
+        return True
 
     def __enter__(self) -> "BagWriter":
         return self

@@ -35,6 +35,7 @@ from rclpy.signals import SignalHandlerOptions
 from smooth_constraint_control.node_support.lifecycle import (STARTUP_ERRORS, CallerSpin,
                                                               StopSignals, startup_failure,
                                                               wait_for_acks)
+from smooth_constraint_control.node_support.stop_signals import adopt
 
 from smooth_constraint_control.node_support.receive_loop import ReceiveLoop
 
@@ -143,8 +144,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         specs = parse_nodes(argv)
     except ValueError as exc:
         return startup_failure("container", exc)
+    stop = adopt()      # the executable's entry's (node_support.stop_signals)
+    if stop.requested.is_set():
+        stop.ignore()
+        return 0
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    stop = StopSignals()
     container = None
     code = 0
     try:

@@ -10,10 +10,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-NODE_MODULE = {"whole_body_controller": "whole_body_controller.node",
-               "constraint_smoother": "constraint_smoother.node",
-               "sim_bridge": "sim_bridge.node",
-               "recorder": "smooth_constraint_control.recording.recorder_node"}
+from .entry import EXECUTABLES
+
+#: the system's nodes: the module each one's process runs
+NODE_MODULE = {name: EXECUTABLES[name] for name in (
+    "whole_body_controller", "constraint_smoother", "sim_bridge", "recorder")}
 
 
 class RunError(RuntimeError):
@@ -24,14 +25,24 @@ _PR_SET_PDEATHSIG = 1
 _LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
 
+#: the stop signals a node process starts with blocked (node_support.stop_signals: held until the
+#: node's own handlers are in, so a stop during the interpreter's start is no traceback)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+#: the same for a process the launch file starts: coreutils' env (8.31+) blocks them, then execs
+BLOCK_STOP_SIGNALS = ("env", "--block-signal=" + ",".join(s.name[3:] for s in STOP_SIGNALS))
+
+
 def _die_with_launcher() -> None:  # runs in the child between fork and exec
     if _LIBC is not None:
         _LIBC.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     # the launcher stops its nodes with SIGINT: they must take it even when the launcher itself
     # was started with SIGINT ignored (a background job of a non-interactive shell, nohup), else
-    # each would only go by SIGKILL after Process.stop's timeout
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # each would only go by SIGKILL after Process.stop's timeout; blocked until the node's
+    # handlers are installed (STOP_SIGNALS)
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
 
 
 @dataclass
