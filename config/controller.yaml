@@ -86,6 +86,8 @@
     lockstep: true
     # real time (lockstep false): SCHED_FIFO priority (1-99) of the node's thread and its middleware threads while it spins, between the sim's (50, 49) and the smoother's (1): every state is answered within its period while other work shares the cores; not permitted or one CPU only: a warning and the default scheduler; 0 = the default scheduler; [0, 99]
     thread_priority: 40
+    # real time (lockstep false): a state answered more than half a step after its stamp (by the node's clock) is advanced by its age, at most this long, under the last commanded q̈ before the tick: the constraints hold where the arm is when the command applies [s]; 0 = answer it as it was; [0, 0.1]; live
+    late_state_horizon: 0.005
     # in lockstep also wait for /constraints/smoothed_obstacle_radii (automatic once one was received)
     lockstep_wait_radii: false
     # before the first command wait (at most 5 s) until, for each entry 'topic=node+node' of its command or diagnostics topic, these nodes' subscriptions are in the graph and every one there is matched (system.description writes it); [''] = every subscription the graph shows, at most 2 s

@@ -125,6 +125,13 @@ class ControllerConfig(StartGateConfig, RobotParameters):
                                      "work shares the cores; not permitted or one CPU only: a "
                                      "warning and the default scheduler; 0 = the default "
                                      "scheduler", min=0, max=99)
+    late_state_horizon: float = parameter(0.005, "real time (lockstep false): a state answered "
+                                          "more than half a step after its stamp (by the node's "
+                                          "clock) is advanced by its age, at most this long, "
+                                          "under the last commanded q̈ before the tick: the "
+                                          "constraints hold where the arm is when the command "
+                                          "applies [s]; 0 = answer it as it was", min=0.0,
+                                          max=0.1, live=True)
     lockstep_wait_radii: bool = parameter(False, "in lockstep also wait for "
                                           "/constraints/smoothed_obstacle_radii (automatic once "
                                           "one was received)")

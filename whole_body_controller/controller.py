@@ -80,6 +80,7 @@ class Counters:
     hard_failures: int = 0
     slack_used: int = 0
     safe_commands: int = 0
+    late_states: int = 0         # real time: states advanced to where the arm is (late_state)
 
 
 class WholeBodyController:

@@ -142,6 +142,8 @@ def diagnostics_values(stamp: float, result, window: list, counters, active: lis
         "slack_used": str(counters.slack_used), "safe_commands": str(counters.safe_commands),
         "measured_normal_force": f"{measured_force:.3f}",
     }
+    if counters.late_states:    # real time only: lockstep answers no state late
+        values["late_states"] = str(counters.late_states)
     for oid, d in result.min_distance.items():
         values[f"min_distance[{oid}]"] = f"{d:.5f}"
     if result.forces is not None and len(result.forces):

@@ -201,7 +201,10 @@ class WholeBodyControllerNode(Node):
 
     # -- answers -----------------------------------------------------------------------------------
     def _answer(self, force: bool = False) -> None:
-        for state, result, issues in self.runtime.answers(force):
+        # real time: the answer's time by the node's clock (/clock under use_sim_time), so a
+        # late state is answered where the arm is by then (late_state); lockstep: never late
+        now = None if self.config.lockstep else self.get_clock().now().nanoseconds * 1e-9
+        for state, result, issues in self.runtime.answers(force, now):
             # the first command waits until it reaches the sim and the recorder (start_gate), in
             # real time too (the sim's step 0 awaits it there as well): without it a real `ros2
             # launch` lost the recorder the first 18 commands of a run, and a real-time start

@@ -19,6 +19,7 @@ from smooth_constraint_control.models.robot_model import RobotModel
 from .bound_inputs import ERROR, OK, BoundInputs, Issue
 from .config import ControllerConfig
 from .controller import TickResult, WholeBodyController
+from .late_state import advanced, late_horizon
 from .lockstep import LockstepGate, PendingState
 
 LATE = Issue(ERROR, "lockstep", "lockstep: smoothed bounds of this MPC step did not arrive in time; "
@@ -77,15 +78,24 @@ class ControllerRuntime:
         self.gate.push(state)
 
     # -- answers -----------------------------------------------------------------------------------
-    def answers(self, force: bool = False) -> Iterator[tuple[PendingState, TickResult, list[Issue]]]:
+    def answers(self, force: bool = False, now: float | None = None
+                ) -> Iterator[tuple[PendingState, TickResult, list[Issue]]]:
         """(state, result, issues) for every state the gate lets through now (``force``: every
-        waiting one, answered late with what is held), in arrival order."""
+        waiting one, answered late with what is held), in arrival order. ``now``: the time of
+        the answer in the states' clock (real time): a state older than half a step is answered
+        where the arm is by then (late_state, ``late_state_horizon``)."""
+        cfg = self.config
         for state, late in self.gate.pop(force):
             issues = list(state.issues) + ([LATE] if late else [])
             if state.bad:
                 yield state, self.controller.safe_command(state.bad), issues
                 continue
-            result, tick_issues = self.tick(state.stamp, state.q, state.qd)
+            h = late_horizon(state.stamp, now, cfg.dt, cfg.late_state_horizon)
+            q, qd = state.q, state.qd
+            if h > 0.0:
+                q, qd = advanced(q, qd, self.controller.qdd_prev, h)
+                self.controller.counters.late_states += 1
+            result, tick_issues = self.tick(state.stamp + h, q, qd)
             yield state, result, issues + tick_issues
 
     def tick(self, t: float, q, qd) -> tuple[TickResult, list[Issue]]:
