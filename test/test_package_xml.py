@@ -50,6 +50,9 @@ def test_every_ros_import_is_declared():
 
 
 def test_setup_py_names_the_three_executables():
+    """Each through the executables' entry (stop signals first), which runs its node's main."""
+    from smooth_constraint_control.system import entry
     text = (REPO / "setup.py").read_text()
     for exe in ("constraint_smoother", "whole_body_controller", "sim_bridge"):
-        assert f'"{exe} = {exe}.node:main"' in text
+        assert f'"{exe} = smooth_constraint_control.system.entry:{exe}"' in text
+        assert entry.EXECUTABLES[exe] == f"{exe}.node" and callable(getattr(entry, exe))

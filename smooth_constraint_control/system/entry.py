@@ -29,25 +29,14 @@ def run(executable: str) -> int:
     return importlib.import_module(EXECUTABLES[executable]).main()
 
 
-def constraint_smoother() -> int:
-    return run("constraint_smoother")
+def _executable(name: str):
+    def main() -> int:
+        return run(name)
+    main.__name__ = main.__qualname__ = name
+    main.__doc__ = f"The {name} executable: :func:`run`."
+    return main
 
 
-def whole_body_controller() -> int:
-    return run("whole_body_controller")
-
-
-def sim_bridge() -> int:
-    return run("sim_bridge")
-
-
-def recorder() -> int:
-    return run("recorder")
-
-
-def system_container() -> int:
-    return run("system_container")
-
-
-def bag_player() -> int:
-    return run("bag_player")
+# the console_scripts' functions: constraint_smoother(), whole_body_controller(), sim_bridge(),
+# recorder(), system_container(), bag_player()
+globals().update({name: _executable(name) for name in EXECUTABLES})
