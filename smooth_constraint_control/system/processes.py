@@ -10,6 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from smooth_constraint_control.node_support.stop_signals import SIGNALS as STOP_SIGNALS
+
 from .entry import EXECUTABLES
 
 #: the system's nodes: the module each one's process runs
@@ -25,11 +27,9 @@ _PR_SET_PDEATHSIG = 1
 _LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
 
-#: the stop signals a node process starts with blocked (node_support.stop_signals: held until the
-#: node's own handlers are in, so a stop during the interpreter's start is no traceback)
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-#: the same for a process the launch file starts: coreutils' env (8.31+) blocks them, then execs
+#: a node process starts with the stop signals blocked (node_support.stop_signals: held until its
+#: own handlers are in, so a stop during the interpreter's start is no traceback); for a process
+#: the launch file starts, coreutils' env (8.31+) blocks them, then execs
 BLOCK_STOP_SIGNALS = ("env", "--block-signal=" + ",".join(s.name[3:] for s in STOP_SIGNALS))
 
 
