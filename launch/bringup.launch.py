@@ -21,7 +21,7 @@ from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler,
                             SetEnvironmentVariable, TimerAction)
-from launch.event_handlers import OnProcessExit, OnShutdown
+from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
@@ -55,8 +55,13 @@ class NodeFailed(RuntimeError):
     """A node exited non-zero: raised in the launch, which then shuts down with exit code 1."""
 
 
-def _on_exit(name, sim):
+def _on_exit(name, sim, files=None):
+    """The handler of node process ``name``'s exit (``files``: a folder of this launch's own
+    parameter files for the process, removed when it exits, not at the launch's shutdown: a
+    Ctrl-C while the container still builds its nodes would take their files from under it)."""
     def handler(event, context):
+        if files is not None:
+            shutil.rmtree(files, ignore_errors=True)
         if event.returncode != 0:
             raise NodeFailed(f"{name} exited with {event.returncode}")
         if name == sim:      # the scenario's end: stop the others (the recorder closes its bag)
@@ -116,9 +121,8 @@ def _system(context):
                         exec_name=CONTAINER_EXECUTABLE,
                         arguments=container_arguments({n: files[n] for n in group.nodes}),
                         **own, **prefix)
-            actions.append(RegisterEventHandler(OnShutdown(
-                on_shutdown=lambda event, context, f=folder: shutil.rmtree(f, ignore_errors=True))))
         else:
+            folder = None
             spec = system.node(group.name)
             params = [os.path.join(share, "config", spec.config)] if spec.config else []
             params.append({k: _plain(v) for k, v in spec.parameters.items()})
@@ -126,7 +130,7 @@ def _system(context):
                         exec_name=spec.name, parameters=params, **own, **prefix)
         ends = SIM in group.nodes        # the sim's process: its end is the scenario's
         actions += [node, RegisterEventHandler(OnProcessExit(
-            target_action=node, on_exit=_on_exit(group.name, group.name if ends else SIM)))]
+            target_action=node, on_exit=_on_exit(group.name, group.name if ends else SIM, folder)))]
     return actions
 
 

@@ -103,17 +103,17 @@ def test_composed_the_launch_starts_one_container_with_the_launchers_nodes(monke
         assert _files_as_parameters(given) == _files_as_parameters(files[name]), name
     registered = [a.args[0] for a in actions if type(a).__name__ == "RegisterEventHandler"]
     [handler] = [h.kwargs["on_exit"] for h in registered if type(h).__name__ == "OnProcessExit"]
-    with pytest.raises(launch_file.NodeFailed):
-        handler(types.SimpleNamespace(returncode=1), None)
+    own = {Path(f).parent for _, given in specs for f in given if Path(f).parent.name.startswith("scc_launch_")}
+    assert len(own) == 1 and own.pop().is_dir()
+    assert not any(type(h).__name__ == "OnShutdown" for h in registered)  # kept until it exits
     [timer] = handler(types.SimpleNamespace(returncode=0), None)
     [shutdown] = timer.kwargs["actions"]
     assert shutdown.kwargs["event"].kwargs["reason"] == "scenario finished"
-    own = {Path(f).parent for _, given in specs for f in given if Path(f).parent.name.startswith("scc_launch_")}
-    assert len(own) == 1 and own.pop().is_dir()
-    [clean] = [h.kwargs["on_shutdown"] for h in registered if type(h).__name__ == "OnShutdown"]
-    clean(None, None)      # the launch's own files go with it
+    # the launch's own files go with the container's process
     assert not any(Path(f).exists() for _, given in specs for f in given
                    if Path(f).parent.name.startswith("scc_launch_"))
+    with pytest.raises(launch_file.NodeFailed):
+        handler(types.SimpleNamespace(returncode=1), None)
 
 
 def test_layout_composed_is_composed_true_and_two_layouts_are_refused(monkeypatch):
