@@ -513,7 +513,7 @@ def table(r: dict) -> str:
             L += ["", f"`benchmarks/{stem}.py`: {v['error']}"]
         else:
             L += ["", f"`benchmarks/{stem}.py` numbers: see results/bench.json (smoother.{stem})"]
-    prof = r.get("profile", {})
+    prof = r.get("profile", {})   # the first PROFILE_ROWS here, all of them in results/bench.json
     for key, label in (("controller_tick", "controller tick (1000 E2 ticks)"),
                        ("closed_loop_in_process", "in-process E2 loop")):
         rows = prof.get(key)
@@ -521,7 +521,7 @@ def table(r: dict) -> str:
             L += ["", f"cProfile, {label}: cumulative / own share of the total", "",
                   "| function | calls | cumulative | own |", "|---|---|---|---|"]
             L += [f"| `{x['function']}` | {x['calls']} | {100 * x['cumulative_fraction']:.0f} % | "
-                  f"{100 * x['own_fraction']:.0f} % |" for x in rows]
+                  f"{100 * x['own_fraction']:.0f} % |" for x in rows[:PROFILE_ROWS]]
     L += ["", "| benchmark target | goal | measured | met |", "|---|---|---|---|"]
     for t in r.get("targets", []):
         v = t["measured"]
@@ -529,6 +529,10 @@ def table(r: dict) -> str:
         met = {True: "yes", False: "**no**", None: "-"}[t["met"]]
         L.append(f"| {t['target']} | {t['goal']} | {v} | {met} |")
     return "\n".join(L)
+
+
+#: rows of each cProfile table in docs/bench.md (results/bench.json keeps the whole list)
+PROFILE_ROWS = 8
 
 
 def side_by_side(r: dict) -> list[str]:
@@ -583,7 +587,12 @@ def main(argv=None) -> int:
     ap.add_argument("--no-doc", action="store_true", help="do not update docs/bench.md")
     ap.add_argument("--profile", action="store_true",
                     help="also cProfile the controller tick and the in-process loop (hot paths)")
+    ap.add_argument("--render", action="store_true",
+                    help="measure nothing: write docs/bench.md's tables from --out (a bench.json)")
     args = ap.parse_args(argv)
+    if args.render:
+        write_doc(table(json.loads(Path(args.out).read_text())))
+        return 0
     reps = args.repetitions or (30 if args.quick else 3000)
     duration = 0.5 if args.quick else None
     out = Path(args.out)
