@@ -12,6 +12,7 @@ docs/system.md describes the system; ``python -m smooth_constraint_control.syste
 same without a ROS install.
 """
 
+import atexit
 import os
 import shutil
 import tempfile
@@ -105,7 +106,8 @@ def _system(context):
     share = get_package_share_directory(PACKAGE)
     # each node's process starts with SIGINT and SIGTERM held until its own handlers are in
     # (node_support.stop_signals): a Ctrl-C during its start is a clean stop, never a Python
-    # start-up traceback. A user's --launch-prefix replaces it (launch applies one prefix).
+    # start-up traceback (only the first instant of env itself, before it blocks them, is not
+    # covered). A user's --launch-prefix replaces it (launch applies one prefix).
     prefix = {} if context.launch_configurations.get("launch-prefix") else {
         "prefix": " ".join(BLOCK_STOP_SIGNALS)}
     actions = [SetEnvironmentVariable(k, v) for k, v in profile_settings(os.environ).items()]
@@ -116,6 +118,8 @@ def _system(context):
         if group.composed:
             # the container takes parameter files (the launcher's own, written for this launch)
             folder = tempfile.mkdtemp(prefix="scc_launch_")
+            # removed when the container exits (_on_exit), else when the launch process does
+            atexit.register(shutil.rmtree, folder, True)
             files = param_files(system, Path(folder))
             node = Node(package=PACKAGE, executable=CONTAINER_EXECUTABLE, output="screen",
                         exec_name=CONTAINER_EXECUTABLE,

@@ -10,7 +10,7 @@ import pytest
 
 from controller_helpers import OBSTACLE_1, Q0, lwr, smoothed_obstacle_msg, tip_pose
 from whole_body_controller.config import ControllerConfig
-from whole_body_controller.late_state import late_horizon
+from whole_body_controller.late_state import ClockMismatch, late_horizon
 from whole_body_controller.lockstep import PendingState
 from whole_body_controller.runtime import ControllerRuntime
 
@@ -47,6 +47,17 @@ def test_the_horizon():
     assert late_horizon(0.010, 0.013, dt, 0.005) == pytest.approx(0.003)
     assert late_horizon(0.010, 0.050, dt, 0.005) == 0.005       # at most the horizon
     assert late_horizon(0.010, 0.013, dt, 0.0) == 0.0           # off
+    with pytest.raises(ClockMismatch):                          # wall clock against sim stamps
+        late_horizon(0.010, 1.8e9, dt, 0.005)
+
+
+def test_a_state_of_another_clock_is_answered_as_it_is_with_a_warning(robot):
+    rt, by_hand = _runtime(robot), _runtime(robot)
+    rt.receive(PendingState(0.003, Q0, QD, arrived=0.0))
+    [(_, result, issues)] = list(rt.answers(now=1.8e9))
+    expected, _ = by_hand.tick(0.003, Q0, QD)
+    assert np.array_equal(result.tau, expected.tau) and rt.controller.counters.late_states == 0
+    assert [i.key for i in issues] == ["late_state"] and "use_sim_time" in issues[0].message
 
 
 @pytest.mark.parametrize("age, horizon", [(0.003, 0.005), (0.02, 0.005)])

@@ -18,12 +18,25 @@ from __future__ import annotations
 import numpy as np
 
 
+#: a state older than this many horizons is not late: its clock is not the node's (a node with
+#: use_sim_time false answering sim-time stamps); it is answered as it is (ClockMismatch)
+MISMATCH_HORIZONS = 10.0
+
+
+class ClockMismatch(ValueError):
+    """The state's stamp and the node's clock are not the same clock."""
+
+
 def late_horizon(stamp: float, now: float | None, dt: float, h_max: float) -> float:
     """h [s] by which a state stamped ``stamp`` is advanced when answered at ``now`` (None: not
-    known, as in lockstep); 0 for a state at most half a step old, or with ``h_max`` 0."""
+    known, as in lockstep); 0 for a state at most half a step old, or with ``h_max`` 0;
+    ClockMismatch for one older than MISMATCH_HORIZONS horizons."""
     if now is None or h_max <= 0.0:
         return 0.0
     age = now - stamp
+    if age > MISMATCH_HORIZONS * h_max:
+        raise ClockMismatch(f"a state {age:.3g} s older than the node's clock: not advanced "
+                            "(the stamps and the node's clock differ: use_sim_time?)")
     return min(age, h_max) if age > 0.5 * dt else 0.0
 
 

@@ -16,10 +16,10 @@ from typing import Iterator
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
 from smooth_constraint_control.models.robot_model import RobotModel
 
-from .bound_inputs import ERROR, OK, BoundInputs, Issue
+from .bound_inputs import ERROR, OK, WARN, BoundInputs, Issue
 from .config import ControllerConfig
 from .controller import TickResult, WholeBodyController
-from .late_state import advanced, late_horizon
+from .late_state import ClockMismatch, advanced, late_horizon
 from .lockstep import LockstepGate, PendingState
 
 LATE = Issue(ERROR, "lockstep", "lockstep: smoothed bounds of this MPC step did not arrive in time; "
@@ -90,7 +90,11 @@ class ControllerRuntime:
             if state.bad:
                 yield state, self.controller.safe_command(state.bad), issues
                 continue
-            h = late_horizon(state.stamp, now, cfg.dt, cfg.late_state_horizon)
+            try:
+                h = late_horizon(state.stamp, now, cfg.dt, cfg.late_state_horizon)
+            except ClockMismatch as exc:
+                h = 0.0
+                issues.append(Issue(WARN, "late_state", str(exc)))
             q, qd = state.q, state.qd
             if h > 0.0:
                 q, qd = advanced(q, qd, self.controller.qdd_prev, h)

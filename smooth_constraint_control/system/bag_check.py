@@ -11,6 +11,8 @@ from smooth_constraint_control.recording.metadata import read_metadata_yaml
 
 def bag_problems(bag: Path, scenario: Scenario) -> list[str]:
     """What a complete lockstep bag misses: per-step and per-MPC-step message counts."""
+    if not Path(bag).exists():      # the recorder keeps no bag without a message
+        return [f"{bag}: no bag: the recorder received no message"]
     try:
         info = read_metadata_yaml(bag)
     except Exception as exc:  # noqa: BLE001 - reported as a problem of the run
