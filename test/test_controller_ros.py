@@ -95,7 +95,8 @@ def test_one_command_per_state_in_urdf_order(rig_factory):
 
 def test_real_time_a_burst_of_states_is_answered_by_the_newest(rig_factory):
     """Not lockstep: states that arrive while the controller is busy are not queued up (each an
-    old answer, the controller falling further behind): it answers the newest one."""
+    old answer, the controller falling further behind): it answers the newest two (KEEP_LAST 2:
+    a state that came with the next one is answered too)."""
     rig = rig_factory(lockstep=False)
     names = lwr().joint_names
     stamps = [round(0.001 * (k + 1), 9) for k in range(20)]
@@ -106,7 +107,7 @@ def test_real_time_a_burst_of_states_is_answered_by_the_newest(rig_factory):
     rig.spin_until(lambda: False, 0.2)
     answered = [command_from_msg(c, 7)[1] for c in rig.commands]
     assert len(answered) < len(stamps) / 2, answered
-    assert answered[-1] == pytest.approx(stamps[-1], abs=1e-9) and answered == sorted(answered)
+    assert answered[-2:] == pytest.approx(stamps[-2:], abs=1e-9) and answered == sorted(answered)
 
 
 def test_lockstep_waits_for_the_smoothed_bounds(rig_factory):

@@ -52,6 +52,8 @@ from .messages import (diagnostics_msg, diagnostics_values, normal_force, normal
 from .runtime import ControllerRuntime
 
 
+#: real time: the controller keeps the newest this many /joint_states (and /contact_wrench)
+REALTIME_STATE_DEPTH = 2
 GRAPH_PERIOD = 1.0   # [s] wall time between two looks at who publishes what the controller consumes
 
 
@@ -90,11 +92,14 @@ class WholeBodyControllerNode(Node):
         self._codecs = {"obstacles": obstacles_codec(), "radii": force_codec(), "force": force_codec()}
         self._js_codec = JointStateCodec(self.joint_names)   # /joint_states of the URDF's names
         self._wrench_codec = WrenchCodec()
-        # lockstep: every state is answered; real time: the newest only (KEEP_LAST 1), so a
-        # controller that fell behind answers the latest state rather than a queue of old ones
+        # lockstep: every state is answered; real time: the newest two (KEEP_LAST 2): a
+        # controller that fell behind answers the latest states rather than a queue of old ones
         # (measured: a backlog of /joint_states, taken in order, kept it seconds behind and its
-        # smoothed bounds 1.9 s stale; the arm reached the velocity guard)
-        state_qos = qos if cfg.lockstep else _reliable(depth=1)
+        # smoothed bounds 1.9 s stale; the arm reached the velocity guard), and a state that
+        # arrives with the next one (the sim's asynchronous publisher sends two at once) is
+        # still answered, advanced to where the arm is (late_state) (KEEP_LAST 1: 99.67-99.98 %
+        # of the states answered beside three CPU hogs, 4.6 s runs of e2_onto_tool; 2: 100 %)
+        state_qos = qos if cfg.lockstep else _reliable(depth=REALTIME_STATE_DEPTH)
         subs = [self.create_subscription(kind, topics.relative(topic), callback, q, raw=raw)
                 for kind, topic, callback, q, raw in (
                     (JointState, topics.JOINT_STATES, self._on_joint_state, state_qos, True),
