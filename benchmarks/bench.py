@@ -394,8 +394,10 @@ def _walk(d, prefix=""):
 
 def table(r: dict) -> str:
     """The markdown table of a results dict (bench.json)."""
+    again = "".join(f" Section {name} measured again {m['time']} (np.eye(7) {m['np_eye7_us']:.2f} µs)."
+                    for name, m in r.get("measured_again", {}).items())
     L = [f"Measured {r['machine_start']['time']}, load average {_load(r)}, np.eye(7) "
-         f"{r['machine_start']['np_eye7_us']:.2f} µs (an idle desktop: ≈ 0.5 µs).", "",
+         f"{r['machine_start']['np_eye7_us']:.2f} µs (an idle desktop: ≈ 0.5 µs).{again}", "",
          "| what | median / p99 [µs] | floor (same run) | median / p99 [µs] | overhead over the floor |",
          "|---|---|---|---|---|"]
     for cfg in ("E2", "E2/python-update", "E2/numpy", "E1", "E2/osqp"):
@@ -531,6 +533,11 @@ def table(r: dict) -> str:
     return "\n".join(L)
 
 
+#: the sections of a run, in their order (main's plan)
+SECTIONS = ("controller", "obstacles", "peers", "smoother", "sim", "closed_loop_in_process",
+            "closed_loop_ros", "closed_loop_ros_composed", "executor_roundtrip", "system_rate",
+            "profile")
+
 #: rows of each cProfile table in docs/bench.md (results/bench.json keeps the whole list)
 PROFILE_ROWS = 8
 
@@ -589,34 +596,54 @@ def main(argv=None) -> int:
                     help="also cProfile the controller tick and the in-process loop (hot paths)")
     ap.add_argument("--render", action="store_true",
                     help="measure nothing: write docs/bench.md's tables from --out (a bench.json)")
+    ap.add_argument("--only", default=None, metavar="SECTION[,SECTION]",
+                    help="measure these sections again into --out's results (the others kept), "
+                         "then write the targets and the tables; sections: " + ", ".join(SECTIONS))
     args = ap.parse_args(argv)
+    out = Path(args.out)
     if args.render:
-        write_doc(table(json.loads(Path(args.out).read_text())))
+        write_doc(table(json.loads(out.read_text())))
         return 0
     reps = args.repetitions or (30 if args.quick else 3000)
     duration = 0.5 if args.quick else None
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    r: dict = {"command": " ".join([Path(sys.executable).name, *sys.argv]), "repetitions": reps,
-               "quick": args.quick, "machine_start": machine()}
-    _section(r, "controller", controller_section, reps, out.with_name("bench_qp.npz"))
-    _section(r, "obstacles", controller_obstacles.measure, max(reps // 2, 30),
-             10 if args.quick else 300)
-    _section(r, "peers", peers_section, reps, args.tsid_python)
-    _section(r, "smoother", smoother_section, max(reps // 10, 5), args.quick)
-    _section(r, "sim", sim_step.measure, reps)
-    if not args.skip_closed_loop:
-        _section(r, "closed_loop_in_process", in_process_section, duration)
-        if not args.skip_ros:
-            _section(r, "closed_loop_ros", ros_section, duration)
-            _section(r, "closed_loop_ros_composed", ros_section, duration, composed=True)
-    if not args.skip_ros:
-        _section(r, "executor_roundtrip", executor_section, 100 if args.quick else 2000)
-        _section(r, "system_rate", system_rate.measure, 0.5 if args.quick else 3.0,
-                 1 if args.quick else 3)
-    if args.profile:
-        _section(r, "profile", profile_section, 0.3 if args.quick else 2.0)
-    r["machine_end"] = machine()
+    plan = {   # section: (function, args, kwargs, measured in a whole run)
+        "controller": (controller_section, (reps, out.with_name("bench_qp.npz")), {}, True),
+        "obstacles": (controller_obstacles.measure, (max(reps // 2, 30), 10 if args.quick else 300),
+                      {}, True),
+        "peers": (peers_section, (reps, args.tsid_python), {}, True),
+        "smoother": (smoother_section, (max(reps // 10, 5), args.quick), {}, True),
+        "sim": (sim_step.measure, (reps,), {}, True),
+        "closed_loop_in_process": (in_process_section, (duration,), {}, not args.skip_closed_loop),
+        "closed_loop_ros": (ros_section, (duration,), {},
+                            not (args.skip_closed_loop or args.skip_ros)),
+        "closed_loop_ros_composed": (ros_section, (duration,), {"composed": True},
+                                     not (args.skip_closed_loop or args.skip_ros)),
+        "executor_roundtrip": (executor_section, (100 if args.quick else 2000,), {},
+                               not args.skip_ros),
+        "system_rate": (system_rate.measure, (0.5 if args.quick else 3.0, 1 if args.quick else 3),
+                        {}, not args.skip_ros),
+        "profile": (profile_section, (0.3 if args.quick else 2.0,), {}, args.profile),
+    }
+    assert list(plan) == list(SECTIONS)
+    if args.only:
+        only = args.only.split(",")
+        unknown = sorted(set(only) - set(plan))
+        if unknown:
+            ap.error(f"--only {','.join(unknown)}: not a section ({', '.join(SECTIONS)})")
+        r = json.loads(out.read_text())
+        for name in only:
+            fn, a, kw, _ = plan[name]
+            _section(r, name, fn, *a, **kw)
+            r.setdefault("measured_again", {})[name] = machine()
+    else:
+        r = {"command": " ".join([Path(sys.executable).name, *sys.argv]), "repetitions": reps,
+             "quick": args.quick, "machine_start": machine()}
+        for name, (fn, a, kw, wanted) in plan.items():
+            if wanted:
+                _section(r, name, fn, *a, **kw)
+    if not args.only:
+        r["machine_end"] = machine()
     r["targets"] = targets(r)
     out.write_text(json.dumps(r, indent=1, default=float))
     text = table(r)
