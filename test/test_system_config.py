@@ -111,8 +111,11 @@ def test_bag_check_names_what_is_missing(tmp_path):
     assert any("/effort_controller/commands has 0 messages, expected at least 20" in p for p in problems)
     assert any("/constraints/smoothed_obstacles" in p for p in problems)
     assert not any("smoothed_force_limits" in p for p in problems)      # E2 has no force bound
-    assert bag_problems(tmp_path / "missing", sc)[0].endswith(")") and "metadata.yaml" in \
-        bag_problems(tmp_path / "missing", sc)[0]
+    assert bag_problems(tmp_path / "missing", sc) == [
+        f"{tmp_path / 'missing'}: no bag: the recorder received no message"]   # none kept
+    (tmp_path / "broken").mkdir()
+    [broken] = bag_problems(tmp_path / "broken", sc)
+    assert broken.endswith(")") and "no readable metadata.yaml" in broken
 
 
 def test_launcher_refuses_bad_arguments(tmp_path, capsys):
