@@ -77,17 +77,12 @@ def install_at_entry() -> StopSignals:
     return _entry_signals
 
 
-def adopt() -> StopSignals | None:
+def adopt() -> StopSignals:
     """The stop signals of a node's run: the ones its executable installed at its entry (a
-    signal that came during the imports still counts), taken once; else new ones. None when a
-    stop came already (both signals then ignored): the caller builds nothing and exits 0."""
+    signal that came during the imports still counts), taken once; else new ones."""
     global _entry_signals
     stop, _entry_signals = _entry_signals, None
     if stop is None:
-        stop = StopSignals()
-    else:
-        stop.install()      # again: an import may have put its own handler in between
-    if stop.requested.is_set():
-        stop.ignore()
-        return None
+        return StopSignals()
+    stop.install()      # again: an import may have put its own handler in between
     return stop
