@@ -10,7 +10,7 @@ REQ    := requirements/ros.txt requirements/runtime.txt requirements/test.txt
 STAMP  := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.bench-installed
 
-.PHONY: venv demo sweep test bench bench-tsid clean check-python
+.PHONY: venv demo sweep study test bench bench-tsid clean check-python
 
 venv: $(STAMP)
 
@@ -43,6 +43,14 @@ demo: $(STAMP)
 SWEEP_ARGS ?=
 sweep: $(STAMP)
 	$(PY) -m smooth_constraint_control.study.sweep $(SWEEP_ARGS)
+
+# `make study`: Table I over random scenes (seeded; the LWR and the Panda), each scene a task of a
+# Dask local cluster of two worker processes -> results/study.json, results/fig_study.png (the
+# finished scenes are kept in results/study/: a rerun does only the others). STUDY_ARGS: e.g.
+# "--scenes 1000", "--address tcp://host:8786" (an existing cluster), "--fresh".
+STUDY_ARGS ?=
+study: $(STAMP)
+	$(PY) -m smooth_constraint_control.study.montecarlo $(STUDY_ARGS)
 
 test: $(BENCH_STAMP)
 	$(PY) -m pytest test -ra

@@ -31,7 +31,7 @@
 
   <!-- Python libraries by rosdep key. Without a rosdep key (installed with pip from
        requirements/runtime.txt on a Jazzy machine too): mujoco, osqp, daqp, mcap,
-       mcap-ros2-support, rosbags, ruckig, imageio-ffmpeg. -->
+       mcap-ros2-support, rosbags, ruckig, imageio-ffmpeg, numba, dask, distributed. -->
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -1,5 +1,6 @@
 """The α/β × N_T map (study.sweep): N_T reaches the smoother and the previews, the points run the
-main job's code path and metrics, the document and figure are written, --resume keeps points."""
+main job's code path and metrics on the study's engine (a Dask local cluster), the document and
+figure are written, --resume keeps points."""
 
 from __future__ import annotations
 
@@ -56,6 +57,6 @@ def test_points_run_and_resume(tmp_path, monkeypatch):
 
     def boom(*_a, **_k):
         raise AssertionError("a kept point was run again")
-    monkeypatch.setattr(sweep, "_worker", boom)
+    monkeypatch.setattr(sweep, "run_point", boom)
     again = sweep.sweep(tmp_path, jobs=1, duration=1.3, selection=sel, progress=False, resume=True)
     assert again["points"] == doc["points"]

@@ -28,13 +28,14 @@ import pinocchio as pin
 from smooth_constraint_control.models.obstacle_distance import RobotObstacleDistance
 from smooth_constraint_control.models.robot_model import shared_robot_model
 from smooth_constraint_control.qp_support import fixed_order as fo
+from smooth_constraint_control.system.closed_loop import run_in_process
 from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
 from whole_body_controller.references import SinusoidReference
 from whole_body_controller.config import ControllerConfig
 
 from . import metrics as M
 from .layout import quiet_worker
-from .series import RunSeries, from_bag
+from .series import RunSeries, from_bag, from_record
 
 T_START = 1.0                 # metrics window start [s] (DESIGN.md)
 TAU_DOT_YARDSTICK = 1000.0    # [N m/s] per joint: torque-rate limit of a current torque-controlled arm
@@ -135,6 +136,61 @@ def obstacle_distance(series: RunSeries, scenario, params: dict,
     return out
 
 
+#: every how many steps :func:`nearest_distances` computes the distance before it bounds the rest
+NEAREST_STRIDE = 8
+
+
+def _reach(robot) -> float:
+    """An upper bound, over every configuration, on the distance of any collision point from any
+    joint axis (so a joint motion Δq moves no point farther than this × Σ|Δq_j|): twice the
+    chain's length (the joints' placement offsets) plus the farthest geometry from its joint
+    (placement + bounding sphere); at least 1 (a prismatic joint moves points by |Δq|)."""
+    chain = sum(float(np.linalg.norm(robot.model.jointPlacements[j].translation))
+                for j in range(1, robot.model.njoints))
+    far = 0.0
+    for g in robot.collision_model.geometryObjects:
+        g.geometry.computeLocalAABB()
+        far = max(far, float(np.linalg.norm(g.placement.translation)
+                             + np.linalg.norm(g.geometry.aabb_center) + g.geometry.aabb_radius))
+    return max(2.0 * chain + far, 1.0)
+
+
+def nearest_distances(series: RunSeries, scenario, params: dict,
+                      t_start: float = T_START) -> np.ndarray | None:
+    """(K,) as :func:`obstacle_distance`, exact (the same computation) at every step of the window
+    that can hold its minimum and +inf at the others (NaN before ``t_start``): the distance is
+    computed every :data:`NEAREST_STRIDE` steps, and at a step between only if its lower bound
+    from the computed neighbours is below their minimum. The bound: the signed distance moves by
+    at most :func:`_reach` · Σ|Δq_j| + |Δc| between two steps (Δc: the obstacle's own move,
+    jumps included). For the study, which needs only the minimum."""
+    if not series.obstacle_ids:
+        return None
+    robot = run_robot(params)
+    geo = RobotObstacleDistance(robot)
+    radii = np.array(scenario.obstacle_radii, float)
+    out = np.full(len(series.t), np.nan)
+    idx = np.flatnonzero(series.t >= t_start - 1e-12)
+    if not idx.size:
+        return out
+    q, c = series.q[idx], series.obstacles[idx]
+    step = (_reach(robot) * np.abs(np.diff(q, axis=0)).sum(axis=1)
+            + np.linalg.norm(np.diff(c, axis=0), axis=-1).max(axis=-1))
+    travel = np.concatenate([[0.0], np.cumsum(step)])
+    d = np.full(len(idx), np.nan)
+    coarse = np.unique(np.r_[np.arange(0, len(idx), NEAREST_STRIDE), len(idx) - 1])
+    for k in coarse:
+        d[k] = geo.closest(q[k], c[k], radii)
+    at = np.arange(len(idx))
+    before = coarse[np.searchsorted(coarse, at, side="right") - 1]
+    after = coarse[np.searchsorted(coarse, at, side="left")]
+    bound = np.maximum(d[before] - (travel - travel[before]), d[after] - (travel[after] - travel))
+    best = float(d[coarse].min())
+    for k in np.flatnonzero(np.isnan(d) & (bound < best)):
+        d[k] = geo.closest(q[k], c[k], radii)
+    out[idx] = np.where(np.isnan(d), np.inf, d)
+    return out
+
+
 def gravity_torques(series: RunSeries, params: dict) -> np.ndarray:
     """(K, n) g(q_k): the gravity torques of the recorded poses (Pinocchio, the controller's model)."""
     robot = run_robot(params)
@@ -215,6 +271,23 @@ def _peak_time(t, tau, t_start: float) -> float | None:
     rate = np.abs(np.diff(np.asarray(tau, float), axis=0)).max(axis=1)
     w = np.asarray(t, float)[1:] >= t_start - 1e-12
     return float(np.asarray(t)[1:][w][int(np.argmax(rate[w]))]) if np.any(w) else None
+
+
+def in_process_metrics(scenario, method: str, sets: dict | None = None, *, brief: bool = False
+                       ) -> tuple[dict, RunSeries, dict]:
+    """One run of ``scenario`` in process (``system.closed_loop``: the loop that equals the ROS
+    run) and its metrics as the main job computes them: (metrics, series, node parameters).
+    ``brief``: the minimum distance from :func:`nearest_distances` (the same value, fewer steps
+    computed) and no τ − g(q) metrics."""
+    sets = sets or {}
+    series = from_record(run_in_process(scenario, method=method, sets=sets))
+    params = node_parameters(scenario, sets, method)
+    x, ref = task_geometry(series, params, scenario)
+    distance = (nearest_distances if brief else obstacle_distance)(series, scenario, params)
+    m = run_metrics(series, params, distance, tracking_error(x, ref, params),
+                    gravity=None if brief else gravity_torques(series, params),
+                    gaps=bound_gaps(series, scenario))
+    return m, series, params
 
 
 def analyse(record, root: str | Path) -> RunAnalysis:

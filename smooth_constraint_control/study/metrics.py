@@ -24,6 +24,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from constraint_smoother.conservativeness import TOL as CONSERVATIVE_TOL
+
 
 @dataclass(frozen=True)
 class TimingStats:
@@ -86,6 +88,24 @@ def obstacle_gap(real, smoothed, radii_raw, radii_smoothed) -> np.ndarray:
     real = np.asarray(real, float)
     off = np.linalg.norm(np.asarray(smoothed, float) - real, axis=-1)
     return off + (np.asarray(radii_smoothed, float) - np.asarray(radii_raw, float)[None, :])
+
+
+def less_conservative_steps(real, smoothed, radii_raw, radii_smoothed, smoother: dict) -> int:
+    """Steps at which a smoothed obstacle was less conservative than the real one, by the
+    definitions of ``constraint_smoother.conservativeness`` (there on the published outputs at
+    every 1 ms instant; here on a run's per-step series, as the controller evaluated them):
+    per_axis, s_i (x̄_i − c_i) < −TOL on some axis (s the smoother's ``obstacle_sides``, 3 or 3 per
+    obstacle); sphere, r̄ < r + ‖x̄ − c‖ − TOL."""
+    real, smoothed = np.asarray(real, float), np.asarray(smoothed, float)   # (K, no, 3)
+    if not real.size:
+        return 0
+    if smoother.get("obstacle_formulation", "per_axis") == "sphere":
+        reach = np.asarray(radii_raw, float)[None, :] + np.linalg.norm(smoothed - real, axis=-1)
+        bad = np.asarray(radii_smoothed, float) < reach - CONSERVATIVE_TOL
+    else:
+        sides = np.reshape(np.asarray(smoother["obstacle_sides"], float), (-1, 3))
+        bad = np.any(sides[None, :, :] * (smoothed - real) < -CONSERVATIVE_TOL, axis=-1)
+    return int(np.count_nonzero(np.any(bad, axis=-1)))
 
 
 def min_over_window(t, values, t_start: float = 1.0) -> float:

@@ -1,5 +1,5 @@
 """The report of the main job: ``table.md`` and ``metrics.json`` from the finished runs, and the
-results section of README.md.
+results, tests and study sections of README.md.
 
 :func:`write_report` writes ``table.md`` (Table I's layout with the paper's numbers as a reference
 row, the ratio to the floor row and the 1000 N m/s per-joint yardstick; E1; the alternatives;
@@ -12,6 +12,7 @@ which is not committed).
 
     python -m smooth_constraint_control.study.report --readme results
     python -m smooth_constraint_control.study.report --check results   # complete, made by this code?
+    python -m smooth_constraint_control.study.report --readme-study [results/study.json]
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from smooth_constraint_control.contract.paths import SOURCE_ROOT
 from .layout import code_hash
 from .analysis import T_START, TAU_DOT_YARDSTICK, RunAnalysis, analyse_all
 from .rows import PAPER_TABLE_I, ROWS, scenario_duration
+from . import study_stats
 from .table import render_table, render_timing
 from .targets import targets
 
@@ -150,6 +152,23 @@ TESTS_BEGIN = ("<!-- tests: generated from results/tests.this_machine.json by "
 TESTS_END = "<!-- end of tests -->"
 
 
+STUDY_BEGIN = ("<!-- study: generated from results/study.json by "
+               "`python -m smooth_constraint_control.study.report --readme-study` -->")
+STUDY_END = "<!-- end of study -->"
+
+
+def study_section(doc: dict) -> str:
+    """README's study table (:func:`.study_stats.markdown`) with the line that says what made it."""
+    return (f"{study_stats.markdown(doc['summary'])} Made by `make study` (seed {doc['seed']}, "
+            f"{doc['engine']}; code {doc['code'][:12]}).")
+
+
+def sync_readme_study(study_json: str | Path, readme: str | Path) -> bool:
+    """Put :func:`study_section` of ``study_json`` between README's study markers; True if changed."""
+    return _sync_section(readme, STUDY_BEGIN, STUDY_END,
+                         study_section(json.loads(Path(study_json).read_text())))
+
+
 def tests_section(run: dict) -> str:
     """README's line on the last whole-suite test run (test/conftest.py records it)."""
     minutes, seconds = divmod(round(run["wall_time"]), 60)
@@ -169,15 +188,19 @@ def _replace_between(text: str, begin: str, end: str, body: str, where: str) -> 
     return f"{head}{begin}\n{body}\n{end}{tail}"
 
 
-def sync_readme_tests(run_json: str | Path, readme: str | Path) -> bool:
-    """Put :func:`tests_section` of ``run_json`` between README's test markers; True if changed."""
+def _sync_section(readme: str | Path, begin: str, end: str, body: str) -> bool:
+    """Put ``body`` between README's ``begin`` and ``end`` markers; True if it changed."""
     text = Path(readme).read_text()
-    new = _replace_between(text, TESTS_BEGIN, TESTS_END,
-                           tests_section(json.loads(Path(run_json).read_text())), str(readme))
+    new = _replace_between(text, begin, end, body, str(readme))
     if new != text:
         Path(readme).write_text(new)
-        return True
-    return False
+    return new != text
+
+
+def sync_readme_tests(run_json: str | Path, readme: str | Path) -> bool:
+    """Put :func:`tests_section` of ``run_json`` between README's test markers; True if changed."""
+    return _sync_section(readme, TESTS_BEGIN, TESTS_END,
+                         tests_section(json.loads(Path(run_json).read_text())))
 
 
 def readme_tables(table_md: str) -> str:
@@ -246,6 +269,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         const="results/tests.this_machine.json",
                         help="write README.md's tests line from the last whole-suite test run "
                              "(default results/tests.this_machine.json, written by make test)")
+    parser.add_argument("--readme-study", metavar="STUDY_JSON", nargs="?", default=None,
+                        const="results/study.json",
+                        help="write README.md's study table from a study (default "
+                             "results/study.json, written by make study)")
     parser.add_argument("--check", metavar="RESULTS", default=None,
                         help="exit 1 unless RESULTS/metrics.json holds every row of the main job, "
                              "each made by this checkout's code")
@@ -268,13 +295,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.readme:
         changed = sync_readme(Path(args.readme) / "table.md", SOURCE_ROOT / "README.md")
         print("README.md results section " + ("updated" if changed else "already up to date"))
-    if args.readme_tests:
+    for source, sync, what in ((args.readme_tests, sync_readme_tests, "tests line"),
+                               (args.readme_study, sync_readme_study, "study table")):
+        if not source:
+            continue
         try:
-            changed = sync_readme_tests(args.readme_tests, SOURCE_ROOT / "README.md")
+            changed = sync(source, SOURCE_ROOT / "README.md")
         except (OSError, ValueError, KeyError) as exc:
-            print(f"README.md tests line not written: {exc}")
+            print(f"README.md {what} not written: {exc}")
             return 1
-        print("README.md tests line " + ("updated" if changed else "already up to date"))
+        print(f"README.md {what} " + ("updated" if changed else "already up to date"))
     return 0
 
 

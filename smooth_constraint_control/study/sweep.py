@@ -1,7 +1,7 @@
 """The α/β × N_T map of the obstacle MPC (paper §IV.B, the discussion of the ratio α/β, quantified).
 
     python -m smooth_constraint_control.study.sweep [--results results] [--jobs 2] [--duration 8]
-        [--resume] [--no-progress]            (``make sweep``)
+        [--resume] [--no-progress] [--address tcp://HOST:8786]      (``make sweep``)
 
 For the methods ``mpc`` (eq. 19) and ``mpc_dynamic`` (eq. 20-21), α/β ∈ {1e1, ..., 1e7} (β = 1)
 and N_T ∈ {0.5, 1.0, 1.5, 2.0, 3.0} s, Table I's E2 (``rows.TABLE_I``) is run in process
@@ -10,6 +10,9 @@ configs and numbers as over ROS, checked bit for bit by ``test/test_system_equal
 the raw bound (method ``none``) once as the reference. N_T is the scenario's ``preview_horizon``
 (the smoother's ``preview_horizon`` is bound to it): each point runs the loaded scenario with it replaced
 (``dataclasses.replace``), which the player's previews and the smoother's horizon both take.
+
+The points run on the study's engine (:mod:`.engine`, Dask distributed: a local cluster of
+``--jobs`` worker processes, or an existing scheduler with ``--address``), as ``make study`` does.
 
 Per point, over the metrics window t ≥ 1 s and with the main job's own functions
 (:mod:`.analysis`): max |τ̇|, max |τ − g(q)|, min distance robot – real obstacle, how far the
@@ -26,23 +29,18 @@ import dataclasses
 import hashlib
 import json
 import math
-import signal
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Sequence
 
-from tqdm import tqdm
-
 from smooth_constraint_control.contract.paths import config_path
-from smooth_constraint_control.system.closed_loop import run_in_process
-from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
+from smooth_constraint_control.system.run_config import scenario_for_run
 
 from . import analysis
-from .layout import code_hash, quiet_worker
+from .engine import Engine, cached_result, run_command
+from .layout import code_hash
 from .rows import TABLE_I
 from .figures_sweep import fig_sweep
-from .series import from_record
 
 METHODS = ("mpc", "mpc_dynamic")
 RATIOS = tuple(10.0 ** k for k in range(1, 8))
@@ -74,14 +72,7 @@ def run_point(p: dict, scenario_file: str, duration: float | None) -> dict:
     if p["horizon"] is not None:
         scenario = dataclasses.replace(scenario, preview_horizon=float(p["horizon"]))
     sets = {"smoother": {"alpha": float(p["ratio"]), "beta": 1.0}} if p["ratio"] else {}
-    record = run_in_process(scenario, method=p["method"], sets=sets)
-    series = from_record(record)
-    params = node_parameters(scenario, sets, p["method"])
-    x, ref = analysis.task_geometry(series, params, scenario)
-    m = analysis.run_metrics(series, params, analysis.obstacle_distance(series, scenario, params),
-                             analysis.tracking_error(x, ref, params),
-                             gravity=analysis.gravity_torques(series, params),
-                             gaps=analysis.bound_gaps(series, scenario))
+    m, _, params = analysis.in_process_metrics(scenario, p["method"], sets)
     horizon = params["constraint_smoother"]["preview_horizon"]
     return {**p, "smoother_horizon": horizon, **{k: m[k] for k in METRICS}}
 
@@ -94,22 +85,12 @@ def _fingerprint(p: dict, scenario_file: str, duration: float | None, code: str)
     return h.hexdigest()[:16]
 
 
-def _cached(path: Path, fp: str) -> dict | None:
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    return doc if doc.get("fingerprint") == fp else None
-
-
-def _worker(p: dict, scenario_file: str, duration: float | None) -> dict:
-    return run_point(p, scenario_file, duration)
-
-
 def sweep(results: str | Path, *, jobs: int = 2, duration: float | None = None,
           resume: bool = False, progress: bool = True,
-          selection: Sequence[dict] | None = None) -> dict:
-    """Run the map (or ``selection`` of its points) into ``DIR/sweep/``; the sweep.json document."""
+          selection: Sequence[dict] | None = None, address: str | None = None) -> dict:
+    """Run the map (or ``selection`` of its points) into ``DIR/sweep/`` on the study's engine
+    (:mod:`.engine`: a local cluster of ``jobs`` worker processes, or the Dask scheduler at
+    ``address``); the sweep.json document."""
     root = Path(results)
     cache = root / "sweep"
     cache.mkdir(parents=True, exist_ok=True)
@@ -118,29 +99,23 @@ def sweep(results: str | Path, *, jobs: int = 2, duration: float | None = None,
     todo, done = [], {}
     for p in (selection or points()):
         fp = _fingerprint(p, scenario_file, duration, code)
-        old = _cached(cache / f"{point_name(p)}.json", fp) if resume else None
+        old = cached_result(cache / f"{point_name(p)}.json", fp) if resume else None
         if old is not None:
             done[point_name(p)] = old
         else:
             todo.append((p, fp))
-    bar = tqdm(total=len(todo) + len(done), initial=len(done), unit="run", desc="sweep",
-               disable=not progress)
-    with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=quiet_worker) as pool:
-        futures = {pool.submit(_worker, p, scenario_file, duration): (p, fp) for p, fp in todo}
-        try:
-            for f in as_completed(futures):
-                p, fp = futures[f]
-                out = {**f.result(), "fingerprint": fp, "code": code}
-                (cache / f"{point_name(p)}.json").write_text(json.dumps(out, indent=1) + "\n")
-                done[point_name(p)] = out
-                bar.update(1)
-                bar.set_postfix_str(f"last: {point_name(p)} "
-                                    f"{out['max_abs_tau_dot']:.0f} N m/s", refresh=True)
-        except KeyboardInterrupt:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        finally:
-            bar.close()
+    fps = {point_name(p): fp for p, fp in todo}
+
+    def keep(name: str, result: dict) -> None:
+        out = {**result, "fingerprint": fps[name], "code": code}
+        (cache / f"{name}.json").write_text(json.dumps(out, indent=1) + "\n")
+        done[name] = out
+
+    with Engine(address, jobs) as engine:
+        engine.run(run_point, [(point_name(p), (p, scenario_file, duration)) for p, _ in todo],
+                   keep, progress=progress, desc="sweep", initial=len(done),
+                   total=len(todo) + len(done),
+                   postfix=lambda name, out: f"last: {name} {out['max_abs_tau_dot']:.0f} N m/s")
     ordered = [done[point_name(p)] for p in (selection or points()) if point_name(p) in done]
     doc = {"scenario": scenario_file, "duration": duration, "mode": "in-process",
            "t_start": analysis.T_START, "methods": list(METHODS), "ratios": list(RATIOS),
@@ -154,7 +129,10 @@ def sweep(results: str | Path, *, jobs: int = 2, duration: float | None = None,
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", default="results", help="results folder (default: results)")
-    parser.add_argument("--jobs", type=int, default=2, help="runs at once (worker processes)")
+    parser.add_argument("--jobs", type=int, default=2,
+                        help="runs at once (worker processes of the local Dask cluster)")
+    parser.add_argument("--address", default=None,
+                        help="an existing Dask scheduler (tcp://host:8786) instead of a local cluster")
     parser.add_argument("--duration", type=float, default=None,
                         help="run length [sim s] (default: the scenario's, 8 s)")
     parser.add_argument("--resume", action="store_true",
@@ -162,14 +140,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-figure", action="store_true", help="sweep.json only")
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        doc = sweep(args.results, jobs=args.jobs, duration=args.duration, resume=args.resume,
-                    progress=not args.no_progress)
-    except KeyboardInterrupt:
-        print(f"interrupted: the finished points are in {Path(args.results) / 'sweep'}; "
-              "--resume continues", file=sys.stderr)
-        return 130
+    doc, status = run_command(
+        lambda: sweep(args.results, jobs=args.jobs, duration=args.duration, resume=args.resume,
+                      progress=not args.no_progress, address=args.address),
+        Path(args.results) / "sweep", "--resume continues")
+    if status is not None:
+        return status
     print(f"sweep: {Path(args.results) / 'sweep.json'} ({len(doc['points'])} runs)")
     if not args.no_figure:
         print(f"figure: {fig_sweep(doc, Path(args.results) / 'fig_sweep.png')}")
