@@ -5,18 +5,21 @@ by hand."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from smooth_constraint_control.models.robot_model import shared_robot_model
-from smooth_constraint_control.study import analysis, scenes
+from smooth_constraint_control.study import analysis, report, scenes
 from smooth_constraint_control.study.series import from_record
 from smooth_constraint_control.system.closed_loop import run_in_process
 from smooth_constraint_control.system.run_config import node_parameters
 from smooth_constraint_control.study.metrics import less_conservative_steps
-from smooth_constraint_control.study.study_stats import LABELS, from_columns, summarize, to_columns
+from smooth_constraint_control.study.study_stats import (LABELS, METHODS, from_columns, summarize,
+                                                         to_columns)
 
 SEED = 7
 
@@ -164,3 +167,20 @@ def test_the_columns_of_study_json_give_the_results_back():
     assert back[1]["runs"]["ruckig"] == {"error": "RuntimeError: boom"}
     assert back[2]["error"] == lost["error"] and back[2]["runs"] == {}
     assert summarize(back[:2])["counts"] == summarize([good, odd])["counts"]
+
+
+def test_readme_shows_the_committed_study(tmp_path):
+    """README's study section is results/study.json's (what `make study` wrote), a study of at
+    least 1000 scenes with every row; its figure exists and docs/study.md shows it."""
+    path = REPO / "results" / "study.json"
+    doc = json.loads(path.read_text())
+    assert doc["scenes"] >= 1000 and not doc["failed_scenes"]
+    assert [m["label"] for m in doc["methods"]] == [m[0] for m in METHODS]
+    assert len(from_columns(doc["results"])) == doc["scenes"]
+    copy = tmp_path / "README.md"
+    copy.write_text((REPO / "README.md").read_text())
+    assert report.sync_readme_study(path, copy) is False, \
+        "README's study section differs from results/study.json: " \
+        "python -m smooth_constraint_control.study.report --readme-study"
+    assert (REPO / "results" / "fig_study.png").is_file()
+    assert "(../results/fig_study.png)" in (REPO / "docs" / "study.md").read_text()
