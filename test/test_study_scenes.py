@@ -13,10 +13,10 @@ import pytest
 from conftest import REPO
 
 from smooth_constraint_control.models.robot_model import shared_robot_model
-from smooth_constraint_control.study import analysis, report, scenes
+from smooth_constraint_control.study import analysis, montecarlo, report, scenes
 from smooth_constraint_control.study.series import from_record
 from smooth_constraint_control.system.closed_loop import run_in_process
-from smooth_constraint_control.system.run_config import node_parameters
+from smooth_constraint_control.system.run_config import node_parameters, scenario_for_run
 from smooth_constraint_control.study.metrics import less_conservative_steps
 from smooth_constraint_control.study.study_stats import (LABELS, METHODS, from_columns, summarize,
                                                          to_columns)
@@ -184,3 +184,17 @@ def test_readme_shows_the_committed_study(tmp_path):
         "python -m smooth_constraint_control.study.report --readme-study"
     assert (REPO / "results" / "fig_study.png").is_file()
     assert "(../results/fig_study.png)" in (REPO / "docs" / "study.md").read_text()
+
+
+def test_a_written_scene_is_a_scenario_file(tmp_path, capsys):
+    """`montecarlo --write-scene K` prints scene K as a scenario file (name first) that loads as
+    the scene's own scenario."""
+    assert montecarlo.main(["--seed", str(SEED), "--write-scene", "3"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("name: study_s7_00003\n")
+    path = tmp_path / "scene.yaml"
+    path.write_text(text)
+    loaded, drawn = scenario_for_run(path), scenes.scene_scenario(scenes.draw(SEED, 3))
+    assert loaded.duration == drawn.duration and loaded.controller == drawn.controller
+    assert np.array_equal(loaded.obstacles[0].schedule.values, drawn.obstacles[0].schedule.values)
+

@@ -41,6 +41,7 @@ The rule (every draw uniform and independent; times on the 10 ms MPC grid, lengt
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 import tempfile
@@ -153,7 +154,7 @@ def landing_offset(robot: RobotModel, q0: np.ndarray, frame: str, axis: np.ndarr
 def scenario_document(scene: Scene) -> dict:
     """The scene as a scenario file's document (its robot's E2 file with the drawn keys)."""
     doc, base, robot = _base(scene.robot)
-    doc = yaml.safe_load(yaml.safe_dump(doc))          # a copy
+    doc = copy.deepcopy(doc)                          # the base's key order kept
     ctrl = doc["controller"]
     frame = doc["robot"]["task_frame"]
     axis = np.asarray(ctrl["sinusoid_axis"], float)
