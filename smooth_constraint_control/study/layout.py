@@ -8,6 +8,7 @@ import shutil
 import signal
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 from smooth_constraint_control.contract.paths import SOURCE_ROOT, config_path
 
@@ -86,14 +87,23 @@ def code_hash() -> str:
     return h.hexdigest()
 
 
+def inputs_fingerprint(spec, scenario_file: str, code: str, files: Sequence[Path] = ()) -> str:
+    """Identity of a result: ``spec`` (JSON), the scenario and node config files, the code hash
+    and the bytes of ``files`` (e.g. the study modules it depends on); what ``--resume`` and the
+    study's cache compare, so a result made by other code or parameters is never reused."""
+    h = hashlib.sha256(json.dumps(spec, sort_keys=True).encode())
+    for name in (scenario_file, "controller.yaml", "smoother.yaml", "sim_bridge.yaml"):
+        h.update(config_path(name).read_bytes())
+    h.update(code.encode())
+    for path in files:
+        h.update(Path(path).read_bytes())
+    return h.hexdigest()[:16]
+
+
 def fingerprint(row: Row, mode: str, duration: float, code: str | None = None) -> str:
     """Identity of a run: the row, the mode, the duration, the scenario and node config files and
     the code (so ``--resume`` never reuses a run made by other code or parameters)."""
-    h = hashlib.sha256(json.dumps([row.spec(), mode, duration], sort_keys=True).encode())
-    for name in (row.scenario, "controller.yaml", "smoother.yaml", "sim_bridge.yaml"):
-        h.update(config_path(name).read_bytes())
-    h.update((code or code_hash()).encode())
-    return h.hexdigest()[:16]
+    return inputs_fingerprint([row.spec(), mode, duration], row.scenario, code or code_hash())
 
 
 def quiet_worker() -> None:

@@ -10,15 +10,12 @@ with the count of steps at which the smoothed obstacle was less conservative tha
 
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 
 import numpy as np
 
-from smooth_constraint_control.contract.paths import config_path
-
 from . import analysis, metrics, scenes
+from .layout import inputs_fingerprint
 from .metrics import less_conservative_steps
 from .scenes import BASES, Scene, scene_scenario
 from .study_stats import METHODS
@@ -53,12 +50,8 @@ def run_scene(scene: Scene, methods=METHODS) -> dict:
 
 
 def fingerprint(scene: Scene, code: str, methods=METHODS) -> str:
-    """The identity of a scene's result: the scene, the methods, the code and its config files."""
-    h = hashlib.sha256(json.dumps([scene.to_dict(), list(methods)], sort_keys=True).encode())
-    for name in (BASES[scene.robot], "controller.yaml", "smoother.yaml", "sim_bridge.yaml"):
-        h.update(config_path(name).read_bytes())
-    h.update(code.encode())
-    for module in (scenes, analysis, metrics):       # the study's own code a result depends on
-        h.update(Path(module.__file__).read_bytes())
-    h.update(Path(__file__).read_bytes())
-    return h.hexdigest()[:16]
+    """The identity of a scene's result: the scene, the methods, the code and its config files,
+    and the study's own modules a result depends on."""
+    return inputs_fingerprint([scene.to_dict(), list(methods)], BASES[scene.robot], code,
+                              [Path(m.__file__) for m in (scenes, analysis, metrics)]
+                              + [Path(__file__)])

@@ -26,19 +26,17 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
 import math
 import sys
 from pathlib import Path
 from typing import Sequence
 
-from smooth_constraint_control.contract.paths import config_path
 from smooth_constraint_control.system.run_config import scenario_for_run
 
 from . import analysis
 from .engine import Engine, cached_result, run_command
-from .layout import code_hash
+from .layout import code_hash, inputs_fingerprint
 from .rows import TABLE_I
 from .figures_sweep import fig_sweep
 
@@ -77,14 +75,6 @@ def run_point(p: dict, scenario_file: str, duration: float | None) -> dict:
     return {**p, "smoother_horizon": horizon, **{k: m[k] for k in METRICS}}
 
 
-def _fingerprint(p: dict, scenario_file: str, duration: float | None, code: str) -> str:
-    h = hashlib.sha256(json.dumps([p, duration], sort_keys=True).encode())
-    for name in (scenario_file, "controller.yaml", "smoother.yaml", "sim_bridge.yaml"):
-        h.update(config_path(name).read_bytes())
-    h.update(code.encode())
-    return h.hexdigest()[:16]
-
-
 def sweep(results: str | Path, *, jobs: int = 2, duration: float | None = None,
           resume: bool = False, progress: bool = True,
           selection: Sequence[dict] | None = None, address: str | None = None) -> dict:
@@ -98,7 +88,7 @@ def sweep(results: str | Path, *, jobs: int = 2, duration: float | None = None,
     code = code_hash()
     todo, done = [], {}
     for p in (selection or points()):
-        fp = _fingerprint(p, scenario_file, duration, code)
+        fp = inputs_fingerprint([p, duration], scenario_file, code)
         old = cached_result(cache / f"{point_name(p)}.json", fp) if resume else None
         if old is not None:
             done[point_name(p)] = old
