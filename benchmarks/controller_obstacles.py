@@ -9,9 +9,9 @@
 - ``far``: spheres of 3 cm 5 m away (the broad phase's case: beyond every link's reach).
 
 Each configuration is a WholeBodyController on the KUKA LWR 4+ (the default path: compiled, the
-native update, DAQP; ``report_active`` off, as the node runs it) on its own Pinocchio
-forward-dynamics closed loop from the E2 start; the configurations take turns in blocks of
-``--block`` ticks so that a drifting load hits each alike. The floor, on the same states right
+native update, DAQP; ``report_active`` off, the obstacles as one ObstacleTable, as the node runs
+it) on its own Pinocchio forward-dynamics closed loop from the E2 start; the configurations take
+turns in blocks of ``--block`` ticks so that a drifting load hits each alike. The floor, on the same states right
 after the tick: Pinocchio's and coal's binding calls of the model update for every pair
 (floors.PinocchioFloor: computeAllTerms, the frames, computeDistances, the reads of coal's
 results) plus ``daqp.solve`` on the tick's own hard call (floors.DaqpFloor) and, where the tick
@@ -39,6 +39,7 @@ from smooth_constraint_control.models.robot_model import load_robot_model  # noq
 from whole_body_controller.bound_inputs import ObstacleState  # noqa: E402
 from whole_body_controller.config import ControllerConfig  # noqa: E402
 from whole_body_controller.controller import WholeBodyController  # noqa: E402
+from whole_body_controller.obstacle_table import ObstacleTable  # noqa: E402
 
 Q0 = np.array([0.0, -0.6, 0.0, 1.5, 0.0, -1.0416, 0.0])
 COUNTS = (1, 4, 16, 64)
@@ -46,8 +47,9 @@ PLACEMENTS = ("feasible", "on_the_arm", "far")
 WARM = 100      # ticks of each loop before the timings (the fallback's warm start, numba, caches)
 
 
-def obstacles(placement: str, n: int, tip: np.ndarray) -> dict[str, ObstacleState]:
-    """The n spheres of a placement around the tool position ``tip`` (see the module docstring)."""
+def obstacles(placement: str, n: int, tip: np.ndarray) -> ObstacleTable:
+    """The n spheres of a placement around the tool position ``tip`` (see the module docstring),
+    as a table: what the node's bound evaluation gives the tick."""
     if placement == "feasible":
         ang = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False) + 0.3
         centres = [tip + [0.25 * np.cos(a), 0.25 * np.sin(a), 0.10] for a in ang]
@@ -59,8 +61,9 @@ def obstacles(placement: str, n: int, tip: np.ndarray) -> dict[str, ObstacleStat
             centres, radius = [tip + 0.15 * v + [0.0, 0.0, 0.05] for v in dv], 0.05
         else:
             centres, radius = [tip + 5.0 * v for v in dv], 0.03
-    return {f"o{i}": ObstacleState(np.asarray(c, float), np.zeros(3), np.zeros(3), radius, 0.0)
-            for i, c in enumerate(centres)}
+    return ObstacleTable.of({f"o{i}": ObstacleState(np.asarray(c, float), np.zeros(3),
+                                                    np.zeros(3), radius, 0.0)
+                             for i, c in enumerate(centres)})
 
 
 class Loop:

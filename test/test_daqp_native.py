@@ -71,6 +71,58 @@ def test_random_qps_cold_and_warm_equal_daqp_solve():
     assert solved >= 30     # the comparison covered optimal solutions, warm-started ones too
 
 
+def _compact_solve(compiled, H, f, A, upper, lower, warm):
+    """The compiled build's solve: daqp_prepare, daqp_compact (the rows with a finite bound) and
+    daqp_solve on a NativeQP over the compact buffers; (x, λ over all rows, exit flag, iters)."""
+    m, n = A.shape
+    flat = np.concatenate([H.ravel(), f, A.ravel()])
+    lu = np.array([lower, upper])
+    lu_clip, sense, base = np.empty((2, m)), np.zeros(m, np.intc), np.zeros(m, np.intc)
+    last = np.ascontiguousarray(warm if warm is not None else np.zeros(m), dtype=np.intc).copy()
+    A_c, lu_c, sense_c, lam_c = np.zeros((m, n)), np.empty((2, m)), np.zeros(m, np.intc), \
+        np.empty(m)
+    rows_c, x, lam = np.zeros(m, np.int64), np.empty(n), np.empty(m)
+    Hb, fb = H.copy(), f.copy()
+    nat = daqp_native.NativeQP(Hb, fb, A_c, lu_c[1], lu_c[0], sense_c, x, lam_c, SETTINGS)
+    assert compiled.daqp_prepare(flat, lu, lu_clip, sense, base, last, warm is not None)
+    compiled.daqp_compact(A, lu_clip, sense, A_c, lu_c, sense_c, rows_c, nat.problem_words)
+    k = nat.problem_words[daqp_native.PROBLEM_M]
+    assert k == np.count_nonzero((lower > -1e30) | (upper < 1e30))
+    _ok, _solved, flag, iters, _s = compiled.daqp_solve(
+        nat.pointers, nat.result_words, nat.problem_words, base, warm is not None, x, lam, last,
+        sense_c, lam_c, rows_c)
+    return x, lam, flag, iters
+
+
+def test_the_c_call_on_the_rows_that_can_bind_equals_daqp_solve_on_all():
+    """Rows bounded on neither side (eq. 8's pairs beyond the activation distance) left out of
+    DAQP's problem (compiled.daqp_compact): the same x, λ (zero on those rows), exit flag and
+    iterations as daqp.solve on every row, cold and warm, with the free rows among the others."""
+    compiled = pytest.importorskip("whole_body_controller.compiled")
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(30):
+        H, f, A, upper, lower, _sense = _random_qp(rng, m=60)
+        free = rng.choice(np.arange(4, 60), size=35, replace=False)
+        lower[free], upper[free] = -1e30, 1e30
+        sense = np.where(lower == upper, daqp_sense.EQUALITY, 0).astype(np.intc)
+        warm = None
+        for _attempt in range(2):
+            start = sense if warm is None else warm
+            x, lam, flag, iters = _compact_solve(compiled, H, f, A, upper, lower, warm)
+            want_x, _f, want_flag, info = daqp.solve(H.copy(), f.copy(), A.copy(), upper.copy(),
+                                                     lower.copy(), start.copy(), **SETTINGS)
+            assert flag == want_flag and iters == info["iterations"]
+            if flag != daqp_sense.OPTIMAL:
+                break
+            solved += 1
+            assert x.tobytes() == want_x.tobytes()
+            assert lam.tobytes() == info["lam"].tobytes() and not lam[free].any()
+            warm = np.where(sense == daqp_sense.EQUALITY, sense, daqp_sense.active_set(lam))
+            f = f + rng.normal(size=f.shape) * 0.1
+    assert solved >= 40
+
+
 def test_an_infeasible_qp_gives_the_same_exit_flag():
     rng = np.random.default_rng(5)
     H, f, A, upper, lower, sense = _random_qp(rng, n_eq=0)

@@ -31,6 +31,10 @@ import numpy as np
 
 from smooth_constraint_control.contract.bounds import SmoothedForceLimits, SmoothedObstacles
 
+from .obstacle_table import ObstacleState, ObstacleTable
+
+__all__ = ["BoundInputs", "Issue", "ObstacleState", "ObstacleTable", "OK", "WARN", "ERROR"]
+
 OK, WARN, ERROR = 0, 1, 2
 
 
@@ -39,18 +43,6 @@ class Issue:
     level: int
     key: str
     message: str
-
-
-@dataclass
-class ObstacleState:
-    """One obstacle at the tick time: smoothed centre, velocity, acceleration, radius and rate."""
-
-    centre: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    radius: float
-    radius_rate: float
-    stale: bool = False
 
 
 def _finite(*arrays) -> bool:
@@ -70,7 +62,12 @@ class BoundInputs:
         self.radii: SmoothedForceLimits | None = None
         self.force: SmoothedForceLimits | None = None
         self.now: float | None = None  # latest tick time seen
-        self._last_obstacle: dict[str, ObstacleState] = {}
+        K = len(self.obstacle_ids)
+        self._raw = np.array([self.raw_radius[o] for o in self.obstacle_ids], float)
+        # each obstacle's last evaluated centre and radius (known: evaluated once at least)
+        self._last_centre, self._last_radius = np.zeros((K, 3)), np.zeros(K)
+        self._known = np.zeros(K, bool)
+        self._rows_cache = None
 
     def configure(self, cfg) -> None:
         """The live values: bound_timeout, future_tolerance, stale_inflation."""
@@ -134,7 +131,7 @@ class BoundInputs:
         return [Issue(WARN, what, f"{what}: unknown bound ids {unknown} ignored")] if unknown else []
 
     # -- evaluation --------------------------------------------------------------------------------
-    def evaluate(self, t: float) -> tuple[dict[str, ObstacleState], dict[str, float], list[Issue]]:
+    def evaluate(self, t: float) -> tuple[ObstacleTable, dict[str, float], list[Issue]]:
         """Obstacles and force limits at tick time t, with the issues (stale, missing)."""
         self.now = t if self.now is None else max(self.now, t)
         issues: list[Issue] = []
@@ -165,55 +162,93 @@ class BoundInputs:
                                     f"bound id '{bid}' missing from smoothed force limits: 0 N"))
         return out
 
-    def _evaluate_obstacles(self, t, issues) -> dict[str, ObstacleState]:
-        out: dict[str, ObstacleState] = {}
-        if not self.obstacle_ids:
-            return out
+    def _evaluate_obstacles(self, t, issues) -> ObstacleTable:
+        """The configured obstacles at t as one table (configured order), each from the
+        message's row (its own radii, else the radii topic's, else the raw radius; never below
+        the raw one) or, when missing or stale, held still at its last state, inflated."""
+        ids, K = self.obstacle_ids, len(self.obstacle_ids)
         s = self.obstacles
-        stale = s is not None and t - s.stamp > self.timeout
+        if not ids:
+            return self._held(np.zeros(0, bool))
         if s is None:
             issues.append(Issue(ERROR, "smoothed_obstacles",
                                 "no smoothed obstacles received: obstacles not constrained"))
-            return out
-        if stale:
+            return self._held(np.zeros(K, bool))
+        if t - s.stamp > self.timeout:
             issues.append(Issue(ERROR, "smoothed_obstacles",
                                 f"smoothed obstacles stale ({t - s.stamp:.3f} s old > "
                                 f"{self.timeout} s): held still, radius +{self.stale_inflation} m"))
-            for oid in self.obstacle_ids:
-                last = self._last_obstacle.get(oid)
-                if last is not None:
-                    out[oid] = ObstacleState(last.centre, np.zeros(3), np.zeros(3),
-                                             last.radius + self.stale_inflation, 0.0, stale=True)
-            return out
+            return self._held(self._known)
         pos, vel, acc = s.at(t)
         radii_now = self._radii_at(t, issues)
-        row = {oid: i for i, oid in enumerate(s.ids)}
+        rows, same, raw_of_message = self._message_rows(s)
+        raw = self._raw
         if s.radii is not None:     # the message's own radii, once for all its obstacles
-            r_all, rd_all = s.radius_at(t, [self.raw_radius.get(o, 0.0) for o in s.ids])
-        for oid in self.obstacle_ids:
-            i = row.get(oid)
-            if i is None:
-                last = self._last_obstacle.get(oid)
-                issues.append(Issue(ERROR, "smoothed_obstacles",
-                                    f"obstacle '{oid}' missing from smoothed obstacles"
-                                    + (": held still, inflated" if last else ": not constrained")))
-                if last is not None:
-                    out[oid] = ObstacleState(last.centre, np.zeros(3), np.zeros(3),
-                                             last.radius + self.stale_inflation, 0.0, stale=True)
-                continue
-            if s.radii is not None:
-                radius, rate = float(r_all[i]), float(rd_all[i])
-            elif oid in radii_now:
-                radius, rate = radii_now[oid]
-            else:
-                radius, rate = self.raw_radius[oid], 0.0
-            if radius < self.raw_radius[oid]:  # never less conservative than the raw sphere
-                radius, rate = self.raw_radius[oid], 0.0
-            # (rows of at()'s read-only arrays: nobody can write them, so no copies)
-            st = ObstacleState(pos[i], vel[i], acc[i], radius, rate)
-            out[oid] = st
-            self._last_obstacle[oid] = st
-        return out
+            r_all, rd_all = s.radius_at(t, raw_of_message)
+            radius, rate = r_all[rows], rd_all[rows]
+        else:
+            radius, rate = raw.copy(), np.zeros(K)
+            for k, oid in enumerate(ids):
+                if oid in radii_now:
+                    radius[k], rate[k] = radii_now[oid]
+        low = radius < raw          # never less conservative than the raw sphere
+        if low.any():
+            radius, rate = np.where(low, raw, radius), np.where(low, 0.0, rate)
+        found = rows >= 0
+        if same:    # (rows of at()'s read-only arrays: nobody can write them, so no copies)
+            centre, velocity, acceleration = pos, vel, acc
+        else:
+            centre, velocity, acceleration = pos[rows], vel[rows], acc[rows]
+        if not found.all():
+            return self._with_missing(found, centre, velocity, acceleration, radius, rate, issues)
+        self._last_centre[:] = centre
+        self._last_radius[:] = radius
+        self._known[:] = True
+        return ObstacleTable(ids, centre, velocity, acceleration, radius, rate)
+
+    def _with_missing(self, found, centre, velocity, acceleration, radius, rate, issues):
+        """The table when some configured obstacles are missing from the message: those held
+        still at their last state, inflated (ERROR each), or left out if never received."""
+        ids = self.obstacle_ids
+        for k in np.flatnonzero(~found):
+            issues.append(Issue(ERROR, "smoothed_obstacles",
+                                f"obstacle '{ids[k]}' missing from smoothed obstacles"
+                                + (": held still, inflated" if self._known[k]
+                                   else ": not constrained")))
+        keep = np.flatnonzero(found | self._known)
+        f = found[:, None]
+        table = ObstacleTable(
+            [ids[k] for k in keep], np.where(f, centre, self._last_centre)[keep],
+            np.where(f, velocity, 0.0)[keep], np.where(f, acceleration, 0.0)[keep],
+            np.where(found, radius, self._last_radius + self.stale_inflation)[keep],
+            np.where(found, rate, 0.0)[keep], ~found[keep])
+        self._last_centre[found] = centre[found]
+        self._last_radius[found] = radius[found]
+        self._known |= found
+        return table
+
+    def _held(self, mask: np.ndarray) -> ObstacleTable:
+        """The obstacles of ``mask`` (configured order) held still at their last evaluated
+        centre, radius + stale_inflation, flagged stale."""
+        k = np.flatnonzero(mask)
+        return ObstacleTable([self.obstacle_ids[i] for i in k], self._last_centre[k],
+                             np.zeros((len(k), 3)), np.zeros((len(k), 3)),
+                             self._last_radius[k] + self.stale_inflation, np.zeros(len(k)),
+                             np.ones(len(k), bool))
+
+    def _message_rows(self, s: SmoothedObstacles):
+        """(the message row of each configured obstacle, -1 if missing; whether the message's
+        ids are the configured ones in order; the raw radius of each message obstacle), kept
+        for the message's ids (they rarely change)."""
+        held = self._rows_cache
+        if held is not None and (held[0] is s.ids or held[0] == s.ids):
+            return held[1:]
+        row = {oid: i for i, oid in enumerate(s.ids)}
+        rows = np.array([row.get(oid, -1) for oid in self.obstacle_ids], np.int64)
+        same = s.ids == tuple(self.obstacle_ids)
+        raw = np.array([self.raw_radius.get(o, 0.0) for o in s.ids])
+        self._rows_cache = (s.ids, rows, same, raw)
+        return rows, same, raw
 
     def _radii_at(self, t, issues) -> dict[str, tuple[float, float]]:
         s = self.radii

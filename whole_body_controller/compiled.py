@@ -13,10 +13,11 @@ torques of the closed loop to 1e-9 N m):
 - :func:`build_qp`: every task's cost term (eq. 10) and every constraint's per-tick rows
   (eq. 2, 4-6, 8, 9/12, rigid contact) into the QPProblem's buffers (the pieces' ``add`` /
   ``write``), called as :func:`build_qp_bound` on its arrays bound once (:class:`BuildArgs`);
-- :func:`daqp_prepare` / :func:`active_set`: the checks, clipped bounds and DAQP sense flags
-  around ``daqp.solve`` (``DaqpSolver.solve``);
-- :func:`daqp_solve`: DAQP's C ``daqp_quadprog`` on those buffers, warm then cold as
-  ``DaqpSolver.solve`` (qp_support.daqp_native), called through its address (call_c).
+- the DAQP kernels (:mod:`.compiled_daqp`): :func:`daqp_prepare` / :func:`active_set`, the checks,
+  clipped bounds and DAQP sense flags around ``daqp.solve`` (``DaqpSolver.solve``);
+  :func:`daqp_compact` / :func:`daqp_solve` / :func:`daqp_relaxed`: DAQP's C ``daqp_quadprog`` on
+  the rows of those buffers that can bind, warm then cold as ``DaqpSolver.solve`` and
+  ``_solve_relaxed`` (qp_support.daqp_native), called through its address (call_c).
 
 Numba is imported here only; :mod:`.compiled_build` loads this module when numba is installed.
 """
@@ -29,16 +30,17 @@ import numba
 import numpy as np
 from numba.core import types
 from numba.experimental import structref
-from smooth_constraint_control.qp_support.daqp_native import (RESULT_EXITFLAG, RESULT_ITER,
-                                                              RESULT_SETUP_TIME, RESULT_SOLVE_TIME,
-                                                              RESULT_VALUES)
 from smooth_constraint_control.qp_support.native_call import call_c
 
-from . import compiled_pairs
+from . import compiled_daqp, compiled_pairs
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-#: the eq. 8 kernel, one of the kernels of this module (load_kernels)
+#: the eq. 8 kernel and the DAQP kernels, kernels of this module (load_kernels)
 obstacle_pairs = compiled_pairs.obstacle_pairs
+daqp_prepare, daqp_compact, daqp_solve = (compiled_daqp.daqp_prepare, compiled_daqp.daqp_compact,
+                                          compiled_daqp.daqp_solve)
+daqp_relaxed, active_set, _finite = (compiled_daqp.daqp_relaxed, compiled_daqp.active_set,
+                                     compiled_daqp._finite)
 
 # par: the pieces' live scalars (CompiledBuild.configure)
 KP_POS, KD_POS, KP_ROT, KD_ROT, MAX_ERR, POST_KP, POST_KD, POST_W, JERK_W, FORCE_W, F_REF, \
@@ -49,8 +51,7 @@ NV, NC, NX, NROWS, R_EOM, R_RIGID, R_POS, R_VEL, R_OBS, R_FB, R_CB, NPAIR, NOBS,
     W_ERR, W_DMIN, W_DSIG, W_SCR, W_END, DAQP, ROTATION_ERROR, CONTACT_FRAMES = range(34)
 # lay[DAQP]: what build_qp does for the solver after the rows
 NO_SOLVER, DAQP_PREPARE, DAQP_SOLVE = 0, 1, 2
-# daqp_native's pointers: function, result, problem, settings
-FN, RES, PROB, SET = range(4)
+FN = compiled_daqp.FN       # (native[FN]: DAQP's C function, 0 when unbound)
 
 
 @_jit
@@ -205,10 +206,11 @@ def _force_rows(l, u, limits, lay):
 @_jit
 def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, Rf, R_ref, W, e_rot, qdd_prev, has_prev,
              dist, normal, jac, vel, bias, active, flat, lu, lu_clip, sense, base, last, has_last,
-             native, words, x, lam):
+             native, words, problem, x, lam, A_c, lu_c, sense_c, lam_c, rows_c):
     """The QP of eq. 10 for this tick into the problem's buffers (``flat`` = [P, q, A], ``lu`` =
     [l; u]): the cost (zeroed, then the tasks) and the rows; then for DAQP (lay[DAQP]) its
-    inputs (:func:`daqp_prepare`) and, with DAQP_SOLVE, the solve (:func:`daqp_solve`). The
+    inputs (:func:`daqp_prepare`) and, with DAQP_SOLVE, the solve (:func:`daqp_solve`) of the
+    rows that can bind (:func:`daqp_compact`). The
     orientation error ``e_rot`` = log3(R_ref R_f^T) is given, or written here by Pinocchio's
     log3 when lay[ROTATION_ERROR] holds the address of native_update's C function.
     Returns (data finite, solved: optimal with a finite x, DAQP's exit flag, iterations, DAQP's
@@ -252,7 +254,9 @@ def build_qp(lay, ws, t, q, qd, M, h, Jf, Vf, Af, Rpos, Rf, R_ref, W, e_rot, qdd
     if not daqp_prepare(flat, lu, lu_clip, sense, base, last, has_last):
         return False, False, 0, 0, 0.0
     if lay[DAQP] == DAQP_SOLVE and native[FN] != 0:     # (never a call of address 0)
-        return daqp_solve(native, words, sense, base, has_last, x, lam, last)
+        daqp_compact(A, lu_clip, sense, A_c, lu_c, sense_c, rows_c, problem)
+        return daqp_solve(native, words, problem, base, has_last, x, lam, last, sense_c, lam_c,
+                          rows_c)
     return True, False, 0, 0, 0.0
 
 
@@ -270,7 +274,8 @@ class BuildArgs(structref.StructRefProxy):
 structref.define_proxy(BuildArgs, BuildArgsType, [
     "lay", "ws", "q", "qd", "M", "h", "Jf", "Vf", "Af", "Rpos", "Rf", "R_ref", "W", "e_rot",
     "qdd_prev", "dist", "normal", "jac", "vel", "bias", "active", "flat", "lu", "lu_clip",
-    "sense", "base", "last", "native", "words", "x", "lam"])
+    "sense", "base", "last", "native", "words", "problem", "x", "lam", "A_c", "lu_c", "sense_c",
+    "lam_c", "rows_c"])
 
 
 @_jit
@@ -279,78 +284,5 @@ def build_qp_bound(a, t, has_prev, has_last):
     return build_qp(a.lay, a.ws, t, a.q, a.qd, a.M, a.h, a.Jf, a.Vf, a.Af, a.Rpos, a.Rf, a.R_ref,
                     a.W, a.e_rot, a.qdd_prev, has_prev, a.dist, a.normal, a.jac, a.vel, a.bias,
                     a.active, a.flat, a.lu, a.lu_clip, a.sense, a.base, a.last, has_last,
-                    a.native, a.words, a.x, a.lam)
-
-
-@_jit
-def daqp_solve(native, words, sense, base, has_last, x, lam, last):
-    """DAQP on the prepared buffers (``native``: daqp_native.NativeQP.pointers; its problem
-    points to ``sense``), as DaqpSolver.solve: from the warm start, then (if there was one and it
-    did not give an optimal finite x) once cold, with ``base`` copied into ``sense``. The result
-    struct's values are zeroed before each call (DAQP leaves them as they were when it stops
-    early, and daqp.solve starts from a zeroed struct). An optimal solution's active set goes to
-    ``last``. Returns (True, solved, DAQP's exit flag, iterations, DAQP's own set-up + solve time
-    over the attempts [s]) as :func:`build_qp`."""
-    iters = 0
-    flag = 0
-    seconds = 0.0
-    times = words.view(np.float64)
-    for attempt in range(2 if has_last else 1):
-        if attempt == 1:
-            sense[:] = base
-        words[RESULT_VALUES:] = 0
-        call_c(native[FN], (native[RES], native[PROB], native[SET]))
-        flag = words[RESULT_EXITFLAG]
-        iters += words[RESULT_ITER]
-        seconds += times[RESULT_SOLVE_TIME] + times[RESULT_SETUP_TIME]
-        if flag == 1 and _finite(x):
-            active_set(lam, last)
-            return True, True, flag, iters, seconds
-    return True, False, flag, iters, seconds
-
-
-@_jit
-def _finite(x):
-    """Every entry finite (a finite sum of squares, else each one: a sum may overflow)."""
-    total = 0.0
-    for i in range(x.shape[0]):
-        total += x[i] * x[i]
-    if math.isfinite(total):
-        return True
-    for i in range(x.shape[0]):
-        if not math.isfinite(x[i]):
-            return False
-    return True
-
-
-@_jit
-def daqp_prepare(flat, lu, lu_clip, sense, base, last, has_last):
-    """DaqpSolver's checks and inputs: False if P, q, A hold a NaN/inf or l ≤ u fails (a NaN
-    bound); else the bounds clipped to ±1e30, base = EQUALITY (5) on the rows l = u, and
-    sense = base on those rows and the last active set elsewhere (a warm start)."""
-    total = 0.0
-    for i in range(flat.shape[0]):
-        total += flat[i]
-    if not math.isfinite(total):
-        return False
-    m = lu.shape[1]
-    for i in range(m):
-        lo, hi = lu[0, i], lu[1, i]
-        if math.isnan(lo) or math.isnan(hi):
-            return False
-        lo = min(max(lo, -1e30), 1e30)
-        hi = min(max(hi, -1e30), 1e30)
-        if not lo <= hi:
-            return False
-        lu_clip[0, i] = lo
-        lu_clip[1, i] = hi
-        base[i] = 5 if lo == hi else 0
-        sense[i] = base[i] if (lo == hi or not has_last) else last[i]
-    return True
-
-
-@_jit
-def active_set(lam, last):
-    """The sense flags of the solution's active set (daqp_sense.active_set), into ``last``."""
-    for i in range(lam.shape[0]):
-        last[i] = 3 if lam[i] < 0 else (1 if lam[i] > 0 else 0)
+                    a.native, a.words, a.problem, a.x, a.lam, a.A_c, a.lu_c, a.sense_c, a.lam_c,
+                    a.rows_c)

@@ -132,8 +132,11 @@ class CompiledBuild:
             self.solver.bind(ctrl.problem)
         self.lay = lay
         none_i = np.zeros(0, np.intc)
+        words = np.zeros(16, np.int32)
         self._no_solver = (np.zeros((2, 0)), none_i, none_i, none_i, False, False,
-                           np.zeros(4, np.int64), np.zeros(16, np.int32), np.zeros(0), np.zeros(0))
+                           np.zeros(4, np.int64), words, words, np.zeros(0), np.zeros(0),
+                           np.zeros((0, var.n)), np.zeros((2, 0)), none_i, np.zeros(0),
+                           np.zeros(0, np.int64))
 
     @staticmethod
     def supports(ctrl) -> bool:
@@ -199,10 +202,10 @@ class CompiledBuild:
             self.lay[k.DAQP] = held[1]          # what the kernel does for DAQP with these arrays
             return held[2]
         if s is not None:
-            lu_clip, sense, base, last, _, solve, native, words, x, lam = s.prepare_buffers(pb)
+            lu_clip, sense, base, last, _, solve, *native = s.prepare_buffers(pb)
             mode = k.DAQP_SOLVE if solve else k.DAQP_PREPARE
         else:
-            lu_clip, sense, base, last, _, solve, native, words, x, lam = self._no_solver
+            lu_clip, sense, base, last, _, solve, *native = self._no_solver
             mode = k.NO_SOLVER
         self.lay[k.DAQP] = mode
         args = k.BuildArgs(
@@ -210,7 +213,7 @@ class CompiledBuild:
             st.frame_velocity, st.frame_bias, st.frame_position, st.frame_rotation,
             self.rotation_ref, W, self.e_rot, self.qdd_prev, st.pair_distance, st.pair_normal,
             st.pair_jacobian, st.pair_velocity, st.pair_bias, st.pair_active, pb._flat, pb._lu,
-            lu_clip, sense, base, last, native, words, x, lam)
+            lu_clip, sense, base, last, *native)
         if len(self._args) >= 4:
             self._args.clear()
         self._args[ids] = (key, mode, args)  # (the key's objects held: their ids stay theirs)

@@ -38,6 +38,7 @@ class DaqpSolver:
         self.settings = dict(iter_limit=int(iter_limit), primal_tol=float(primal_tol))
         self._set_slack_weight(slack_weight)
         self._relax_rows = np.flatnonzero(structure.relaxable)
+        self._relaxable = np.asarray(structure.relaxable, bool)
         m = structure.m
         self._soft_flags = np.where(structure.relaxable, daqp_sense.SOFT, 0).astype(np.intc)
         self._soft_last: np.ndarray | None = None  # sense flags of the last relaxed solution
@@ -47,15 +48,22 @@ class DaqpSolver:
         self._sense, self._base = np.zeros(m, np.intc), np.zeros(m, np.intc)
         self._last_buf = np.zeros(m, np.intc)
         self._last: np.ndarray | None = None     # sense flags of the last hard solution
-        self.last_call = None
+        self._python_call = None        # the inputs of the last daqp.solve of the hard QP
         self._prepared = None
         #: compiled checks and sense flags (whole_body_controller.compiled), None = NumPy
         self.kernels = kernels
         #: DAQP's C function on the bound problem's buffers (bind), None = daqp.solve
         self.native: daqp_native.NativeQP | None = None
+        self.native_soft: daqp_native.NativeQP | None = None    # the relaxed QP's (bind)
         self._native_pb = None
+        self._compact_of = None     # the problem whose rows the compact buffers hold this tick
+        self._soft_last_buf = np.zeros(m, np.intc)
         self._x, self._lam = np.empty(structure.var.n), np.empty(m)
-        self._no_native = (np.zeros(4, np.int64), np.zeros(16, np.int32), self._x, self._lam)
+        words = np.zeros(16, np.int32)
+        self._compact = (np.zeros((0, structure.var.n)), np.zeros((2, 0)), np.zeros(0, np.intc),
+                         np.zeros(0), np.zeros(0, np.int64))
+        self._no_native = (np.zeros(4, np.int64), words, words, self._x, self._lam,
+                           *self._compact)
 
     def configure(self, cfg) -> None:
         self._set_slack_weight(cfg.slack_weight)
@@ -64,6 +72,8 @@ class DaqpSolver:
         """w_s of the relaxed QP: DAQP's ``rho_soft`` = 1 / w_s on the normalised rows."""
         self.slack_weight = float(weight)
         self._soft_settings = {**self.settings, "rho_soft": 1.0 / self.slack_weight}
+        if getattr(self, "native_soft", None) is not None:
+            self.native_soft.settings.rho_soft = self._soft_settings["rho_soft"]
 
     def bind(self, pb: QPProblem) -> bool:
         """Solve ``pb`` (a problem of :meth:`QPStructure.new_problem`, whose buffers never move)
@@ -71,12 +81,31 @@ class DaqpSolver:
         compiled kernels or with a daqp whose structs daqp_native does not know."""
         if self.kernels is None or pb._flat is None or not daqp_native.available():
             return False
-        lu = self._lu_clip
-        self.native = daqp_native.NativeQP(pb.P, pb.q, pb.A, lu[1], lu[0], self._sense, self._x,
-                                           self._lam, self.settings)
+        m, n = pb.A.shape
+        # DAQP solves the rows with a finite bound only, copied in order into these buffers by
+        # the compiled build (compiled.daqp_compact); its λ goes back to the problem's rows
+        self._compact = (np.zeros((m, n)), np.empty((2, m)), np.zeros(m, np.intc), np.empty(m),
+                         np.zeros(m, np.int64))
+        A_c, lu_c, sense_c, lam_c, _rows = self._compact
+        self.native = daqp_native.NativeQP(pb.P, pb.q, A_c, lu_c[1], lu_c[0], sense_c, self._x,
+                                           lam_c, self.settings)
+        # the relaxed QP on the same rows: the same buffers, DAQP's soft settings (rho_soft)
+        self.native_soft = daqp_native.NativeQP(pb.P, pb.q, A_c, lu_c[1], lu_c[0], sense_c,
+                                                self._x, lam_c, self._soft_settings)
         self._native_pb = pb
-        self.last_call = (pb.P, pb.q, pb.A, lu[1], lu[0], self._sense)
+        self._python_call = None
         return True
+
+    @property
+    def last_call(self):
+        """(H, f, A, upper, lower, sense) of the last hard solve, as DAQP was given it (the
+        benchmarks' floor solves the same); None before the first."""
+        if self._python_call is not None or self.native is None:
+            return self._python_call
+        A_c, lu_c, sense_c, _lam, _rows = self._compact
+        k = int(self.native.problem_words[daqp_native.PROBLEM_M])
+        pb = self._native_pb
+        return pb.P, pb.q, A_c[:k], lu_c[1, :k], lu_c[0, :k], sense_c[:k]
 
     def prepare_buffers(self, pb: QPProblem):
         """The buffers the compiled QP build fills (CompiledBuild.build): clipped bounds, warm
@@ -84,8 +113,8 @@ class DaqpSolver:
         solves ``pb`` itself too, with DAQP's pointers, result words, x and λ
         (:func:`.compiled.daqp_solve`)."""
         solve = self.native is not None and pb is self._native_pb
-        native = (self.native.pointers, self.native.result_words, self._x, self._lam) if solve \
-            else self._no_native
+        native = (self.native.pointers, self.native.result_words, self.native.problem_words,
+                  self._x, self._lam, *self._compact) if solve else self._no_native
         return (self._lu_clip, self._sense, self._base, self._last_buf, self._last is not None,
                 solve, *native)
 
@@ -99,6 +128,7 @@ class DaqpSolver:
         if it solved it too, DAQP's exit flag, iterations and time (``solved``: optimal with a
         finite x, its active set stored): the next :meth:`solve` of ``pb`` uses them."""
         self._prepared = (pb, ok, solved, flag, iterations, seconds)
+        self._compact_of = None
 
     def discard_prepared(self) -> None:
         """Forget a build that was not solved (a tick that failed in between)."""
@@ -109,6 +139,8 @@ class DaqpSolver:
         """The solve the compiled build made; its time is DAQP's own (set-up + solve, every
         attempt): the wall time of the Python calls is not there to measure."""
         status = "solved" if flag == daqp_sense.OPTIMAL else f"daqp exit flag {flag}"
+        self._python_call = None
+        self._compact_of = self._native_pb      # (DAQP was called: its rows are compact)
         if not solved:
             self._last = None
             return SolveResult(status, False, None, None, None, iterations, seconds)
@@ -147,6 +179,8 @@ class DaqpSolver:
             prepared = None
         elif prepared[1] and prepared[3] and not relaxed:     # solved by the compiled build
             return self._native_result(*prepared[2:])
+        if relaxed and pb is self._compact_of and self.native_soft is not None:
+            return self._solve_relaxed_native(pb, t0)
         inputs = self._inputs(pb, prepared)
         if inputs is None:
             return SolveResult("non_finite_problem", False, None, None, None, 0,
@@ -160,7 +194,7 @@ class DaqpSolver:
             H, A, f = (np.ascontiguousarray(pb.P), np.ascontiguousarray(pb.A),
                        np.ascontiguousarray(pb.q))
         starts = (base,) if self._last is None else (warm, base)
-        self.last_call = (H, f, A, hi, lo, starts[0])   # the first solve's inputs (benchmarks)
+        self._python_call = (H, f, A, hi, lo, starts[0])   # the first solve's inputs (benchmarks)
         x, lam, status, iters = self._attempts(H, f, A, hi, lo, starts, self.settings,
                                                (daqp_sense.OPTIMAL,))
         if x is None:
@@ -194,6 +228,32 @@ class DaqpSolver:
         lam_all = np.zeros(pb.A.shape[0])
         lam_all[rows] = lam
         return SolveResult(status, True, x, row_slack(pb, x, self._relax_rows), lam_all, iters,
+                           time.perf_counter() - t0)
+
+    def _solve_relaxed_native(self, pb: QPProblem, t0: float) -> SolveResult:
+        """:meth:`_solve_relaxed` by DAQP's C function on the rows the compiled build gave the
+        hard QP this tick (the same rows: those with a finite bound), in the kernel
+        (:func:`.compiled.daqp_relaxed`): the same x, λ and active sets as through daqp.solve."""
+        soft, last = self.native_soft, self._soft_last
+        if last is not None and last is not self._soft_last_buf:
+            self._soft_last_buf[:] = last
+        _A, _lu, sense_c, lam_c, rows_c = self._compact
+        k = int(self.native.problem_words[daqp_native.PROBLEM_M])
+        ok, flag, iters = self.kernels.daqp_relaxed(
+            soft.pointers, soft.result_words, soft.problem_words, k, self._base,
+            self._soft_flags, self._soft_last_buf, last is not None, self._x, self._lam, lam_c,
+            sense_c, rows_c)
+        status = "solved" if flag in (daqp_sense.OPTIMAL, daqp_sense.SOFT_OPTIMAL) \
+            else f"daqp exit flag {flag}"
+        self.last_relaxed_call = (*self.last_call[:5], sense_c[:k], self._soft_settings)
+        if not ok:
+            self._soft_last = None
+            return SolveResult(status, False, None, None, None, iters, time.perf_counter() - t0)
+        self._soft_last = self._soft_last_buf
+        x = self._x.copy()
+        rows = rows_c[:k]
+        rows = rows[self._relaxable[rows]]   # (the other relaxable rows are unbounded: slack 0)
+        return SolveResult(status, True, x, row_slack(pb, x, rows), self._lam.copy(), iters,
                            time.perf_counter() - t0)
 
     def _attempts(self, H, f, A, hi, lo, starts, settings, accepted):

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .bound_inputs import ObstacleState
+from .obstacle_table import ObstacleState, ObstacleTable
 
 #: the columns of an obstacle table row (ObstacleBatch): centre, velocity, acceleration, radius,
 #: radius rate; the layout the native update and the compiled kernels read
@@ -46,7 +46,10 @@ class ObstacleBatch:
         """The configured obstacles of ``obstacles`` (ids in ``row_of``; the others ignored)
         written into ``table``/``present`` (rows not given: flag 0, values left as they were;
         ``all_rows``: arange(K), the index of them all), or None when a value is not a number
-        or has the wrong shape (the caller says which)."""
+        or has the wrong shape (the caller says which). An :class:`ObstacleTable` is copied
+        array by array (:meth:`_gather_table`)."""
+        if isinstance(obstacles, ObstacleTable):
+            return cls._gather_table(obstacles, ids_of_rows, row_of, table, present, all_rows)
         ids = [oid for oid in obstacles if oid in row_of]
         states = [obstacles[oid] for oid in ids]
         K = len(ids)
@@ -79,6 +82,37 @@ class ObstacleBatch:
             present[rows] = 1
             index = rows
         return cls(ids, index, table, present, complete)
+
+    @classmethod
+    def _gather_table(cls, given: ObstacleTable, ids_of_rows, row_of, table, present, all_rows):
+        """:meth:`gather` of a table: its configured rows copied column group by column group."""
+        K = len(given.ids)
+        columns = (given.centre, given.velocity, given.acceleration, given.radius,
+                   given.radius_rate)
+        if any(getattr(a, "shape", None) != shape for a, shape in
+               zip(columns, ((K, 3), (K, 3), (K, 3), (K,), (K,)))):
+            return None     # (its arrays replaced after it was made: none may broadcast)
+        complete = len(given.ids) == len(ids_of_rows) and list(given.ids) == ids_of_rows
+        if complete:
+            ids, rows, pick = list(given.ids), slice(None), slice(None)
+        else:
+            pick = [k for k, oid in enumerate(given.ids) if oid in row_of]
+            ids = [given.ids[k] for k in pick]
+            rows = np.array([row_of[oid] for oid in ids], np.int64)
+        try:
+            table[rows, CENTRE] = given.centre[pick]
+            table[rows, VELOCITY] = given.velocity[pick]
+            table[rows, ACCELERATION] = given.acceleration[pick]
+            table[rows, RADIUS] = given.radius[pick]
+            table[rows, RADIUS_RATE] = given.radius_rate[pick]
+        except (TypeError, ValueError):     # (not numbers)
+            return None
+        if complete:
+            present.fill(1)
+            return cls(ids, all_rows, table, present, True)
+        present.fill(0)
+        present[rows] = 1
+        return cls(ids, rows, table, present, False)
 
     @property
     def values(self) -> np.ndarray:

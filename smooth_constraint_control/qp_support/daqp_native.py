@@ -61,6 +61,9 @@ class Result(ctypes.Structure):
 RESULT_EXITFLAG, RESULT_ITER = Result.exitflag.offset // 4, Result.iter.offset // 4
 RESULT_VALUES = Result.fval.offset // 4
 RESULT_SOLVE_TIME, RESULT_SETUP_TIME = Result.solve_time.offset // 8, Result.setup_time.offset // 8
+#: the problem struct as int32 words: its row count m (a caller that solves the first m rows of
+#: its buffers sets it before each call)
+PROBLEM_M = Problem.m.offset // 4
 
 
 @functools.cache
@@ -127,6 +130,8 @@ class NativeQP:
                                   ctypes.addressof(self.settings)], np.int64)
         #: the result struct as int32 words (RESULT_EXITFLAG, RESULT_ITER)
         self.result_words = self.memory[at[2] // 8:].view(np.int32)
+        #: the problem struct as int32 words (PROBLEM_M: the rows solved, at most A's)
+        self.problem_words = self.memory[:at[1] // 8].view(np.int32)
 
     def solve(self) -> int:
         """One call from Python (tests, the self-check of :func:`agrees_with_daqp_solve`): the
