@@ -15,7 +15,7 @@ import numpy as np
 from smooth_constraint_control.contract.errors import require
 from smooth_constraint_control.contract.parameters import NodeConfig, parameter
 from smooth_constraint_control.contract.scenario import (MPC_STEP, PREVIEW_HORIZON,
-                                                        horizon_problem, to_ns)
+                                                        horizon_problem, horizon_steps)
 from smooth_constraint_control.contract.topics import START_GATE_TEXT, StartGateConfig
 
 from .alternatives import ALTERNATIVES
@@ -111,9 +111,9 @@ class SmootherConfig(StartGateConfig, NodeConfig):
                                                                 "topic"), none=True)
 
     @property
-    def N(self) -> int:
-        """The number of MPC steps in the horizon, N = N_T / T."""
-        return to_ns(self.preview_horizon) // to_ns(self.mpc_step)
+    def horizon_steps(self) -> int:
+        """N = N_T / T, the number of MPC steps in the preview horizon."""
+        return horizon_steps(self.preview_horizon, self.mpc_step)
 
     @cached_property
     def coupling(self) -> np.ndarray | None:

@@ -77,7 +77,7 @@ def rate_and_jerk(outputs, t_end: float, col: int = 0, kind: str = "force", T: f
     return float(np.abs(d1).max()), float(np.abs(d3).max())
 
 
-def obstacle_overshoot(sched_t, sched_c, outputs, t_end: float, sides, horizon: float,
+def obstacle_overshoot(sched_t, sched_c, outputs, t_end: float, sides, preview_horizon: float,
                        col: int = 0) -> float:
     """Largest overshoot [m] of the smoothed centre ``col`` past its raw schedule ``sched_c``
     (K, 3) toward the robot:
@@ -92,7 +92,8 @@ def obstacle_overshoot(sched_t, sched_c, outputs, t_end: float, sides, horizon: 
     worst = -np.inf
     for ki, ti in zip(k, t):
         o = outputs[ki]
-        seen = sched_c[: max(np.searchsorted(sched_t, o.stamp + horizon, side="right"), 1)]
+        seen = sched_c[: max(np.searchsorted(sched_t, o.stamp + preview_horizon, side="right"),
+                             1)]
         m = (seen * s).max(axis=0)
         worst = max(worst, float(np.max(s * o.at(ti)[0][col] - m)))
     return worst

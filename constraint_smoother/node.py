@@ -85,7 +85,7 @@ class ConstraintSmootherNode(Node):
         self.create_timer(GRAPH_PERIOD, self._on_graph, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if cfg.free_running:
             self.create_timer(cfg.mpc_step, self._on_timer)
-        self.get_logger().info(f"constraint_smoother started: method {cfg.method}, N = {cfg.N}, "
+        self.get_logger().info(f"constraint_smoother started: method {cfg.method}, N = {cfg.horizon_steps}, "
                                f"{cfg.obstacle_formulation}, scenario {cfg.scenario_file or '(none)'}")
 
     def _apply(self, config: SmootherConfig) -> None:

@@ -117,14 +117,14 @@ class ConstraintSmoother:
             out = SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], now[None, :],
                                       np.zeros((1, len(cols))))
         elif cfg.method in ALTERNATIVES:
-            w = interval_values(p.stamp + p.times, p.values[:, cols], t, cfg.mpc_step, cfg.N, np.minimum)
+            w = interval_values(p.stamp + p.times, p.values[:, cols], t, cfg.mpc_step, cfg.horizon_steps, np.minimum)
             if self._force is None:
                 self._force = [UpperBoundAlternative(cfg.method, cfg.mpc_step, lower=0.0) for _ in cols]
             vr = np.array([alt.step(w[:, i]) for i, alt in enumerate(self._force)]).reshape(-1, 2)
             out = SmoothedForceLimits(t, cfg.force_bound_ids, [0.0], vr[None, :, 0], vr[None, :, 1])
         else:
             if self._force is None:
-                self._force = ForceLimitMpc(cfg.force_bound_ids, cfg.N, cfg.mpc_step, cfg.gamma,
+                self._force = ForceLimitMpc(cfg.force_bound_ids, cfg.horizon_steps, cfg.mpc_step, cfg.gamma,
                                             cfg.coupling, form=cfg.force_form, margin=cfg.margin)
             out, rep = self._force.step(p, t)
             self.events.extend(rep.events)
@@ -149,7 +149,7 @@ class ConstraintSmoother:
         pos, vel = np.zeros((1, n, 3)), np.zeros((1, n, 3))
         for k, oid in enumerate(ids):
             y = -sides[k] * p.positions[:, cols[k]]                         # upper bound y ≤ -s·c
-            w = interval_values(tabs, y, t, cfg.mpc_step, cfg.N, np.minimum)
+            w = interval_values(tabs, y, t, cfg.mpc_step, cfg.horizon_steps, np.minimum)
             alts = self._obst.setdefault(oid, [UpperBoundAlternative(cfg.method, cfg.mpc_step, **OBSTACLE_ALTERNATIVE)
                                                for _ in range(3)])
             for a in range(3):
@@ -163,7 +163,7 @@ class ConstraintSmoother:
         for k, oid in enumerate(ids):
             if oid not in self._obst:
                 self._obst[oid] = ObstacleMpc(
-                    cfg.obstacle_radii[k], cfg.N, cfg.mpc_step, cfg.alpha, cfg.beta,
+                    cfg.obstacle_radii[k], cfg.horizon_steps, cfg.mpc_step, cfg.alpha, cfg.beta,
                     cfg.sides(k), dynamic=cfg.method == "mpc_dynamic",
                     lam=cfg.lambda_, formulation=cfg.obstacle_formulation,
                     overshoot_cap=cfg.overshoot_cap, radius_rate_weight=cfg.radius_rate_weight,
@@ -195,12 +195,12 @@ class ConstraintSmoother:
 
 
 # -- in-process runs over a full schedule (tests, benchmarks) ------------------------------------
-def preview_of(sched_t, sched_v, t: float, horizon: float):
-    """ZOH breakpoints of a schedule over [t, t + horizon]: the value at t, then every entry in
-    (t, t + horizon] at its exact offset (the sim_bridge's preview, scenario.ScenarioPlayer)."""
+def preview_of(sched_t, sched_v, t: float, preview_horizon: float):
+    """ZOH breakpoints of a schedule over [t, t + N_T]: the value at t, then every entry in
+    (t, t + N_T] at its exact offset (the sim_bridge's preview, scenario.ScenarioPlayer)."""
     sched_t = np.asarray(sched_t, float)
     k0 = max(int(np.searchsorted(sched_t, t, side="right")) - 1, 0)
-    sel = np.flatnonzero((sched_t > t) & (sched_t <= t + horizon))
+    sel = np.flatnonzero((sched_t > t) & (sched_t <= t + preview_horizon))
     times = np.concatenate([[0.0], sched_t[sel] - t])
     vals = np.concatenate([np.asarray(sched_v)[k0:k0 + 1], np.asarray(sched_v)[sel]])
     return times, vals

@@ -108,3 +108,25 @@ def test_numpy_path_when_numba_is_refused():
     robot = lwr()
     ctrl = WholeBodyController(robot, _config("motion"), compiled=False)
     assert ctrl.compiled is None and ctrl.state.kernels is None and ctrl.solver.kernels is None
+
+
+def test_each_piece_hands_its_numbers_and_the_build_holds_no_layout_of_theirs():
+    """Every piece that writes per tick has its own kernel and is in the build's list (the
+    torque limit writes nothing per tick: none); the build's workspace holds exactly what each
+    piece packs; the compiled modules keep no constant of a piece's layout (a row count, an
+    index into a piece's numbers): their module-level integers are the build's own."""
+    compiled = pytest.importorskip("whole_body_controller.compiled")
+    from whole_body_controller import compiled_build
+    ctrl = WholeBodyController(lwr(), _config("force"), compiled=True)
+    listed = {id(getattr(ctrl, name)) for name, _cls in compiled.PIECES}
+    for piece in (*ctrl.tasks, *ctrl.constraints, ctrl.reference):
+        assert (type(piece).kernel is not None) == (id(piece) in listed), type(piece).__name__
+    for (name, cls), view in zip(compiled.PIECES, ctrl.compiled._numbers):
+        piece = getattr(ctrl, name)
+        assert isinstance(piece, cls)
+        np.testing.assert_array_equal(view, piece.numbers(ctrl.state), err_msg=name)
+    own = {"DAQP", "ROTATION_ERROR", "TASK_FRAME", "NO_SOLVER", "DAQP_PREPARE", "DAQP_SOLVE",
+           "FN"}
+    for module in (compiled, compiled_build):
+        ints = {n for n, v in vars(module).items() if type(v) is int and not n.startswith("__")}
+        assert ints <= own, (module.__name__, ints - own)

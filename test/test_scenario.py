@@ -289,4 +289,4 @@ def test_the_smoother_refuses_the_horizon_a_scenario_refuses(horizon, step):
     with pytest.raises(ConfigError) as info:
         SmootherConfig(preview_horizon=horizon, mpc_step=step).check()
     assert str(info.value) == f"preview_horizon {horizon_problem(horizon, step)}"
-    assert SmootherConfig(preview_horizon=0.04, mpc_step=0.01).N == 4
+    assert SmootherConfig(preview_horizon=0.04, mpc_step=0.01).horizon_steps == 4

@@ -30,7 +30,7 @@ def test_a_replaced_horizon_reaches_the_smoother_and_the_previews(horizon):
     sc = dataclasses.replace(base, preview_horizon=horizon)
     cfg = node_configs(sc, {"smoother": {"alpha": 1e3, "beta": 1.0}}, "mpc_dynamic")
     assert cfg["constraint_smoother"].preview_horizon == horizon
-    assert cfg["constraint_smoother"].N == round(horizon / 0.01)
+    assert cfg["constraint_smoother"].horizon_steps == round(horizon / 0.01)
     world, smoother, _ = build_cores(sc, cfg)
     # the jump at 3.8 s is in the preview from 3.8 - N_T on, not before
     seen = world.player.obstacle_preview(round((3.8 - horizon) / sc.dt))

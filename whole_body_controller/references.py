@@ -8,6 +8,7 @@ orientation default to the frame's pose at the first tick.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,40 @@ class SinusoidReference:
     @property
     def initialised(self) -> bool:
         return self.centre is not None and self.rotation is not None
+
+    def numbers_key(self, state) -> tuple:
+        """What the numbers depend on besides the config (the compiled build packs them again
+        when it is another object): the centre and the held orientation."""
+        return (self.centre, self.rotation)
+
+    def numbers(self, state) -> np.ndarray:
+        """[A, f, c (3), e (3), R^ref (9, row-major)] (c and R^ref 0 before the first tick)."""
+        centre = np.zeros(3) if self.centre is None else self.centre
+        rotation = np.eye(3) if self.rotation is None else self.rotation
+        return np.concatenate([[self.amplitude, self.frequency], centre, self.axis,
+                               np.ravel(rotation)])
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`at` at ``a.clock[0]`` (or the hold in contact, ``a.flags[0]``: E1) into ``a.ref``
+        (rows: position, velocity, acceleration) and R^ref into ``a.R_ref``."""
+        ref, R = a.ref, a.R_ref
+        ref[:, :] = 0.0
+        if a.flags[0]:
+            for i in range(3):
+                ref[0, i] = par[2 + i]
+        else:
+            amp, w = par[0], 2.0 * np.pi * par[1]
+            t = a.clock[0]
+            s, c = math.sin(w * t), math.cos(w * t)
+            for i in range(3):
+                ax = par[5 + i]
+                ref[0, i] = par[2 + i] + amp * s * ax
+                ref[1, i] = amp * w * c * ax
+                ref[2, i] = -amp * w * w * s * ax
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = par[8 + 3 * i + j]
 
     def at(self, t: float) -> FrameReference:
         w = 2.0 * np.pi * self.frequency

@@ -87,6 +87,12 @@ def horizon_problem(preview_horizon: float, mpc_step: float) -> str:
             f"{mpc_step} s")
 
 
+def horizon_steps(preview_horizon: float, mpc_step: float) -> int:
+    """N = N_T / T, the number of MPC steps in the preview horizon (the one computation of N,
+    for a scenario and the smoother alike; :func:`horizon_problem` checks that it is whole)."""
+    return to_ns(preview_horizon) // to_ns(mpc_step)
+
+
 def frozen_array(a) -> np.ndarray:
     """A read-only float copy of ``a``."""
     a = np.array(a, dtype=float)
@@ -117,7 +123,7 @@ class _Timing:
     @property
     def horizon_steps(self) -> int:
         """N = N_T / T, the number of MPC steps in the preview horizon."""
-        return to_ns(self.preview_horizon) // to_ns(self.mpc_step)
+        return horizon_steps(self.preview_horizon, self.mpc_step)
 
 
 @dataclass(frozen=True)

@@ -115,15 +115,16 @@ def _header(r: _Reader, doc: dict) -> ScenarioHeader:
     duration = r.number(doc["duration"], "duration", positive=True)
     dt = r.number(doc.get("dt", DT), "dt", positive=True)
     T = r.number(doc.get("mpc_step", MPC_STEP), "mpc_step", positive=True)
-    NT = r.number(doc.get("preview_horizon", PREVIEW_HORIZON), "preview_horizon", positive=True)
+    preview_horizon = r.number(doc.get("preview_horizon", PREVIEW_HORIZON), "preview_horizon",
+                               positive=True)
     dt_ns = to_ns(dt)
     if dt_ns <= 0:
         raise r.fail("dt", f"too small: {dt}")
     for key, v in (("duration", duration), ("mpc_step", T)):
         if to_ns(v) % dt_ns:
             raise r.fail(key, f"{v} s is not a multiple of dt = {dt} s")
-    if horizon_problem(NT, T):
-        raise r.fail("preview_horizon", horizon_problem(NT, T))
+    if horizon_problem(preview_horizon, T):
+        raise r.fail("preview_horizon", horizon_problem(preview_horizon, T))
     world = r.mapping(doc.get("world") or {}, "world")
     r.keys(world, "world", {"box", "obstacles"})
     radii = {}
@@ -135,8 +136,8 @@ def _header(r: _Reader, doc: dict) -> ScenarioHeader:
     sched = r.mapping(doc.get("schedules") or {}, "schedules")
     r.keys(sched, "schedules", {"obstacles", "force_limits"})
     bounds = r.mapping(sched.get("force_limits") or {}, "schedules.force_limits")
-    return ScenarioHeader(r.path, name, duration, dt, T, NT, tuple(radii), tuple(radii.values()),
-                          tuple(str(b) for b in bounds), _robot(r, doc))
+    return ScenarioHeader(r.path, name, duration, dt, T, preview_horizon, tuple(radii),
+                          tuple(radii.values()), tuple(str(b) for b in bounds), _robot(r, doc))
 
 
 def _text(r: _Reader, value, key: str, *, empty: bool = True) -> str:

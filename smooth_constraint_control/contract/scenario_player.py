@@ -26,7 +26,7 @@ class ScenarioPlayer:
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         self._dt_ns = scenario.dt_ns
-        self._horizon_ns = to_ns(scenario.preview_horizon)
+        self._preview_horizon_ns = to_ns(scenario.preview_horizon)
         self._every = scenario.mpc_every
         self._positions = (None, None)     # (k, obstacle_positions(k)): asked twice per step
 
@@ -64,7 +64,7 @@ class ScenarioPlayer:
         # after the last jump has left the horizon every preview has one point: no need to look
         # further (a run until stopped has no end to look at)
         last = max((t for s in force + obstacles for t in s.times_ns), default=0)
-        end = min(self.scenario.n_steps, (last + self._horizon_ns) // self._dt_ns + self._every)
+        end = min(self.scenario.n_steps, (last + self._preview_horizon_ns) // self._dt_ns + self._every)
         for k in range(0, end + 1, self._every):
             t0 = self.t_ns(k)
             f.add(len(self._breakpoints(force, t0)))
@@ -72,7 +72,7 @@ class ScenarioPlayer:
         return f, o
 
     def _breakpoints(self, schedules, t0: int) -> list[int]:
-        hi = t0 + self._horizon_ns
+        hi = t0 + self._preview_horizon_ns
         pts = {t0}
         for s in schedules:
             pts.update(s.jumps_in(t0, hi))

@@ -40,3 +40,13 @@ class ContactForceBound(Constraint):
                 u[i] = max(ctx.force_limits.get(bid, 0.0), 0.0)
             else:
                 l[i], u[i] = -np.inf, np.inf
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`write`: 0 ≤ f_n ≤ max(f̄, 0) in contact (``a.flags[0]``; f̄ of each bound id
+        in ``a.limits``), free otherwise."""
+        l, u, limits, inc = a.l, a.u, a.limits, a.flags[0]
+        for i in range(limits.shape[0]):
+            r = row + i
+            l[r] = 0.0 if inc else -np.inf
+            u[r] = max(limits[i], 0.0) if inc else np.inf

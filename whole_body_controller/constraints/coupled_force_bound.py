@@ -41,3 +41,11 @@ class CoupledForceBound(Constraint):
             l[:] = -np.inf
         for r, bid in enumerate(self.bound_ids):
             u[r] = ctx.force_limits.get(bid, 0.0) if ctx.in_contact else np.inf
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`write`: u_r = f̄_r in contact (``a.flags[0]``; each bound id's f̄ in
+        ``a.coupled_limits``), +inf otherwise."""
+        u, limits, inc = a.u, a.coupled_limits, a.flags[0]
+        for i in range(limits.shape[0]):
+            u[row + i] = limits[i] if inc else np.inf

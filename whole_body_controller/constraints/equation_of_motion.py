@@ -47,3 +47,23 @@ class EquationOfMotion(Constraint):
             np.negative(state.frames[f].jacobian[:3].T, out=Ac)
         np.negative(state.h, out=l)
         np.copyto(u, l)
+
+    def numbers(self, state) -> np.ndarray:
+        """[the q̈ columns' start, the force columns' start, each contact frame's index]."""
+        return np.array([self.var.qdd.start, self.var.force.start,
+                         *(state.frame_names.index(f) for f in self.contact_frames)], float)
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`write`: the rows [M, ·, -J_c^T] and l = u = -h."""
+        A, l, u, M, h, Jf = a.A, a.l, a.u, a.M, a.h, a.Jf
+        nv, c0, cf = M.shape[0], int(par[0]), int(par[1])
+        for i in range(nv):
+            for c in range(nv):
+                A[row + i, c0 + c] = M[i, c]
+            for k in range(par.shape[0] - 2):
+                J = Jf[int(par[2 + k])]
+                for j in range(3):
+                    A[row + i, cf + 3 * k + j] = -J[j, i]
+            l[row + i] = -h[i]
+            u[row + i] = l[row + i]

@@ -60,3 +60,19 @@ class JointPositionLimit(JointRows):
         l *= k
         np.subtract(self.q_max, pred, out=u)
         u *= k
+
+    def numbers(self, state) -> np.ndarray:
+        """[δt_c, q_min + m (nv), q_max - m (nv)]."""
+        return np.concatenate([[self.dt_c], self.q_min, self.q_max])
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`write`: (q_lim - q - q̇ δt_c) 2/δt_c² on both sides."""
+        l, u, q, qd = a.l, a.u, a.q, a.qd
+        nv = q.shape[0]
+        dt = par[0]
+        kk = 2.0 / (dt * dt)
+        for j in range(nv):
+            pred = qd[j] * dt + q[j]
+            l[row + j] = (par[1 + j] - pred) * kk
+            u[row + j] = (par[1 + nv + j] - pred) * kk

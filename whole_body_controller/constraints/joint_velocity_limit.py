@@ -34,3 +34,17 @@ class JointVelocityLimit(JointRows):
         l /= self.dt_c
         np.subtract(self.qd_max, state.qd, out=u)
         u /= self.dt_c
+
+    def numbers(self, state) -> np.ndarray:
+        """[δt_c, q̇_max (nv), -q̇_max (nv)]."""
+        return np.concatenate([[self.dt_c], self.qd_max, -self.qd_max])
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`write`: (∓q̇_max - q̇) / δt_c."""
+        l, u, qd = a.l, a.u, a.qd
+        nv = qd.shape[0]
+        dv = par[0]
+        for j in range(nv):
+            l[row + j] = (par[1 + nv + j] - qd[j]) / dv
+            u[row + j] = (par[1 + j] - qd[j]) / dv

@@ -72,3 +72,42 @@ class ObstacleAvoidance(Constraint):
             with np.errstate(invalid="ignore"):
                 lo = (self.safety_distance - d - d_dot * dt) * (2.0 / (dt * dt)) - bias
             l[r] = np.where(dist.active, lo, -np.inf)
+
+    def numbers(self, state) -> np.ndarray:
+        """[δt_c, d_safe, the q̈ columns' start]."""
+        return np.array([self.dt_c, self.safety_distance, self.var.qdd.start], float)
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`write` for every obstacle of the state's table ``a.obs`` (columns: centre,
+        velocity, acceleration, radius, radius rate; ``a.present`` flags the given ones) and
+        every pair: A = n^T J_p, l = (d_safe - d - ḋ δt_c) 2/δt_c² - (n^T J̇_p q̇ - n^T c̈) on
+        the active pairs, -inf elsewhere; ``a.dsig`` = d per pair, ``a.dmin`` its minimum."""
+        A, l, obs, present = a.A, a.l, a.obs, a.present
+        dist, normal, jac, vel, bias, active = a.dist, a.normal, a.jac, a.vel, a.bias, a.active
+        dmin, dsig = a.dmin, a.dsig
+        nv, P = jac.shape[2], dist.shape[1]
+        dt, d_safe, c0 = par[0], par[1], int(par[2])
+        k2 = 2.0 / (dt * dt)
+        for o in range(obs.shape[0]):
+            r0 = row + o * P
+            if not present[o]:
+                for p in range(P):
+                    for c in range(nv):
+                        A[r0 + p, c0 + c] = 0.0
+                    l[r0 + p] = -np.inf
+                continue
+            m = np.inf
+            for p in range(P):
+                n = normal[o, p]
+                d = dist[o, p] - obs[o, 9]
+                dsig[o, p] = d
+                m = min(m, d)
+                nc = n[0] * obs[o, 3] + n[1] * obs[o, 4] + n[2] * obs[o, 5]
+                na = n[0] * obs[o, 6] + n[1] * obs[o, 7] + n[2] * obs[o, 8]
+                d_dot = vel[o, p] - nc - obs[o, 10]
+                for c in range(nv):
+                    A[r0 + p, c0 + c] = jac[o, p, c]
+                lo = (d_safe - d - d_dot * dt) * k2 - (bias[o, p] - na)
+                l[r0 + p] = lo if active[o, p] else -np.inf
+            dmin[o] = m

@@ -87,3 +87,32 @@ class RigidContact(Constraint):
             rhs = fo.matmul(self._neg_bases[i], fs.bias_acceleration[:3])
             rows = 6 * i + self._rows_on
             l[rows] = u[rows] = rhs[self._rows_on]
+
+    def numbers(self, state) -> np.ndarray:
+        """[the q̈ columns' start, the three directions constrained (1/0), then per contact its
+        frame's index and its basis B (9, row-major)]."""
+        per = [[state.frame_names.index(f), *np.ravel(B)] for f, B in zip(self.frames, self.bases)]
+        return np.concatenate([[self.var.qdd.start], self.constrained.astype(float), *per])
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`write` in contact (``a.flags[0]``) with a direction constrained: the rows
+        B_k J_c and l = u = -B_k J̇_c q̇ of the constrained directions (6 rows per contact:
+        the 3 acceleration rows, then the 3 force rows, constant)."""
+        if not (a.flags[0] and (par[1] or par[2] or par[3])):
+            return
+        A, l, u, Jf, Af = a.A, a.l, a.u, a.Jf, a.Af
+        c0, nv = int(par[0]), a.M.shape[0]
+        for k in range((par.shape[0] - 4) // 10):
+            p = 4 + 10 * k
+            fi = int(par[p])
+            J, acc = Jf[fi], Af[fi]
+            for r in range(3):
+                rw = row + 6 * k + r
+                b0, b1, b2 = par[p + 1 + 3 * r], par[p + 2 + 3 * r], par[p + 3 + 3 * r]
+                for c in range(nv):
+                    A[rw, c0 + c] = b0 * J[0, c] + b1 * J[1, c] + b2 * J[2, c]
+                if par[1 + r]:
+                    rhs = -b0 * acc[0] + -b1 * acc[1] + -b2 * acc[2]
+                    l[rw] = rhs
+                    u[rw] = rhs

@@ -27,6 +27,24 @@ class ContactForceTask(Task):
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(self.var.force, dense=False)
 
+    def numbers(self, state) -> np.ndarray:
+        """[w, F_ref, the force columns' start, n_i (3 each)]."""
+        return np.concatenate([[self.weight, self.f_ref, self.var.force.start],
+                               np.ravel(self.normals)])
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`add` (in contact only, ``a.flags[0]``): P_cc += w, q_c -= w F_ref n_i,k."""
+        w = par[0]
+        if a.flags[0] and w > 0.0:
+            P, f, c0 = a.P, a.f, int(par[2])
+            wf = w * par[1]
+            for i in range((par.shape[0] - 3) // 3):
+                for k in range(3):
+                    c = c0 + 3 * i + k
+                    P[c, c] += w
+                    f[c] -= wf * par[3 + 3 * i + k]
+
     def add(self, state, ctx, pb: QPProblem) -> None:
         if not ctx.in_contact or self.weight <= 0.0:
             return

@@ -111,3 +111,50 @@ class FrameTask(Task):
         WE = fo.matmul(self.weight_matrix(), J)
         self._P_qdd += fo.matmul(J.T, WE)        # P += J^T Q J
         self._q_qdd -= fo.matmul(WE.T, cmd)      # q -= J^T Q f
+
+    def numbers(self, state) -> np.ndarray:
+        """[K_p, K_d, K_p,R, K_d,R, e_max, the frame's index in the state, the q̈ columns' start]
+        (Q is the tick's ``W``: :meth:`weight_matrix`)."""
+        return np.array([self.kp_pos, self.kd_pos, self.kp_rot, self.kd_rot, self.max_error,
+                         state.frame_names.index(self.frame), self.var.qdd.start], float)
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`add`: ẍ^cmd = ẍ^ref + K_p sat(e) + K_d (ẋ^ref - ẋ) - J̇q̇ (ω̇ alike),
+        P += J^T Q J, q -= (Q J)^T ẍ^cmd, from the reference ``a.ref`` (rows: position,
+        velocity, acceleration) and the orientation error ``a.e_rot``; ``a.err`` = e unsaturated."""
+        P, f, W, e_rot, ref, err, WE, cmd = a.P, a.f, a.W, a.e_rot, a.ref, a.err, a.WE, a.cmd
+        tf, c0 = int(par[5]), int(par[6])
+        J, v, acc, pos = a.Jf[tf], a.Vf[tf], a.Af[tf], a.Rpos[tf]
+        nv = J.shape[1]
+        for i in range(3):
+            err[i] = ref[0, i] - pos[i]
+            err[3 + i] = e_rot[i]
+        kp_pos, kd_pos, kp_rot, kd_rot, emax = par[0], par[1], par[2], par[3], par[4]
+        for i in range(6):
+            cmd[i] = (ref[2, i] if i < 3 else 0.0) + (kp_pos if i < 3 else kp_rot) * err[i]
+        if emax > 0.0:
+            n = math.sqrt(err[0] * err[0] + err[1] * err[1] + err[2] * err[2])
+            if n > emax:
+                s = kp_pos * (1.0 - emax / n)
+                for i in range(3):
+                    cmd[i] -= s * err[i]
+        for i in range(6):
+            cmd[i] += ((ref[1, i] if i < 3 else 0.0) - v[i]) * (kd_pos if i < 3 else kd_rot)
+            cmd[i] -= acc[i]
+        for i in range(6):
+            for j in range(nv):
+                s = 0.0
+                for k in range(6):
+                    s += W[i, k] * J[k, j]
+                WE[i, j] = s
+        for r in range(nv):
+            for c in range(nv):
+                s = 0.0
+                for i in range(6):
+                    s += J[i, r] * WE[i, c]
+                P[c0 + r, c0 + c] += s
+            s = 0.0
+            for i in range(6):
+                s += WE[i, r] * cmd[i]
+            f[c0 + r] -= s

@@ -8,6 +8,8 @@ Paper values for the force experiment: W = 1e-3, Q = I, R = 1e-6.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..qp import QPProblem, QPStructure
 from .base import Task
 
@@ -24,6 +26,20 @@ class MinJerkTask(Task):
 
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(self.var.qdd, dense=False)
+
+    def numbers(self, state) -> np.ndarray:
+        """[W, the q̈ columns' start]."""
+        return np.array([self.weight, self.var.qdd.start], float)
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`add` (once there is a q̈_prev, ``a.flags[1]``): P_jj += W, q_j -= W q̈_prev,j."""
+        w = par[0]
+        if w > 0.0 and a.flags[1]:
+            P, f, qdd_prev, c0 = a.P, a.f, a.qdd_prev, int(par[1])
+            for j in range(qdd_prev.shape[0]):
+                P[c0 + j, c0 + j] += w
+                f[c0 + j] -= w * qdd_prev[j]
 
     def add(self, state, ctx, pb: QPProblem) -> None:
         if self.weight <= 0.0 or ctx.qdd_prev is None:

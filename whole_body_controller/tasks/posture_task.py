@@ -26,11 +26,37 @@ class PostureTask(Task):
     def declare(self, structure: QPStructure) -> None:
         structure.add_cost_pattern(self.var.qdd, dense=False)
 
+    def target(self, state):
+        """q^ref: the first configuration it sees while weighted (None before)."""
+        if self.q_ref is None and self.weight > 0.0:
+            self.q_ref = state.q.copy()
+        return self.q_ref
+
+    def numbers_key(self, state) -> tuple:
+        """What the numbers depend on besides the config (the compiled build packs them again
+        when it is another object): q^ref."""
+        return (self.target(state),)
+
+    def numbers(self, state) -> np.ndarray:
+        """[K_p, K_d, w, the q̈ columns' start, q^ref (0 before it is set)]."""
+        q_ref = np.zeros(self.var.nv) if self.q_ref is None else self.q_ref
+        return np.concatenate([[self.kp, self.kd, self.weight, self.var.qdd.start], q_ref])
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`add`: P_jj += w, q_j -= w (K_p (q^ref_j - q_j) - K_d q̇_j)."""
+        w = par[2]
+        if w > 0.0:
+            P, f, q, qd, c0 = a.P, a.f, a.q, a.qd, int(par[3])
+            for j in range(q.shape[0]):
+                cmd = par[0] * (par[4 + j] - q[j]) - par[1] * qd[j]
+                P[c0 + j, c0 + j] += w
+                f[c0 + j] -= w * cmd
+
     def add(self, state, ctx, pb: QPProblem) -> None:
         if self.weight <= 0.0:
             return
-        if self.q_ref is None:
-            self.q_ref = state.q.copy()
+        self.target(state)
         diag, q = self._views(pb)
         cmd = self.kp * (self.q_ref - state.q) - self.kd * state.qd
         s = self.var.qdd

@@ -38,6 +38,17 @@ class Regularization(Task):
                                      np.full(v.nf, self._r[2])])
         self._idx = np.arange(v.n)
 
+    def numbers(self, state) -> np.ndarray:
+        """R's diagonal over χ."""
+        return self._diag.copy()
+
+    @staticmethod
+    def kernel(a, par, row):
+        """:meth:`add`: P_jj += R_jj."""
+        P = a.P
+        for j in range(par.shape[0]):
+            P[j, j] += par[j]
+
     def add(self, state, ctx, pb: QPProblem) -> None:
         diag, _ = self._views(pb)
         diag += self._diag
