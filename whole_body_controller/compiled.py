@@ -97,6 +97,7 @@ def build_qp(a, t, has_prev, has_last):
     _force_task(a, ws[o[3]:o[4]], r[3])
     _min_jerk_task(a, ws[o[4]:o[5]], r[4])
     _regularization(a, ws[o[5]:o[6]], r[5])
+    # the constraints' rows (torque limits: constant, written at the first tick)
     _eom(a, ws[o[6]:o[7]], r[6])
     _rigid_contact(a, ws[o[7]:o[8]], r[7])
     _position_limit(a, ws[o[8]:o[9]], r[8])

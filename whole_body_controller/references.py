@@ -15,11 +15,12 @@ import numpy as np
 
 from smooth_constraint_control.qp_support import fixed_order as fo
 
+from .piece import Piece
 from .tasks.frame_task import FrameReference
 
 
 @dataclass
-class SinusoidReference:
+class SinusoidReference(Piece):
     centre: np.ndarray | None   # None = the frame position at the first tick
     amplitude: float
     frequency: float

@@ -16,10 +16,11 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from ..piece import Piece
 from ..qp import QPProblem, QPStructure, RowBlock, Variables
 
 
-class Constraint(ABC):
+class Constraint(Piece, ABC):
     name: str = "constraint"
     relaxable: bool = True
 
@@ -59,19 +60,6 @@ class Constraint(ABC):
 
     def configure(self, cfg) -> None:
         """Take this constraint's live values (δt_c, d_safe) from the controller config."""
-
-    #: :meth:`write` for the compiled tick (whole_body_controller.compiled_build): a plain
-    #: function ``kernel(tick, numbers, row)`` in numba's subset, in this constraint's module,
-    #: writing what :meth:`write` writes every tick (the constants stay from the first tick, which
-    #: the pieces build) in the same order of operations from ``row`` = the block's first row;
-    #: ``tick`` holds the tick's arrays (compiled.BuildArgs: the state's, the problem's A, l, u),
-    #: ``numbers`` what :meth:`numbers` packs. None: nothing changes per tick.
-    kernel = None
-
-    def numbers(self, state) -> np.ndarray:
-        """The live values :attr:`kernel` reads, in its order (packed again after every
-        ``configure``); the same length every time."""
-        return np.zeros(0)
 
     @abstractmethod
     def declare(self, structure: QPStructure) -> RowBlock:

@@ -12,10 +12,11 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from ..piece import Piece
 from ..qp import QPProblem, QPStructure, Variables
 
 
-class Task(ABC):
+class Task(Piece, ABC):
     """One cost term; subclasses cite the paper's equation in :meth:`add`."""
 
     name: str = "task"
@@ -42,17 +43,6 @@ class Task(ABC):
 
     def configure(self, cfg) -> None:
         """Take this task's live values (gains, weights) from the controller config."""
-
-    #: :meth:`add` for the compiled tick (whole_body_controller.compiled_build): a plain function
-    #: ``kernel(tick, numbers, row)`` in numba's subset, in this task's module, the same
-    #: arithmetic in the same order; ``tick`` holds the tick's arrays (compiled.BuildArgs: the
-    #: state's, the problem's P and q as ``P``, ``f``), ``numbers`` what :meth:`numbers` packs
-    kernel = None
-
-    def numbers(self, state) -> np.ndarray:
-        """The live values :attr:`kernel` reads, in its order (packed again after every
-        ``configure``); the same length every time."""
-        return np.zeros(0)
 
     @abstractmethod
     def declare(self, structure: QPStructure) -> None:
