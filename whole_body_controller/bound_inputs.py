@@ -45,6 +45,11 @@ class Issue:
     message: str
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
 def _finite(*arrays) -> bool:
     return all(a is None or bool(np.all(np.isfinite(np.asarray(a, float)))) for a in arrays)
 
@@ -63,8 +68,12 @@ class BoundInputs:
         self.force: SmoothedForceLimits | None = None
         self.now: float | None = None  # latest tick time seen
         K = len(self.obstacle_ids)
-        self._raw = np.array([self.raw_radius[o] for o in self.obstacle_ids], float)
-        # each obstacle's last evaluated centre and radius (known: evaluated once at least)
+        self._ids = tuple(self.obstacle_ids)
+        self._raw = _read_only(np.array([self.raw_radius[o] for o in self.obstacle_ids], float))
+        self._zeros, self._fresh = _read_only(np.zeros(K)), _read_only(np.zeros(K, bool))
+        self._all = _read_only(np.ones(K, bool))
+        # each obstacle's last evaluated centre and radius (known: evaluated once at least);
+        # arrays replaced, never written in place (they may be a table's own)
         self._last_centre, self._last_radius = np.zeros((K, 3)), np.zeros(K)
         self._known = np.zeros(K, bool)
         self._rows_cache = None
@@ -186,25 +195,28 @@ class BoundInputs:
         if s.radii is not None:     # the message's own radii, once for all its obstacles
             r_all, rd_all = s.radius_at(t, raw_of_message)
             radius, rate = r_all[rows], rd_all[rows]
-        else:
+        elif radii_now:
             radius, rate = raw.copy(), np.zeros(K)
             for k, oid in enumerate(ids):
                 if oid in radii_now:
                     radius[k], rate[k] = radii_now[oid]
-        low = radius < raw          # never less conservative than the raw sphere
-        if low.any():
-            radius, rate = np.where(low, raw, radius), np.where(low, 0.0, rate)
-        found = rows >= 0
+        else:
+            radius, rate = raw, self._zeros    # (never written: shared)
+        if radius is not raw:
+            low = radius < raw      # never less conservative than the raw sphere
+            if low.any():
+                radius, rate = np.where(low, raw, radius), np.where(low, 0.0, rate)
         if same:    # (rows of at()'s read-only arrays: nobody can write them, so no copies)
             centre, velocity, acceleration = pos, vel, acc
         else:
             centre, velocity, acceleration = pos[rows], vel[rows], acc[rows]
+        found = self._all if same else rows >= 0
         if not found.all():
             return self._with_missing(found, centre, velocity, acceleration, radius, rate, issues)
-        self._last_centre[:] = centre
-        self._last_radius[:] = radius
-        self._known[:] = True
-        return ObstacleTable(ids, centre, velocity, acceleration, radius, rate)
+        # (the last state: these arrays themselves, never written in place)
+        self._last_centre, self._last_radius, self._known = centre, radius, self._all
+        return ObstacleTable.trusted(self._ids, centre, velocity, acceleration, radius, rate,
+                                     self._fresh)
 
     def _with_missing(self, found, centre, velocity, acceleration, radius, rate, issues):
         """The table when some configured obstacles are missing from the message: those held
@@ -217,14 +229,15 @@ class BoundInputs:
                                    else ": not constrained")))
         keep = np.flatnonzero(found | self._known)
         f = found[:, None]
+        held_centre = np.where(f, centre, self._last_centre)
         table = ObstacleTable(
-            [ids[k] for k in keep], np.where(f, centre, self._last_centre)[keep],
-            np.where(f, velocity, 0.0)[keep], np.where(f, acceleration, 0.0)[keep],
+            [ids[k] for k in keep], held_centre[keep], np.where(f, velocity, 0.0)[keep],
+            np.where(f, acceleration, 0.0)[keep],
             np.where(found, radius, self._last_radius + self.stale_inflation)[keep],
             np.where(found, rate, 0.0)[keep], ~found[keep])
-        self._last_centre[found] = centre[found]
-        self._last_radius[found] = radius[found]
-        self._known |= found
+        self._last_centre = held_centre     # (fresh arrays: the last state, never written)
+        self._last_radius = np.where(found, radius, self._last_radius)
+        self._known = found | self._known
         return table
 
     def _held(self, mask: np.ndarray) -> ObstacleTable:

@@ -85,31 +85,26 @@ class ObstacleBatch:
 
     @classmethod
     def _gather_table(cls, given: ObstacleTable, ids_of_rows, row_of, table, present, all_rows):
-        """:meth:`gather` of a table: its configured rows copied column group by column group."""
+        """:meth:`gather` of a table: its configured rows copied whole (one call when it holds
+        every configured obstacle in order), None when an array is not of its shape (replaced
+        after the table was made: none may broadcast) or not numbers."""
         K = len(given.ids)
-        columns = (given.centre, given.velocity, given.acceleration, given.radius,
-                   given.radius_rate)
-        if any(getattr(a, "shape", None) != shape for a, shape in
-               zip(columns, ((K, 3), (K, 3), (K, 3), (K,), (K,)))):
-            return None     # (its arrays replaced after it was made: none may broadcast)
-        complete = len(given.ids) == len(ids_of_rows) and list(given.ids) == ids_of_rows
-        if complete:
-            ids, rows, pick = list(given.ids), slice(None), slice(None)
-        else:
+        try:
+            c, v, a = given.centre, given.velocity, given.acceleration
+            r, rd = given.radius, given.radius_rate
+            if c.shape != (K, 3) or v.shape != (K, 3) or a.shape != (K, 3) \
+                    or r.shape != (K,) or rd.shape != (K,):
+                return None
+            if K == len(ids_of_rows) and list(given.ids) == ids_of_rows:
+                np.concatenate((c, v, a, r[:, None], rd[:, None]), axis=1, out=table)
+                present.fill(1)
+                return cls(list(given.ids), all_rows, table, present, True)
             pick = [k for k, oid in enumerate(given.ids) if oid in row_of]
             ids = [given.ids[k] for k in pick]
             rows = np.array([row_of[oid] for oid in ids], np.int64)
-        try:
-            table[rows, CENTRE] = given.centre[pick]
-            table[rows, VELOCITY] = given.velocity[pick]
-            table[rows, ACCELERATION] = given.acceleration[pick]
-            table[rows, RADIUS] = given.radius[pick]
-            table[rows, RADIUS_RATE] = given.radius_rate[pick]
-        except (TypeError, ValueError):     # (not numbers)
+            table[rows] = np.concatenate((c, v, a, r[:, None], rd[:, None]), axis=1)[pick]
+        except (TypeError, ValueError, AttributeError):     # (not numbers)
             return None
-        if complete:
-            present.fill(1)
-            return cls(ids, all_rows, table, present, True)
         present.fill(0)
         present[rows] = 1
         return cls(ids, rows, table, present, False)

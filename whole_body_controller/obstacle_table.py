@@ -50,6 +50,16 @@ class ObstacleTable(Mapping):
             raise ValueError(f"ObstacleTable: stale has shape {self.stale.shape}, not ({K},)")
 
     @classmethod
+    def trusted(cls, ids: tuple, centre, velocity, acceleration, radius, radius_rate,
+                stale) -> ObstacleTable:
+        """A table of arrays known to be of the right shapes and dtypes, ``ids`` a tuple of
+        unique ids (the bound evaluation's, every tick: no checks, no copies)."""
+        t = object.__new__(cls)
+        t.ids, t.centre, t.velocity, t.acceleration = ids, centre, velocity, acceleration
+        t.radius, t.radius_rate, t.stale, t._row = radius, radius_rate, stale, None
+        return t
+
+    @classmethod
     def of(cls, obstacles: Mapping[str, ObstacleState]) -> ObstacleTable:
         """The table of a dict {id: ObstacleState} (its order)."""
         states = list(obstacles.values())
@@ -57,14 +67,19 @@ class ObstacleTable(Mapping):
                    [o.acceleration for o in states], [o.radius for o in states],
                    [o.radius_rate for o in states], [o.stale for o in states])
 
+    def _rows(self) -> dict:
+        if self._row is None:
+            self._row = {oid: k for k, oid in enumerate(self.ids)}
+        return self._row
+
     def __getitem__(self, oid: str) -> ObstacleState:
-        k = self._row[oid]
+        k = self._rows()[oid]
         return ObstacleState(self.centre[k], self.velocity[k], self.acceleration[k],
                              float(self.radius[k]), float(self.radius_rate[k]),
                              bool(self.stale[k]))
 
     def __contains__(self, oid) -> bool:
-        return oid in self._row
+        return oid in self._rows()
 
     def __iter__(self):
         return iter(self.ids)
