@@ -80,14 +80,16 @@ def spin_until_stopped(node: Node, stop: StopSignals, until: Callable[[], bool] 
     return 0
 
 
-def prioritised_spin(priority_of: Callable[[Node], int]):
-    """A ``spin`` for :func:`run_node`: :func:`spin_until_stopped` with the node's thread and its
-    process's middleware threads under SCHED_FIFO ``priority_of(node)`` (0: the default
-    scheduler; refused or one CPU: a warning, node_support.realtime)."""
+def prioritised_spin(priority_of: Callable[[Node], int],
+                     body: Callable[[Node, StopSignals], int] | None = None):
+    """A ``spin`` for :func:`run_node`: ``body`` (None: :func:`spin_until_stopped`, looked up
+    when it spins) with the node's thread and its process's middleware threads under SCHED_FIFO
+    ``priority_of(node)`` (0: the default scheduler; refused or one CPU: a warning,
+    node_support.realtime)."""
     def spin(node: Node, stop: StopSignals) -> int:
         priority = priority_of(node)
         with RealtimePriority(priority, node.get_logger(), middleware=priority):
-            return spin_until_stopped(node, stop)
+            return (body or spin_until_stopped)(node, stop)
     return spin
 
 
@@ -131,8 +133,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, nam
     arguments rcl cannot parse). The stop signals are the executable's entry's if it installed
     them (node_support.stop_signals): a node told to stop while it was starting is not built."""
     stop = adopt()
-    if stop.requested.is_set():
-        stop.ignore()
+    if stop is None:        # stopped while it was starting
         return 0
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

@@ -77,12 +77,17 @@ def install_at_entry() -> StopSignals:
     return _entry_signals
 
 
-def adopt() -> StopSignals:
+def adopt() -> StopSignals | None:
     """The stop signals of a node's run: the ones its executable installed at its entry (a
-    signal that came during the imports still counts), taken once; else new ones."""
+    signal that came during the imports still counts), taken once; else new ones. None when a
+    stop came already (both signals then ignored): the caller builds nothing and exits 0."""
     global _entry_signals
     stop, _entry_signals = _entry_signals, None
     if stop is None:
-        return StopSignals()
-    stop.install()      # again: an import may have put its own handler in between
+        stop = StopSignals()
+    else:
+        stop.install()      # again: an import may have put its own handler in between
+    if stop.requested.is_set():
+        stop.ignore()
+        return None
     return stop

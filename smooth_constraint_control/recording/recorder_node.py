@@ -33,8 +33,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from smooth_constraint_control.contract.errors import ConfigError
 from smooth_constraint_control.contract.topics import message_class, message_type
-from smooth_constraint_control.node_support.lifecycle import StopSignals, run_node, spin_until_stopped
-from smooth_constraint_control.node_support.realtime import RealtimePriority
+from smooth_constraint_control.node_support.lifecycle import (StopSignals, prioritised_spin,
+                                                              run_node, spin_until_stopped)
 from smooth_constraint_control.node_support.receive_loop import ReceiveLoop
 from smooth_constraint_control.node_support.parameters import ConfigParameters
 
@@ -191,19 +191,19 @@ def _record(node: Recorder, stop: StopSignals) -> int:
     signal the recorder keeps taking messages until the topics are quiet (``drain_timeout``); a
     second signal skips the drain. The bag is closed by ``destroy_node``."""
     loop = ReceiveLoop([node])
-    priority = node.parameters.config.thread_priority
     try:
-        with RealtimePriority(priority, node.get_logger(), middleware=priority):
-            spin_until_stopped(node, stop, loop=loop)
-            node.drain(loop.spin_once, stop=lambda: stop.count > 1)
+        spin_until_stopped(node, stop, loop=loop)
+        node.drain(loop.spin_once, stop=lambda: stop.count > 1)
     finally:
         loop.close()
     return 0
 
 
 def main(args=None) -> int:
-    """Record until SIGINT/SIGTERM, drain, close a complete bag; exit 0 (1: cannot start)."""
-    return run_node(Recorder, args, "recorder", _record)
+    """Record until SIGINT/SIGTERM, drain, close a complete bag; exit 0 (1: cannot start); both
+    under SCHED_FIFO ``thread_priority`` (0: the default scheduler)."""
+    return run_node(Recorder, args, "recorder", prioritised_spin(
+        lambda node: node.parameters.config.thread_priority, _record))
 
 
 if __name__ == "__main__":

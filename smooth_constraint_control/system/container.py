@@ -145,8 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         return startup_failure("container", exc)
     stop = adopt()      # the executable's entry's (node_support.stop_signals)
-    if stop.requested.is_set():
-        stop.ignore()
+    if stop is None:    # stopped while it was starting
         return 0
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     container = None
