@@ -110,6 +110,19 @@ def test_garbage_and_truncated_bytes_are_left_to_the_general_path():
 
 
 def test_what_the_codec_does_not_cover_is_encoded_the_general_way():
+    """rclpy's serialization, byte for byte but CDR's padding (whatever the serializer's buffer
+    held: it differs from one serialization to the next, so two of them may differ there)."""
     codec = CommandCodec(N)
     for tau, stamp in ((np.ones(N), None), (np.ones(N - 2), 1.0), (np.ones(N), 2.0e9)):
-        assert codec.encode(tau, stamp) == serialize_message(command_to_msg(tau, stamp))
+        msg = command_to_msg(tau, stamp)
+        got, want = codec.encode(tau, stamp), serialize_message(msg)
+        pad, size = padding(msg, len(want))
+        keep = np.ones(len(want), bool)
+        keep[np.asarray(pad, dtype=np.int64)] = False
+        keep[size:] = False             # (serialize_message's size estimate beyond the content)
+        assert len(got) == len(want), stamp
+        a, b = np.frombuffer(got, np.uint8), np.frombuffer(want, np.uint8)
+        assert np.array_equal(a[keep], b[keep]), stamp
+        back = deserialize_message(got, Float64MultiArray)
+        assert back.layout.dim[0].label == msg.layout.dim[0].label
+        assert np.asarray(back.data).tobytes() == np.asarray(tau).tobytes()
