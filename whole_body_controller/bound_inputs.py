@@ -258,7 +258,7 @@ class BoundInputs:
             return held[1:]
         row = {oid: i for i, oid in enumerate(s.ids)}
         rows = np.array([row.get(oid, -1) for oid in self.obstacle_ids], np.int64)
-        same = s.ids == tuple(self.obstacle_ids)
+        same = s.ids == self._ids
         raw = np.array([self.raw_radius.get(o, 0.0) for o in s.ids])
         self._rows_cache = (s.ids, rows, same, raw)
         return rows, same, raw

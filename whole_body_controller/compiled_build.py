@@ -22,6 +22,7 @@ from smooth_constraint_control.qp_support import fixed_order as fo
 
 from . import native_update
 from .bound_inputs import ObstacleState
+from .daqp_solver import unbound_native
 
 
 def load_kernels():
@@ -118,11 +119,9 @@ class CompiledBuild:
         lay[k.DAQP] = k.NO_SOLVER
         if self.solver is not None:
             self.solver.bind(ctrl.problem)
-        none_i, words = np.zeros(0, np.intc), np.zeros(16, np.int32)
+        none_i = np.zeros(0, np.intc)
         self._no_solver = (np.zeros((2, 0)), none_i, none_i, none_i, False, False,
-                           np.zeros(4, np.int64), words, words, np.zeros(0), np.zeros(0),
-                           np.zeros((0, var.n)), np.zeros((2, 0)), none_i, np.zeros(0),
-                           np.zeros(0, np.int64))
+                           *unbound_native(var.n))
 
     @staticmethod
     def supports(ctrl) -> bool:

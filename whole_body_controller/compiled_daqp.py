@@ -46,10 +46,9 @@ def daqp_solve(native, words, problem, base, has_last, x, lam, last, sense_c, la
     """DAQP on the compact buffers of :func:`daqp_compact` (``native``:
     daqp_native.NativeQP.pointers; its problem points to ``sense_c``), as DaqpSolver.solve: from
     the warm start, then (if there was one and it did not give an optimal finite x) once cold,
-    with ``base`` (of the compact rows) copied into ``sense_c``. The result struct's values are
-    zeroed before each call (DAQP leaves them as they were when it stops early, and daqp.solve
-    starts from a zeroed struct). An optimal solution's λ goes to ``lam`` (zero on the rows DAQP
-    was not given) and its active set to ``last``. Returns (True, solved, DAQP's exit flag,
+    with ``base`` (of the compact rows) copied into ``sense_c`` (each call: :func:`_call`). An
+    optimal solution's λ goes to ``lam`` (zero on the rows DAQP was not given) and its active
+    set to ``last``. Returns (True, solved, DAQP's exit flag,
     iterations, DAQP's own set-up + solve time over the attempts [s]) as :func:`build_qp`."""
     iters = 0
     flag = 0
@@ -60,16 +59,11 @@ def daqp_solve(native, words, problem, base, has_last, x, lam, last, sense_c, la
         if attempt == 1:
             for j in range(k):
                 sense_c[j] = base[rows_c[j]]
-        words[RESULT_VALUES:] = 0
-        call_c(native[FN], (native[RES], native[PROB], native[SET]))
-        flag = words[RESULT_EXITFLAG]
+        flag = _call(native, words)
         iters += words[RESULT_ITER]
         seconds += times[RESULT_SOLVE_TIME] + times[RESULT_SETUP_TIME]
         if flag == 1 and _finite(x):
-            lam[:] = 0.0
-            for j in range(k):
-                lam[rows_c[j]] = lam_c[j]
-            active_set(lam, last)
+            _spread(lam_c, rows_c, k, lam, last)
             return True, True, flag, iters, seconds
     return True, False, flag, iters, seconds
 
@@ -93,17 +87,32 @@ def daqp_relaxed(native, words, problem, k, base, soft, soft_last, has_soft_last
             i = rows_c[j]
             b = base[i]
             sense_c[j] = (soft_last[i] if warm and b != 5 else b) | soft[i]
-        words[RESULT_VALUES:] = 0
-        call_c(native[FN], (native[RES], native[PROB], native[SET]))
-        flag = words[RESULT_EXITFLAG]
+        flag = _call(native, words)
         iters += words[RESULT_ITER]
         if (flag == 1 or flag == 2) and _finite(x):
-            lam[:] = 0.0
-            for j in range(k):
-                lam[rows_c[j]] = lam_c[j]
-            active_set(lam, soft_last)
+            _spread(lam_c, rows_c, k, lam, soft_last)
             return True, flag, iters
     return False, flag, iters
+
+
+@_jit
+def _call(native, words):
+    """One call of DAQP's C function (``native``: NativeQP.pointers, ``words``: its result
+    struct) with the result's values zeroed first (DAQP leaves them as they were when it stops
+    early, and daqp.solve starts from a zeroed struct): DAQP's exit flag."""
+    words[RESULT_VALUES:] = 0
+    call_c(native[FN], (native[RES], native[PROB], native[SET]))
+    return words[RESULT_EXITFLAG]
+
+
+@_jit
+def _spread(lam_c, rows_c, k, lam, last):
+    """The λ of the k compact rows onto the problem's rows (0 on the others), and its active
+    set into ``last``."""
+    lam[:] = 0.0
+    for j in range(k):
+        lam[rows_c[j]] = lam_c[j]
+    active_set(lam, last)
 
 
 @_jit

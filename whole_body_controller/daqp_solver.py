@@ -19,6 +19,15 @@ from smooth_constraint_control.qp_support import daqp_native, daqp_sense
 
 from .qp import QPProblem, QPStructure, SolveResult, finite_clipped_bounds, row_slack
 
+def unbound_native(n: int) -> tuple:
+    """What :meth:`DaqpSolver.prepare_buffers` gives after its flags when DAQP's C function is
+    not bound: no pointers, result and problem words, x, λ, then the compact buffers (A, [l; u],
+    sense, λ, rows), all empty (the compiled build never reads them then)."""
+    words = np.zeros(16, np.int32)
+    return (np.zeros(4, np.int64), words, words, np.zeros(0), np.zeros(0), np.zeros((0, n)),
+            np.zeros((2, 0)), np.zeros(0, np.intc), np.zeros(0), np.zeros(0, np.int64))
+
+
 class DaqpSolver:
     """The same QP (and its relaxed form) by DAQP: a dual active-set method on the dense problem.
 
@@ -59,11 +68,8 @@ class DaqpSolver:
         self._compact_of = None     # the problem whose rows the compact buffers hold this tick
         self._soft_last_buf = np.zeros(m, np.intc)
         self._x, self._lam = np.empty(structure.var.n), np.empty(m)
-        words = np.zeros(16, np.int32)
-        self._compact = (np.zeros((0, structure.var.n)), np.zeros((2, 0)), np.zeros(0, np.intc),
-                         np.zeros(0), np.zeros(0, np.int64))
-        self._no_native = (np.zeros(4, np.int64), words, words, self._x, self._lam,
-                           *self._compact)
+        self._no_native = unbound_native(structure.var.n)
+        self._compact = self._no_native[5:]     # (the compact buffers: bind makes them)
 
     def configure(self, cfg) -> None:
         self._set_slack_weight(cfg.slack_weight)

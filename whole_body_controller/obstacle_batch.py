@@ -95,14 +95,15 @@ class ObstacleBatch:
             if c.shape != (K, 3) or v.shape != (K, 3) or a.shape != (K, 3) \
                     or r.shape != (K,) or rd.shape != (K,):
                 return None
+            columns = (c, v, a, r[:, None], rd[:, None])
             if K == len(ids_of_rows) and list(given.ids) == ids_of_rows:
-                np.concatenate((c, v, a, r[:, None], rd[:, None]), axis=1, out=table)
+                np.concatenate(columns, axis=1, out=table)
                 present.fill(1)
                 return cls(list(given.ids), all_rows, table, present, True)
             pick = [k for k, oid in enumerate(given.ids) if oid in row_of]
             ids = [given.ids[k] for k in pick]
             rows = np.array([row_of[oid] for oid in ids], np.int64)
-            table[rows] = np.concatenate((c, v, a, r[:, None], rd[:, None]), axis=1)[pick]
+            table[rows] = np.concatenate(columns, axis=1)[pick]
         except (TypeError, ValueError, AttributeError):     # (not numbers)
             return None
         present.fill(0)

@@ -12,7 +12,9 @@ class Piece:
     every tick on ``tick`` (compiled.BuildArgs: the state's arrays, the problem's P, q as ``P``,
     ``f`` and A, l, u), the piece's :meth:`numbers` and its first row (a constraint's block; 0
     for a task); the constants stay as the pieces wrote them at the first tick. None: nothing
-    changes per tick."""
+    changes per tick. A piece whose numbers depend on more than its config (a target set at the
+    first tick) also defines ``numbers_key(state)``: a tuple of objects, the numbers packed again
+    each tick one of them is another object."""
 
     kernel = None
 
